@@ -13,28 +13,23 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from twin.model.kinematics import intrinsic_shape, tip
-from twin.model.lie import hat
-from twin.model.strains import intrinsic_strains
 from twin.spec.arm import load_arm
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the slow references live in tests/
+from tests.reference import shape_ivp  # noqa: E402
 
 
 def baseline(arm, gamma, Z):
-    def rhs(z, y):
-        st = intrinsic_strains(arm, gamma, [z])
-        D = y[3:].reshape(3, 3)
-        return np.concatenate([st.zeta_hat * D[:, 2], (st.zeta_hat * D @ hat(st.u_hat[0])).ravel()])
-
-    y0 = np.concatenate([np.zeros(3), np.eye(3).ravel()])
-    return solve_ivp(rhs, (0, Z[-1]), y0, t_eval=Z, method="DOP853", rtol=1e-10, atol=1e-12)
+    """Eq. 1 by scipy's DOP853 at rtol 1e-10 (tests/reference.py)."""
+    return shape_ivp(arm, gamma, Z, rtol=1e-10, atol=1e-12)
 
 
 def per_call(fn, budget=0.5):

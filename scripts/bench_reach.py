@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.analysis.reach import LoadSpec, process_pool, reach_cloud, workspace_metrics
-from twin.model.strains import section
+from twin.analysis.reach import process_pool, reach_cloud, workspace_metrics
+from twin.model.section import section
 from twin.spec.arm import load_arm
+from twin.spec.loads import Loads
 
 ARMS = Path(__file__).resolve().parents[1] / "models" / "arms"
 
@@ -77,7 +78,7 @@ def main() -> None:
         sec = section(arm)
         g = float(sec.K[1]) / (sec.area * arm.length**3)  # gravity number 1 at density 1
         bench("fig2b", args.loaded, args.workers, None,
-              loads=LoadSpec(gravity=(0.0, 0.0, -g), n_steps=100))
+              loads=Loads(gravity=(0.0, 0.0, -g), density=1.0))
     print(f"total {time.perf_counter() - t:.0f} s")
 
 

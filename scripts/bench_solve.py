@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.control.problem import Problem
-from twin.control.solve import solve
+from twin.control.solver import solve
 from twin.spec.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""Time the loaded statics solver (twin/model/statics.py, physics.md Sec. 8).
+"""Time the loaded statics solver (twin/model/statics.py, docs/physics.md Sec. 8).
 
 Usage: python scripts/bench_statics.py [--repeat N]
 
@@ -15,14 +15,8 @@ import time
 
 import numpy as np
 
-from twin.model.statics import (
-    Loads,
-    Perturbation,
-    RodFields,
-    gravity_number,
-    solve_statics,
-    statics_sensitivity,
-)
+from twin.model.statics import Perturbation, RodFields, solve_statics, statics_sensitivity
+from twin.spec.loads import Loads
 
 L, R0, E, NU = 10.0, 0.4, 1.0, 0.5
 A = np.pi * R0**2
@@ -59,7 +53,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=30)
     args = parser.parse_args()
     fields = arm()
-    unit = gravity_number(fields, Loads(gravity=(-1.0, 0.0, 0.0)))
+    unit = A * L**3 / I_  # the gravity number rho g A L^3 / (E I) at |g| = 1, rho = E = 1
 
     def loads(number):
         return Loads(gravity=(-number / unit, 0.0, 0.0))

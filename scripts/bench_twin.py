@@ -18,8 +18,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twin.sim import Twin, settle, settle_batch
-from twin.sim.reference import params_for_gravity_number
+from twin.sim import Twin, params_for_gravity_number, settle, settle_batch
 from twin.sim.rest import rest_configuration
 from twin.spec.arm import load_arm
 

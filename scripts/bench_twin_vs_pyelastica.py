@@ -8,7 +8,7 @@ gravity number ``rho g A L^3 / (E I) = 5`` transverse, N = 40 segments / element
 here (``settle`` with default parameters, tolerance 1e-6 L, best of 3); PyElastica runs in its
 own interpreter (``scripts/bench_pyelastica.py --json``, PositionVerlet + AnalyticalLinearDamper
 with the largest stable dt and the fastest damping it finds). Both tips are compared with the
-continuous statics solver (``twin.sim.reference.statics_reference``). Time scales differ
+continuous statics solver (``twin.model.rod.equilibrium``). Time scales differ
 (PyElastica uses density 1, the twin ``params_for_gravity_number``'s density with ``|g| = 1``);
 the problem is the same in nondimensional form and the step counts do not depend on it.
 """
@@ -27,8 +27,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twin.sim import Twin, settle
-from twin.sim.reference import params_for_gravity_number, statics_reference
+from twin.model.rod import equilibrium
+from twin.sim import Twin, params_for_gravity_number, settle
 from twin.spec.arm import load_arm
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,8 +70,8 @@ def main(argv=None):
     L = arm.length
     print(f"mujoco {mujoco.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cpus, load average {os.getloadavg()[0]:.2f}")
-    ref = statics_reference(arm, np.zeros(arm.n_gamma),
-                            params_for_gravity_number(arm, 5.0, n_segments=40))
+    ref = equilibrium(arm, np.zeros(arm.n_gamma),
+                      params_for_gravity_number(arm, 5.0, n_segments=40).loads)
     ref_tip = ref.r[-1]
     tw = twin_run(arm)
 

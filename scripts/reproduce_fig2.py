@@ -18,24 +18,26 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from twin.control.problem import Problem
-from twin.control.solve import solve
-from twin.model.lie import hat
+from twin.control.solver import solve
 from twin.model.strains import intrinsic_strains
 from twin.viz import pyplot
 from twin.viz.paths import plot_path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the slow references live in tests/
+from tests.reference import shape_ivp  # noqa: E402
+
 DOC = ROOT / "docs" / "paper_reproduction.md"
 FIGURES = ROOT / "docs" / "figures"
 CASES = {"a": "0", "b": "pi/8", "c": "-pi/8", "d": "pi/5"}
-#: The paper's reported misses (|r(L) - r_G| / L), physics.md Sec. 7.
+#: The paper's reported misses (|r(L) - r_G| / L), docs/physics.md Sec. 7.
 PAPER_MISS = {"a": 0.0, "b": 0.0, "c": 0.027, "d": 0.085}
 
 
@@ -51,18 +53,8 @@ def fmt_gamma(g) -> str:
 
 def ivp_check(arm, gamma, Z):
     """Integrate Eq. 1 (r' = zeta d3, D' = zeta D [u]) with DOP853 at rtol 1e-11 on the
-    answer's strains; returns the centerline at ``Z``."""
-    gamma = np.asarray(gamma, dtype=float)
-    zeta = float(intrinsic_strains(arm, gamma).zeta_hat)
-
-    def rhs(z, y):
-        D = y[3:].reshape(3, 3)
-        u = intrinsic_strains(arm, gamma, [z]).u_hat[0]
-        return np.concatenate([zeta * D[:, 2], (zeta * D @ hat(u)).ravel()])
-
-    sol = solve_ivp(rhs, (0.0, Z[-1]), np.concatenate([np.zeros(3), np.eye(3).ravel()]),
-                    t_eval=Z, method="DOP853", rtol=1e-11, atol=1e-12)
-    return sol.y[:3].T
+    answer's strains (tests/reference.py); returns the centerline at ``Z``."""
+    return shape_ivp(arm, gamma, Z, rtol=1e-11, atol=1e-12)[0]
 
 
 def verify(problem: Problem, gamma) -> dict:
@@ -75,7 +67,7 @@ def verify(problem: Problem, gamma) -> dict:
     Zc = np.linspace(0.0, L, problem.constraints.u_max_at)
     st = intrinsic_strains(arm, np.asarray(gamma), Zc)
     out = {"ivp_tip": r[-1], "u_max_grid": float(np.max(np.linalg.norm(st.u_hat, axis=-1))),
-           "zeta": float(st.zeta_hat), "gamma_in_bounds": bool(
+           "zeta": float(st.zeta_hat[0]), "gamma_in_bounds": bool(
                np.all(np.asarray(gamma) >= np.asarray(problem.constraints.gamma_min) - 1e-12)
                and np.all(np.asarray(gamma) <= np.asarray(problem.constraints.gamma_max) + 1e-12))}
     if target is not None:
@@ -121,11 +113,11 @@ def main() -> None:
             results[(c, method)] = r
             rows.append(
                 f"| ({c}) | {angle} | {method} | {starts} | {fmt_gamma(r.gamma)} | "
-                f"{r.cost:.3g} | {r.deviation / L:.2e} | {r.zeta_hat:.4f} | "
+                f"{r.cost:.3g} | {r.deviation / L:.2e} | {r.contraction_ratio:.4f} | "
                 f"{r.constraints['u_hat_max']:.4f} | {'yes' if r.reached else 'no'} | "
                 f"{PAPER_MISS[c]:.3f} | {r.time_s:.2f} |")
             print(f"fig2{c} {method}: J={r.cost:.3g} miss/L={r.deviation / L:.3g} "
-                  f"zeta={r.zeta_hat:.4f} ({r.time_s:.2f} s, {len(r.optima)} optima)")
+                  f"zeta={r.contraction_ratio:.4f} ({r.time_s:.2f} s, {len(r.optima)} optima)")
         g = results[(c, "gradient")]
         for o in g.optima[:6]:
             miss = np.linalg.norm(o.endpoint - np.asarray(sc.objective.terms[0].target)) / L

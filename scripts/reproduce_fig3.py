@@ -23,7 +23,7 @@ from reproduce_fig2 import FIGURES, ROOT, fmt_gamma, full, ivp_check, table, wri
 
 from twin.control.path import obstacle_aware_path
 from twin.control.problem import Problem
-from twin.control.solve import solve
+from twin.control.solver import solve
 from twin.model.kinematics import intrinsic_shape
 from twin.model.strains import intrinsic_strains
 from twin.spec.scenario import load_scenario
@@ -78,7 +78,7 @@ def main() -> None:
             obstacle_results[(c, method)] = r
             ob_rows.append(
                 f"| ({c}) | {angles} | {method} | {starts} | {fmt_gamma(r.gamma)} | "
-                f"{r.cost:.4g} | {r.deviation / L:.2e} | {r.zeta_hat:.4f} | "
+                f"{r.cost:.4g} | {r.deviation / L:.2e} | {r.contraction_ratio:.4f} | "
                 f"{r.constraints['u_hat_max']:.3f} | {r.constraints['clearance']:.4f} | "
                 f"{'yes' if r.feasible else 'no'} | {'yes' if r.reached else 'no'} | "
                 f"{r.time_s:.1f} |")
@@ -119,7 +119,8 @@ def main() -> None:
             tip_miss = np.linalg.norm(r.endpoint - pts[-1]) / L
             curve_rows.append(
                 f"| ({c}) | {angles} | {method} | {starts} | {fmt_gamma(r.gamma)} | "
-                f"{r.cost:.4f} | {r.deviation / L:.4f} | {tip_miss:.4f} | {r.zeta_hat:.4f} | "
+                f"{r.cost:.4f} | {r.deviation / L:.4f} | {tip_miss:.4f} | "
+                f"{r.contraction_ratio:.4f} | "
                 f"{r.constraints['u_hat_max']:.3f} | {r.time_s:.1f} |")
             print(f"fig3{c} curve {method}: J={r.cost:.4f} rms/L={r.deviation / L:.4f} "
                   f"({r.time_s:.1f} s)", flush=True)

@@ -3,7 +3,7 @@
 For each case (an arm of the paper, an activation, a gravity number and direction) the twin is
 settled at N = 10, 20, 40, 80 segments and its tip compared with
 
-* unloaded: the intrinsic shape (physics.md Sec. 4): node and tip-frame errors (exact by
+* unloaded: the intrinsic shape (docs/physics.md Sec. 4): node and tip-frame errors (exact by
   construction), and the largest distance of the intrinsic curve from the capsule chords
   (second order: the price of straight segments);
 * gravity: the loaded Kirchhoff rod (twin.model.statics, RKMK4 with 400 intervals, itself
@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from twin.model.kinematics import intrinsic_shape
+from twin.model.rod import equilibrium
 from twin.model.strains import intrinsic_strains
-from twin.sim import Twin, TwinParams, settle, time_scale
-from twin.sim.reference import params_for_gravity_number, statics_reference
+from twin.sim import Twin, TwinParams, params_for_gravity_number, settle, time_scale
 from twin.spec.arm import load_arm
 
 ARMS = Path(__file__).resolve().parents[1] / "models" / "arms"
@@ -120,7 +120,7 @@ def main(argv=None):
     for label, name, gamma, _, _ in CASES:
         arm = load_arm(ARMS / f"{name}.toml")
         g = np.asarray(gamma)
-        zh = float(intrinsic_strains(arm, g, [0.0]).zeta_hat)
+        zh = float(intrinsic_strains(arm, g, [0.0]).zeta_hat[0])
         for N in Ns:
             tw = Twin(arm, TwinParams(n_segments=N))
             res = settle(tw, g)
@@ -138,7 +138,7 @@ def main(argv=None):
     for label, name, gamma, G, direction in CASES:
         arm = load_arm(ARMS / f"{name}.toml")
         g = np.asarray(gamma)
-        ref = statics_reference(arm, g, params_for(arm, G, direction, 40), n_steps=400)
+        ref = equilibrium(arm, g, params_for(arm, G, direction, 40).loads, n_steps=400)
         for rep in reps:
             errs, ms = [], float("nan")
             for N in Ns:

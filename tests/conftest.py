@@ -18,3 +18,4 @@ def arms():
 def _recordings_in_tmp(tmp_path, monkeypatch):
     """Commands record by default into recordings/; tests keep theirs out of the work tree."""
     monkeypatch.setenv("TWIN_RECORD_DIR", str(tmp_path / "recordings"))
+

@@ -6,10 +6,9 @@ import sys
 
 import numpy as np
 
+from tests.conftest import ARMS
 from twin.cli import main
 from twin.model.kinematics import intrinsic_shape
-
-from .conftest import ARMS
 
 
 def run_cli(capsys, *argv):
@@ -53,3 +52,52 @@ def test_python_dash_m_entry_point():
     out = subprocess.run([sys.executable, "-m", "twin", "--version"], capture_output=True,
                          text=True, check=True)
     assert out.stdout.startswith("twin ")
+
+
+def test_a_bug_is_reported_as_a_bug(capsys, monkeypatch, tmp_path):
+    # anything that is not a TwinError is an internal error: said so, the traceback kept in a
+    # file the message names, exit 70 (a bare ValueError from a shape bug is not a user error)
+    import twin.commands.forward as forward
+
+    def broken(args):
+        raise ValueError("operands could not be broadcast together")
+
+    monkeypatch.setattr(forward, "run", broken)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.delenv("TWIN_TRACEBACK", raising=False)
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    code, out, err = run_cli(capsys, "forward", str(ARMS / "fig2b.toml"), "--gamma=0,0,0")
+    assert code == 70 and out == ""
+    assert "internal error (a bug in twin" in err and "ValueError: operands" in err
+    files = list(tmp_path.glob("twin-forward-*.traceback.txt"))
+    assert len(files) == 1 and "Traceback" in files[0].read_text()
+    assert str(files[0]) in err
+    monkeypatch.setenv("TWIN_TRACEBACK", "1")
+    code, out, err = run_cli(capsys, "forward", str(ARMS / "fig2b.toml"), "--gamma=0,0,0")
+    assert code == 70 and "Traceback (most recent call last)" in err
+
+
+def test_twin_errors_are_user_errors_and_only_they(capsys, monkeypatch):
+    import twin.commands.forward as forward
+    from twin.errors import ModelError
+
+    def refuses(args):
+        raise ModelError("no equilibrium under these loads")
+
+    monkeypatch.setattr(forward, "run", refuses)
+    code, out, err = run_cli(capsys, "forward", str(ARMS / "fig2b.toml"), "--gamma=0,0,0")
+    assert code == 2 and out == ""
+    assert err == "twin forward: error: no equilibrium under these loads\n"
+
+
+def test_control_names_are_the_functions_whatever_the_import_order():
+    # twin 0.1 exported lazily: `from twin.control import solve` gave the module or the
+    # function depending on what was imported first
+    code = ("import twin.control.path, twin.control.solver\n"
+            "from twin.control import solve, obstacle_aware_path\n"
+            "assert callable(solve) and solve.__module__ == 'twin.control.solver'\n"
+            "assert obstacle_aware_path.__module__ == 'twin.control.path'\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
+

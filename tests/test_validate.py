@@ -85,8 +85,12 @@ normal = [1.0, 0.0, 0.0]
     (tmp_path / "c.toml").write_text(scenario)
     code = main(["validate", str(tmp_path / "c.toml"), "--json", "--no-record", "--quiet"])
     data = json.loads(capsys.readouterr().out)
-    assert code in (0, 1)
+    assert code == (0 if data["goal_met"] else 1)  # the exit code is the verdict
     assert data["waypoints"][0]["contacts"]["count"] > 0
+    # the wall holds: no node of the arm is through it beyond the contact's soft layer
+    # (solimp width 1% of R0), whatever the verdict
+    for w in data["waypoints"]:
+        assert w["tip_twin"][0] >= -0.9 + 0.4 * (1 - 0.05)
     assert "recording" not in data
 
 

@@ -1,8 +1,11 @@
 """The ``twin`` command line: parse, call the library, print text or ``--json``; nothing else.
 
 Each subcommand lives in ``twin/commands/<name>.py`` with ``register(subparsers)``, which adds
-its parser and sets ``run(args) -> CommandResult``. Errors a user can fix (bad specs,
-non-physical activations, bad arguments) print one line to stderr and exit 2.
+its parser and sets ``run(args) -> CommandResult``. Exit codes: 0 success, 1 a verdict that
+failed (goal not met, not settled, not verified), 2 a mistake the user can fix (every
+:class:`twin.errors.TwinError`: one line on stderr), 130 interrupted, and
+:data:`EXIT_INTERNAL` for a bug in twin (the message says so and names the file that holds the
+traceback; ``TWIN_TRACEBACK=1`` prints it instead).
 """
 
 from __future__ import annotations
@@ -10,13 +13,21 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import pkgutil
 import sys
+import tempfile
+import traceback
 
 import numpy as np
 
+import twin
 import twin.commands
-from twin.commands import CommandResult, UserError
+from twin.commands import CommandResult
+from twin.errors import TwinError
+
+#: Exit code of an internal error (a bug), from BSD's sysexits EX_SOFTWARE.
+EXIT_INTERNAL = 70
 
 
 def _to_json(obj):
@@ -41,17 +52,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _internal_error(command: str, error: BaseException) -> int:
+    """A bug: say so, keep the traceback, exit :data:`EXIT_INTERNAL`."""
+    text = "".join(traceback.format_exception(error))
+    if os.environ.get("TWIN_TRACEBACK"):
+        print(text, file=sys.stderr, end="")
+        where = "above"
+    else:
+        fd, where = tempfile.mkstemp(prefix=f"twin-{command}-", suffix=".traceback.txt")
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+    print(f"twin {command}: internal error (a bug in twin, please report it): "
+          f"{type(error).__name__}: {error}; traceback: {where}", file=sys.stderr)
+    return EXIT_INTERNAL
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         result: CommandResult = args.run(args)
-    except UserError as e:
+    except TwinError as e:
         print(f"twin {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"twin {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # anything else is a bug, shown as one
+        return _internal_error(args.command, e)
     try:
         if getattr(args, "json", False):
             print(json.dumps(result.data, default=_to_json, allow_nan=False))

@@ -12,7 +12,6 @@ import pytest
 
 from twin.analysis.reach import (
     Cloud,
-    LoadSpec,
     load_cloud,
     nonphysical_mask,
     reach_cloud,
@@ -21,6 +20,7 @@ from twin.analysis.reach import (
     workspace_metrics,
 )
 from twin.cli import main
+from twin.spec.loads import Loads
 
 ROOT = Path(__file__).resolve().parents[2]
 ARMS = ROOT / "models" / "arms"
@@ -52,7 +52,7 @@ def test_same_seed_same_cloud_and_workers_do_not_matter(arms):
 
 
 def _delta0_closed(R1, R2, a, nu):
-    """physics.md Sec. 3, written out independently of twin.model.deltas."""
+    """docs/physics.md Sec. 3, written out independently of twin.model.deltas."""
     if a == 0:
         return R2**2 - R1**2
     cot = 1 / math.tan(a)
@@ -112,7 +112,7 @@ def test_metrics_of_a_filled_cube():
 def test_loaded_cloud_is_deterministic_and_sags(arms, tmp_path):
     arm = arms["fig2b"]
     # gravity number rho g A L^3 / (E I) = 2.5 for this nondimensional arm (E = 1, L = 10)
-    loads = LoadSpec(gravity=(0.0, 0.0, -1e-4), n_steps=40)
+    loads = Loads(gravity=(0.0, 0.0, -1e-4), density=1.0)
     free = reach_cloud(arm, 8, seed=5)
     a = reach_cloud(arm, 8, seed=5, loads=loads, chunk=3)
     with ProcessPoolExecutor(2) as ex:

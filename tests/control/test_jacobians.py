@@ -1,5 +1,5 @@
 """Exact derivatives of the intrinsic shape, the objectives and the constraints against finite
-differences and against the slow obvious references (twin/model/sensitivity.py,
+differences and against the slow obvious references (twin/model/helix.py, twin/model/magnus.py,
 twin/control/problem.py)."""
 
 from pathlib import Path
@@ -7,20 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.control.geometry import Box, Cylinder, HalfSpace, Sphere, quat_to_matrix
+from tests.reference import helix_blocks
 from twin.control.problem import Problem
-from twin.model.activation import fourier_coefficients, fourier_matrix
-from twin.model.kinematics import intrinsic_shape
-from twin.model.sensitivity import (
-    _closed_reference,
-    closed_form_kinematics,
-    closed_form_single,
-    exp_se3,
-    se3_left_jacobian,
-    shape_jacobian,
-)
-from twin.model.strains import strain_map
+from twin.lie import exp_se3, quat_to_matrix, se3_left_jacobian
+from twin.model.helix import helix
+from twin.model.kinematics import intrinsic_shape, shape_jacobian
+from twin.model.strains import gamma_constants
 from twin.spec.arm import load_arm
+from twin.spec.obstacles import Box, Cylinder, HalfSpace, Sphere
 from twin.spec.scenario import (
     ConfigurationTerm,
     Constraints,
@@ -68,29 +62,29 @@ def test_se3_left_jacobian_is_the_derivative_of_exp(angle):
 
 
 @pytest.mark.parametrize("name", ["fig2a", "fig2b", "fig2c", "fig2d"])
-def test_fast_closed_form_equals_plain_reference_and_forward_model(name):
+def test_closed_form_equals_plain_reference_and_forward_model(name):
     a = arm(name)
-    smap = strain_map(a)
-    F = np.moveaxis(fourier_matrix(a), -1, 0)
-    dz = F[..., 0] @ smap.c_zeta
     G = rng.uniform(-6, 0, (5, 3))
     G[0] = 0.0
     G[1] = [-1e-5, 0.0, 0.0]  # rotation angle in the series regime of every coefficient
     Z = np.linspace(0, a.length, 13)
-    coef = fourier_coefficients(a, G)
-    z = 1 + coef[..., 0] @ smap.c_zeta
-    r0, D0, ew, ev = _closed_reference(smap, F, coef, z, dz, Z)
-    dr0 = ev + np.cross(ew, r0[..., :, None], axis=-2)
-    r, D, dr, dth, _ = closed_form_kinematics(a, G, Z)
-    assert np.max(np.abs(r - r0)) < 1e-13 and np.max(np.abs(D - D0)) < 1e-13
-    assert np.max(np.abs(dr - dr0)) < 1e-12 and np.max(np.abs(dth - ew)) < 1e-12
+    r, D, z, dr, dth = helix(gamma_constants(a), G, Z, jac=True)
+    for b in range(len(G)):  # the batch against the 6x6-block reference, one activation each
+        r0, D0, ew, ev = helix_blocks(a, G[b], Z)
+        dr0 = ev + np.cross(ew, r0[:, :, None], axis=-2)
+        assert np.max(np.abs(r[b] - r0)) < 1e-13 and np.max(np.abs(D[b] - D0)) < 1e-13
+        assert np.max(np.abs(dr[b] - dr0)) < 1e-12 and np.max(np.abs(dth[b] - ew)) < 1e-12
+        # one activation alone (the solvers' inner loop) is the same formula as in a batch
+        # (BLAS may sum a batch in another order: rounding)
+        r1, d31, z1, dr1, dth1 = helix(gamma_constants(a), G[b:b + 1], Z, jac=True,
+                                       frames=False)
+        assert np.max(np.abs(r1[0] - r[b])) < 1e-14
+        assert np.max(np.abs(d31[0] - D[b, :, :, 2])) < 1e-14
+        assert np.max(np.abs(dr1[0] - dr[b])) < 1e-13
+        assert np.max(np.abs(dth1[0] - dth[b])) < 1e-13
     fwd = intrinsic_shape(a, G, Z)
-    assert np.max(np.abs(r - fwd.r)) < 1e-12 and np.max(np.abs(D - fwd.D)) < 1e-12
-    for b in range(len(G)):
-        r1, d31, dr1, dth1, z1 = closed_form_single(a, G[b], Z)
-        assert np.max(np.abs(r1 - r[b])) < 1e-14 and np.max(np.abs(d31 - D[b, :, :, 2])) < 1e-14
-        assert np.max(np.abs(dr1 - dr[b])) < 1e-13 and np.max(np.abs(dth1 - dth[b])) < 1e-13
-        assert z1 == pytest.approx(float(fwd.zeta_hat[b]), abs=1e-15)
+    assert np.array_equal(r, fwd.r) and np.array_equal(D, fwd.D)
+    np.testing.assert_allclose(z, fwd.zeta_hat[:, 0], rtol=1e-15)
 
 
 @pytest.mark.parametrize("name,max_step", [("fig2b", None), ("fig2d", None), ("fig3a", 0.05),
@@ -112,18 +106,19 @@ def test_shape_derivatives_match_finite_differences(name, max_step):
     assert np.max(np.abs(num_r - sj.dr)) < 2e-8 * a.length
     for i in (1, 2, 3):
         assert np.max(np.abs(num_D[..., :, i - 1, :] - sj.d_director(i))) < 2e-8
-    assert np.allclose(sj.dzeta, central(lambda x: shape(x).zeta_hat, g, 1e-5), atol=1e-10)
+    num_zeta = central(lambda x: shape(x).zeta_hat, g, 1e-5)  # (nZ, n)
+    assert np.allclose(sj.dzeta_hat, num_zeta, atol=1e-10)
 
 
-def test_magnus_sensitivity_shape_agrees_with_the_forward_model():
-    # two independent sixth-order Magnus implementations (different step grids): 1e-9 L
-    a = arm("fig3c")
-    g = rng.uniform(-4, 0, 6)
+@pytest.mark.parametrize("name,max_step", [("fig3c", 0.02), ("fig3c", None), ("fig2b", None)])
+def test_shape_with_derivatives_is_the_forward_shape(name, max_step):
+    # one evaluator with its tangent map: the values do not depend on asking for derivatives
+    a = arm(name)
+    G = rng.uniform(-4, 0, (3, a.n_gamma))
     Z = np.linspace(0, a.length, 9)
-    sj = shape_jacobian(a, g, Z, max_step=0.02)
-    fwd = intrinsic_shape(a, g, Z)
-    assert np.max(np.abs(sj.shape.r - fwd.r)) < 1e-9 * a.length
-    assert np.max(np.abs(sj.shape.D - fwd.D)) < 1e-9
+    sj = shape_jacobian(a, G, Z, max_step=max_step)
+    fwd = intrinsic_shape(a, G, Z, max_step=max_step)
+    assert np.array_equal(sj.shape.r, fwd.r) and np.array_equal(sj.shape.D, fwd.D)
 
 
 OBSTACLES = [
@@ -131,7 +126,8 @@ OBSTACLES = [
     Cylinder(center=(1.5, 1.0, 0.0), axis=(0.0, 0.0, 1.0), radius=0.4),
     Cylinder(center=(1.0, 0.0, 5.0), axis=(1.0, 1.0, 0.2), radius=0.5, length=3.0),
     Box(center=(0.0, 2.0, 6.0), half_sizes=(0.5, 0.8, 1.2),
-        rotation=tuple(map(tuple, quat_to_matrix([0.9, 0.1, 0.3, -0.2])))),
+        rotation=tuple(map(tuple, quat_to_matrix(np.array([0.9, 0.1, 0.3, -0.2])
+                                                 / np.sqrt(0.95))))),
     HalfSpace(point=(-3.0, 0.0, 0.0), normal=(1.0, 0.2, 0.0)),
 ]
 

@@ -8,11 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from twin.control.loaded import LoadedProblem, correct_in_twin, loaded_path, solve_loaded
+from twin.control.loaded import LoadedProblem, solve_loaded
+from twin.control.loaded_path import loaded_path
 from twin.control.problem import Problem
-from twin.control.solve import solve
-from twin.sim import Twin, params_for_gravity_number, params_from_scenario, settle
-from twin.sim.reference import gravity_number
+from twin.control.solver import solve
+from twin.model.rod import gravity_number, loads_for_gravity_number
+from twin.sim import Twin, TwinParams, settle
 from twin.spec.scenario import load_scenario
 
 
@@ -29,8 +30,8 @@ def _target(sc):
 
 def test_zero_load_reproduces_intrinsic(fig2b):
     sc, prob, intr = fig2b
-    params = dataclasses.replace(params_for_gravity_number(sc.arm, 1.0), gravity=(0.0, 0.0, 0.0))
-    res = solve_loaded(prob, params=params, intrinsic=intr)
+    loads = dataclasses.replace(loads_for_gravity_number(sc.arm, 1.0), gravity=(0.0, 0.0, 0.0))
+    res = solve_loaded(prob, loads=loads, intrinsic=intr)
     assert res.reached and res.feasible
     np.testing.assert_allclose(res.gamma, intr.gamma, atol=1e-6)
     np.testing.assert_allclose(res.endpoint, intr.endpoint, atol=1e-7)
@@ -39,25 +40,19 @@ def test_zero_load_reproduces_intrinsic(fig2b):
 
 def test_small_load_plan_beats_intrinsic_in_twin(fig2b):
     sc, prob, intr = fig2b
-    params = params_for_gravity_number(sc.arm, 0.3, n_segments=20)
-    res = solve_loaded(prob, params=params, intrinsic=intr)
+    loads = loads_for_gravity_number(sc.arm, 0.3)
+    res = solve_loaded(prob, loads=loads, intrinsic=intr)
     assert res.reached and res.feasible
-    twin = Twin(sc.arm, params, intr.gamma)
+    twin = Twin(sc.arm, TwinParams(n_segments=20, loads=loads), intr.gamma)
     err_intrinsic = np.linalg.norm(settle(twin, intr.gamma).tip - _target(sc))
     err_loaded = np.linalg.norm(settle(twin, res.gamma).tip - _target(sc))
     assert err_intrinsic > 1e-2
     assert err_loaded * 10 <= err_intrinsic
-    # the twin-in-the-loop correction closes the discretisation gap further
-    corr = correct_in_twin(prob, twin, res.gamma, params=params, tolerance=1e-6,
-                           max_iterations=4)
-    assert corr.error <= corr.error_start
-    assert corr.error * sc.arm.length <= err_loaded
 
 
 def test_loaded_jacobian_matches_finite_differences(fig2b):
     sc, prob, intr = fig2b
-    params = params_for_gravity_number(sc.arm, 3.0)
-    lp = LoadedProblem(prob, params, min_steps=60)
+    lp = LoadedProblem(prob, loads_for_gravity_number(sc.arm, 3.0), min_steps=60)
     g0 = intr.gamma + np.array([0.1, -0.05, 0.07])
     ev = lp.evaluate(g0, jac=True)
     h = 1e-4  # central differences: truncation ~1e-8, statics noise ~1e-10 L / h
@@ -75,8 +70,7 @@ def test_loaded_jacobian_matches_finite_differences(fig2b):
 
 def test_loaded_path_ends_at_the_loaded_goal(fig2b):
     sc, prob, intr = fig2b
-    params = params_for_gravity_number(sc.arm, 1.0)
-    lp = LoadedProblem(prob, params)
+    lp = LoadedProblem(prob, loads_for_gravity_number(sc.arm, 1.0))
     goal = solve_loaded(lp, intrinsic=intr)
     path = loaded_path(lp, steps=3, goal=goal)
     assert path.gamma.shape == (4, prob.n)
@@ -90,9 +84,8 @@ def test_loaded_path_ends_at_the_loaded_goal(fig2b):
 def test_cli_solve_under_loads_keeps_the_contract(capsys):
     import json
 
+    from tests.conftest import ROOT
     from twin.cli import main
-
-    from ..conftest import ROOT
 
     code = main(["solve", str(ROOT / "models" / "scenarios" / "default.toml"), "--under-loads",
                  "--json"])
@@ -112,12 +105,11 @@ def test_tapered_arm_plans_under_load_with_exact_jacobian():
     # from the scenario's intrinsic answer gamma_G (its comment) to skip the multi-start solve
     sc = load_scenario("models/scenarios/trunk.toml")
     assert sc.arm.tapered
-    p0 = params_from_scenario(sc)
-    scale = 0.3 / gravity_number(sc.arm, p0)
-    params = dataclasses.replace(p0, gravity=tuple(scale * np.asarray(p0.gravity)))
+    scale = 0.3 / gravity_number(sc.arm, sc.loads)
+    loads = dataclasses.replace(sc.loads, gravity=tuple(scale * np.asarray(sc.loads.gravity)))
     prob = Problem.from_scenario(sc)
     gamma_g = np.array([-1.0, -0.5, 0.0, 0.0, -0.8, -0.3])
-    lp = LoadedProblem(prob, params, min_steps=60)
+    lp = LoadedProblem(prob, loads, min_steps=60)
     # d u_hat / d gamma_j varies along Z on the tapered arm
     du = lp.perturbations[1].u_hat(np.array([0.0, sc.arm.length]))
     assert abs(du[1, 0]) > 2 * abs(du[0, 0])
@@ -136,7 +128,7 @@ def test_tapered_arm_plans_under_load_with_exact_jacobian():
         np.testing.assert_allclose(ev.grad[j], (ep.cost - em.cost) / (2 * h), rtol=1e-5,
                                    atol=1e-6)
         np.testing.assert_allclose(ev.dg[:, j], (ep.g - em.g) / (2 * h), rtol=1e-5, atol=1e-6)
-    res = solve_loaded(LoadedProblem(prob, params), x0=gamma_g)
+    res = solve_loaded(LoadedProblem(prob, loads), x0=gamma_g)
     assert res.reached and res.feasible
     L = sc.arm.length
     assert np.linalg.norm(res.endpoint - _target(sc)) < 1e-3 * L

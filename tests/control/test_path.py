@@ -6,7 +6,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.control.geometry import Cylinder
 from twin.control.path import (
     check_path,
     obstacle_aware_path,
@@ -15,9 +14,10 @@ from twin.control.path import (
     segment_speed,
 )
 from twin.control.problem import Problem
-from twin.control.solve import solve
-from twin.model.sensitivity import closed_form_kinematics
+from twin.control.solver import solve
+from twin.model.kinematics import intrinsic_shape
 from twin.spec.arm import load_arm
+from twin.spec.obstacles import Cylinder
 from twin.spec.scenario import Constraints, EndpointTerm, Objective, SolverSettings
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -35,8 +35,7 @@ def case():
 
 
 def dense_clearance(P, gammas, nZ=1001):
-    r, _, _, _, _ = closed_form_kinematics(P.arm, gammas, np.linspace(0, P.arm.length, nZ),
-                                           jac=False)
+    r = intrinsic_shape(P.arm, gammas, np.linspace(0, P.arm.length, nZ)).r
     return np.min(POST.signed_distance(r)[0], axis=-1) - P.arm.outer_radius
 
 
@@ -79,8 +78,7 @@ def test_segment_speed_bounds_how_fast_the_centerline_moves(case):
     for _ in range(10):
         g0, g1 = rng.uniform(-6, 0, 3), rng.uniform(-6, 0, 3)
         t = np.linspace(0, 1, 401)
-        r, _, _, _, _ = closed_form_kinematics(P.arm, g0 + t[:, None] * (g1 - g0), Z,
-                                               jac=False)
+        r = intrinsic_shape(P.arm, g0 + t[:, None] * (g1 - g0), Z).r
         speed = np.max(np.linalg.norm(np.diff(r, axis=0), axis=-1)) / (t[1] - t[0])
         assert speed <= segment_speed(P, g0, g1)
 

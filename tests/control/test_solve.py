@@ -6,15 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
-from twin.control.geometry import Cylinder, Sphere
+from tests.reference import shape_ivp
 from twin.control.problem import Problem
-from twin.control.solve import solve, starting_points
+from twin.control.solver import solve, starting_points
 from twin.model.kinematics import intrinsic_shape
-from twin.model.lie import hat
 from twin.model.strains import intrinsic_strains
 from twin.spec.arm import load_arm
+from twin.spec.obstacles import Cylinder, Sphere
 from twin.spec.scenario import (
     ConfigurationTerm,
     Constraints,
@@ -125,7 +124,7 @@ def test_direction_and_extension_constraints_hold_at_the_answer():
              direction=tuple(d), direction_tolerance=0.2)
     r = solve(P)
     assert r.feasible
-    assert r.zeta_hat >= 0.8 - 1e-6
+    assert min(r.zeta_hat) >= 0.8 - 1e-6
     assert r.constraints["direction_angle"] <= 0.2 + 1e-6
     s = intrinsic_shape(P.arm, r.gamma, np.array([10.0]))
     assert np.arccos(s.D[-1, :, 2] @ d) <= 0.2 + 1e-6
@@ -170,13 +169,5 @@ def test_fig2d_reaches_its_target_verified_by_solve_ivp():
     Zc = np.linspace(0, 10, 11)
     st = intrinsic_strains(sc.arm, g, Zc)
     assert np.max(np.linalg.norm(st.u_hat, axis=-1)) <= 2.2
-    zeta = float(st.zeta_hat)
-
-    def rhs(Z, y):
-        D = y[3:].reshape(3, 3)
-        u = intrinsic_strains(sc.arm, g, [Z]).u_hat[0]
-        return np.concatenate([zeta * D[:, 2], (zeta * D @ hat(u)).ravel()])
-
-    sol = solve_ivp(rhs, (0, 10), np.concatenate([np.zeros(3), np.eye(3).ravel()]),
-                    method="DOP853", rtol=1e-11, atol=1e-12)
-    assert np.linalg.norm(sol.y[:3, -1] - 10 / 3) < 1e-7
+    r_ivp, _ = shape_ivp(sc.arm, g, np.array([0.0, 10.0]), rtol=1e-11, atol=1e-12)
+    assert np.linalg.norm(r_ivp[-1] - 10 / 3) < 1e-7

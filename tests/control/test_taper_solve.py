@@ -6,16 +6,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 from tests.model.test_taper import table_arm
 from twin.analysis.reach import cloud_zeta_hat, nonphysical_mask, reach_cloud
-from twin.control.geometry import Sphere
 from twin.control.problem import Problem
-from twin.control.solve import contraction_ratio, solve
-from twin.model.kinematics import intrinsic_shape
-from twin.model.sensitivity import magnus_kinematics, shape_jacobian
+from twin.control.solver import solve
+from twin.model.kinematics import intrinsic_shape, shape_jacobian
 from twin.model.strains import intrinsic_strains
 from twin.spec.arm import load_arm
+from twin.spec.obstacles import Sphere
 from twin.spec.scenario import (
     Constraints,
     EndpointTerm,
@@ -49,7 +49,7 @@ def test_tapered_shape_jacobian_matches_finite_differences(trunk):
     # the shape is the forward model's (to the Magnus error)
     ref = intrinsic_shape(arm, g, Z)
     assert np.max(np.abs(sj.shape.r - ref.r)) < 1e-8 * arm.length
-    assert sj.shape.zeta_hat.shape == Z.shape and sj.dzeta.shape == (Z.size, arm.n_gamma)
+    assert sj.shape.zeta_hat.shape == Z.shape and sj.dzeta_hat.shape == (Z.size, arm.n_gamma)
 
     def fr(x):
         return shape_jacobian(arm, x, Z, max_step=h).shape.r
@@ -62,12 +62,18 @@ def test_tapered_shape_jacobian_matches_finite_differences(trunk):
 
     eps = 1e-6
     for num, exact in ((central(fr, g, eps), sj.dr), (central(fd1, g, eps), sj.d_director(1)),
-                       (central(fz, g, eps), sj.dzeta)):
+                       (central(fz, g, eps), sj.dzeta_hat)):
         assert np.max(np.abs(num - exact)) < 1e-6 * np.max(np.abs(exact))
-    # the batched evaluator of the solvers gives the same values and derivatives
-    r, _, dr, dth = magnus_kinematics(arm, g[None], Z, max_step=h)
-    assert np.allclose(r[0], sj.shape.r, atol=1e-13) and np.allclose(dr[0], sj.dr, atol=1e-12)
-    assert np.allclose(dth[0], sj.dtheta, atol=1e-12)
+
+
+def test_the_solvers_evaluate_the_model_s_jacobian(trunk):
+    # the inverse problem reads values and derivatives off the same evaluator, on its grid
+    P = Problem.from_scenario(trunk)
+    g = GAMMA_G + np.array([-0.3, 0.2, -0.4, -0.1, 0.3, -0.2])
+    kin = P.kinematics(g[None], jac=True)
+    sj = shape_jacobian(trunk.arm, g[None], P.plan.Zs, max_step=P.plan.max_step)
+    assert np.array_equal(kin.r, sj.shape.r) and np.array_equal(kin.dr, sj.dr)
+    assert np.array_equal(kin.dtheta, sj.dtheta)
 
 
 def test_table_arm_jacobian_with_z_varying_stretch():
@@ -77,7 +83,7 @@ def test_table_arm_jacobian_with_z_varying_stretch():
     Z = np.array([0.0, 1.5, 3.0, 5.0, 8.5, 10.0])
     sj = shape_jacobian(arm, g, Z, max_step=0.05)
     assert np.ptp(sj.shape.zeta_hat) > 1e-3
-    assert np.ptp(sj.dzeta, axis=0).max() > 1e-4  # d zeta_hat / d gamma_j depends on Z
+    assert np.ptp(sj.dzeta_hat, axis=0).max() > 1e-4  # d zeta_hat / d gamma_j depends on Z
     assert np.max(np.abs(sj.shape.r - intrinsic_shape(arm, g, Z).r)) < 1e-8 * arm.length
     num = central(lambda x: shape_jacobian(arm, x, Z, max_step=0.05).shape.r, g, 1e-6)
     assert np.max(np.abs(num - sj.dr)) < 1e-6 * np.max(np.abs(sj.dr))
@@ -120,9 +126,15 @@ def test_trunk_endpoint_known_answer(trunk):
     # JSON contract (docs/taper.md): zeta_hat is the list on the extension-constraint grid
     d = r.to_dict()
     assert len(d["zeta_hat"]) == len(d["zeta_hat_at"]) == len(r.problem.plan.Zz)
-    assert d["zeta_hat_min"] == min(d["zeta_hat"]) >= r.constraints["zeta_min"]
-    assert np.isclose(d["contraction_ratio"], contraction_ratio(trunk.arm, r.gamma))
-    assert min(d["zeta_hat"]) - 1e-12 <= d["contraction_ratio"] <= max(d["zeta_hat"]) + 1e-12
+    np.testing.assert_allclose(
+        d["zeta_hat"], intrinsic_strains(trunk.arm, r.gamma, d["zeta_hat_at"]).zeta_hat,
+        rtol=1e-14)
+    assert min(d["zeta_hat"]) >= r.constraints["zeta_min"]
+    # L_Gamma / L against adaptive quadrature of zeta_hat(Z)
+    L = trunk.arm.length
+    length = quad(lambda z: intrinsic_strains(trunk.arm, r.gamma, [z]).zeta_hat[0], 0, L,
+                  epsabs=1e-14, epsrel=1e-13)[0]
+    assert abs(d["contraction_ratio"] - length / L) < 1e-12
 
 
 def test_trunk_reach_cloud_tips_are_intrinsic_tips(trunk):
@@ -150,7 +162,7 @@ def test_untapered_arm_keeps_scalar_zeta_contract():
     P = Problem(arm=arm, objective=Objective(terms=(EndpointTerm(target=target),)),
                 constraints=Constraints(gamma_min=(-8.0,) * n, gamma_max=(0.0,) * n, u_max=2.2),
                 settings=SolverSettings(starts=4))
-    assert P.plan.Zz is None and P.plan.dzeta.shape == (n,)
+    assert np.array_equal(P.plan.Zz, [0.0]) and P.plan.dzeta.shape == (n, 1)
     d = solve(P).to_dict()
     assert isinstance(d["zeta_hat"], float) and d["contraction_ratio"] == d["zeta_hat"]
     assert "zeta_hat_at" not in d

@@ -1,4 +1,5 @@
-"""delta_0..3 against the paper's literal formulas in 50-digit arithmetic (physics.md Sec. 3)."""
+"""delta_0..3 against the paper's literal formulas in 50-digit arithmetic (docs/physics.md
+Sec. 3)."""
 
 import mpmath as mp
 import numpy as np

@@ -1,28 +1,15 @@
-"""Intrinsic shape (physics.md Sec. 4) against independent references and analytic shapes."""
+"""Intrinsic shape (docs/physics.md Sec. 4) against independent references and analytic
+shapes."""
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
+from tests.reference import shape_ivp
 from twin.model.kinematics import curvature_torsion, intrinsic_shape
-from twin.model.lie import hat
 from twin.model.strains import NonPhysicalActivation, intrinsic_strains
 from twin.spec.arm import Arm, Ring, Sectors
 
 RNG = np.random.default_rng(7)
-
-
-def reference_shape(arm, gamma, Z):
-    """Eq. 1 integrated by a tight general-purpose ODE solver: the slow obvious reference."""
-
-    def rhs(z, y):
-        st = intrinsic_strains(arm, gamma, [z])
-        D = y[3:].reshape(3, 3)
-        return np.concatenate([st.zeta_hat * D[:, 2], (st.zeta_hat * D @ hat(st.u_hat[0])).ravel()])
-
-    y0 = np.concatenate([np.zeros(3), np.eye(3).ravel()])
-    sol = solve_ivp(rhs, (0, Z[-1]), y0, t_eval=Z, method="DOP853", rtol=1e-13, atol=1e-14)
-    return sol.y[:3].T, sol.y[3:].T.reshape(-1, 3, 3)
 
 
 def random_gamma(arm, n=1, lo=-3.0):
@@ -35,7 +22,7 @@ def test_matches_tight_solve_ivp(arms, name):
     arm = arms[name]
     Z = np.linspace(0, arm.length, 17)
     for gamma in random_gamma(arm, 2):
-        r_ref, D_ref = reference_shape(arm, gamma, Z)
+        r_ref, D_ref = shape_ivp(arm, gamma, Z)
         shape = intrinsic_shape(arm, gamma, Z)
         assert np.max(np.abs(shape.r - r_ref)) <= 1e-9 * arm.length
         assert np.max(np.abs(shape.D - D_ref)) <= 1e-9
@@ -123,7 +110,7 @@ def test_constant_curvature_arc(arms):
     g = np.array([-2.0, 0.0, 0.0])
     Z = np.linspace(0, arm.length, 31)
     s = intrinsic_shape(arm, g, Z)
-    z, kap = float(s.zeta_hat), float(s.u_hat[0, 1])
+    z, kap = float(s.zeta_hat[0]), float(s.u_hat[0, 1])
     assert abs(s.u_hat[0, 0]) < 1e-15 and abs(s.u_hat[0, 2]) < 1e-15
     arc = np.stack([(1 - np.cos(z * kap * Z)) / kap, 0 * Z, np.sin(z * kap * Z) / kap], -1)
     np.testing.assert_allclose(s.r, arc, atol=1e-12 * arm.length)
@@ -134,11 +121,12 @@ def test_helix_radius_and_pitch(arms):
     g = np.array([-1.0, -0.5, -2.0])
     st = intrinsic_strains(arm, g, [0.0])
     k = arm.rings[0].helix_rate
-    w = st.zeta_hat * st.u_hat[0] + np.array([0, 0, k])
+    z = float(st.zeta_hat[0])
+    w = z * st.u_hat[0] + np.array([0, 0, k])
     wn = np.linalg.norm(w)
     axis = w / wn
-    radius = st.zeta_hat * np.linalg.norm(np.cross([0, 0, 1.0], axis)) / wn
-    rise = st.zeta_hat * axis[2]  # advance along the axis per unit Z
+    radius = z * np.linalg.norm(np.cross([0, 0, 1.0], axis)) / wn
+    rise = z * axis[2]  # advance along the axis per unit Z
     period = 2 * np.pi / wn
     Z = np.linspace(0, period, 400, endpoint=False)
     r = intrinsic_shape(arm, g, Z).r
@@ -177,7 +165,7 @@ def test_inextensible_keeps_length(arms):
     a = arms["fig2b"]
     ine = Arm(length=a.length, rings=a.rings, inextensible=True)
     s = intrinsic_shape(ine, np.array([-3.0, -3.0, -3.0]), np.linspace(0, 10, 201))
-    assert s.zeta_hat == 1.0
+    assert np.all(s.zeta_hat == 1.0)
     seg = np.linalg.norm(np.diff(s.r, axis=0), axis=1).sum()
     assert abs(seg - a.length) < 1e-3  # chord sum of a smooth curve: O(h^2) short of L
 

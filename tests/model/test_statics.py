@@ -1,4 +1,4 @@
-"""Tests of the loaded morphoelastic rod statics (physics.md Sec. 8).
+"""Tests of the loaded morphoelastic rod statics (docs/physics.md Sec. 8).
 
 References used here are independent of the solver: closed forms (helix, cantilever, axial bar,
 constant-curvature arcs), scipy ``solve_bvp`` for the planar elastica, scipy ``solve_ivp`` for the
@@ -13,14 +13,13 @@ from scipy.integrate import quad, simpson, solve_bvp, solve_ivp
 from scipy.spatial.transform import Rotation
 
 from twin.model.statics import (
-    Loads,
     Perturbation,
     RodFields,
     StaticsError,
-    gravity_number,
     solve_statics,
     statics_sensitivity,
 )
+from twin.spec.loads import Loads
 
 
 def skew(x):
@@ -32,7 +31,7 @@ def expm_so3(x):
 
 
 def helix(Z, zeta_hat, u_hat):
-    """Closed-form intrinsic shape for constant strains (physics.md Sec. 4)."""
+    """Closed-form intrinsic shape for constant strains (docs/physics.md Sec. 4)."""
     D, r = [], []
     for z in Z:
         x = z * zeta_hat * np.asarray(u_hat, dtype=float)
@@ -59,7 +58,7 @@ def uniform(L=1.0, zeta_hat=1.0, u_hat=(0.0, 0.0, 0.0), K=(1e4, 1.0, 1.0, 0.8), 
 
 def varying(L=10.0):
     """A non-uniform arm: tapered stiffness and weight, quasi-periodic intrinsic strains (the
-    shape of two rings with different fiber pitches, physics.md Sec. 3)."""
+    shape of two rings with different fiber pitches, docs/physics.md Sec. 3)."""
     R0 = 0.4
 
     def radius(Z):
@@ -90,9 +89,13 @@ def varying(L=10.0):
 
 
 def gravity_for(fields, number, direction):
-    """Gravity vector of the given gravity number rho g A L^3 / (E I) along ``direction``."""
+    """Gravity vector along ``direction`` that makes ``w L^3 / (E I)`` equal ``number``, with
+    the mean weight per length and the smaller mean bending stiffness of ``fields``."""
     d = np.asarray(direction, dtype=float)
-    unit = gravity_number(fields, Loads(gravity=d / np.linalg.norm(d)))
+    Z = np.linspace(0.0, fields.length, 65)
+    w = float(np.mean(fields.weight(Z)))
+    K = np.broadcast_to(fields.stiffness(Z), (65, 4))
+    unit = w * fields.length**3 / float(min(np.mean(K[:, 1]), np.mean(K[:, 2])))
     return number / unit * d / np.linalg.norm(d)
 
 
@@ -463,14 +466,16 @@ def test_deep_cantilever_buckles_laterally_at_prandtls_load(factor, modes):
 def test_jacobi_frames_are_lagrangian():
     """The stability count relies on the Jacobi frames spanning Lagrangian planes
     (X^T J X = 0), true only with the canonical momentum p = D^T mu + [m_b]_x xi / 2."""
-    from twin.model.statics import _build_grid, _evaluate, _jacobi_frames
+    from twin.model.statics.grid import build_grid
+    from twin.model.statics.solve import evaluate
+    from twin.model.statics.stability import jacobi_frames
 
     fields = uniform(1.0, u_hat=(1.0, 0.5, 0.3), K=(1e3, 1.0, 1.3, 0.8))
     loads = Loads(gravity=(-20.0, 3.0, 0.0), tip_force=(0.0, 2.0, 1.0))
     res = solve_statics(fields, loads)
     assert np.max(np.abs(res.m)) > 1.0  # strongly pre-stressed
-    ev = _evaluate(_build_grid(fields, loads, res.n_steps, False), 1.0, res.D, res.m)
-    X = _jacobi_frames(ev.T, res.D, res.m)
+    ev = evaluate(build_grid(fields, loads, res.n_steps, False), 1.0, res.D, res.m)
+    X = jacobi_frames(ev.T, res.D, res.m)
     X = X / np.linalg.norm(X, axis=1, keepdims=True)
     J = np.block([[np.zeros((3, 3)), np.eye(3)], [-np.eye(3), np.zeros((3, 3))]])
     # The transfer matrices are symplectic to O(h^3) per interval (measured 1e-5 here).
@@ -554,7 +559,7 @@ def test_warm_start_reuses_a_nearby_solution():
     again = solve_statics(fields, loads, warm_start=cold)
     assert again.iterations == 0
     np.testing.assert_array_equal(again.r, cold.r)
-    nearby = Loads(gravity=1.02 * loads.gravity)
+    nearby = Loads(gravity=tuple(1.02 * np.asarray(loads.gravity)))
     warm = solve_statics(fields, nearby, warm_start=cold)
     ref = solve_statics(fields, nearby)
     assert warm.iterations < ref.iterations

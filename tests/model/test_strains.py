@@ -1,11 +1,12 @@
-"""Strains (physics.md Sec. 3): the section integrals and the reduction to paper Eqs. 3-6."""
+"""Strains (docs/physics.md Sec. 3): the section integrals and the reduction to paper Eqs. 3-6."""
 
 import numpy as np
 import pytest
 
 from twin.model.activation import amplitude_phase, fourier_coefficients, sector_fourier_matrix
 from twin.model.deltas import deltas
-from twin.model.strains import intrinsic_strains, section
+from twin.model.section import section
+from twin.model.strains import intrinsic_strains
 from twin.spec.arm import Arm, Ring, Sectors
 
 RNG = np.random.default_rng(3)
@@ -34,7 +35,8 @@ def test_uniform_arm_reduces_to_paper_equations(arms, name):
     for g in RNG.uniform(-3, 0, size=(3, arm.n_gamma)):  # [-8, 0] can give zeta_hat <= 0
         st = intrinsic_strains(arm, g, Z)
         zeta, u = paper_strains(arm, g, Z)
-        assert abs(st.zeta_hat - zeta) < 1e-14
+        assert st.zeta_hat.shape == Z.shape  # constant along a uniform arm, given at every Z
+        assert np.max(np.abs(st.zeta_hat - zeta)) < 1e-14
         np.testing.assert_allclose(st.u_hat, u, rtol=0, atol=1e-13)
 
 
@@ -84,4 +86,4 @@ def test_strains_are_affine(arms):
     s1, s2 = intrinsic_strains(arm, g1, Z), intrinsic_strains(arm, g2, Z)
     s12 = intrinsic_strains(arm, 0.3 * g1 + 0.7 * g2, Z)
     np.testing.assert_allclose(s12.u_hat, 0.3 * s1.u_hat + 0.7 * s2.u_hat, atol=1e-14)
-    assert s12.zeta_hat == pytest.approx(0.3 * s1.zeta_hat + 0.7 * s2.zeta_hat, abs=1e-15)
+    np.testing.assert_allclose(s12.zeta_hat, 0.3 * s1.zeta_hat + 0.7 * s2.zeta_hat, atol=1e-15)

@@ -1,27 +1,32 @@
-"""Tapered arms (physics.md Sec. 5): the radial-integral deltas against the printed closed forms
-in 60-digit arithmetic, their limits, the Z-varying strains and the sixth-order shape integrator."""
+"""Tapered arms (docs/physics.md Sec. 5): the radial-integral deltas against the printed closed
+forms in 60-digit arithmetic, their limits, the Z-varying strains and the sixth-order shape
+integrator."""
+
+import dataclasses
 
 import mpmath as mp
 import numpy as np
 import pytest
-from scipy.integrate import quad, solve_ivp
+from scipy.integrate import quad
 
-from twin.model.deltas import deltas
+from tests.reference import shape_ivp
+from twin.model.activation import fourier_coefficients
+from twin.model.deltas import deltas, tapered_deltas
 from twin.model.kinematics import curvature_torsion, intrinsic_shape
-from twin.model.lie import hat
+from twin.model.section import section
 from twin.model.strains import (
     NonPhysicalActivation,
-    StrainMap,
+    fiber_phase,
     intrinsic_strains,
-    strain_map,
+    strain_field,
+    u_hat,
     zeta_hat,
 )
-from twin.model.taper import TaperedArmError, TaperMap, fiber_phase, local_section, tapered_deltas
 from twin.spec.arm import Arm, RadiusProfile, Ring
 
 
 def literal(R1, R2, ca, cp, beta, nu):
-    """physics.md Sec. 5 closed forms, as printed, in mpmath."""
+    """docs/physics.md Sec. 5 closed forms, as printed, in mpmath."""
     R1, R2, ca, cp, beta, nu = (mp.mpf(v) for v in (R1, R2, ca, cp, beta, nu))
     s = mp.sin(beta)
     C2 = -1 + nu + (1 + nu) * mp.cos(2 * beta)
@@ -140,11 +145,30 @@ def table_arm():
 GAMMA = np.array([-1.0, -0.5, -2.0, -0.3, -1.0, -0.2])
 
 
-def test_untapered_arm_keeps_the_constant_section_path():
+def test_uniform_arm_takes_the_constant_section_fast_path():
     arm = linear_arm(eps=0.0)
-    assert not arm.tapered and isinstance(strain_map(arm), StrainMap)
-    assert isinstance(strain_map(linear_arm()), TaperMap)
+    assert not arm.tapered and strain_field(arm).uniform
+    assert not strain_field(linear_arm()).uniform
     assert linear_arm(eps=0.0, beta=0.1).tapered  # beta~ needs the Sec. 5 model
+
+
+@pytest.mark.parametrize("name", ["fig2b", "fig2c", "fig3c"])
+def test_fast_path_equals_the_general_factors(arms, name):
+    """The constant-section fast path against the general (Sec. 5) path on the same uniform arm
+    (cp = 0, beta~ = 0): quadrature deltas, local sections and the phase integral per Z."""
+    arm = arms[name]
+    fast = strain_field(arm)
+    general = dataclasses.replace(fast, uniform=False, single_rate=False)
+    Z = np.linspace(0, arm.length, 9)
+    p_fast, p_gen = fast.factors(Z), general.factors(Z)
+    for a, b in ((p_fast.c_zeta, p_gen.c_zeta), (p_fast.c_bend, p_gen.c_bend),
+                 (p_fast.c_twist, p_gen.c_twist), (p_fast.theta, p_gen.theta),
+                 (p_fast.theta_rate, p_gen.theta_rate)):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
+    coef = np.random.default_rng(3).uniform(-2, 2, (4, len(arm.rings), 3))
+    np.testing.assert_allclose(zeta_hat(fast, coef, Z), zeta_hat(general, coef, Z), rtol=1e-13)
+    np.testing.assert_allclose(u_hat(fast, coef, Z), u_hat(general, coef, Z), rtol=1e-12,
+                               atol=1e-14)
 
 
 def test_vanishing_taper_equals_untapered_model():
@@ -169,12 +193,10 @@ def test_strains_vary_along_a_tapered_arm():
     assert st.zeta_hat.shape == (2, 21) and st.u_hat.shape == (2, 21, 3)
     assert np.ptp(st.zeta_hat[0]) > 1e-3  # zeta_hat(Z) is not constant
     # the section and the phase follow the local radii
-    sec = local_section(arm, [0.0, 10.0])
+    sec = section(arm, [0.0, 10.0])
     np.testing.assert_allclose(sec.K[:, 1], np.pi * np.array([0.4, 0.2]) ** 4 / 4, rtol=1e-14)
-    with pytest.raises(TaperedArmError, match="tapered"):
-        zeta_hat(strain_map(arm), np.zeros((2, 3)))
-    with pytest.raises(TaperedArmError, match="needs a constant section"):
-        strain_map(arm).c_bend  # noqa: B018
+    z = zeta_hat(strain_field(arm), np.zeros((2, 3)), Z)
+    assert z.shape == (21,) and np.all(z == 1.0)  # no activation, no stretch: at every Z
 
 
 def test_fiber_phase_linear_closed_form_and_table_quadrature():
@@ -210,17 +232,9 @@ def test_matches_solve_ivp_on_tapered_helical_arm(make):
     g = 0.5 * GAMMA
     Z = np.linspace(0, 10, 6)
     shape = intrinsic_shape(arm, g, Z)
-
-    def rhs(z, y):
-        st = intrinsic_strains(arm, g, [z])
-        D = y[3:].reshape(3, 3)
-        zh = st.zeta_hat[0]
-        return np.concatenate([zh * D[:, 2], (zh * D @ hat(st.u_hat[0])).ravel()])
-
-    sol = solve_ivp(rhs, (0, 10), np.concatenate([np.zeros(3), np.eye(3).ravel()]),
-                    method="DOP853", rtol=1e-11, atol=1e-12, t_eval=Z)
-    np.testing.assert_allclose(sol.y[:3].T, shape.r, atol=2e-9 * arm.length)
-    np.testing.assert_allclose(sol.y[3:].T.reshape(-1, 3, 3), shape.D, atol=2e-9)
+    r, D = shape_ivp(arm, g, Z, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(r, shape.r, atol=2e-9 * arm.length)
+    np.testing.assert_allclose(D, shape.D, atol=2e-9)
     assert shape.zeta_hat.shape == (6,)
 
 
@@ -233,3 +247,17 @@ def test_curvature_torsion_and_nonphysical_on_tapered_arm():
     assert tau.shape == (5,) and np.all(np.isfinite(tau))
     with pytest.raises(NonPhysicalActivation):
         intrinsic_shape(arm, np.full(6, -40.0), Z)
+
+
+def test_non_physical_stretch_inside_the_arm_is_caught_at_the_tip():
+    """``zeta_hat`` < 0 around Z = 8 but > 0 at Z = L: the shape at the tip integrates through
+    the collapsed stretch, so asking for the tip alone must still raise; the shape at Z = 4
+    (zeta_hat > 0 on all of [0, 4]) is fine."""
+    arm = table_arm()
+    gamma = np.array([2.254, -11.958, 5.073, -5.933, 1.582, -22.504])
+    z = zeta_hat(strain_field(arm), fourier_coefficients(arm, gamma), np.array([8.0, 10.0]))
+    assert z[0] < 0 < z[1]
+    with pytest.raises(NonPhysicalActivation):
+        intrinsic_shape(arm, gamma, Z=[10.0])
+    assert np.all(np.isfinite(intrinsic_shape(arm, gamma, Z=[10.0], check=False).r))
+    assert np.all(np.isfinite(intrinsic_shape(arm, gamma, Z=[4.0]).r))

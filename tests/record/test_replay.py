@@ -11,10 +11,14 @@ import numpy as np
 import pytest
 
 from twin.cli import main
-from twin.record.replay import export_csv, export_png, inspect_run, load_run, replay
+from twin.record.export import export_csv
+from twin.record.inspect import inspect_run
+from twin.record.replay import load_run, replay
 from twin.record.run_log import RunLogger
 from twin.sim import Twin, TwinParams, settle
 from twin.spec.arm import load_arm
+from twin.spec.loads import Loads
+from twin.viz.recording import export_png
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "recordings" / "sample_default.mcap"
@@ -37,7 +41,8 @@ def test_committed_sample_replays_and_verifies(capsys):
 def small_recording(path, *, record_every=4):
     arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
     gamma = np.array([-1.0, -0.5, -2.0])
-    tw = Twin(arm, TwinParams(n_segments=5, density=2e-4, gravity=(0.0, -1.0, 0.0)), gamma)
+    loads = Loads(density=2e-4, gravity=(0.0, -1.0, 0.0))
+    tw = Twin(arm, TwinParams(n_segments=5, loads=loads), gamma)
     with RunLogger(path, tw, record_every=record_every, command="test") as log:
         log.describe(build_gamma=gamma)
         log.settle_results([settle(tw, gamma, on_step=log.on_step)])
@@ -69,7 +74,7 @@ def test_inspect_summarises(capsys):
     assert info["steps"] == 26 and len(info["activations"]) == 1
     assert info["channels"]["/twin/activation"]["messages"] == 27
     assert info["settle"][0]["settled"] is True and info["outcome"]["status"] == "completed"
-    assert info["duration_s"] > 0 and info["segments"] == 40
+    assert info["sim_duration"] == info["duration_s"] > 0 and info["segments"] == 40
     assert main(["inspect", str(SAMPLE)]) == 0
     assert "/twin/scene" in capsys.readouterr().out
 
@@ -85,6 +90,8 @@ def test_export_csv_and_png(tmp_path):
         rows = list(csv.DictReader(f))
     states = run.recording.channels["/twin/centerline"].message_count
     assert len(rows) == states * (tw.n_segments + 1)
+    # log times are integer nanoseconds of the arm's time unit: 1e-9 resolution
+    assert float(rows[-1]["sim_time"]) == pytest.approx(tw.time, abs=1e-9)
     last = np.array([[float(r[k]) for k in "xyz"] for r in rows[-(tw.n_segments + 1):]])
     assert np.array_equal(last, tw.node_positions())
     pngs = export_png(run, tmp_path / "png", render=False)
@@ -116,7 +123,8 @@ def test_truncated_recording_warns_or_fails_in_one_line(tmp_path, capsys):
 def test_truncated_between_chunks_recovers(tmp_path, capsys):
     arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
     gamma = np.array([-1.0, -0.5, -2.0])
-    tw = Twin(arm, TwinParams(n_segments=5, density=2e-4, gravity=(0.0, -1.0, 0.0)), gamma)
+    loads = Loads(density=2e-4, gravity=(0.0, -1.0, 0.0))
+    tw = Twin(arm, TwinParams(n_segments=5, loads=loads), gamma)
     buf = io.BytesIO()
     with RunLogger(buf, tw, record_every=1, chunk_size=2048) as log:  # many small chunks
         log.describe(build_gamma=gamma)

@@ -7,6 +7,7 @@ import warnings
 
 import pytest
 
+from tests.record.mcap_spec_reader import read_mcap
 from twin.record.errors import (
     CorruptRecording,
     NotAnMcapFile,
@@ -14,7 +15,6 @@ from twin.record.errors import (
     RecordingWarning,
     TruncatedRecording,
 )
-from twin.record.mcap_spec_reader import read_mcap
 from twin.record.reader import MAGIC, open_recording
 
 

@@ -8,19 +8,15 @@ import numpy as np
 import pytest
 
 from twin.cli import main
-from twin.control.geometry import Box, Cylinder, HalfSpace, Sphere
 from twin.record import open_recording
+from twin.record.metadata import MODEL_ATTACHMENT, arm_to_dict, params_from_dict, params_to_dict
 from twin.record.replay import load_run, replay
-from twin.record.run_log import (
-    MODEL_ATTACHMENT,
-    RunLogger,
-    arm_to_dict,
-    params_from_dict,
-    params_to_dict,
-)
+from twin.record.run_log import RunLogger
 from twin.record.schemas import validate
 from twin.sim import Twin, TwinParams, play_path, settle, to_mjcf
 from twin.spec.arm import arm_from_dict
+from twin.spec.loads import Loads
+from twin.spec.obstacles import Box, Cylinder, HalfSpace, Sphere
 
 ARMS = Path(__file__).resolve().parents[2] / "models" / "arms"
 
@@ -29,12 +25,12 @@ GAMMA = np.array([-1.0, -0.5, -2.0])
 OBSTACLES = ({"type": "sphere", "center": (0.0, -4.0, 8.0), "radius": 0.5},
              {"type": "cylinder", "center": (30.0, 0.0, 0.0), "axis": (0.0, 0.0, 1.0),
               "radius": 1.0},
-             {"type": "box", "center": (-30.0, 0.0, 0.0), "size": (1.0, 2.0, 3.0)},
+             {"type": "box", "center": (-30.0, 0.0, 0.0), "half_sizes": (0.5, 1.0, 1.5)},
              {"type": "halfspace", "point": (0.0, 0.0, -30.0), "normal": (0.0, 0.0, 1.0)})
 
 
 def small_twin(arms, **kw):
-    params = TwinParams(n_segments=6, density=2e-4, gravity=(0.0, -1.0, 0.0), **kw)
+    params = TwinParams(n_segments=6, loads=Loads(density=2e-4, gravity=(0.0, -1.0, 0.0)), **kw)
     return Twin(arms["fig2b"], params, GAMMA)
 
 
@@ -155,9 +151,14 @@ def test_specs_round_trip_through_metadata(arms):
         assert arm_from_dict(json.loads(json.dumps(arm_to_dict(arm)))) == arm
     obstacles = (Sphere((0, 1, 2), 0.5), Cylinder((0, -1.2, 6), (1, 0, 0), 0.5, None, "c"),
                  Box((1, 1, 1), (0.5, 0.2, 0.1)), HalfSpace((0, 0, -1), (0, 0, 1)))
-    p = TwinParams(n_segments=7, density=2e-4, gravity=(0, -1, 0), tip_force=(0.1, 0, 0),
+    p = TwinParams(n_segments=7, loads=Loads(density=2e-4, gravity=(0, -1, 0),
+                                             tip_force=(0.1, 0, 0)),
                    gamma_range=((-8.0, -8.0, -8.0), (0.0, 0.0, 0.0)), obstacles=obstacles)
     assert params_from_dict(json.loads(json.dumps(params_to_dict(p)))) == p
+    # format 1 (twin 0.1) kept the loads flat in the twin parameters: still readable
+    flat = params_to_dict(p)
+    flat.update(flat.pop("loads"), mass_per_length=None)
+    assert params_from_dict(json.loads(json.dumps(flat))) == p
 
 
 def test_settle_hook_sees_every_step(arms):
@@ -197,9 +198,9 @@ def test_recording_does_not_change_the_run(arms):
 def test_unstable_twin_leaves_a_finished_file_that_says_why(arms, tmp_path):
     from twin.sim import TwinUnstable
 
-    tw = Twin(arms["fig2b"], TwinParams(n_segments=6, density=2e-4, gravity=(0.0, -1.0, 0.0),
-                                        integrator="euler",
-                                        timestep=5.0), GAMMA)
+    tw = Twin(arms["fig2b"], TwinParams(n_segments=6,
+                                        loads=Loads(density=2e-4, gravity=(0.0, -1.0, 0.0)),
+                                        integrator="euler", timestep=5.0), GAMMA)
     path = tmp_path / "unstable.mcap"
     with pytest.raises(TwinUnstable), RunLogger(path, tw, record_every=1) as log:
         log.describe(build_gamma=GAMMA)
@@ -215,7 +216,6 @@ def test_tapered_arm_specs_round_trip_through_the_recording_metadata():
     """Replay rebuilds the arm from the recorded [arm] table: tapers and profiles included."""
     import numpy as np
 
-    from twin.record.run_log import arm_to_dict
     from twin.spec.arm import Arm, RadiusProfile, Ring, arm_from_dict, load_arm
 
     arms = Path(__file__).resolve().parents[2] / "models" / "arms"

@@ -7,8 +7,8 @@ import json
 import pytest
 from mcap.reader import make_reader
 
+from tests.record.mcap_spec_reader import MAGIC, read_mcap
 from twin.record import schemas
-from twin.record.mcap_spec_reader import MAGIC, read_mcap
 from twin.record.writer import available_compressions, encode_json
 
 

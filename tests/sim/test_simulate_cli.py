@@ -3,10 +3,10 @@
 import json
 
 import numpy as np
+import pytest
 
+from tests.conftest import ARMS
 from twin.cli import main
-
-from ..conftest import ARMS
 
 SCENARIO = """
 name = "sag"
@@ -39,8 +39,13 @@ def test_simulate_json(capsys, tmp_path):
     out, err = capsys.readouterr()
     assert code == 0, err
     data = json.loads(out)
-    for key in ("tip_model", "tip_twin", "tip_statics", "contacts", "settled", "time_s"):
+    for key in ("tip_model", "tip_twin", "tip_statics", "contacts", "settled", "time_s",
+                "sim_time"):
         assert key in data, key
+    # time_s is wall time (README); simulated time is sim_time: steps x timestep, in the
+    # arm's time unit
+    assert data["sim_time"] == pytest.approx(data["steps"] * data["timestep"], rel=1e-12)
+    assert 0 < data["time_s"] < 60
     assert data["settled"] and data["source"] == "given"
     assert set(data["contacts"]) >= {"count", "max_penetration", "max_normal_force"}
     assert abs(data["gravity_number"] - 5.0) < 1e-9

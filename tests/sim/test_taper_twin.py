@@ -1,5 +1,6 @@
-"""The MuJoCo twin of a tapered arm (physics.md Sec. 5, docs/taper.md): local radii, masses and
-stiffnesses along the rod, the unloaded intrinsic shape, and convergence to the loaded statics."""
+"""The MuJoCo twin of a tapered arm (docs/physics.md Sec. 5, docs/taper.md): local radii, masses
+and stiffnesses along the rod, the unloaded intrinsic shape, and convergence to the loaded
+statics."""
 
 from pathlib import Path
 
@@ -7,10 +8,11 @@ import numpy as np
 import pytest
 
 from twin.model.kinematics import intrinsic_shape
-from twin.model.taper import local_section
+from twin.model.rod import equilibrium, rod_fields
+from twin.model.section import section
 from twin.sim import Twin, TwinParams, build_spec, rest_configuration, settle
-from twin.sim.reference import rod_fields, statics_reference
 from twin.spec.arm import load_arm
+from twin.spec.loads import Loads
 from twin.spec.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,12 +30,12 @@ def test_rest_configuration_follows_the_local_section(trunk):
     dZ = trunk.length / N
     mid = (np.arange(N) + 0.5) * dZ
     np.testing.assert_allclose(rest.radii, 0.5 * (1 - 0.06 * mid), rtol=1e-14)
-    loc = local_section(trunk, rest.Z)
+    loc = section(trunk, rest.Z)
     cell = rest.zeta_nodes * dZ * np.r_[0.5, np.ones(N - 1), 0.5]
     np.testing.assert_allclose(rest.stiffness, loc.K / cell[:, None], rtol=1e-14)
     np.testing.assert_allclose(rest.area_scale, (1 - 0.06 * mid) ** 2, rtol=1e-14)
     np.testing.assert_allclose(rest.polar_scale, (1 - 0.06 * mid) ** 4, rtol=1e-14)
-    model = build_spec(trunk, TwinParams(n_segments=N, density=2.0), GAMMA).compile()
+    model = build_spec(trunk, TwinParams(n_segments=N, loads=Loads(density=2.0)), GAMMA).compile()
     seg = [model.body(f"seg{k}").id for k in range(N)]
     mass = np.sum(model.body_mass[seg]) + model.body("tip").mass[0]
     # midpoint rule for rho int A(Z) dZ, A(Z) = pi R0(Z)^2 (filled)
@@ -51,7 +53,7 @@ def test_unloaded_tapered_twin_reproduces_intrinsic_shape(trunk):
 
 
 def test_rod_fields_vary_along_the_arm(trunk):
-    f = rod_fields(trunk, GAMMA, TwinParams(density=1.0))
+    f = rod_fields(trunk, GAMMA, Loads(density=1.0))
     Z = np.array([0.0, 5.0, 10.0])
     np.testing.assert_allclose(f.weight(Z), np.pi * (0.5 * (1 - 0.06 * Z)) ** 2)
     np.testing.assert_allclose(f.stiffness(Z)[:, 1], np.pi * (0.5 * (1 - 0.06 * Z)) ** 4 / 4)
@@ -59,11 +61,11 @@ def test_rod_fields_vary_along_the_arm(trunk):
 
 
 def test_tapered_twin_matches_statics_under_gravity(trunk):
-    params = dict(density=1.0, gravity=(-2e-4, 0.0, 0.0))  # gravity number 3.2 at the base
-    ref = statics_reference(trunk, GAMMA, TwinParams(**params), n_steps=200)
+    loads = Loads(density=1.0, gravity=(-2e-4, 0.0, 0.0))  # gravity number 3.2 at the base
+    ref = equilibrium(trunk, GAMMA, loads, n_steps=200)
     errs = []
     for N in (20, 40):
-        res = settle(Twin(trunk, TwinParams(n_segments=N, **params)), GAMMA, tol=1e-8)
+        res = settle(Twin(trunk, TwinParams(n_segments=N, loads=loads)), GAMMA, tol=1e-8)
         assert res.settled
         errs.append(np.linalg.norm(res.tip - ref.r[-1]) / trunk.length)
     assert errs[1] <= 2e-3  # the brief's bound; measured 5.3e-5 L

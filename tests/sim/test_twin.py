@@ -15,21 +15,25 @@ import mujoco
 import numpy as np
 import pytest
 
+from twin.errors import SpecError
 from twin.model.kinematics import intrinsic_shape
-from twin.model.strains import NonPhysicalActivation, section
+from twin.model.rod import equilibrium
+from twin.model.section import section
+from twin.model.strains import NonPhysicalActivation
 from twin.sim import (
     Twin,
     TwinBuildError,
     TwinParams,
     TwinUnstable,
     build_spec,
+    params_for_gravity_number,
     play_path,
     rest_configuration,
     settle,
     settle_batch,
     to_mjcf,
 )
-from twin.sim.reference import params_for_gravity_number, statics_reference
+from twin.spec.loads import Loads
 
 FIG = ["fig2a", "fig2b", "fig2c", "fig2d", "fig3a", "fig3b", "fig3c", "fig3d"]
 GAMMA = {  # curved, twisted and contracted activations of each arm
@@ -67,7 +71,8 @@ def test_cantilever_tip_load(arms):
     EI, L = float(section(arm).K[1]), arm.length
     P = 1e-4 * EI / L**2
     for N in (10, 20):
-        res = settle(Twin(arm, TwinParams(n_segments=N, tip_force=(P, 0, 0))), np.zeros(3),
+        res = settle(Twin(arm, TwinParams(n_segments=N, loads=Loads(tip_force=(P, 0, 0)))),
+                     np.zeros(3),
                      tol=1e-11)
         rel = res.tip[0] / (P * L**3 / (3 * EI)) - 1
         assert res.settled and abs(rel * N**2 - 0.5) < 0.01  # measured 0.49999
@@ -113,7 +118,7 @@ def test_rest_configuration_geometry(arms):
 ])
 def test_gravity_matches_statics(arms, name, G, direction):
     arm, g = arms[name], np.array(GAMMA[name])
-    ref = statics_reference(arm, g, params_for_gravity_number(arm, G, direction), n_steps=200)
+    ref = equilibrium(arm, g, params_for_gravity_number(arm, G, direction).loads, n_steps=200)
     errs = []
     for N in (20, 40):
         tw = Twin(arm, params_for_gravity_number(arm, G, direction, n_segments=N))
@@ -131,7 +136,7 @@ def test_gravity_matches_statics(arms, name, G, direction):
 def test_hinges_representation_is_first_order(arms):
     """Three hinges (Euler angles) couple bend and twist at third order: first-order error."""
     arm, g = arms["fig2c"], np.array(GAMMA["fig2c"])
-    ref = statics_reference(arm, g, params_for_gravity_number(arm, 10.0), n_steps=200)
+    ref = equilibrium(arm, g, params_for_gravity_number(arm, 10.0).loads, n_steps=200)
     err = {}
     for rep in ("hinges", "ball_twist"):
         tw = Twin(arm, params_for_gravity_number(arm, 10.0, n_segments=20, representation=rep))
@@ -146,10 +151,10 @@ def test_tip_moment_matches_statics(arms):
     arm, g = arms["fig2b"], np.array(GAMMA["fig2b"])
     K1 = float(section(arm).K[1])
     p = dict(tip_moment=(0.05 * K1, 0.03 * K1, 0.0))
-    ref = statics_reference(arm, g, TwinParams(**p), n_steps=200)
+    ref = equilibrium(arm, g, Loads(**p), n_steps=200)
     pos, rot = [], []
     for N in (10, 20):
-        res = settle(Twin(arm, TwinParams(n_segments=N, **p)), g, tol=1e-9)
+        res = settle(Twin(arm, TwinParams(n_segments=N, loads=Loads(**p))), g, tol=1e-9)
         pos.append(np.linalg.norm(res.tip - ref.r[-1]) / arm.length)
         rot.append(np.max(np.abs(res.tip_frame - ref.D[-1])))
     assert pos[1] < 1.5e-3 and rot[1] < 4e-3  # measured 8.0e-4, 2.2e-3
@@ -160,10 +165,12 @@ def test_tip_mass_equals_tip_force(arms):
     """A payload weighs like a dead tip force of the same weight."""
     arm = arms["fig2b"]
     g = np.array(GAMMA["fig2b"])
-    base = dict(n_segments=10, gravity=(0, -1.0, 0), density=1e-5)
+    base = dict(gravity=(0, -1.0, 0), density=1e-5)
     m = 2e-3
-    a = settle(Twin(arm, TwinParams(tip_mass=m, **base)), g, tol=1e-10)
-    b = settle(Twin(arm, TwinParams(tip_force=(0, -m, 0), **base)), g, tol=1e-10)
+    a = settle(Twin(arm, TwinParams(n_segments=10, loads=Loads(tip_mass=m, **base))), g,
+               tol=1e-10)
+    b = settle(Twin(arm, TwinParams(n_segments=10, loads=Loads(tip_force=(0, -m, 0), **base))),
+               g, tol=1e-10)
     assert np.linalg.norm(a.tip - b.tip) < 1e-7 * arm.length
 
 
@@ -352,7 +359,7 @@ def test_obstacle_at_the_base_is_rejected(arms):
 @pytest.mark.parametrize("kw,field", [
     ({"n_segments": 1}, "n_segments"),
     ({"timestep": -1.0}, "timestep"),
-    ({"gravity": (0, 1)}, "gravity"),
+    ({"loads": {"gravity": (0, 0, 1)}}, "loads"),
     ({"gamma_range": (0.0, -8.0)}, "gamma_range"),
     ({"integrator": "implicit"}, "integrator"),
     ({"obstacles": ({"type": "torus"},)}, "torus"),
@@ -364,10 +371,9 @@ def test_bad_parameters_name_the_field(kw, field):
 
 
 def test_params_from_scenario():
+    from tests.conftest import ROOT
     from twin.sim import params_from_scenario
     from twin.spec.scenario import load_scenario
-
-    from ..conftest import ROOT
 
     sc = load_scenario(ROOT / "models" / "scenarios" / "fig3a_obstacle.toml")
     p = params_from_scenario(sc, n_segments=6)
@@ -378,8 +384,8 @@ def test_params_from_scenario():
 
 
 def test_gravity_without_density_is_rejected(arms):
-    with pytest.raises(TwinBuildError, match="density"):
-        build_spec(arms["fig2b"], TwinParams(n_segments=4, gravity=(0, 0, -9.81)))
+    with pytest.raises(SpecError, match="density"):
+        build_spec(arms["fig2b"], TwinParams(n_segments=4, loads=Loads(gravity=(0, 0, -9.81))))
 
 
 def test_wrong_gamma_shape(arms):

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
+from twin.errors import SpecError
 from twin.spec.arm import load_arm
-from twin.spec.errors import SpecError
 
 GOOD = """
 [arm]

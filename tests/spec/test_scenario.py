@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from twin.control.geometry import Box, Cylinder, HalfSpace, Sphere
-from twin.spec.errors import SpecError
+from twin.errors import SpecError
+from twin.spec.obstacles import Box, Cylinder, HalfSpace, Sphere
 from twin.spec.scenario import (
     ZETA_FLOOR,
     ConfigurationTerm,
@@ -150,11 +150,11 @@ type = "cylinder"
 center = [0.0, 0.0, 0.0]
 axis = [1.0, 0.0, 0.0]
 radius = 0.2
-height = 2.0
+length = 2.0
 [[obstacles]]
 type = "box"
 center = [0.0, 0.0, 0.0]
-size = [1.0, 2.0, 3.0]
+half_sizes = [0.5, 1.0, 1.5]
 quat = [1.0, 0.0, 0.0, 1.0]
 [[obstacles]]
 type = "halfspace"

@@ -1,4 +1,4 @@
-"""Tapered arm specs (physics.md Sec. 5): linear tapers, tabulated profiles, and errors that
+"""Tapered arm specs (docs/physics.md Sec. 5): linear tapers, tabulated profiles, and errors that
 name the field and the Z where the check fails."""
 
 import copy
@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from twin.errors import SpecError
 from twin.spec.arm import Arm, Ring, arm_from_dict, load_arm
-from twin.spec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -1,10 +1,11 @@
 """Reachability clouds: tip positions of many activations, and workspace metrics.
 
 Samples ``gamma`` in the box ``gamma_min <= gamma <= gamma_max`` (the paper's box is
-``-8 <= gamma <= 0``), drops the non-physical ones (``zeta_hat <= 0``, physics.md Sec. 3),
-evaluates the intrinsic shape (physics.md Sec. 4; closed form for one-ring arms, sixth-order
-Magnus for arms with several helix rates) or, with ``loads``, the loaded equilibrium of the
-morphoelastic rod (physics.md Sec. 8, :func:`twin.model.statics.solve_statics`) at ``Z = L``.
+``-8 <= gamma <= 0``), drops the non-physical ones (``zeta_hat <= 0`` anywhere along the arm,
+docs/physics.md Sec. 3), evaluates the intrinsic shape (Sec. 4; closed form for one-ring arms,
+sixth-order Magnus for arms with several helix rates) or, with ``loads``, the loaded
+equilibrium of the morphoelastic rod (Sec. 8, :func:`twin.model.rod.rod_fields` and
+:func:`twin.model.statics.solve_statics`) at ``Z = L``.
 
 Determinism: all samples are drawn up front from ``seed`` and cut into fixed-size chunks; each
 chunk is evaluated by a pure function of its samples, so the cloud is bit-identical whether the
@@ -27,21 +28,21 @@ import numpy as np
 
 from twin.model.activation import fourier_coefficients
 from twin.model.kinematics import intrinsic_shape
-from twin.model.strains import intrinsic_strains, section, strain_map, zeta_hat
-from twin.model.taper import local_section
+from twin.model.rod import rod_fields
+from twin.model.statics import StaticsError, solve_statics
+from twin.model.strains import bound_grid, strain_field, zeta_hat
 from twin.spec.arm import Arm
+from twin.spec.loads import Loads
+from twin.spec.scenario import Constraints
 
 __all__ = [
     "Cloud",
-    "LoadSpec",
     "reach_cloud",
     "sample_activations",
     "nonphysical_mask",
     "workspace_metrics",
     "save_cloud",
     "load_cloud",
-    "plot_cloud",
-    "plot_clouds",
     "process_pool",
     "tune_worker",
     "PAPER_GAMMA_MIN",
@@ -49,33 +50,16 @@ __all__ = [
 ]
 
 #: The paper's activation box (RA-L 2023, Figs. 2-3): -8 <= gamma <= 0.
-PAPER_GAMMA_MIN = -8.0
-PAPER_GAMMA_MAX = 0.0
+PAPER_GAMMA_MIN = Constraints.DEFAULT_GAMMA_MIN
+PAPER_GAMMA_MAX = Constraints.DEFAULT_GAMMA_MAX
 DEFAULT_CHUNK = 1 << 16  # samples per chunk (intrinsic shape)
 DEFAULT_CHUNK_LOADED = 256  # samples per chunk (one statics solve per sample)
-PLOT_MAX_POINTS = 200_000
 
 Progress = Callable[[int, int], None]  # (samples done, samples total)
 
 
-@dataclass(frozen=True)
-class LoadSpec:
-    """Dead loads for loaded clouds (world frame; see physics.md Sec. 8)."""
-
-    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    density: float = 1.0  # mass per unit reference volume: weight = density * section area
-    tip_mass: float = 0.0
-    tip_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    tip_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    n_steps: int = 100  # RKMK4 intervals of the statics solver
-    load_steps: int = 1
-
-    @classmethod
-    def from_scenario(cls, loads, **kw) -> LoadSpec:
-        """From :class:`twin.spec.scenario.Loads` (``scenario.loads``)."""
-        return cls(gravity=tuple(loads.gravity), density=float(loads.density),
-                   tip_mass=float(loads.tip_mass), tip_force=tuple(loads.tip_force),
-                   tip_moment=tuple(loads.tip_moment), **kw)
+#: RKMK4 intervals of the statics solver for loaded clouds (tip error ~1e-8 L on Fig. 2).
+LOADED_STATICS_STEPS = 100
 
 
 @dataclass(frozen=True)
@@ -189,26 +173,17 @@ def sample_activations(
     return gamma_min + (gamma_max - gamma_min) * u
 
 
-#: Uniform Z samples (plus the profile nodes) on which a tapered arm's zeta_hat(Z) is checked.
-TAPER_ZETA_SAMPLES = 65
-
-
-def _zeta_grid(arm: Arm) -> np.ndarray:
-    return np.union1d(np.linspace(0.0, arm.length, TAPER_ZETA_SAMPLES), np.asarray(arm.knots))
-
-
 def cloud_zeta_hat(arm: Arm, gamma: np.ndarray) -> np.ndarray:
-    """``zeta_hat (n,)`` of activations ``gamma (n, n_gamma)``; for a tapered arm, whose
-    ``zeta_hat(Z)`` varies along the arm, its minimum over :data:`TAPER_ZETA_SAMPLES` uniform
-    ``Z`` and the profile nodes (the value that decides physicality, docs/taper.md)."""
+    """``zeta_hat (n,)`` of activations ``gamma (n, n_gamma)``: its minimum along the arm (on
+    :func:`twin.model.strains.bound_grid`; the value itself on a uniform arm), the value that
+    decides physicality (docs/taper.md)."""
+    field = strain_field(arm)
     coef = fourier_coefficients(arm, np.asarray(gamma, dtype=float))
-    if not arm.tapered:
-        return zeta_hat(strain_map(arm), coef)
-    return np.min(zeta_hat(strain_map(arm), coef, _zeta_grid(arm)), axis=-1)
+    return np.min(zeta_hat(field, coef, bound_grid(field)), axis=-1)
 
 
 def nonphysical_mask(arm: Arm, gamma: np.ndarray) -> np.ndarray:
-    """``True`` where ``zeta_hat <= 0`` (physics.md Sec. 3; anywhere along a tapered arm)."""
+    """``True`` where ``zeta_hat <= 0`` (docs/physics.md Sec. 3; anywhere along a tapered arm)."""
     return ~(cloud_zeta_hat(arm, gamma) > 0)
 
 
@@ -216,7 +191,7 @@ def nonphysical_mask(arm: Arm, gamma: np.ndarray) -> np.ndarray:
 # evaluation (module-level functions: picklable for process pools)
 
 
-def _eval_chunk(arm: Arm, gamma: np.ndarray, loads: LoadSpec | None):
+def _eval_chunk(arm: Arm, gamma: np.ndarray, loads: Loads | None):
     """Evaluate one chunk. Returns ``(keep mask, tip, tip_direction, zeta_hat, n_rejected)``."""
     z = cloud_zeta_hat(arm, gamma)
     ok = z > 0
@@ -225,8 +200,8 @@ def _eval_chunk(arm: Arm, gamma: np.ndarray, loads: LoadSpec | None):
         tip = np.empty((g.shape[0], 3))
         dirs = np.empty((g.shape[0], 3))
         if g.shape[0]:
-            # a tapered arm's zeta_hat(Z) was checked on the grid of cloud_zeta_hat
-            shape = intrinsic_shape(arm, g, np.array([arm.length]), check=not arm.tapered)
+            # zeta_hat(Z) was checked along the arm by cloud_zeta_hat
+            shape = intrinsic_shape(arm, g, np.array([arm.length]), check=False)
             tip = shape.r[:, -1, :]
             dirs = shape.D[:, -1, :, 2]
         keep = ok
@@ -238,40 +213,15 @@ def _eval_chunk(arm: Arm, gamma: np.ndarray, loads: LoadSpec | None):
     return keep, tip, dirs, z[keep], int((~ok).sum())
 
 
-def _loaded_tips(arm: Arm, gamma: np.ndarray, spec: LoadSpec):
-    from twin.model.statics import Loads, RodFields, StaticsError, solve_statics
-
-    sec = section(arm)
-    K = sec.K
-    mu = spec.density * sec.area
-    loads = Loads(gravity=spec.gravity, tip_mass=spec.tip_mass, tip_force=spec.tip_force,
-                  tip_moment=spec.tip_moment)
+def _loaded_tips(arm: Arm, gamma: np.ndarray, loads: Loads):
     n = gamma.shape[0]
     tip = np.full((n, 3), np.nan)
     dirs = np.full((n, 3), np.nan)
     conv = np.zeros(n, dtype=bool)
     for i, g in enumerate(gamma):
-        if arm.tapered:  # zeta_hat(Z), K(Z) and the weight rho A(Z) vary along the arm
-            fields = RodFields(
-                length=arm.length,
-                zeta_hat=lambda Z, g=g: intrinsic_strains(arm, g, np.asarray(Z),
-                                                          check=False).zeta_hat,
-                u_hat=lambda Z, g=g: intrinsic_strains(arm, g, np.asarray(Z), check=False).u_hat,
-                stiffness=lambda Z: local_section(arm, Z).K,
-                weight=lambda Z: spec.density * local_section(arm, Z).area,
-            )
-        else:
-            zh = float(intrinsic_strains(arm, g, [0.0]).zeta_hat)
-            fields = RodFields(
-                length=arm.length,
-                zeta_hat=lambda Z, zh=zh: np.full(np.shape(Z), zh),
-                u_hat=lambda Z, g=g: intrinsic_strains(arm, g, np.asarray(Z)).u_hat,
-                stiffness=lambda Z: np.broadcast_to(K, (len(Z), 4)),
-                weight=lambda Z: np.full(np.shape(Z), mu),
-            )
         try:
-            res = solve_statics(fields, loads, inextensible=arm.inextensible,
-                                n_steps=spec.n_steps, load_steps=spec.load_steps)
+            res = solve_statics(rod_fields(arm, g, loads, check=False), loads,
+                                inextensible=arm.inextensible, n_steps=LOADED_STATICS_STEPS)
         except StaticsError:
             continue
         tip[i] = res.r[-1]
@@ -284,7 +234,7 @@ def reach_cloud(
     arm: Arm, n: int, *, gamma_min: float = PAPER_GAMMA_MIN,
     gamma_max: float = PAPER_GAMMA_MAX, method: str = "sobol", seed: int = 0,
     chunk: int | None = None, executor: Executor | None = None,
-    progress: Progress | None = None, loads: LoadSpec | None = None,
+    progress: Progress | None = None, loads: Loads | None = None,
     gamma: np.ndarray | None = None,
 ) -> Cloud:
     """Reachability cloud of ``n`` sampled activations (see the module docstring).
@@ -295,8 +245,8 @@ def reach_cloud(
             fixed when comparing runs; the number of workers never changes the result.
         executor: any ``concurrent.futures.Executor``; ``None`` evaluates in this process.
         progress: called as ``progress(done, total)`` after each chunk, in chunk order.
-        loads: evaluate the loaded equilibrium (one statics solve per sample) instead of the
-            intrinsic shape.
+        loads: evaluate the loaded equilibrium under these loads (one statics solve per
+            sample) instead of the intrinsic shape.
         gamma: evaluate these activations ``(n, n_gamma)`` instead of sampling.
     """
     t0 = time.perf_counter()
@@ -423,83 +373,3 @@ def load_cloud(path: str | Path) -> Cloud:
             seed=int(f["seed"]), gamma_min=float(f["gamma_min"]),
             gamma_max=float(f["gamma_max"]), failed=int(f["failed"]), loaded=bool(f["loaded"]),
         )
-
-
-def _subsample(n: int, max_points: int) -> np.ndarray:
-    if n <= max_points:
-        return np.arange(n)
-    return np.sort(np.random.default_rng(0).choice(n, max_points, replace=False))
-
-
-_PROJ = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
-
-
-def _style_projections(axes, L: float) -> None:
-    """Labels, equal aspect and the +-L box on the three projection axes."""
-    for ax, (a, b, _, _) in zip(axes, _PROJ, strict=True):
-        ax.set_xlabel(a)
-        ax.set_ylabel(b)
-        ax.set_aspect("equal")
-        ax.set_xlim(-L, L)
-        ax.set_ylim(-L, L)
-        ax.set_title(f"{a}{b} projection")
-
-
-def plot_cloud(cloud: Cloud, path: str | Path, *, color_by: str = "zeta_hat",
-               max_points: int = PLOT_MAX_POINTS) -> Path:
-    """Three projections (xy, xz, yz) of the tips, coloured by ``zeta_hat`` or ``gamma_<j>``."""
-    from twin.viz import pyplot
-
-    plt = pyplot()
-
-    sel = _subsample(cloud.count, max_points)
-    if color_by == "zeta_hat":
-        c, label = cloud.zeta_hat[sel], "zeta_hat"
-    elif color_by.startswith("gamma_"):
-        j = int(color_by.split("_", 1)[1])
-        c, label = cloud.gamma[sel, j], color_by
-    else:
-        raise ValueError(f"color_by must be 'zeta_hat' or 'gamma_<j>', got {color_by!r}")
-    tip = cloud.tip[sel]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.4), constrained_layout=True)
-    L = cloud.length
-    sc = None
-    for ax, (_, _, i, j) in zip(axes, _PROJ, strict=True):
-        sc = ax.scatter(tip[:, i], tip[:, j], c=c, s=0.3, lw=0, cmap="viridis", rasterized=True)
-    _style_projections(axes, L)
-    fig.colorbar(sc, ax=axes, label=label, shrink=0.8)
-    shown = f" (showing {len(sel):,})" if len(sel) < cloud.count else ""
-    fig.suptitle(f"arm {cloud.arm}: {cloud.count:,} tips{shown}, {cloud.rejected:,} rejected "
-                 f"(zeta_hat <= 0)" + (", loaded" if cloud.loaded else ""))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
-
-
-def plot_clouds(clouds: list[Cloud], path: str | Path, *, max_points: int = 100_000,
-                title: str | None = None) -> Path:
-    """Overlay several clouds (one colour each) in the three projections."""
-    from twin.viz import pyplot
-
-    plt = pyplot()
-
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), constrained_layout=True)
-    L = max(c.length for c in clouds)
-    per = max(1, max_points // max(1, len(clouds)))
-    for k, cl in enumerate(clouds):
-        tip = cl.tip[_subsample(cl.count, per)]
-        for ax, (_, _, i, j) in zip(axes, _PROJ, strict=True):
-            ax.scatter(tip[:, i], tip[:, j], s=0.3, lw=0, alpha=0.35, color=f"C{k}",
-                       rasterized=True, label=cl.arm if ax is axes[0] else None)
-    _style_projections(axes, L)
-    leg = axes[0].legend(markerscale=20, fontsize=8, loc="lower left")
-    for h in leg.legend_handles:
-        h.set_alpha(1)
-    fig.suptitle(title or "reachability clouds: " + ", ".join(c.arm for c in clouds))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path

@@ -1,4 +1,11 @@
-"""One module per ``twin`` subcommand; see :mod:`twin.cli` for the convention."""
+"""One module per ``twin`` subcommand; see :mod:`twin.cli` for the convention.
+
+Each module's ``register(sub)`` adds its parser; its ``run(args)`` parses nothing more, calls the
+library and formats the answer. The parser imports every command module, so a module imports
+the heavy stages (scipy.optimize, MuJoCo) inside ``run``: ``twin forward`` starts in a fraction
+of a second. Mistakes a user can fix raise :class:`~twin.errors.UsageError` (or another
+:class:`~twin.errors.TwinError`).
+"""
 
 from __future__ import annotations
 
@@ -7,21 +14,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from twin.model.strains import NonPhysicalActivation
-from twin.model.taper import TaperedArmError
-from twin.record.errors import RecordingError
-from twin.spec.errors import SpecError
-
-#: Errors a user can fix from the command line: reported as one line, exit code 2.
-UserError = (
-    SpecError, NonPhysicalActivation, RecordingError, TaperedArmError, ValueError,
-    FileNotFoundError,
-)
+from twin.errors import UsageError
+from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY, RECORD_DIR_ENV
+from twin.spec.scenario import METHODS
 
 
 @dataclass
 class CommandResult:
-    data: dict[str, Any]  # the --json object
+    data: Any  # the --json object (a list for compare-arms)
     text: str = ""  # what a person reads
     exit_code: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
@@ -41,5 +41,76 @@ def parse_floats(text: str) -> list[float]:
     return values
 
 
-def add_json_flag(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+#: The positional input of each kind of command, with its help.
+INPUTS = {
+    "scenario": "scenario spec (TOML)",
+    "arm": "arm spec (TOML with an [arm] table)",
+    "recording": "MCAP file written by twin simulate / twin validate",
+}
+
+
+def command_parser(sub, name: str, run, *, help: str, description: str | None = None,
+                   input: str | None = None) -> argparse.ArgumentParser:
+    """The subcommand's parser: its positional ``input`` (a key of :data:`INPUTS`), ``--json``
+    and ``run``; the command adds its own options."""
+    p = sub.add_parser(name, help=help, description=description)
+    if input is not None:
+        p.add_argument(input, help=INPUTS[input])
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=run)
+    return p
+
+
+#: Options several commands share: one spelling, one type, one help text.
+OPTIONS: dict[str, dict[str, Any]] = {
+    "--gamma": dict(type=parse_floats, metavar="G,G,...", help="sector activations, "
+                    "comma-separated, rings innermost first (write --gamma=-1,-0.5,-2)"),
+    "--segments": dict(type=int, default=None, metavar="N",
+                       help="twin segments (default: the scenario's [twin] segments)"),
+    "--steps": dict(type=int, default=None, metavar="K", help="path intervals: waypoints - 1 "
+                    "(default: the scenario's [path] steps)"),
+    "--method": dict(choices=METHODS, default=None,
+                     help="solver for the goal (default: the scenario's [solver] method)"),
+    "--plot": dict(metavar="OUT.png", default=None),
+    "--quiet": dict(action="store_true", help="no progress lines on stderr"),
+}
+
+
+def add_option(p: argparse.ArgumentParser, name: str, *, more_help: str = "", **override) -> None:
+    """Add the shared option ``name`` of :data:`OPTIONS`; ``more_help`` is appended to its help
+    text and ``override`` replaces its settings (e.g. ``required=True``, a command's own
+    ``help`` for ``--plot``)."""
+    kw = {**OPTIONS[name], **override}
+    if more_help:
+        kw["help"] = kw["help"] + more_help
+    p.add_argument(name, **kw)
+
+
+def at_least(value: int | None, option: str, minimum: int) -> None:
+    """A :class:`~twin.errors.UsageError` unless ``value`` is ``None`` or ``>= minimum``."""
+    if value is not None and value < minimum:
+        raise UsageError(f"{option}: got {value}, expected >= {minimum}")
+
+
+def add_record_flags(p: argparse.ArgumentParser) -> None:
+    """``--record PATH`` / ``--no-record`` / ``--record-every K``: how ``simulate`` and
+    ``validate`` record their run (:class:`twin.loop.RecordOptions`)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--record", metavar="PATH.mcap", default=None,
+                   help="write the run to this MCAP file (default: a timestamped file "
+                        f"<command>_<scenario>_<time>.mcap in ${RECORD_DIR_ENV} or "
+                        f"{DEFAULT_DIRECTORY}/)")
+    g.add_argument("--no-record", action="store_true", help="do not record the run")
+    p.add_argument("--record-every", type=int, default=DEFAULT_RECORD_EVERY, metavar="K",
+                   help="full state and scene every K steps (the inputs are logged every "
+                        f"step; default {DEFAULT_RECORD_EVERY})")
+
+
+def record_options(args: argparse.Namespace):
+    """The :class:`twin.loop.RecordOptions` of the recording flags (None: ``--no-record``)."""
+    from twin.loop.recording import RecordOptions
+
+    if args.no_record:
+        return None
+    at_least(args.record_every, "--record-every", 1)
+    return RecordOptions(path=args.record, every=args.record_every)

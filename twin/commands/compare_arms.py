@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from twin.analysis.reach import plot_clouds, save_cloud, workspace_metrics
-from twin.commands import CommandResult, add_json_flag
+from twin.commands import CommandResult, command_parser
 from twin.commands.reach import add_box_options, compute_cloud
+from twin.errors import UsageError
 from twin.spec.arm import load_arm
 
 _COLUMNS = (("arm", "arm", "s"), ("count", "tips", ",d"), ("rejected", "rejected", ",d"),
@@ -18,8 +18,8 @@ _COLUMNS = (("arm", "arm", "s"), ("count", "tips", ",d"), ("rejected", "rejected
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "compare-arms",
+    p = command_parser(
+        sub, "compare-arms", run,
         help="reachability metrics of several arms side by side, and an overlay figure",
         description="Compute the reachability cloud of each arm over the same activation box "
         "(same sampler and seed) and tabulate the workspace metrics; writes "
@@ -28,8 +28,6 @@ def register(sub) -> None:
     p.add_argument("arms", nargs="+", metavar="ARM.toml", help="arm specs")
     add_box_options(p, 200_000)
     p.add_argument("--name", default="compare_arms", help="file stem of the figure")
-    add_json_flag(p)
-    p.set_defaults(run=run)
 
 
 def format_table(rows: list[dict]) -> str:
@@ -44,10 +42,13 @@ def format_table(rows: list[dict]) -> str:
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    from twin.analysis.reach import save_cloud, workspace_metrics
+    from twin.viz.reach import plot_clouds
+
     arms = [load_arm(a) for a in args.arms]
     names = [a.name for a in arms]
     if len(set(names)) != len(names):
-        raise ValueError(f"arm names must be distinct, got {names}")
+        raise UsageError(f"arm names must be distinct, got {names}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, clouds = [], []

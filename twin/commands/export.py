@@ -12,28 +12,27 @@ import argparse
 import sys
 import warnings
 
-from twin.commands import CommandResult, add_json_flag
+from twin.commands import CommandResult, command_parser
 from twin.commands.replay import open_run, user_error, warn_truncated
-from twin.record.errors import RecordingError
+from twin.errors import RecordingError, UsageError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("export", help="export a twin recording: centerlines as CSV, PNG pictures")
-    p.add_argument("recording", help="MCAP file written by twin simulate / twin validate")
+    p = command_parser(sub, "export", run, input="recording",
+                       help="export a twin recording: centerlines as CSV, PNG pictures")
     p.add_argument("--csv", metavar="DIR", help="write CSV files into DIR")
     p.add_argument("--png", metavar="DIR", help="write PNG pictures into DIR")
     p.add_argument("--no-render", action="store_true",
                    help="with --png: matplotlib only, no offscreen MuJoCo render")
-    add_json_flag(p)
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> CommandResult:
     if not args.csv and not args.png:
-        raise ValueError("give --csv DIR and/or --png DIR")
-    from twin.record.replay import export_csv, export_png
+        raise UsageError("give --csv DIR and/or --png DIR")
+    from twin.record.export import export_csv
+    from twin.viz.recording import export_png
 
-    rec = open_run(args.recording, "export")
+    rec = open_run(args.recording)
     files: list[str] = []
     caught: list = []
     try:

@@ -6,30 +6,30 @@ import argparse
 
 import numpy as np
 
-from twin.commands import CommandResult, add_json_flag, parse_floats
-from twin.model.kinematics import curvature_torsion, intrinsic_shape, reference_grid
-from twin.model.strains import intrinsic_strains
+from twin.commands import CommandResult, add_option, at_least, command_parser, parse_floats
+from twin.errors import UsageError
+from twin.model.kinematics import (
+    current_length,
+    curvature_torsion,
+    intrinsic_shape,
+    reference_grid,
+)
 from twin.spec.arm import load_arm
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "forward",
+    p = command_parser(
+        sub, "forward", run, input="arm",
         help="intrinsic centerline and frames of an activation (the active filament model)",
         description="Evaluate the active filament forward model: activation -> intrinsic "
         "stretch and curvature -> centerline and director frames at N+1 uniformly spaced Z.",
     )
-    p.add_argument("arm", help="arm spec (TOML with an [arm] table)")
-    p.add_argument("--gamma", type=parse_floats, required=True,
-                   help="sector activations, comma-separated, rings innermost first "
-                        "(write --gamma=-1,-0.5,-2)")
+    add_option(p, "--gamma", required=True)
     p.add_argument("--points", type=int, default=10, metavar="N",
                    help="number of intervals: N+1 points from Z=0 to L (default 10)")
-    p.add_argument("--plot", metavar="OUT.png", help="draw the arm as a tube, to PNG")
+    add_option(p, "--plot", help="draw the arm as a tube, to PNG")
     p.add_argument("--view", type=parse_floats, default=None, metavar="ELEV,AZIM",
                    help="camera elevation and azimuth in degrees for --plot")
-    add_json_flag(p)
-    p.set_defaults(run=run)
 
 
 def _span(values: np.ndarray) -> str:
@@ -37,28 +37,19 @@ def _span(values: np.ndarray) -> str:
     return f"{lo:.6f}" if hi - lo < 5e-7 else f"{lo:.6f} .. {hi:.6f}"
 
 
-def current_length(arm, gamma) -> float:
-    """``L_Gamma = int_0^L zeta_hat dZ`` (Gauss-Legendre; exact for a constant zeta_hat)."""
-    x, w = np.polynomial.legendre.leggauss(64)
-    Zq = 0.5 * arm.length * (x + 1)
-    zeta = np.broadcast_to(intrinsic_strains(arm, gamma, Zq).zeta_hat, Zq.shape)
-    return float(0.5 * arm.length * np.sum(w * zeta))
-
-
 def run(args: argparse.Namespace) -> CommandResult:
     arm = load_arm(args.arm)
-    if args.points < 1:
-        raise ValueError(f"--points: got {args.points}, expected N >= 1")
+    at_least(args.points, "--points", 1)
     gamma = np.asarray(args.gamma, dtype=float)
     if gamma.shape != (arm.n_gamma,):
-        raise ValueError(
+        raise UsageError(
             f"--gamma: got {gamma.size} values, arm {arm.name!r} has {arm.n_gamma} sectors "
             f"({' + '.join(str(r.sectors.count) for r in arm.rings)}, rings innermost first)"
         )
     Z = reference_grid(arm, args.points)
     shape = intrinsic_shape(arm, gamma, Z)
     kappa, tau = curvature_torsion(arm, gamma, Z)
-    zeta = np.broadcast_to(shape.zeta_hat, Z.shape)  # (nZ,) on tapered arms, else a constant
+    zeta = shape.zeta_hat  # (nZ,): constant along a uniform arm
     length = current_length(arm, gamma)
     data = {
         "arm": arm.name,
@@ -83,7 +74,7 @@ def run(args: argparse.Namespace) -> CommandResult:
 
         view = tuple(args.view) if args.view else DEFAULT_VIEW
         if len(view) != 2:
-            raise ValueError(f"--view: expected ELEV,AZIM, got {args.view}")
+            raise UsageError(f"--view: expected ELEV,AZIM, got {args.view}")
         path = save_arm_figure(args.plot, arm, gamma, view=view)
         data["plot"] = str(path)
         text += f"\nfigure: {path}"

@@ -10,23 +10,20 @@ import argparse
 
 import numpy as np
 
-from twin.commands import CommandResult, add_json_flag
+from twin.commands import CommandResult, command_parser
 from twin.commands.replay import open_run, user_error, warn_truncated
-from twin.record.errors import RecordingError
+from twin.errors import RecordingError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("inspect", help="summarise a twin recording: channels, duration, "
-                       "activations, metrics")
-    p.add_argument("recording", help="MCAP file written by twin simulate / twin validate")
-    add_json_flag(p)
-    p.set_defaults(run=run)
+    command_parser(sub, "inspect", run, input="recording",
+                   help="summarise a twin recording: channels, duration, activations, metrics")
 
 
 def run(args: argparse.Namespace) -> CommandResult:
-    from twin.record.replay import inspect_run
+    from twin.record.inspect import inspect_run
 
-    run_ = open_run(args.recording, "inspect")
+    run_ = open_run(args.recording)
     try:
         info = inspect_run(run_)
     except RecordingError as e:
@@ -38,7 +35,7 @@ def run(args: argparse.Namespace) -> CommandResult:
              f"{'complete' if info['complete'] else 'TRUNCATED'}, outcome {outcome}"
              + (f" ({info['outcome']['reason']})" if "reason" in info["outcome"] else ""),
              f"  {info['message_count']} messages, {info['steps']} steps, duration "
-             f"{info['duration_s'] or 0:.6g} s simulated, state every {info['record_every']} "
+             f"{info['sim_duration'] or 0:.6g} s simulated, state every {info['record_every']} "
              f"steps",
              "  versions: " + ", ".join(f"{k} {v}" for k, v in info["versions"].items())]
     lines.append("  channels:")

@@ -6,39 +6,33 @@ import argparse
 
 import numpy as np
 
-from twin.commands import CommandResult, add_json_flag
-from twin.control.path import obstacle_aware_path, scaling_path
-from twin.control.problem import Problem
-from twin.control.solve import METHODS, solve
+from twin.commands import CommandResult, add_option, at_least, command_parser
 from twin.spec.scenario import load_scenario
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "path",
+    p = command_parser(
+        sub, "path", run, input="scenario",
         help="quasi-static path to the goal: obstacle-aware chain or plain scaling",
         description="Solve the scenario's goal, then build a path of activations from rest "
         "to it: the obstacle-aware chain of sub-problems (default) or plain scaling "
         "Gamma(s) = s Gamma_G. Every pose along the path is certified against the obstacles "
         "(\"clear\"); where plain scaling collides is reported either way.",
     )
-    p.add_argument("scenario", help="scenario spec (TOML)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="sub-problems / waypoint intervals (default: the scenario's [path] steps)")
+    add_option(p, "--steps", help="sub-problems, i.e. waypoint intervals (default: the "
+               "scenario's [path] steps)")
     p.add_argument("--kind", choices=("chain", "scaling"), default="chain",
                    help="chain of obstacle-aware sub-problems (default) or plain scaling")
-    p.add_argument("--method", choices=METHODS, default=None,
-                   help="solver for the goal (default: the scenario's)")
-    p.add_argument("--plot", metavar="OUT.png", help="draw poses at s = 0, 0.25, ..., 1")
-    add_json_flag(p)
-    p.set_defaults(run=run)
+    add_option(p, "--method")
+    add_option(p, "--plot", help="draw poses at s = 0, 0.25, ..., 1")
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    from twin.control import Problem, obstacle_aware_path, scaling_path, solve
+
     scenario = load_scenario(args.scenario)
+    at_least(args.steps, "--steps", 1)
     steps = scenario.path_settings.steps if args.steps is None else args.steps
-    if steps < 1:
-        raise ValueError(f"--steps: got {steps}, expected >= 1")
     problem = Problem.from_scenario(scenario)
     goal = solve(problem, method=args.method)
     if args.kind == "scaling":

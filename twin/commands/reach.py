@@ -6,18 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from twin.analysis.reach import (
-    PAPER_GAMMA_MAX,
-    PAPER_GAMMA_MIN,
-    LoadSpec,
-    plot_cloud,
-    process_pool,
-    reach_cloud,
-    save_cloud,
-    workspace_metrics,
-)
-from twin.commands import CommandResult, add_json_flag
+from twin.commands import CommandResult, add_option, at_least, command_parser
 from twin.spec.arm import load_arm
+from twin.spec.scenario import Constraints
 
 CSV_AUTO_MAX = 200_000  # write the CSV by default only up to this many tips
 
@@ -25,10 +16,11 @@ CSV_AUTO_MAX = 200_000  # write the CSV by default only up to this many tips
 def add_box_options(p: argparse.ArgumentParser, samples: int) -> None:
     p.add_argument("--samples", type=int, default=samples, metavar="N",
                    help=f"number of sampled activations (default {samples})")
-    p.add_argument("--gamma-min", type=float, default=PAPER_GAMMA_MIN, metavar="G",
-                   help="lower activation bound (default: the paper's -8; write --gamma-min=-8)")
-    p.add_argument("--gamma-max", type=float, default=PAPER_GAMMA_MAX, metavar="G",
-                   help="upper activation bound (default 0)")
+    p.add_argument("--gamma-min", type=float, default=Constraints.DEFAULT_GAMMA_MIN,
+                   metavar="G", help="lower activation bound (default: the paper's -8; write "
+                   "--gamma-min=-8)")
+    p.add_argument("--gamma-max", type=float, default=Constraints.DEFAULT_GAMMA_MAX,
+                   metavar="G", help="upper activation bound (default 0)")
     p.add_argument("--method", choices=("sobol", "uniform"), default="sobol",
                    help="scrambled Sobol (default) or i.i.d. uniform sampling")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
@@ -40,19 +32,18 @@ def add_box_options(p: argparse.ArgumentParser, samples: int) -> None:
                    help="voxel edge of the volume estimate (default L/50)")
     p.add_argument("--out", default="reach_out", metavar="DIR",
                    help="output directory (default ./reach_out)")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_option(p, "--quiet")
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "reach",
+    p = command_parser(
+        sub, "reach", run, input="arm",
         help="reachability cloud (tip positions of sampled activations) and workspace metrics",
         description="Sample the activation box, drop non-physical activations (zeta_hat <= 0), "
         "compute the tip of each (intrinsic shape, or the loaded equilibrium with "
         "--under-loads) and report workspace metrics; writes DIR/<arm>_reach.npz, a CSV and "
         "DIR/<arm>_reach.png.",
     )
-    p.add_argument("arm", help="arm spec (TOML with an [arm] table)")
     add_box_options(p, 2_000_000)
     p.add_argument("--under-loads", metavar="SCENARIO",
                    help="scenario TOML whose [loads] (gravity, density, tip_mass, tip_force, "
@@ -62,8 +53,6 @@ def register(sub) -> None:
     p.add_argument("--color-by", default="zeta_hat", metavar="zeta_hat|gamma_J",
                    help="colour of the figure's points (default zeta_hat)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    add_json_flag(p)
-    p.set_defaults(run=run)
 
 
 def stderr_progress(label: str, quiet: bool = False):
@@ -83,11 +72,11 @@ def stderr_progress(label: str, quiet: bool = False):
 
 def compute_cloud(args, arm, loads=None, label="reach"):
     """Shared by ``reach`` and ``compare-arms``: the cloud for the box options in ``args``."""
-    if args.samples < 1:
-        raise ValueError(f"--samples: got {args.samples}, expected >= 1")
+    from twin.analysis.reach import process_pool, reach_cloud
+
+    at_least(args.samples, "--samples", 1)
+    at_least(args.workers, "--workers", 1)
     workers = args.workers if args.workers is not None else (2 if loads is not None else 1)
-    if workers < 1:
-        raise ValueError(f"--workers: got {workers}, expected >= 1")
     kw = dict(gamma_min=args.gamma_min, gamma_max=args.gamma_max, method=args.method,
               seed=args.seed, chunk=args.chunk, loads=loads,
               progress=stderr_progress(f"{label} {arm.name}", args.quiet))
@@ -98,12 +87,11 @@ def compute_cloud(args, arm, loads=None, label="reach"):
 
 
 def run(args: argparse.Namespace) -> CommandResult:
-    arm = load_arm(args.arm)
-    loads = None
-    if args.under_loads:
-        from twin.spec.scenario import load_scenario
+    from twin.analysis.reach import save_cloud, workspace_metrics
+    from twin.spec.scenario import load_scenario
 
-        loads = LoadSpec.from_scenario(load_scenario(args.under_loads).loads)
+    arm = load_arm(args.arm)
+    loads = load_scenario(args.under_loads).loads if args.under_loads else None
     cloud, workers = compute_cloud(args, arm, loads)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -118,6 +106,8 @@ def run(args: argparse.Namespace) -> CommandResult:
             "method": cloud.method, "seed": cloud.seed, "gamma_min": cloud.gamma_min,
             "gamma_max": cloud.gamma_max, "under_loads": args.under_loads, **metrics}
     if not args.no_plot:
+        from twin.viz.reach import plot_cloud
+
         data["plot"] = str(plot_cloud(cloud, out / f"{stem}.png", color_by=args.color_by))
     text = "\n".join([
         f"arm {arm.name}: {cloud.count:,} tips of {cloud.requested:,} samples "

@@ -14,38 +14,33 @@ import argparse
 import sys
 import warnings
 
-from twin.commands import CommandResult, add_json_flag
-from twin.record.errors import RecordingError, RecordingWarning
+from twin.commands import CommandResult, command_parser
+from twin.errors import RecordingError
+from twin.record.errors import RecordingWarning
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "replay",
+    p = command_parser(
+        sub, "replay", run, input="recording",
         help="re-run a recorded twin run from its logged inputs and verify its states",
         description="Rebuild the twin from a recording, re-run it from the logged controls and "
         "compare with the logged states (bitwise under the same versions).",
     )
-    p.add_argument("recording", help="MCAP file written by twin simulate / twin validate")
     p.add_argument("--tolerance", type=float, default=None, metavar="REL",
                    help="relative state tolerance instead of the default (bitwise under the "
                         "recording's versions, 1e-6 otherwise)")
-    add_json_flag(p)
-    p.set_defaults(run=run)
 
 
-def open_run(path: str, command: str):
-    """:func:`twin.record.replay.load_run` for a command: an unreadable file is a
-    ``ValueError`` (one-line error, exit 2). A truncated one loads what it holds; call
-    :func:`warn_truncated` once the command has succeeded (a failure names the cut in its
-    error line instead, see :func:`user_error`)."""
+def open_run(path: str):
+    """:func:`twin.record.replay.load_run` for a command: an unreadable file raises its
+    :class:`~twin.errors.RecordingError` (one-line error, exit 2). A truncated one loads what it
+    holds; call :func:`warn_truncated` once the command has succeeded (a failure names the cut
+    in its error line instead, see :func:`user_error`)."""
     from twin.record.replay import load_run
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RecordingWarning)
-        try:
-            return load_run(path)
-        except RecordingError as e:
-            raise ValueError(str(e)) from None
+        return load_run(path)
 
 
 def warn_truncated(run, command: str) -> None:
@@ -53,19 +48,19 @@ def warn_truncated(run, command: str) -> None:
         print(f"twin {command}: warning: {run.recording.problem}", file=sys.stderr)
 
 
-def user_error(run, error: Exception) -> ValueError:
+def user_error(run, error: Exception) -> RecordingError:
     """A one-line error for a failure on ``run``, naming the truncation if there was one."""
     text = str(error)
     if not run.complete:
         problem = run.recording.problem or "truncated"
         text += f" ({problem.removeprefix(run.path + ': ')})"
-    return ValueError(text)
+    return RecordingError(text)
 
 
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.record.replay import replay
 
-    rec = open_run(args.recording, "replay")
+    rec = open_run(args.recording)
     try:
         res = replay(rec, tolerance=args.tolerance)
     except RecordingError as e:

@@ -6,44 +6,37 @@ import argparse
 
 import numpy as np
 
-from twin.commands import CommandResult, add_json_flag
-from twin.control.solve import METHODS, solve
+from twin.commands import CommandResult, add_option, at_least, command_parser
 from twin.spec.scenario import load_scenario
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "solve",
+    p = command_parser(
+        sub, "solve", run, input="scenario",
         help="inverse problem: the activations that best reach a scenario's goal",
         description="Minimise the scenario's objective (endpoint, configuration, direction "
         "terms) over the sector activations subject to its constraints (bounds, curvature, "
         "extension, direction, obstacles), by multistart SLSQP with analytic Jacobians "
         "(gradient) or the paper's multistart Nelder-Mead (nelder-mead).",
     )
-    p.add_argument("scenario", help="scenario spec (TOML)")
-    p.add_argument("--method", choices=METHODS, default=None,
-                   help="solver (default: the scenario's [solver] method, else gradient)")
+    add_option(p, "--method")
     p.add_argument("--starts", type=int, default=None, help="multistart points (default: "
                    "the scenario's [solver] starts)")
     p.add_argument("--seed", type=int, default=None, help="seed of the starting points")
-    p.add_argument("--plot", metavar="OUT.png", help="draw the solution, target and obstacles")
+    add_option(p, "--plot", help="draw the solution, target and obstacles")
     p.add_argument("--under-loads", action="store_true", help="plan on the loaded statics "
                    "under the scenario's [loads], from the intrinsic answer "
                    "(twin.control.loaded); endpoint is then the loaded tip")
-    add_json_flag(p)
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    from twin.control import solve, solve_loaded
+
     scenario = load_scenario(args.scenario)
-    if args.starts is not None and args.starts < 1:
-        raise ValueError(f"--starts: got {args.starts}, expected >= 1")
-    if args.seed is not None and args.seed < 0:
-        raise ValueError(f"--seed: got {args.seed}, expected >= 0")
+    at_least(args.starts, "--starts", 1)
+    at_least(args.seed, "--seed", 0)
     result = solve(scenario, method=args.method, starts=args.starts, seed=args.seed)
     if args.under_loads:
-        from twin.control.loaded import solve_loaded
-
         result = solve_loaded(scenario, intrinsic=result)
     data = {"scenario": scenario.name, "arm": scenario.arm.name, **result.to_dict()}
     L = scenario.arm.length
@@ -76,8 +69,9 @@ def run(args: argparse.Namespace) -> CommandResult:
 
 
 def _zeta_line(result) -> str:
-    if getattr(result, "zeta_hat_at", None) is None:
-        return f"  zeta_hat = L_Gamma / L = {result.zeta_hat:.6f}"
+    lo, hi = min(result.zeta_hat), max(result.zeta_hat)
+    if len(result.zeta_hat) == 1:  # constant along a uniform arm
+        return f"  zeta_hat = L_Gamma / L = {lo:.6f}"
     # tapered arm: zeta_hat(Z) on the extension-constraint grid (docs/taper.md)
-    return (f"  zeta_hat = {min(result.zeta_hat):.6f} .. {max(result.zeta_hat):.6f} along Z, "
+    return (f"  zeta_hat = {lo:.6f} .. {hi:.6f} along Z, "
             f"L_Gamma / L = {result.contraction_ratio:.6f}")

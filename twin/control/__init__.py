@@ -1,33 +1,32 @@
 """The inverse problem (paper Sec. III): goals -> activations, and quasi-static paths.
 
-    geometry.py     obstacles, exact signed distances, the certified body clearance
-    problem.py      a scenario compiled for the solvers: one evaluation = J, grad J, C, dC
-    objectives.py   Eqs. 7-8 and direction terms, with gradients
+    clearance.py    certified clearance of the body from the spec's obstacles
+    objectives.py   Eqs. 7-8 and direction terms, with gradients; goal errors of any pose
     constraints.py  activation, curvature, extension, direction, obstacle constraints, Jacobians
-    solve.py        multistart SLSQP with analytic Jacobians; multistart Nelder-Mead baseline
+    problem.py      a scenario compiled for the solvers: one evaluation = J, grad J, C, dC
+    solver.py       multistart SLSQP with analytic Jacobians; multistart Nelder-Mead baseline
     path.py         Gamma(s) = s Gamma_G and the obstacle-aware chain of sub-problems
+    loaded.py       the same problem on the loaded statics (load-aware planning)
+    loaded_path.py  quasi-static paths whose every waypoint is planned under load
 
-Names are imported lazily: :mod:`twin.spec.scenario` uses :mod:`twin.control.geometry`, and the
-solver modules use the scenario specs, so importing everything here would be circular.
+Planning sees the model and the specs, never the simulator.
 """
 
-from __future__ import annotations
+from twin.control.clearance import body_clearance, clearance
+from twin.control.loaded import LoadedProblem, LoadedResult, solve_loaded
+from twin.control.loaded_path import LoadedPath, loaded_path
+from twin.control.path import (
+    PathCheck,
+    QuasiStaticPath,
+    check_path,
+    obstacle_aware_path,
+    scaling_path,
+)
+from twin.control.problem import Evaluation, Problem
+from twin.control.solver import Optimum, SolveResult, solve
 
-import importlib
-
-_EXPORTS = {
-    "Box": "geometry", "Cylinder": "geometry", "HalfSpace": "geometry", "Sphere": "geometry",
-    "body_clearance": "geometry", "clearance": "geometry",
-    "Problem": "problem", "Evaluation": "problem",
-    "SolveResult": "solve", "Optimum": "solve", "solve": "solve",
-    "Path": "path", "PathCheck": "path", "obstacle_aware_path": "path",
-    "scaling_path": "path", "check_path": "path",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f"twin.control.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module 'twin.control' has no attribute {name!r}")
+__all__ = [
+    "Evaluation", "LoadedPath", "LoadedProblem", "LoadedResult", "Optimum", "PathCheck",
+    "Problem", "QuasiStaticPath", "SolveResult", "body_clearance", "check_path", "clearance",
+    "loaded_path", "obstacle_aware_path", "scaling_path", "solve", "solve_loaded",
+]

@@ -1,4 +1,4 @@
-"""The constraint set ``C`` (physics.md Sec. 6) as ``g(Gamma) >= 0`` with exact Jacobians.
+"""The constraint set ``C`` (docs/physics.md Sec. 6) as ``g(Gamma) >= 0`` with exact Jacobians.
 
 Activation bounds ``gamma_min <= gamma <= gamma_max`` are passed to the solvers as bounds. The
 rest are blocks of one vector ``g``:
@@ -6,7 +6,7 @@ rest are blocks of one vector ``g``:
     curvature   1 - |u_hat(Z_j)|^2 / U_max^2             at u_max_at uniform Z_j    (linear u)
     zeta_min    zeta_hat - zeta_min                       (ZETA_FLOOR if not given)  (affine)
     zeta_max    zeta_max - zeta_hat
-                (tapered arms: at every Z of the plan's zeta grid, one row per Z)
+                (one row per Z of the plan's zeta grid: Z = 0 alone on a uniform arm)
     direction   d_G . d3(L) - cos(direction_tolerance)
     obstacle i  phi_i(r(Z_j)) - R0 - |zeta_hat| h / 2     at clearance_samples uniform Z_j
 
@@ -15,7 +15,7 @@ The obstacle block is a certificate, not a sample test: the centerline has const
 ``|zeta_hat| h / 2`` of a sample (spacing ``h = L / (samples - 1)``) and
 ``phi(r(Z)) >= phi(r(Z_j)) - |zeta_hat| h / 2``. The block being ``>= 0`` therefore proves
 ``phi(r(Z)) >= R0`` for every ``Z`` in ``[0, L]``: the whole tube of radius ``R0`` clears the
-obstacle (:func:`twin.control.geometry.body_clearance`). Its price is a margin of at most
+obstacle (:func:`twin.control.clearance.body_clearance`). Its price is a margin of at most
 ``|zeta_hat| L / (2 (samples - 1))`` (0.05 for the paper's arms with 101 samples). On a tapered
 arm the speed ``|zeta_hat(Z)|`` varies and the margin uses its maximum over the zeta grid.
 """
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.control.geometry import lipschitz_margin
+from twin.control.clearance import lipschitz_margin
 
 #: A constraint counts as satisfied when ``g >= -FEASIBILITY_TOLERANCE`` (and bounds likewise).
 FEASIBILITY_TOLERANCE = 1e-6
@@ -57,7 +57,7 @@ class CompiledConstraints:
 
 def compile_constraints(constraints, *, arm, du, Zu, zeta_floor, obstacles, tip_index,
                         clearance_index, spacing, n_zeta: int = 1) -> CompiledConstraints:
-    """``n_zeta``: rows of the extension blocks (1, or the zeta grid of a tapered arm)."""
+    """``n_zeta``: rows of the extension blocks (the points of the plan's zeta grid)."""
     sizes = []
     if constraints.u_max is not None:
         sizes.append(("curvature", len(Zu)))
@@ -92,51 +92,33 @@ def constraint_values(cc: CompiledConstraints, kin, *, jac: bool):
     B, n = kin.gamma.shape
     g = np.empty((B, cc.size))
     dg = np.zeros((B, cc.size, n)) if jac else None
-    tapered = kin.zeta.ndim == 2  # zeta (B, nz), dzeta (n, nz)
     for name, sl in cc.blocks:
-        if tapered and name in ("zeta_min", "zeta_max"):
+        if name in ("zeta_min", "zeta_max"):  # one row per Z of the plan's zeta grid
             s = 1.0 if name == "zeta_min" else -1.0
             bound = cc.zeta_min if name == "zeta_min" else cc.zeta_max
-            g[:, sl] = s * (kin.zeta - bound)
+            g[:, sl] = s * (kin.zeta_hat - bound)
             if jac:
-                dg[:, sl] = s * kin.dzeta.T
-            continue
-        if tapered and name.startswith("obstacle"):
-            ob = cc.obstacles[int(name.split()[1])]
-            x = kin.r[:, cc.clearance_index]  # (B, nc, 3)
-            phi, grad = ob.signed_distance(x)
-            j = np.argmax(np.abs(kin.zeta), axis=-1)  # fastest speed along the arm
-            zj = kin.zeta[np.arange(B), j]
-            g[:, sl] = phi - cc.body_radius - lipschitz_margin(zj, cc.spacing)[:, None]
-            if jac:
-                dg[:, sl] = np.einsum("bjc,bjcn->bjn", grad, kin.dr[:, cc.clearance_index])
-                dg[:, sl] -= (np.sign(zj)[:, None] * cc.spacing / 2 * kin.dzeta[:, j].T)[:, None]
-            continue
-        if name == "curvature":
-            u = kin.u  # (B, nu, 3)
+                dg[:, sl] = s * kin.dzeta_hat.T
+        elif name == "curvature":
+            u = kin.u_hat  # (B, nu, 3)
             g[:, sl] = 1 - np.sum(u * u, axis=-1) / cc.u_max**2
             if jac:
                 dg[:, sl] = -2 * np.einsum("bjc,jcn->bjn", u, cc.du) / cc.u_max**2
-        elif name == "zeta_min":
-            g[:, sl] = (kin.zeta - cc.zeta_min)[:, None]
-            if jac:
-                dg[:, sl] = kin.dzeta
-        elif name == "zeta_max":
-            g[:, sl] = (cc.zeta_max - kin.zeta)[:, None]
-            if jac:
-                dg[:, sl] = -kin.dzeta
         elif name == "direction":
             g[:, sl] = (kin.d3[:, cc.tip_index] @ cc.direction - cc.cos_tolerance)[:, None]
             if jac:
                 dg[:, sl] = np.einsum("c,bcn->bn", cc.direction, kin.dd3_at(cc.tip_index))[:, None]
-        else:  # obstacle i
+        else:  # obstacle i: the margin uses the fastest the centerline moves along the arm
             ob = cc.obstacles[int(name.split()[1])]
             x = kin.r[:, cc.clearance_index]  # (B, nc, 3)
             phi, grad = ob.signed_distance(x)
-            g[:, sl] = phi - cc.body_radius - lipschitz_margin(kin.zeta, cc.spacing)[:, None]
+            j = np.argmax(np.abs(kin.zeta_hat), axis=-1)
+            zj = kin.zeta_hat[np.arange(B), j]
+            g[:, sl] = phi - cc.body_radius - lipschitz_margin(zj, cc.spacing)[:, None]
             if jac:
                 dg[:, sl] = np.einsum("bjc,bjcn->bjn", grad, kin.dr[:, cc.clearance_index])
-                dg[:, sl] -= (np.sign(kin.zeta)[:, None] * cc.spacing / 2 * kin.dzeta)[:, None]
+                dg[:, sl] -= (np.sign(zj)[:, None] * cc.spacing / 2
+                              * kin.dzeta_hat[:, j].T)[:, None]
     return g, dg
 
 

@@ -5,8 +5,11 @@
     direction      J = w |d_G - d3(L)|^2 = 2 w (1 - cos angle(d_G, d3(L)))
 
 A complex objective is their weighted sum. With ``dr = dr/dGamma`` and ``dd3 = d d3/dGamma``
-from :mod:`twin.model.sensitivity`, the gradients are ``2 w (r - r_G)^T dr`` and
-``2 w (d3 - d_G)^T dd3``. All functions take a batch ``(B,)`` of kinematics.
+from :func:`twin.model.kinematics.shape_jacobian`, the gradients are ``2 w (r - r_G)^T dr`` and
+``2 w (d3 - d_G)^T dd3``. All functions take a batch ``(B,)`` of kinematics
+(:class:`~twin.control.problem.Kinematics`), whatever produced the pose: the intrinsic model,
+the loaded statics or a settled twin (:func:`pose_kinematics`), so every goal error is measured
+by this one module.
 """
 
 from __future__ import annotations
@@ -78,26 +81,41 @@ def objective_value(terms: tuple[CompiledTerm, ...], kin, *, grad: bool):
     return J, dJ, deviations
 
 
-def objective_residuals(terms: tuple[CompiledTerm, ...], kin):
-    """Residuals ``e (B, q)`` with ``sum e^2 = J`` and their Jacobian ``(B, q, n)``:
+def objective_residuals(terms: tuple[CompiledTerm, ...], kin, *, jac: bool = True):
+    """Residuals ``e (B, q)`` with ``sum e^2 = J`` and (``jac``) their Jacobian ``(B, q, n)``:
     ``sqrt(w w_i) (r(Z_i) - r_G(S_i))`` per point, ``sqrt(w) (d3(L) - d_G)`` per direction."""
     es, des = [], []
+    B = kin.r.shape[0]
     for t in terms:
         if t.kind == "direction":
             i = t.index[0]
             s = np.sqrt(t.weight)
             es.append(s * (kin.d3[:, i, :] - t.target[0]))
-            des.append(s * kin.dd3_at(i))
+            if jac:
+                des.append(s * kin.dd3_at(i))
             continue
         s = np.sqrt(t.weight * t.w)[None, :, None]  # (1, k, 1)
-        B = kin.r.shape[0]
         es.append((s * (kin.r[:, t.index, :] - t.target)).reshape(B, -1))
-        des.append((s[..., None] * kin.dr[:, t.index]).reshape(B, -1, kin.n))
-    return np.concatenate(es, axis=1), np.concatenate(des, axis=1)
+        if jac:
+            des.append((s[..., None] * kin.dr[:, t.index]).reshape(B, -1, kin.n))
+    e = np.concatenate(es, axis=1)
+    return e, (np.concatenate(des, axis=1) if jac else None)
 
 
-def position_terms(terms: tuple[CompiledTerm, ...]) -> list[CompiledTerm]:
-    return [t for t in terms if t.kind != "direction"]
+def term_errors(terms: tuple[CompiledTerm, ...], kin, length: float) -> list[dict]:
+    """Each term's error on the first pose of ``kin``, as a verdict reads it: position terms as
+    the worst point's distance over ``length`` (``"error"``; endpoint: the tip), direction
+    terms as the angle of ``d3(L)`` in radians (``"angle"``)."""
+    out = []
+    for t in terms:
+        if t.kind == "direction":
+            c = float(np.clip(kin.d3[0, t.index[0]] @ t.target[0], -1.0, 1.0))
+            out.append({"type": "direction", "angle": float(np.arccos(c))})
+            continue
+        d = np.linalg.norm(kin.r[0, t.index] - t.target, axis=-1)
+        out.append({"type": t.kind, "error": float(np.max(d)) / length})
+    return out
 
 
-__all__ = ["CompiledTerm", "compile_objective", "objective_residuals", "objective_value"]
+__all__ = ["CompiledTerm", "compile_objective", "objective_residuals", "objective_value",
+           "term_errors"]

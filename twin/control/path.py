@@ -9,7 +9,7 @@
   cannot be certified clear is split by a new sub-problem at its middle.
 
 How "every pose clears" is guaranteed (not just sampled). For one pose, the clearance of the
-whole body is bounded below on a uniform ``Z`` grid (:func:`twin.control.geometry.body_clearance`:
+whole body is bounded below on a uniform ``Z`` grid (:func:`twin.control.clearance.body_clearance`:
 constant centerline speed ``|zeta_hat|`` and 1-Lipschitz signed distances). Along a segment
 ``Gamma(t) = Gamma_a + t (Gamma_b - Gamma_a)``, ``t in [0, 1]``, every centerline point moves at
 a speed bounded by
@@ -19,7 +19,8 @@ a speed bounded by
 (from ``dr(Z) = int_0^Z [D dv + (D domega) x (r(Z) - r(s))] ds`` with ``|r(Z) - r(s)| <= zeta
 (Z - s)``, ``domega = dzeta u + zeta du``; ``zeta``, ``|u|`` are convex along the segment, so
 their maxima are at its ends; ``du = u(Gamma_b - Gamma_a)`` is constant; on a tapered arm every
-factor is replaced by its maximum over ``Z``). So a pose at ``t``
+factor is replaced by its maximum over ``Z``, :func:`twin.model.strains.u_hat_bound`). So a
+pose at ``t``
 has clearance at least ``certified(t_i) - Lambda |t - t_i|`` for any checked pose ``t_i``; the
 checker bisects until each interval is certified, or a sampled pose is found inside an obstacle
 (a witnessed collision), or the refinement budget ends (reported as uncertified).
@@ -32,14 +33,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.control.geometry import body_clearance
+from twin.control.clearance import body_clearance
 from twin.control.problem import Problem
-from twin.control.solve import SolveResult, solve
+from twin.control.solver import SolveResult, solve
 from twin.model.activation import fourier_coefficients
+from twin.model.helix import helix
 from twin.model.kinematics import intrinsic_shape
-from twin.model.sensitivity import closed_form_kinematics
-from twin.model.strains import strain_map
-from twin.spec.scenario import ConfigurationTerm, DirectionTerm, EndpointTerm, Objective
+from twin.model.strains import gamma_constants, strain_field, u_hat_bound
+from twin.spec.scenario import (
+    ConfigurationTerm,
+    DirectionTerm,
+    EndpointTerm,
+    Objective,
+    PathSettings,
+)
 
 #: Uniform Z samples per pose for path checks (margin |zeta_hat| L / 400).
 PATH_Z_SAMPLES = 201
@@ -72,7 +79,7 @@ class PathCheck:
 
 
 @dataclass(frozen=True, eq=False)
-class Path:
+class QuasiStaticPath:
     """Waypoints of a quasi-static path and its clearance certificate."""
 
     s: np.ndarray  # (K+1,) waypoint parameters, 0 ... 1
@@ -113,7 +120,7 @@ def pose_clearance(problem: Problem, gamma: np.ndarray, *, samples: int = PATH_Z
         return inf, inf
     Z = np.linspace(0.0, arm.length, samples)
     if problem.plan.closed:
-        r, _, _, _, zeta = closed_form_kinematics(arm, gamma, Z, jac=False)
+        r, _, zeta, _, _ = helix(gamma_constants(arm), gamma, Z, frames=False)
     else:
         shape = intrinsic_shape(arm, gamma, Z, check=False)
         r, zeta = shape.r, shape.zeta_hat
@@ -122,18 +129,9 @@ def pose_clearance(problem: Problem, gamma: np.ndarray, *, samples: int = PATH_Z
 
 
 def _u_bound(arm, gamma: np.ndarray) -> np.ndarray:
-    """Bound on ``max_Z |u_hat(Z)|`` ``(...)`` for ``gamma (..., n)`` (convex in gamma); for a
-    tapered arm the maximum over 65 uniform ``Z`` of the same bound with the local factors."""
-    smap = strain_map(arm)
-    c = fourier_coefficients(arm, gamma)  # (..., M, 3)
-    if arm.tapered:
-        p = smap.profiles(np.linspace(0.0, arm.length, 65))
-        bend = np.hypot(c[..., 1], c[..., 2]) @ np.abs(p.c_bend)  # (..., nZ)
-        twist = c[..., 0] @ p.c_twist
-        return np.max(np.hypot(bend, twist), axis=-1)
-    bend = np.sum(np.abs(smap.c_bend) * np.hypot(c[..., 1], c[..., 2]), axis=-1)
-    twist = np.sum(smap.c_twist * c[..., 0], axis=-1)
-    return np.hypot(bend, twist)
+    """Bound on ``max_Z |u_hat(Z)|`` ``(...)`` for ``gamma (..., n)`` (convex in gamma)."""
+    field = strain_field(arm)
+    return np.max(u_hat_bound(field, fourier_coefficients(arm, gamma)), axis=-1)
 
 
 def segment_speed(problem: Problem, g0: np.ndarray, g1: np.ndarray) -> np.ndarray:
@@ -142,14 +140,12 @@ def segment_speed(problem: Problem, g0: np.ndarray, g1: np.ndarray) -> np.ndarra
     give ``(...)``."""
     arm = problem.arm
     L = arm.length
-    dz = problem.plan.dzeta
+    dz = problem.plan.dzeta  # (n, nz): on the plan's zeta grid, take the maxima over Z
     g0 = np.asarray(g0, dtype=float)
     g1 = np.asarray(g1, dtype=float)
     delta = g1 - g0
-    dzeta = np.abs(delta @ dz)
-    zmax = np.maximum(np.abs(1.0 + g0 @ dz), np.abs(1.0 + g1 @ dz))
-    if dz.ndim == 2:  # tapered arm: dzeta(Z) on the plan's zeta grid, take the maxima over Z
-        dzeta, zmax = np.max(dzeta, axis=-1), np.max(zmax, axis=-1)
+    dzeta = np.max(np.abs(delta @ dz), axis=-1)
+    zmax = np.max(np.maximum(np.abs(1.0 + g0 @ dz), np.abs(1.0 + g1 @ dz)), axis=-1)
     umax = np.maximum(_u_bound(arm, g0), _u_bound(arm, g1))
     du = _u_bound(arm, delta)
     return dzeta * L + zmax * (dzeta * umax + zmax * du) * L * L / 2
@@ -303,16 +299,17 @@ def _targets_of(problem: Problem, gamma: np.ndarray) -> Objective:
 def obstacle_aware_path(
     problem: Problem,
     *,
-    steps: int | None = None,
+    steps: int = PathSettings.steps,
     gamma_start=None,
     goal: SolveResult | None = None,
-    samples: int | None = None,
-    max_refinements: int | None = None,
+    samples: int = PathSettings.samples,
+    max_refinements: int = PathSettings.max_refinements,
     interpolation: str = "scaling",
-) -> Path:
+) -> QuasiStaticPath:
     """The chain of sub-problems of paper Sec. III-A (module docstring).
 
-    ``steps`` sub-problems at ``s = k / steps`` (default 8); ``gamma_start`` defaults to the
+    ``steps`` sub-problems at ``s = k / steps`` (defaults: ``[path]``,
+    :class:`~twin.spec.scenario.PathSettings`); ``gamma_start`` defaults to the
     rest pose ``0`` (clipped to the bounds); ``goal`` is the goal solve (default:
     :func:`solve` of ``problem``). The sub-goal at ``s`` is where the pose
     ``start + s (Gamma_G - start)`` puts each target (``interpolation="scaling"``: the chain
@@ -322,9 +319,7 @@ def obstacle_aware_path(
     """
     if interpolation not in ("scaling", "linear"):
         raise ValueError(f"interpolation must be 'scaling' or 'linear', got {interpolation!r}")
-    steps = 8 if steps is None else int(steps)
-    samples = 16 if samples is None else int(samples)
-    max_refinements = 4 if max_refinements is None else int(max_refinements)
+    steps, samples, max_refinements = int(steps), int(samples), int(max_refinements)
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     lo, hi = problem.lower, problem.upper
@@ -363,7 +358,7 @@ def obstacle_aware_path(
     d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(g_arr, axis=0), axis=1))])
     s_arr = d / d[-1] if d[-1] > 0 else np.linspace(0.0, 1.0, len(d))
     check = check_path(problem, s_arr, g_arr, samples=samples)
-    return Path(s=s_arr, gamma=g_arr, clear=check.clear, check=check, scaling=scaling,
+    return QuasiStaticPath(s=s_arr, gamma=g_arr, clear=check.clear, check=check, scaling=scaling,
                 goal=goal, waypoints=chosen.results, method="chain" if chosen is forward
                 else "chain (from the goal back)", subgoals=chosen.subgoals,
                 reached=bool(chosen.reached), at_goal=bool(good or chosen is not forward))
@@ -441,5 +436,5 @@ def _chain(problem: Problem, start, end, final: Objective, *, steps, samples, ma
                   cost=float(res.cost) if res is not None else float("inf"))
 
 
-__all__ = ["Path", "PathCheck", "check_path", "obstacle_aware_path", "pose_clearance",
+__all__ = ["PathCheck", "QuasiStaticPath", "check_path", "obstacle_aware_path", "pose_clearance",
            "scaling_path", "segment_speed"]

@@ -2,10 +2,11 @@
 
 Every quantity the objective and the constraints need is read off one shape evaluation on a
 single sorted grid ``Zs`` (the tip ``Z = L``, the configuration points ``Z_i`` and, with
-obstacles, ``clearance_samples`` uniform points). Derivatives come from
-:func:`twin.model.sensitivity.shape_jacobian` (exact for the closed form and for the discrete
-Magnus map); the curvature and extension constraints are affine/quadratic in ``Gamma`` and use
-the constant matrices of :mod:`twin.model.strains` directly.
+obstacles, ``clearance_samples`` uniform points). Values and exact derivatives come from the
+model's evaluators (:mod:`twin.model.helix` for one helix rate, :mod:`twin.model.magnus`
+otherwise, the same code as :func:`twin.model.kinematics.shape_jacobian`); the curvature and
+extension constraints are affine/quadratic in ``Gamma`` and use the strains' derivative fields
+(:func:`twin.model.strains.strain_derivatives`) directly.
 
 Magnus arms (rings with different helix rates) are integrated with one fixed step for the
 whole problem, ``h = 0.15 / rate`` with ``rate = zeta_max * min(u_max, rate bound of the
@@ -15,9 +16,9 @@ jumps) and, for activations that satisfy the curvature bound, accurate to better
 sixth-order error grows gracefully outside it). Reported answers are re-evaluated with the
 forward model's own step.
 
-Tapered arms (docs/taper.md Sec. 7) are Magnus arms whose ``zeta_hat(Z)`` varies: the extension
-constraints hold on a grid ``Zz`` (the curvature points, plus the clearance points with
-obstacles), ``dzeta`` is ``(n, nz)`` and the step bound takes maxima over ``Z``.
+The extension constraints hold on a grid ``Zz`` of ``Z``: ``Z = 0`` alone on a uniform arm
+(``zeta_hat`` is constant), the curvature points plus the clearance points with obstacles on a
+tapered one (docs/taper.md Sec. 7); ``dzeta_hat`` is ``(n, nz)`` either way.
 """
 
 from __future__ import annotations
@@ -41,13 +42,17 @@ from twin.control.objectives import (
     objective_residuals,
     objective_value,
 )
-from twin.model.activation import fourier_matrix
-from twin.model.sensitivity import (
-    closed_form_kinematics,
-    closed_form_single,
-    magnus_kinematics,
+from twin.lie import cross
+from twin.model.activation import fourier_coefficients
+from twin.model.helix import helix
+from twin.model.magnus import STEP_ROTATION, magnus
+from twin.model.strains import (
+    box_rotation_rate_bound,
+    gamma_constants,
+    strain_derivatives,
+    strain_field,
+    unit_coefficients,
 )
-from twin.model.strains import strain_map, u_hat
 from twin.spec.arm import Arm
 from twin.spec.scenario import (
     ZETA_FLOOR,
@@ -65,9 +70,9 @@ class Kinematics:
     gamma: np.ndarray  # (B, n)
     r: np.ndarray  # (B, nZ, 3)
     d3: np.ndarray  # (B, nZ, 3)
-    zeta: np.ndarray  # (B,); tapered arms (B, nz) on the plan's zeta grid ``Zz``
-    u: np.ndarray  # (B, nu, 3) u_hat on the curvature grid
-    dzeta: np.ndarray  # (n,); tapered arms (n, nz)
+    zeta_hat: np.ndarray  # (B, nz) on the plan's zeta grid ``Zz``
+    u_hat: np.ndarray  # (B, nu, 3) on the curvature grid
+    dzeta_hat: np.ndarray  # (n, nz)
     dr: np.ndarray | None = None  # (B, nZ, 3, n)
     dtheta: np.ndarray | None = None  # (B, nZ, 3, n) spatial rotation sensitivities
 
@@ -92,7 +97,7 @@ class Evaluation:
     deviations: tuple[float, ...]  # per objective term (distance, RMS distance, or angle)
     violation: float  # worst violation over bounds and constraints
     endpoint: np.ndarray  # (3,) r(L)
-    zeta_hat: float | np.ndarray  # tapered arms: (nz,) on the plan's zeta grid ``Zz``
+    zeta_hat: np.ndarray  # (nz,) on the plan's zeta grid ``Zz``
 
     @property
     def feasible(self) -> bool:
@@ -107,10 +112,10 @@ class _Plan:
     cons: CompiledConstraints
     Zu: np.ndarray  # (nu,) curvature grid
     du: np.ndarray  # (nu, 3, n)
-    dzeta: np.ndarray  # (n,); tapered arms (n, nz): d zeta_hat(Zz) / dGamma
+    Zz: np.ndarray  # (nz,) the extension-constraint grid
+    dzeta: np.ndarray  # (n, nz): d zeta_hat(Zz) / dGamma
     max_step: float | None  # fixed Magnus step (None for the closed form)
     closed: bool
-    Zz: np.ndarray | None = None  # tapered arms: the extension-constraint grid (nz,)
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,8 +162,7 @@ class Problem:
     @cached_property
     def plan(self) -> _Plan:
         arm, L = self.arm, self.arm.length
-        smap = strain_map(arm)
-        F = np.moveaxis(fourier_matrix(arm), -1, 0)  # (n, M, 3)
+        field = strain_field(arm)
         parts = [np.array([L])]
         for term in self.objective.terms:
             parts.append(np.asarray(getattr(term, "at", ()), dtype=float))
@@ -171,27 +175,25 @@ class Problem:
         def grid_index(Z):
             return np.searchsorted(Zs, np.asarray(Z, dtype=float))
 
-        nu = self.constraints.u_max_at
-        Zu = np.linspace(0.0, L, nu)
-        du = np.moveaxis(u_hat(smap, F, Zu), 0, -1)  # (nu, 3, n)
-        Zz = None
-        if arm.tapered:  # zeta_hat(Z) is affine in Gamma at every Z: constrain it on a grid
+        Zu = np.linspace(0.0, L, self.constraints.u_max_at)
+        du = strain_derivatives(field, Zu)[1]  # (nu, 3, n)
+        if field.uniform:  # zeta_hat is constant along the arm: one row per constraint
+            Zz = np.zeros(1)
+        else:  # zeta_hat(Z) is affine in Gamma at every Z: constrain it on a grid
             Zz = np.unique(np.concatenate([Zu, clearance_Z] if self.obstacles else [Zu]))
-            dzeta = F[..., 0] @ smap.profiles(Zz).c_zeta  # (n, nz)
-        else:
-            dzeta = F[..., 0] @ smap.c_zeta  # (n,)
+        dzeta = strain_derivatives(field, Zz)[0]  # (n, nz)
         tip = int(grid_index([L])[0])
         terms = compile_objective(self.objective, grid_index, L)
         cons = compile_constraints(
             self.constraints, arm=arm, du=du, Zu=Zu, zeta_floor=ZETA_FLOOR,
             obstacles=self.obstacles, tip_index=tip,
             clearance_index=grid_index(clearance_Z) if self.obstacles else np.zeros(0, int),
-            spacing=L / (nc - 1), n_zeta=1 if Zz is None else len(Zz))
-        closed = bool(smap.single_rate)
-        max_step = None if closed else 0.15 / _rate_bound(arm, cons.lower, cons.upper,
-                                                          self.constraints.u_max)
-        return _Plan(Zs=Zs, tip_index=tip, terms=terms, cons=cons, Zu=Zu, du=du, dzeta=dzeta,
-                     max_step=max_step, closed=closed, Zz=Zz)
+            spacing=L / (nc - 1), n_zeta=len(Zz))
+        closed = bool(field.single_rate)
+        max_step = None if closed else STEP_ROTATION / box_rotation_rate_bound(
+            field, cons.lower, cons.upper, self.constraints.u_max)
+        return _Plan(Zs=Zs, tip_index=tip, terms=terms, cons=cons, Zu=Zu, du=du, Zz=Zz,
+                     dzeta=dzeta, max_step=max_step, closed=closed)
 
     # ------------------------------------------------------------------------------------------
 
@@ -199,20 +201,35 @@ class Problem:
         """Shape data for ``gamma (B, n)``; with ``jac`` also its derivatives."""
         p = self.plan
         gamma = np.asarray(gamma, dtype=float)
-        if p.closed and gamma.shape[0] == 1:  # the solvers' inner loop
-            r, d3, dr, dth, z = closed_form_single(self.arm, gamma[0], p.Zs, jac=jac)
-            return Kinematics(gamma=gamma, r=r[None], d3=d3[None], zeta=np.array([z]),
-                              u=(p.du @ gamma[0])[None], dzeta=p.dzeta,
-                              dr=None if dr is None else dr[None],
-                              dtheta=None if dth is None else dth[None])
         if p.closed:
-            r, D, dr, dth, _ = closed_form_kinematics(self.arm, gamma, p.Zs, jac=jac)
+            r, d3, _, dr, dth = helix(gamma_constants(self.arm), gamma, p.Zs, jac=jac,
+                                      frames=False)
         else:  # values and derivatives of one and the same discrete Magnus map
-            r, D, dr, dth = magnus_kinematics(self.arm, gamma, p.Zs, max_step=p.max_step,
-                                              jac=jac)
-        return Kinematics(gamma=gamma, r=r, d3=D[..., :, 2], zeta=1.0 + gamma @ p.dzeta,
-                          u=np.einsum("jcn,bn->bjc", p.du, gamma), dzeta=p.dzeta, dr=dr,
-                          dtheta=dth)
+            r, D, dth, eta_v = magnus(strain_field(self.arm),
+                                      fourier_coefficients(self.arm, gamma), p.Zs,
+                                      max_step=p.max_step,
+                                      directions=unit_coefficients(self.arm) if jac else None)
+            d3 = D[..., :, 2]
+            dr = None if eta_v is None else eta_v + cross(dth, r[..., :, None], axis=-2)
+        return Kinematics(gamma=gamma, r=r, d3=d3, zeta_hat=1.0 + gamma @ p.dzeta,
+                          u_hat=np.einsum("jcn,bn->bjc", p.du, gamma), dzeta_hat=p.dzeta,
+                          dr=dr, dtheta=dth)
+
+    def pose_kinematics(self, centerline: np.ndarray, tip_frame: np.ndarray) -> Kinematics:
+        """The :class:`Kinematics` of a pose given by its centerline ``(N+1, 3)`` at uniform
+        ``Z`` from 0 to ``L`` and its tip frame ``(3, 3)`` (a settled twin, a loaded
+        equilibrium): positions interpolated linearly at the plan's grid, ``d3`` at the tip
+        only. The objective's residuals and term errors of any pose are then read as for the
+        model (:mod:`twin.control.objectives`)."""
+        p = self.plan
+        Zc = np.linspace(0.0, self.arm.length, len(centerline))
+        r = np.stack([np.interp(p.Zs, Zc, centerline[:, i]) for i in range(3)], -1)
+        d3 = np.full_like(r, np.nan)
+        d3[p.tip_index] = tip_frame[:, 2]
+        n = self.n
+        return Kinematics(gamma=np.full((1, n), np.nan), r=r[None], d3=d3[None],
+                          zeta_hat=np.full((1, len(p.Zz)), np.nan),
+                          u_hat=np.full((1, len(p.Zu), 3), np.nan), dzeta_hat=p.dzeta)
 
     def values(self, gamma: np.ndarray):
         """Batched values (no derivatives): ``J (B,)``, ``g (B, m)``, violation ``(B,)`` and
@@ -244,8 +261,7 @@ class Problem:
             gamma=gamma[0], cost=float(J[0]), grad=None if dJ is None else dJ[0], g=g[0],
             dg=None if dg is None else dg[0], deviations=tuple(float(d[0]) for d in dev),
             violation=float(violation(self.plan.cons, gamma, g)[0]),
-            endpoint=kin.r[0, self.plan.tip_index].copy(),
-            zeta_hat=float(kin.zeta[0]) if kin.zeta.ndim == 1 else kin.zeta[0].copy())
+            endpoint=kin.r[0, self.plan.tip_index].copy(), zeta_hat=kin.zeta_hat[0].copy())
 
     def reached(self, deviations) -> bool:
         """Every term within tolerance: positions ``<= tolerance * L``, directions
@@ -256,40 +272,6 @@ class Problem:
             if not d <= limit:
                 return False
         return True
-
-
-def _rate_bound(arm: Arm, lower: np.ndarray, upper: np.ndarray, u_max: float | None) -> float:
-    """Body rotation rate ``zeta_max |u_hat| + max |k|`` that activations in the box allow, with
-    ``|u_hat|`` capped at ``u_max`` when a curvature bound is given."""
-    smap = strain_map(arm)
-    F = fourier_matrix(arm)  # (M, 3, n)
-    gmax = np.maximum(np.abs(lower), np.abs(upper))
-    amax = np.abs(F) @ gmax  # (M, 3): bounds on |a0|, |a1|, |b1|
-    if arm.tapered:
-        return _rate_bound_tapered(smap, F, lower, upper, amax, u_max)
-    dz = np.moveaxis(F, -1, 0)[..., 0] @ smap.c_zeta
-    zmax = 1.0 + np.sum(np.maximum(dz * lower, dz * upper))
-    bend = np.sum(np.abs(smap.c_bend) * (amax[:, 1] + amax[:, 2]))
-    twist = np.sum(np.abs(smap.c_twist) * amax[:, 0])
-    u = bend + twist if u_max is None else min(bend + twist, u_max)
-    return max(abs(zmax) * u + float(np.max(np.abs(smap.k))), 1e-12)
-
-
-def _rate_bound_tapered(tmap, F, lower, upper, amax, u_max, n_sample: int = 64) -> float:
-    """:func:`_rate_bound` for a tapered arm: the factors vary along ``Z``, so the bounds are
-    maxima over ``n_sample + 1`` uniform ``Z`` (and the fiber phase rate replaces ``k``)."""
-    Z = np.linspace(0.0, tmap.arm.length, n_sample + 1)
-    p = tmap.profiles(Z)
-    dz = np.moveaxis(F, -1, 0)[..., 0] @ p.c_zeta  # (n, nZ)
-    zmax = np.max(np.abs(1.0 + np.sum(np.maximum(dz * lower[:, None], dz * upper[:, None]),
-                                      axis=0)))
-    zmin = np.min(1.0 + np.sum(np.minimum(dz * lower[:, None], dz * upper[:, None]), axis=0))
-    zmax = max(zmax, abs(zmin))
-    bend = (amax[:, 1] + amax[:, 2]) @ np.abs(p.c_bend)  # (nZ,)
-    twist = amax[:, 0] @ np.abs(p.c_twist)
-    u = float(np.max(bend + twist))
-    u = u if u_max is None else min(u, u_max)
-    return max(zmax * u + float(np.max(np.abs(p.theta_rate))), 1e-12)
 
 
 __all__ = ["Evaluation", "Kinematics", "Problem"]

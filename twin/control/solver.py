@@ -1,4 +1,4 @@
-"""Multistart solvers of the inverse problem (paper Sec. III, physics.md Sec. 6).
+"""Multistart solvers of the inverse problem (paper Sec. III, docs/physics.md Sec. 6).
 
 * ``method="gradient"``: SLSQP with the analytic gradient of ``J`` and the analytic Jacobian of
   every constraint (:mod:`twin.control.problem`). All ``starts`` seeded feasible points first
@@ -36,14 +36,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
+from twin.control.clearance import body_clearance
 from twin.control.constraints import FEASIBILITY_TOLERANCE
-from twin.control.geometry import body_clearance
 from twin.control.problem import Evaluation, Problem
-from twin.model.kinematics import intrinsic_shape
-from twin.model.strains import intrinsic_strains
-from twin.spec.scenario import Scenario
+from twin.model.kinematics import contraction_ratio, intrinsic_shape
+from twin.model.strains import intrinsic_strains, strain_field
+from twin.spec.arm import Arm
+from twin.spec.scenario import METHODS, Scenario
 
-METHODS = ("gradient", "nelder-mead")
 #: Penalty weight of the Nelder-Mead baseline (per unit of constraint violation).
 PENALTY = 1e4
 #: Penalty parameter mu of the batched augmented-Lagrangian presolve.
@@ -69,15 +69,19 @@ class Optimum:
                 "count": self.count}
 
 
-def extension_report(zeta_hat, zeta_hat_at, contraction_ratio) -> dict:
-    """The JSON keys for the arm's extension: ``zeta_hat`` (a number; for a tapered arm the
-    list at ``zeta_hat_at`` with its min and max) and ``contraction_ratio`` ``L_Gamma / L``."""
-    zeta = zeta_hat if zeta_hat_at is None else list(zeta_hat)
-    ratio = zeta if contraction_ratio is None else contraction_ratio
-    if zeta_hat_at is None:
-        return {"zeta_hat": zeta, "contraction_ratio": ratio}
-    return {"zeta_hat": zeta, "zeta_hat_at": list(zeta_hat_at), "zeta_hat_min": min(zeta),
-            "zeta_hat_max": max(zeta), "contraction_ratio": ratio}
+def extension_report(arm: Arm, zeta_hat, zeta_hat_at, contraction_ratio=None) -> dict:
+    """The JSON keys for the arm's extension: ``zeta_hat`` (a number on a uniform arm, where it
+    is constant; on a tapered arm the list at ``zeta_hat_at`` with its min and max) and, when
+    given, ``contraction_ratio`` ``L_Gamma / L``."""
+    if strain_field(arm).uniform:
+        out: dict = {"zeta_hat": float(zeta_hat[0])}
+    else:
+        z = [float(v) for v in zeta_hat]
+        out = {"zeta_hat": z, "zeta_hat_at": [float(v) for v in zeta_hat_at],
+               "zeta_hat_min": min(z), "zeta_hat_max": max(z)}
+    if contraction_ratio is not None:
+        out["contraction_ratio"] = contraction_ratio
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,9 +93,7 @@ class SolveResult:
     endpoint: np.ndarray  # (3,) r(L) of the forward model at gamma
     feasible: bool
     reached: bool  # feasible and every objective term within tolerance
-    # intrinsic stretch = contraction ratio L_Gamma / L; tapered arms: a tuple, zeta_hat at the
-    # extension-constraint grid ``zeta_hat_at`` (docs/taper.md)
-    zeta_hat: float | tuple[float, ...]
+    zeta_hat: tuple[float, ...]  # intrinsic stretch at ``zeta_hat_at`` (the plan's zeta grid)
     time_s: float
     nfev: int  # shape evaluations (with or without derivatives)
     njev: int  # of which with derivatives
@@ -105,8 +107,8 @@ class SolveResult:
     local_success: int = 0  # starts whose local solve ended feasible
     unpolished: int = 0  # starts not polished because an exact hit was already found
     problem: Problem | None = field(default=None, repr=False)
-    zeta_hat_at: tuple[float, ...] | None = None  # tapered arms: the Z of ``zeta_hat``
-    contraction_ratio: float | None = None  # L_Gamma / L (None: equal to ``zeta_hat``)
+    zeta_hat_at: tuple[float, ...] = (0.0,)  # the Z of ``zeta_hat``
+    contraction_ratio: float = 1.0  # L_Gamma / L
 
     @property
     def deviation(self) -> float:
@@ -118,7 +120,8 @@ class SolveResult:
         return {
             "gamma": self.gamma.tolist(), "cost": self.cost, "endpoint": self.endpoint.tolist(),
             "feasible": self.feasible, "reached": self.reached,
-            **extension_report(self.zeta_hat, self.zeta_hat_at, self.contraction_ratio),
+            **extension_report(self.problem.arm, self.zeta_hat, self.zeta_hat_at,
+                               self.contraction_ratio),
             "deviation": self.deviation,
             "deviation_over_L": self.deviation / L, "deviations": list(self.deviations),
             "time_s": self.time_s, "nfev": self.nfev, "njev": self.njev, "method": self.method,
@@ -352,19 +355,6 @@ def _distinct(problem: Problem, finals: list[Evaluation], counts: list[int]) -> 
             for ev, c in groups]
 
 
-def contraction_ratio(arm, gamma) -> float:
-    """``L_Gamma / L = (1/L) int_0^L zeta_hat dZ`` (64-point Gauss-Legendre per interval
-    between profile nodes; exact for a constant ``zeta_hat``)."""
-    x, w = np.polynomial.legendre.leggauss(64)
-    edges = np.unique(np.concatenate([[0.0], list(getattr(arm, "knots", ())), [arm.length]]))
-    total = 0.0
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        Zq = a + 0.5 * (b - a) * (x + 1)
-        z = np.broadcast_to(intrinsic_strains(arm, gamma, Zq, check=False).zeta_hat, Zq.shape)
-        total += 0.5 * (b - a) * float(np.sum(w * z))
-    return total / arm.length
-
-
 def constraint_report(problem: Problem, gamma: np.ndarray) -> dict:
     """Constraint values at ``gamma``, from the forward model (independent of the solver grid).
 
@@ -377,18 +367,12 @@ def constraint_report(problem: Problem, gamma: np.ndarray) -> dict:
     gamma = np.asarray(gamma, dtype=float)
     Zu = problem.plan.Zu
     out: dict = {}
-    shape_u = intrinsic_shape(arm, gamma, Zu, check=False)
-    out["u_hat_max"] = float(np.max(np.linalg.norm(shape_u.u_hat, axis=-1)))
+    u = intrinsic_strains(arm, gamma, Zu, check=False).u_hat
+    out["u_hat_max"] = float(np.max(np.linalg.norm(u, axis=-1)))
     out["u_max"] = c.u_max
-    if arm.tapered:  # zeta_hat(Z) on the extension-constraint grid (docs/taper.md)
-        Zz = problem.plan.Zz
-        z = intrinsic_strains(arm, gamma, Zz, check=False).zeta_hat
-        out["zeta_hat"] = z.tolist()
-        out["zeta_hat_at"] = Zz.tolist()
-        out["zeta_hat_min"] = float(np.min(z))
-        out["zeta_hat_max"] = float(np.max(z))
-    else:
-        out["zeta_hat"] = float(shape_u.zeta_hat)
+    Zz = problem.plan.Zz  # zeta_hat(Z) on the extension-constraint grid (docs/taper.md)
+    out.update(extension_report(arm, intrinsic_strains(arm, gamma, Zz, check=False).zeta_hat,
+                                Zz))
     out["zeta_min"] = problem.plan.cons.zeta_min
     out["zeta_max"] = c.zeta_max
     out["gamma_min"] = list(c.gamma_min)
@@ -477,16 +461,12 @@ def solve(
     else:
         message = (f"goal not reachable within the constraints: best feasible deviation "
                    f"{ev.deviations[0]:.6g} ({ev.deviations[0] / problem.arm.length:.4g} L)")
-    zeta_at = ratio = None
-    if problem.arm.tapered:
-        zeta = tuple(report["zeta_hat"])
-        zeta_at = tuple(problem.plan.Zz.tolist())
-        ratio = contraction_ratio(problem.arm, best.gamma)
-    else:
-        zeta = float(tip.zeta_hat)
+    Zz = problem.plan.Zz
+    zeta = tuple(intrinsic_strains(problem.arm, best.gamma, Zz, check=False).zeta_hat.tolist())
     return SolveResult(
         gamma=best.gamma.copy(), cost=ev.cost, endpoint=tip.r[-1].copy(), feasible=feasible,
-        reached=reached, zeta_hat=zeta, zeta_hat_at=zeta_at, contraction_ratio=ratio,
+        reached=reached, zeta_hat=zeta, zeta_hat_at=tuple(Zz.tolist()),
+        contraction_ratio=contraction_ratio(problem.arm, best.gamma),
         time_s=time.perf_counter() - t0,
         nfev=counted.nfev + pre_fev, njev=counted.njev + pre_fev, method=method, starts=starts,
         seed=seed,
@@ -495,5 +475,5 @@ def solve(
     )
 
 
-__all__ = ["METHODS", "Optimum", "SolveResult", "constraint_report", "solve",
+__all__ = ["METHODS", "Optimum", "SolveResult", "constraint_report", "extension_report", "solve",
            "starting_points"]

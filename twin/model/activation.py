@@ -1,4 +1,4 @@
-"""Fiber activation -> first Fourier coefficients per ring (physics.md Sec. 2).
+"""Fiber activation -> first Fourier coefficients per ring (docs/physics.md Sec. 2).
 
 Only ``a0, a1, b1`` of each ring's activation field ``gamma(theta)`` enter the strains, and they
 are linear in the sector activations, so the whole map is one matrix per arm.
@@ -47,6 +47,19 @@ def fourier_coefficients(arm: Arm, gamma: np.ndarray) -> np.ndarray:
             f"({' + '.join(str(r.sectors.count) for r in arm.rings)} sectors), got {gamma.shape}"
         )
     return np.einsum("mcg,...g->...mc", fourier_matrix(arm), gamma)
+
+
+def check_activation(arm: Arm, gamma) -> np.ndarray:
+    """One activation ``gamma`` as a float array ``(n_gamma,)``, or a ``ValueError`` that names
+    the arm's sector count (callers check user input before; this guards the library)."""
+    g = np.asarray(gamma, dtype=float)
+    if g.shape != (arm.n_gamma,):
+        raise ValueError(
+            f"gamma must have shape ({arm.n_gamma},) for arm {arm.name!r} "
+            f"({' + '.join(str(r.sectors.count) for r in arm.rings)} sectors), got {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise ValueError(f"gamma must be finite, got {g}")
+    return g
 
 
 def amplitude_phase(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

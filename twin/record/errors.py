@@ -1,14 +1,13 @@
 """Errors and warnings of the recording layer.
 
-Every error raised while reading or writing a recording derives from `RecordingError`, so
-callers need one ``except`` clause; reader errors name the file and what is wrong with it.
+Every error raised while reading or writing a recording derives from
+:class:`twin.errors.RecordingError`, so callers need one ``except`` clause; reader errors name the
+file and what is wrong with it.
 """
 
 from __future__ import annotations
 
-
-class RecordingError(Exception):
-    """Root of all errors raised by `twin.record`."""
+from twin.errors import RecordingError
 
 
 class RecorderClosed(RecordingError):
@@ -37,3 +36,7 @@ class CorruptRecording(RecordingError):
 
 class RecordingWarning(UserWarning):
     """A recording could only be read in part (e.g. it is truncated)."""
+
+
+__all__ = ["ChannelConflict", "CorruptRecording", "NotAnMcapFile", "RecorderClosed",
+           "RecordingError", "RecordingWarning", "TruncatedRecording", "UnknownSchema"]

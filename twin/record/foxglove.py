@@ -13,6 +13,10 @@ from collections.abc import Iterable, Mapping, Sequence
 from enum import IntEnum
 from typing import Any, NamedTuple
 
+import numpy as np
+
+from twin.lie import quat_rotate
+
 Vec = Sequence[float]
 Msg = dict[str, Any]
 
@@ -132,27 +136,15 @@ class Capsule(NamedTuple):
     spheres: tuple[Msg, Msg]
 
 
-def _cross(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _rotate(quat_wxyz: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
-    """Rotate `v` by the (normalised) quaternion: v + w t + q x t with t = 2 q x v."""
-    n = math.sqrt(sum(c * c for c in quat_wxyz))
-    if n == 0.0:
-        raise ValueError("quaternion must be non-zero")
-    w, *q = (c / n for c in quat_wxyz)
-    t = [2.0 * c for c in _cross(q, v)]
-    qt = _cross(q, t)
-    return (v[0] + w * t[0] + qt[0], v[1] + w * t[1] + qt[1], v[2] + w * t[2] + qt[2])
-
-
 def capsule(position: Vec, quat_wxyz: Vec, radius: float, half_length: float, rgba: Vec) -> Capsule:
     """Capsule as MuJoCo defines it: centre, orientation, radius, half-length along local z."""
     p = _vec(position, 3, "position")
     q = _vec(quat_wxyz, 4, "quaternion")
     r, h = _f(radius, "radius"), _f(half_length, "half_length")
-    axis = _rotate(q, (0.0, 0.0, h))
+    norm = math.sqrt(sum(c * c for c in q))
+    if norm == 0.0:
+        raise ValueError("quaternion must be non-zero")
+    axis = quat_rotate(np.asarray(q) / norm, np.array([0.0, 0.0, h])).tolist()
     ends = tuple(
         sphere([p[i] + sign * axis[i] for i in range(3)], 2.0 * r, rgba) for sign in (-1.0, 1.0)
     )

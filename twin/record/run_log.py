@@ -19,12 +19,8 @@ the time reached so far as an offset), so topics never go back in time.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
-import json
-import platform
 from collections.abc import Mapping, Sequence
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -32,78 +28,29 @@ from typing import IO, Any
 import mujoco
 import numpy as np
 
-from twin.control.geometry import Box, Cylinder, HalfSpace, Sphere
+from twin.lie import quat_to_matrix
 from twin.model.kinematics import intrinsic_shape
 from twin.record import foxglove as fg
-from twin.record.writer import DEFAULT_CHUNK_SIZE, Recorder, encode_json, to_jsonable
-from twin.sim import Twin, TwinParams, obstacle_from, to_mjcf
-from twin.spec.arm import Arm
+from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY
+from twin.record.metadata import (
+    FORMAT_VERSION,
+    MODEL_ATTACHMENT,
+    arm_to_dict,
+    encode_metadata,
+    params_to_dict,
+    time_ns,
+    versions,
+)
+from twin.record.writer import DEFAULT_CHUNK_SIZE, Recorder
+from twin.sim import Twin, active_contacts, summarize, to_mjcf
+from twin.spec.obstacles import Box, Cylinder, Obstacle, Sphere
 
-#: Version of the recording layout described in docs/formats.md.
-FORMAT_VERSION = "1"
 PROFILE = "twin"
-#: Default ``record_every``: full state and visualisation every this many steps.
-DEFAULT_RECORD_EVERY = 25
-DEFAULT_DIRECTORY = "recordings"
-MODEL_ATTACHMENT = "model.xml"
 WORLD = "world"
-
-_NS = 1_000_000_000
 _ARM_RGBA = (0.20, 0.55, 0.90, 1.0)
 _GHOST_RGBA = (0.60, 0.60, 0.60, 0.45)
 _TARGET_RGBA = (0.90, 0.15, 0.15, 1.0)
 _OBSTACLE_RGBA = (0.55, 0.50, 0.45, 0.6)
-
-
-# ------------------------------------------------------------------------------------------
-# specs <-> JSON (metadata values are strings)
-
-
-def arm_to_dict(arm: Arm) -> dict[str, Any]:
-    """The ``[arm]`` table of ``arm``: ``twin.spec.arm.arm_from_dict`` rebuilds an equal arm."""
-    return {k: v for k, v in dataclasses.asdict(arm).items() if v is not None}
-
-
-def _obstacle_to_dict(obstacle: Any) -> dict[str, Any]:
-    ob = obstacle_from(obstacle)
-    kind = {Sphere: "sphere", Cylinder: "cylinder", Box: "box", HalfSpace: "halfspace"}[type(ob)]
-    d = {k: v for k, v in dataclasses.asdict(ob).items() if v is not None}
-    return {"type": kind, **d}
-
-
-def params_to_dict(params: TwinParams) -> dict[str, Any]:
-    """``params`` as JSON-able data; :func:`params_from_dict` rebuilds equal parameters."""
-    d = dataclasses.asdict(params)
-    d["obstacles"] = [_obstacle_to_dict(o) for o in params.obstacles]
-    return to_jsonable(d)
-
-
-def params_from_dict(data: Mapping[str, Any]) -> TwinParams:
-    d = dict(data)
-    for key in ("gravity", "tip_force", "tip_moment", "contact_solimp"):
-        if d.get(key) is not None:
-            d[key] = tuple(d[key])
-    if d.get("gamma_range") is not None:
-        d["gamma_range"] = tuple(tuple(v) if isinstance(v, list) else v for v in d["gamma_range"])
-    d["obstacles"] = tuple(obstacle_from(o) for o in d.get("obstacles", ()))
-    return TwinParams(**d)
-
-
-def _version(name: str) -> str:
-    try:
-        return version(name)
-    except PackageNotFoundError:
-        return "unknown"
-
-
-def versions() -> dict[str, str]:
-    """Versions that decide whether a replay must be bitwise (see :mod:`twin.record.replay`)."""
-    return {"twin": _version("twin"), "mujoco": mujoco.__version__, "numpy": np.__version__,
-            "mcap": _version("mcap"), "python": platform.python_version()}
-
-
-def _json(obj: Any) -> str:
-    return encode_json(obj).decode("ascii")
 
 
 def default_recording_path(command: str, name: str, directory: str | Path = DEFAULT_DIRECTORY,
@@ -119,11 +66,6 @@ def default_recording_path(command: str, name: str, directory: str | Path = DEFA
     return path
 
 
-def time_ns(seconds: float) -> int:
-    """Integer nanoseconds of a simulated time in seconds (rounded to the nearest ns)."""
-    return int(round(float(seconds) * _NS))
-
-
 # ------------------------------------------------------------------------------------------
 # message builders (plain dicts in the twin.* and foxglove.* schemas)
 
@@ -137,10 +79,9 @@ def centerline_message(points: np.ndarray) -> dict[str, Any]:
     return {"frame_id": WORLD, "points": _points(points)}
 
 
-def _obstacle_primitives(obstacle: Any, reach: float) -> dict[str, list]:
+def _obstacle_primitives(ob: Obstacle, reach: float) -> dict[str, list]:
     """Scene primitives of one obstacle; infinite cylinders and half-spaces are drawn finite
     (``reach`` = a length beyond the arm's reach)."""
-    ob = obstacle_from(obstacle)
     if isinstance(ob, Sphere):
         return {"spheres": [fg.sphere(ob.center, 2 * ob.radius, _OBSTACLE_RGBA)]}
     if isinstance(ob, Cylinder):
@@ -280,20 +221,22 @@ class RunLogger:
         """Metadata records (arm, scenario, solver, twin parameters, settle options) and the
         MJCF model as an attachment. ``build_gamma``: the activation the twin was built at."""
         tw, rec = self.twin, self.recorder
-        rec.add_metadata("twin.arm", {"name": tw.arm.name, "json": _json(arm_to_dict(tw.arm))})
+        rec.add_metadata("twin.arm", {"name": tw.arm.name,
+                                      "json": encode_metadata(arm_to_dict(tw.arm))})
         if scenario is not None:
             rec.add_metadata("twin.scenario", {
                 "name": scenario.name, "source": str(scenario.path or ""),
-                "json": _json(scenario.raw)})
+                "json": encode_metadata(scenario.raw)})
         if solver is not None:
             rec.add_metadata("twin.solver", {
                 "seed": str(solver.get("seed", "")), "method": str(solver.get("method", "")),
-                "json": _json(solver)})
+                "json": encode_metadata(solver)})
         rec.add_metadata("twin.params", {
-            "json": _json(params_to_dict(tw.params)),
-            "build_gamma": _json(np.asarray(build_gamma, dtype=float)),
+            "json": encode_metadata(params_to_dict(tw.params)),
+            "build_gamma": encode_metadata(np.asarray(build_gamma, dtype=float)),
             "representation": tw.representation, "n_segments": str(tw.n_segments),
-            "timestep": repr(tw.timestep), "settle_json": _json(dict(settle_options or {}))})
+            "timestep": repr(tw.timestep),
+            "settle_json": encode_metadata(dict(settle_options or {}))})
         rec.add_attachment(MODEL_ATTACHMENT, to_mjcf(tw.spec).encode(), "application/xml")
 
     def fail(self, reason: str) -> None:
@@ -340,7 +283,8 @@ class RunLogger:
             self._last_time = 0.0
             reset = {"log_time_ns": self.time_ns(), "gamma": twin.data.ctrl.tolist()}
             self._resets.append(reset)
-            self.recorder.add_metadata("twin.resets", {str(len(self._resets) - 1): _json(reset)})
+            self.recorder.add_metadata("twin.resets",
+                                       {str(len(self._resets) - 1): encode_metadata(reset)})
         self._waypoint += 1
         if self._s_values is not None and self._waypoint < len(self._s_values):
             self._s = self._s_values[self._waypoint]
@@ -391,8 +335,7 @@ class RunLogger:
         tw = self.twin
         halves = tw.rest.lengths / 2
         # capsule centre: the body origin plus half a chord along the body's z axis
-        w, x, y, z = quat.T
-        ez = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], -1)
+        ez = quat_to_matrix(quat.T)[:, :, 2]
         centres = pos + halves[:, None] * ez
         if not (np.all(np.isfinite(centres)) and np.all(np.isfinite(quat))):
             return  # Foxglove cannot draw it; /twin/state still holds the numbers
@@ -446,36 +389,25 @@ class RunLogger:
 
     def summary(self, name: str, values: Mapping[str, Any]) -> None:
         """A metadata record of results (values JSON-encoded unless already strings)."""
-        self.recorder.add_metadata(name, {k: v if isinstance(v, str) else _json(v)
+        self.recorder.add_metadata(name, {k: v if isinstance(v, str) else encode_metadata(v)
                                           for k, v in values.items()})
 
 
 def contacts_message(twin: Twin) -> dict[str, Any]:
-    """twin.Contacts of the twin's current ``data``: arm/obstacle contacts (as
-    :func:`twin.sim.contact_summary` counts them) with position, normal, penetration, force."""
-    m, d = twin.model, twin.data
-    f = np.zeros(6)
-    out, pen, fmax = [], 0.0, 0.0
-    for i in range(d.ncon):
-        c = d.contact[i]
-        if c.efc_address < 0 or c.exclude != 0:
-            continue
-        mujoco.mj_contactForce(m, d, i, f)
-        p, fn = -float(c.dist), float(f[0])
-        pen, fmax = max(pen, p), max(fmax, fn)
-        n = c.frame[:3]
-        out.append({"position": {"x": c.pos[0], "y": c.pos[1], "z": c.pos[2]},
-                    "normal": {"x": n[0], "y": n[1], "z": n[2]}, "penetration": p,
-                    "normal_force": fn, "geom1": int(c.geom1), "geom2": int(c.geom2)})
-    return {"count": len(out), "max_penetration": pen, "max_normal_force": fmax,
-            "contacts": out}
+    """twin.Contacts of the twin's current ``data``: the arm/obstacle contacts of
+    :func:`twin.sim.active_contacts` with position, normal, penetration, force."""
+    contacts = active_contacts(twin.model, twin.data)
+    summary = summarize(contacts)
+
+    def vec(v):
+        return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+
+    return {"count": summary.count, "max_penetration": summary.max_penetration,
+            "max_normal_force": summary.max_normal_force,
+            "contacts": [{"position": vec(c.position), "normal": vec(c.normal),
+                          "penetration": c.penetration, "normal_force": c.normal_force,
+                          "geom1": c.geom1, "geom2": c.geom2} for c in contacts]}
 
 
-def json_metadata(record: Mapping[str, str], key: str = "json") -> Any:
-    """Decode a JSON-valued metadata entry."""
-    return json.loads(record[key])
-
-
-__all__ = ["DEFAULT_RECORD_EVERY", "FORMAT_VERSION", "MODEL_ATTACHMENT", "RunLogger",
-           "arm_to_dict", "centerline_message", "contacts_message", "default_recording_path",
-           "params_from_dict", "params_to_dict", "time_ns", "versions"]
+__all__ = ["RunLogger", "centerline_message", "contacts_message",
+           "default_recording_path"]

@@ -1,15 +1,16 @@
 """Rest configuration of the discrete rod: the intrinsic shape mapped onto a chain of segments.
 
 Pure functions over arrays (no MuJoCo): :mod:`twin.sim.build` compiles a model from a
-:class:`RestConfig` and :mod:`twin.sim.plugin` writes new ones into a running model.
+:class:`RestConfig` and :mod:`twin.sim.twin` writes new ones into a running model.
 
-The discrete rod (docs/twin.md, "Mapping")
-------------------------------------------
+The discrete rod (docs/physics.md Sec. 9 (9.1)-(9.6), docs/twin.md "Mapping")
+--------------------------------------------------------------------------
 ``N`` segments on the uniform reference grid ``Z_k = k dZ``, ``dZ = L / N``, nodes ``k = 0..N``.
 
-* Nodes lie on the intrinsic centerline (physics.md Sec. 4): ``x_k = r(Z_k)``. Segment ``k`` is the
-  rigid chord from ``x_k`` to ``x_{k+1}``: rest length ``l_k = |x_{k+1} - x_k|`` (the chord, not the
-  arc ``zeta_hat dZ``, so that the unloaded chain passes exactly through the intrinsic nodes).
+* Nodes lie on the intrinsic centerline (docs/physics.md Sec. 4): ``x_k = r(Z_k)``. Segment ``k``
+  is the rigid chord from ``x_k`` to ``x_{k+1}``: rest length ``l_k = |x_{k+1} - x_k|`` (the
+  chord, not the arc ``zeta_hat dZ``, so that the unloaded chain passes exactly through the
+  intrinsic nodes).
 * Its body frame ``F_k`` is the material frame at the segment's midpoint, ``D(Z_{k+1/2})``, turned
   by the smallest rotation that takes ``d3`` onto the chord direction (an ``O(dZ^2)`` tilt, zero
   for planar arcs). The body's ``e3`` is therefore the chord, and its ``e1, e2`` carry the twist of
@@ -21,7 +22,7 @@ The discrete rod (docs/twin.md, "Mapping")
   two segments, which approximates the material frame at the node): a slide along its ``e3``,
   and either a ball joint in series with a twist hinge about its ``e3`` (``"ball_twist"``) or
   three hinges about its axes (``"hinges"``); see :func:`joint_springs`.
-* Stiffness (physics.md Sec. 8): a joint stands for the rod between the two segment midpoints,
+* Stiffness (docs/physics.md Sec. 8): a joint stands for the rod between the two segment midpoints,
   the grown length ``c_k = zeta_hat dZ`` (``zeta_hat dZ / 2`` at the clamp, whose cell runs from
   ``Z = 0`` to the first midpoint): hinge stiffnesses ``(K1, K2, K3) / c_k``, slide stiffness
   ``K0 / c_k``.
@@ -30,11 +31,12 @@ The discrete rod (docs/twin.md, "Mapping")
   it carries the tip mass and the tip loads. So every material length of the arm belongs to
   exactly one joint: cells ``1/2, 1, ..., 1, 1/2`` (the trapezoidal rule).
 
-Tapered arms (physics.md Sec. 5, docs/taper.md): ``zeta_hat`` varies along the arm, so the
-cell of joint ``k`` is ``zeta_hat(Z_k) dZ`` (halved at both ends) and its stiffness uses the local
-section ``K(Z_k)``; each segment's capsule radius is the local outer radius ``R0`` at its
-midpoint and its mass and rotary inertia scale with the local area and polar moment there
-(:attr:`RestConfig.radii`, :attr:`RestConfig.area_scale`, :attr:`RestConfig.polar_scale`).
+Along a tapered arm (docs/physics.md Sec. 5, docs/taper.md) ``zeta_hat`` and the section vary:
+the cell of joint ``k`` is ``zeta_hat(Z_k) dZ`` (halved at both ends), its stiffness uses the
+local section ``K(Z_k)``, each segment's capsule radius is the local outer radius ``R0`` at its
+midpoint, and its mass and rotary inertia scale with the local area and polar moment there
+(:attr:`RestConfig.radii`, :attr:`RestConfig.area_scale`, :attr:`RestConfig.polar_scale`; all
+constant on a uniform arm).
 
 Unloaded, every joint is at its spring's rest, so the chain reproduces the intrinsic nodes and
 the tip frame ``D(L)`` to round-off at any ``N``. Under load the discrete equilibrium converges
@@ -47,13 +49,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.lie import align_rotation, exp_so3, log_so3, quat_from_rotvec
 from twin.model.kinematics import intrinsic_shape
-from twin.model.lie import exp_so3, log_so3
-from twin.model.strains import as_coefficients, section
-from twin.model.taper import local_section
+from twin.model.section import section
+from twin.model.strains import as_coefficients
+from twin.sim.errors import TwinBuildError
 from twin.spec.arm import Arm
-
-_SMALL = 1e-4  # angle (rad) below which the half-angle quaternion map uses its series
 
 
 @dataclass(frozen=True)
@@ -109,34 +110,6 @@ class RestConfig:
         return len(self.lengths)
 
 
-def quat_from_rotvec(phi: np.ndarray) -> np.ndarray:
-    """Unit quaternion ``(w, x, y, z)`` of the rotation ``exp([phi]_x)``: ``(..., 3) -> (..., 4)``.
-    """
-    phi = np.asarray(phi, dtype=float)
-    t = np.linalg.norm(phi, axis=-1)
-    small = t < _SMALL
-    ts = np.where(small, 1.0, t)
-    s = np.where(small, 0.5 - t**2 / 48, np.sin(ts / 2) / ts)  # sin(t/2)/t
-    return np.concatenate([np.cos(t / 2)[..., None], s[..., None] * phi], axis=-1)
-
-
-def align_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest rotation taking unit vector ``a`` onto unit ``b``: ``(..., 3) -> (..., 3, 3)``.
-
-    ``R = I + [v]_x + [v]_x^2 / (1 + c)`` with ``v = a x b``, ``c = a . b``; requires ``c > -1``.
-    """
-    v = np.cross(a, b)
-    c = np.sum(a * b, axis=-1)
-    if np.any(c <= -1 + 1e-12):
-        raise ValueError("align_rotation: vectors are antiparallel")
-    z = np.zeros_like(c)
-    V = np.stack(
-        [np.stack([z, -v[..., 2], v[..., 1]], -1),
-         np.stack([v[..., 2], z, -v[..., 0]], -1),
-         np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
-    return np.eye(3) + V + (V @ V) / (1 + c)[..., None, None]
-
-
 def rest_configuration(
     arm: Arm,
     gamma=None,
@@ -161,8 +134,7 @@ def rest_configuration(
     dZ = arm.length / N
     Zs = np.linspace(0.0, arm.length, 2 * N + 1)  # nodes (even) and midpoints (odd)
     shape = intrinsic_shape(arm, coefficients=coef, Z=Zs)
-    zh_nodes = (shape.zeta_hat[0::2] if arm.tapered
-                else np.full(N + 1, float(shape.zeta_hat)))
+    zh_nodes = np.array(shape.zeta_hat[0::2])
     zh = float(np.max(zh_nodes))
     nodes = shape.r[0::2]
     D_mid = shape.D[1::2]
@@ -186,22 +158,14 @@ def rest_configuration(
     body_pos[1:, 2] = lengths
     slide_axes = hinge_axes[:, 2].copy()
 
-    if arm.tapered:
-        local = local_section(arm, Zs)
-        cell = zh_nodes * dZ
-        cell[0] *= 0.5
-        cell[-1] *= 0.5
-        stiffness = local.K[0::2] / cell[:, None]
-        radii = local.outer[1::2]
-        area_scale = local.area[1::2] / local.area[0]
-        polar_scale = local.polar[1::2] / local.polar[0]
-    else:
-        K = section(arm).K
-        cell = np.full(N + 1, zh * dZ)
-        cell[0] = cell[-1] = 0.5 * zh * dZ
-        stiffness = K[None, :] / cell[:, None]
-        radii = np.full(N, arm.outer_radius)
-        area_scale = polar_scale = np.ones(N)
+    local = section(arm, Zs)  # constant along a uniform arm
+    cell = zh_nodes * dZ
+    cell[0] *= 0.5
+    cell[-1] *= 0.5
+    stiffness = local.K[0::2] / cell[:, None]
+    radii = local.outer[1::2]
+    area_scale = local.area[1::2] / local.area[0]
+    polar_scale = local.polar[1::2] / local.polar[0]
     return RestConfig(
         Z=shape.Z[0::2], nodes=nodes, frames=frames, tip_frame=tip_frame, lengths=lengths,
         body_pos=body_pos, body_quat=body_quat, hinge_axes=hinge_axes, slide_axes=slide_axes,
@@ -220,16 +184,15 @@ def choose_representation(K: np.ndarray, representation: str = "auto") -> str:
     a series spring cannot make torsion stiffer than the ball)."""
     if representation != "auto":
         if representation not in REPRESENTATIONS:
-            raise ValueError(f"representation must be 'auto' or one of {REPRESENTATIONS}, got "
-                             f"{representation!r}")
-        if representation == "ball_twist" and not K[3] < min(K[1], K[2]):
-            raise ValueError("representation 'ball_twist' needs torsion softer than bending "
-                             f"(K3 < K1), got K = {K}; use 'hinges'")
+            raise TwinBuildError(f"representation must be 'auto' or one of {REPRESENTATIONS}, "
+                                 f"got {representation!r}")
+        if representation == "ball_twist" and not K[3] < K[1]:
+            raise TwinBuildError("representation 'ball_twist' needs torsion softer than bending "
+                                 f"(K3 < K1), got K = {K}; use 'hinges'")
         if representation == "ball" and not np.isclose(K[1], K[3], rtol=1e-12):
-            raise ValueError(f"representation 'ball' needs K1 = K2 = K3, got K = {K}")
+            raise TwinBuildError(f"representation 'ball' needs K1 = K2 = K3, got K = {K}")
         return representation
-    if K[1] != K[2]:
-        return "hinges"
+    # K1 = K2 always (a circular section): only torsion against bending decides
     if np.isclose(K[3], K[1], rtol=1e-12):
         return "ball"
     return "ball_twist" if K[3] < K[1] else "hinges"

@@ -1,7 +1,7 @@
 """Run the twin: settle one activation, play a quasi-static path, settle a batch in parallel.
 
-Settling
---------
+Settling (docs/physics.md Sec. 9 (9.9))
+---------------------------------------
 The twin is released from rest in the intrinsic shape of the activation and stepped under its
 loads until it is at rest again. With node positions ``x`` recorded after every step (``h`` the
 timestep), ``d1 = max |x_n - x_{n-1}|`` and ``d2 = max |x_n - 2 x_{n-1} + x_{n-2}|`` estimate
@@ -28,34 +28,12 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
-from twin.sim.build import check_activation
-from twin.sim.plugin import Twin
-
-
-@dataclass(frozen=True)
-class ContactSummary:
-    """Contacts between the arm and the obstacles at the end of a run.
-
-    Attributes:
-        count: number of active contacts.
-        max_penetration: largest penetration depth (length units; 0 without contact).
-        max_normal_force: largest normal force of one contact (``mj_contactForce``).
-        total_normal_force: sum of the normal forces (a contact near a joint touches two
-            capsules and is shared between them).
-    """
-
-    count: int
-    max_penetration: float
-    max_normal_force: float
-    total_normal_force: float = 0.0
-
-    def as_dict(self) -> dict:
-        return {"count": self.count, "max_penetration": self.max_penetration,
-                "max_normal_force": self.max_normal_force,
-                "total_normal_force": self.total_normal_force}
+from twin.model.activation import check_activation
+from twin.sim.contacts import ContactSummary, active_contacts, summarize
+from twin.sim.twin import Twin
+from twin.spec.scenario import TwinSettings
 
 
 @dataclass(frozen=True)
@@ -72,7 +50,7 @@ class SettleResult:
         contacts: :class:`ContactSummary`.
         settled: whether the settle criteria were met (see module docstring).
         steps: steps taken in this run.
-        time_s: simulated time of this run (s).
+        sim_time: simulated time of this run (the arm's time unit).
         wall_s: wall-clock time of this run (s).
         motion: the last value of the velocity/acceleration measure divided by ``L`` (``<= tol``
             when settled).
@@ -88,7 +66,7 @@ class SettleResult:
     contacts: ContactSummary
     settled: bool
     steps: int
-    time_s: float
+    sim_time: float
     wall_s: float
     motion: float
     kinetic_energy: float
@@ -99,7 +77,7 @@ class PathResult:
     """A quasi-static path played in one continuous simulation.
 
     Attributes:
-        waypoints: one :class:`SettleResult` per waypoint (their ``steps``/``time_s`` are per
+        waypoints: one :class:`SettleResult` per waypoint (their ``steps``/``sim_time`` are per
             waypoint).
         tips: ``(K, 3)`` settled tip positions.
         settled: all waypoints settled.
@@ -118,20 +96,7 @@ class PathResult:
 
 def contact_summary(twin: Twin) -> ContactSummary:
     """Active arm/obstacle contacts of the current ``data`` (after :meth:`Twin.forward`)."""
-    m, d = twin.model, twin.data
-    count, pen, fmax, ftot = 0, 0.0, 0.0, 0.0
-    f = np.zeros(6)
-    for i in range(d.ncon):
-        c = d.contact[i]
-        if c.efc_address < 0 or c.exclude != 0:
-            continue
-        count += 1
-        pen = max(pen, -float(c.dist))
-        mujoco.mj_contactForce(m, d, i, f)
-        fmax = max(fmax, float(f[0]))
-        ftot += float(f[0])
-    return ContactSummary(count=count, max_penetration=pen, max_normal_force=fmax,
-                          total_normal_force=ftot)
+    return summarize(active_contacts(twin.model, twin.data))
 
 
 def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion) -> SettleResult:
@@ -141,7 +106,8 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion) -> SettleResul
         gamma=np.array(gamma, dtype=float), tip=twin.tip_position(), tip_frame=twin.tip_frame(),
         centerline=twin.node_positions(), segment_pos=pos, segment_quat=quat,
         contacts=contact_summary(twin), settled=bool(settled), steps=int(steps),
-        time_s=float(twin.time - t0), wall_s=_time.perf_counter() - wall0, motion=float(motion),
+        sim_time=float(twin.time - t0), wall_s=_time.perf_counter() - wall0,
+        motion=float(motion),
         kinetic_energy=float(twin.data.energy[1]),
     )
 
@@ -150,8 +116,8 @@ def settle(
     twin: Twin,
     gamma=None,
     *,
-    max_steps: int = 2000,
-    tol: float = 1e-6,
+    max_steps: int = TwinSettings.settle_max_steps,
+    tol: float = TwinSettings.settle_speed,
     patience: int = 3,
     reset: bool = True,
     on_step: Callable[[Twin, int], None] | None = None,
@@ -161,8 +127,10 @@ def settle(
     Args:
         twin: the twin (its state is advanced).
         gamma: commanded activation, written to ``data.ctrl``.
-        max_steps: give up (``settled = False``) after this many steps.
-        tol: settle tolerance as a fraction of ``L`` (see module docstring).
+        max_steps: give up (``settled = False``) after this many steps (default: ``[twin]
+            settle_max_steps``).
+        tol: settle tolerance as a fraction of ``L`` (see module docstring; default ``[twin]
+            settle_speed``).
         patience: consecutive steps the criteria must hold.
         reset: start from rest in the intrinsic shape of ``gamma`` (``True``), or continue from
             the current state (``False``, as in :func:`play_path`).

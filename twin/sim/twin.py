@@ -35,16 +35,11 @@ import math
 import mujoco
 import numpy as np
 
-from twin.model.strains import section
-from twin.sim.build import (
-    TwinParams,
-    build_spec,
-    check_activation,
-    mass_section,
-    resolved,
-    segment_inertials,
-)
+from twin.model.activation import check_activation
+from twin.model.section import section
+from twin.sim.build import build_spec, segment_inertials
 from twin.sim.errors import TwinUnstable
+from twin.sim.params import TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
 
@@ -106,7 +101,7 @@ class Twin:
 
     Args:
         arm: the arm spec.
-        params: :class:`~twin.sim.build.TwinParams` (default: 40 segments, no loads).
+        params: :class:`~twin.sim.params.TwinParams` (default: 40 segments, no loads).
         gamma: activation ``(n_gamma,)`` the model is compiled and reset at (default zeros).
 
     Attributes:
@@ -139,12 +134,12 @@ class Twin:
         self._act_adr = m.actuator_actadr.copy() if self._has_act else None
         self._ctrl_lo = np.where(m.actuator_ctrllimited > 0, m.actuator_ctrlrange[:, 0], -np.inf)
         self._ctrl_hi = np.where(m.actuator_ctrllimited > 0, m.actuator_ctrlrange[:, 1], np.inf)
-        self._tip_force = np.asarray(p.tip_force, dtype=float)
-        self._tip_moment = np.asarray(p.tip_moment, dtype=float)
+        self._tip_force = np.asarray(p.loads.tip_force, dtype=float)
+        self._tip_moment = np.asarray(p.loads.tip_moment, dtype=float)
         K1 = float(section(arm).K[1])
         L = arm.length
         total_mass = float(np.sum(m.body_mass))
-        g = float(np.linalg.norm(p.gravity))
+        g = float(np.linalg.norm(p.loads.gravity))
         self._energy_scale = (K1 / L * (2 * math.pi) ** 2 + total_mass * g * L
                               + float(np.linalg.norm(self._tip_force)) * L
                               + float(np.linalg.norm(self._tip_moment)))
@@ -166,13 +161,13 @@ class Twin:
 
     @property
     def tau1(self) -> float:
-        """Time scale ``1 / omega1`` of the first bending mode (s), see
-        :func:`~twin.sim.build.time_scale`."""
+        """Time scale ``1 / omega1`` of the first bending mode (the arm's time unit), see
+        :func:`~twin.sim.params.time_scale`."""
         return self._resolved["tau1"]
 
     @property
     def damping_time(self) -> float:
-        """Kelvin-Voigt damping time ``tau_d`` (s)."""
+        """Kelvin-Voigt damping time ``tau_d`` (the arm's time unit)."""
         return self._resolved["damping"]
 
     @property
@@ -339,11 +334,11 @@ class Twin:
                 arm_t = m.dof_armature[m.jnt_dofadr[t]]
                 w = max(w, float(np.max(np.sqrt((m.jnt_stiffness[t] + m.jnt_stiffness[b])
                                                 / arm_t))))
-            return (f"reduce the timestep (now {h:.3g} s; the explicit '{integ}' integrator is "
-                    f"stable below about {2 / w:.3g} s for this arm) or use "
+            return (f"reduce the timestep (now {h:.3g} arm time units; the explicit '{integ}' "
+                    f"integrator is stable below about {2 / w:.3g} for this arm) or use "
                     "integrator='discrete'")
-        return (f"reduce the timestep (now {h:.3g} s) or increase the damping (now "
-                f"{self.damping_time:.3g} s); check that the loads are not beyond buckling")
+        return (f"reduce the timestep (now {h:.3g} arm time units) or increase the damping "
+                f"(now {self.damping_time:.3g}); check that the loads are not beyond buckling")
 
     # -- readouts ---------------------------------------------------------------------------
 

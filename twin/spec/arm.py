@@ -3,11 +3,12 @@
 The TOML layout (``[arm]`` with ``[[arm.rings]]`` and ``[arm.rings.sectors]``) is a public
 contract; see README "Spec format". Units are whatever the file uses consistently (the paper's
 nondimensional case is ``L = 10``, ``E = 1``; an SI arm uses metres and pascals).
-Checks follow physics.md Sec. 1.
+Checks follow docs/physics.md Sec. 1.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -17,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from twin.spec.errors import SpecError
+from twin.errors import SpecError
 from twin.spec.fields import Table
 
 
 @dataclass(frozen=True)
 class Sectors:
-    """Piecewise-uniform actuator layout of one ring (physics.md Sec. 2).
+    """Piecewise-uniform actuator layout of one ring (docs/physics.md Sec. 2).
 
     ``count`` (N) sectors of angular width ``width`` (sigma) centred at
     ``theta_j = offset + 2 pi j / N``.
@@ -55,10 +56,10 @@ class RadiusProfile:
 class Ring:
     """A tubular ring ``R1 <= R <= R2`` with a helical fiber field of angle ``alpha2`` at ``R2``.
 
-    Tapered rings (physics.md Sec. 5): ``inner_radius_tip``/``outer_radius_tip`` are the radii at
-    ``Z = L`` of a linear taper (``inner_radius``/``outer_radius`` those at ``Z = 0``; ``None``:
-    no taper), or ``profile`` tabulates both radii along ``Z``. ``fiber_angle_out_of_plane`` is
-    ``beta~`` (radians). See docs/taper.md.
+    Tapered rings (docs/physics.md Sec. 5): ``inner_radius_tip``/``outer_radius_tip`` are the
+    radii at ``Z = L`` of a linear taper (``inner_radius``/``outer_radius`` those at ``Z = 0``;
+    ``None``: no taper), or ``profile`` tabulates both radii along ``Z``.
+    ``fiber_angle_out_of_plane`` is ``beta~`` (radians). See docs/taper.md.
     """
 
     inner_radius: float  # R1 at Z = 0
@@ -103,7 +104,8 @@ class Ring:
 
     @property
     def helix_rate(self) -> float:
-        """``k = tan(alpha2) / R2``: the fiber helix's angular rate along Z (physics.md Sec. 3)."""
+        """``k = tan(alpha2) / R2``: the fiber helix's angular rate along Z (docs/physics.md
+        Sec. 3)."""
         return math.tan(self.helix_angle) / self.outer_radius
 
 
@@ -126,9 +128,10 @@ class Arm:
 
     @cached_property
     def tapered(self) -> bool:
-        """Whether the arm takes the tapered model of physics.md Sec. 5 (:mod:`twin.model.taper`):
-        some ring's radii vary along Z or some ring has ``fiber_angle_out_of_plane != 0``. Chosen
-        once per arm; untapered arms keep the constant-section code path."""
+        """Whether the arm needs the tapered model of docs/physics.md Sec. 5: some ring's radii
+        vary along Z or some ring has ``fiber_angle_out_of_plane != 0``. The strains
+        (:func:`twin.model.strains.strain_field`) decide on it once per arm; every other stage
+        treats all arms alike."""
         return any(r.tapered or r.fiber_angle_out_of_plane != 0 for r in self.rings)
 
     def radii(self, Z, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +169,7 @@ class Arm:
     @property
     def single_helix_rate(self) -> bool:
         """True when every ring shares one helix rate ``k``: the intrinsic shape is then a helix
-        in closed form (physics.md Sec. 4)."""
+        in closed form (docs/physics.md Sec. 4)."""
         if self.tapered:
             return False
         ks = [r.helix_rate for r in self.rings]
@@ -181,7 +184,7 @@ def _pchip(Z: tuple[float, ...], values: tuple[float, ...]):
 
 
 def _validate_arm(arm: Arm) -> None:
-    """Checks of physics.md Sec. 1, for arms built in Python as well as from files."""
+    """Checks of docs/physics.md Sec. 1, for arms built in Python as well as from files."""
     if not (arm.length > 0 and math.isfinite(arm.length)):
         raise SpecError("arm.length", f"got {arm.length!r}, expected 0 < length")
     if not arm.rings:
@@ -234,7 +237,7 @@ def _validate_arm(arm: Arm) -> None:
 
 
 def _validate_taper(arm: Arm, ring: Ring, p: str) -> None:
-    """The taper data of one ring on its own (physics.md Sec. 5)."""
+    """The taper data of one ring on its own (docs/physics.md Sec. 5)."""
     if not (abs(ring.fiber_angle_out_of_plane) < math.pi / 2):
         raise SpecError(f"{p}.fiber_angle_out_of_plane",
                         f"got {ring.fiber_angle_out_of_plane!r}, expected -pi/2 < "
@@ -316,57 +319,74 @@ def _check_radii_at(arm: Arm, Z: np.ndarray) -> None:
                             "not overlap anywhere along the arm")
 
 
+def _default(cls: type, name: str) -> Any:
+    """The dataclass default of ``cls.name``: the parser states no default of its own."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return ... if f.default is dataclasses.MISSING else f.default
+
+
+def _sectors_from(st: Table) -> Sectors:
+    sectors = Sectors(
+        count=st.integer("count", _default(Sectors, "count"), ge=1),
+        width=st.number("width", _default(Sectors, "width"), gt=0.0),
+        offset=st.number("offset", _default(Sectors, "offset")),
+    )
+    st.reject_unknown()
+    return sectors
+
+
+def _ring_from(rt: Table) -> Ring:
+    pt = rt.table("profile", None)
+    profile = None
+    if pt is not None:
+        profile = RadiusProfile(Z=pt.vector("Z"), inner=pt.vector("inner"),
+                                outer=pt.vector("outer"))
+        pt.reject_unknown()
+    # with a profile the base radii default to its first node
+    base_in = profile.inner[0] if profile and profile.inner else ...
+    base_out = profile.outer[0] if profile and profile.outer else ...
+    half_pi = math.pi / 2
+    ring = Ring(
+        inner_radius=rt.number("inner_radius", base_in, ge=0.0),
+        outer_radius=rt.number("outer_radius", base_out, gt=0.0),
+        inner_radius_tip=rt.number("inner_radius_tip", _default(Ring, "inner_radius_tip"),
+                                   ge=0.0),
+        outer_radius_tip=rt.number("outer_radius_tip", _default(Ring, "outer_radius_tip"),
+                                   gt=0.0),
+        profile=profile,
+        fiber_angle_out_of_plane=rt.number(
+            "fiber_angle_out_of_plane", _default(Ring, "fiber_angle_out_of_plane"),
+            gt=-half_pi, lt=half_pi),
+        helix_angle=rt.number("helix_angle", _default(Ring, "helix_angle"),
+                              gt=-half_pi, lt=half_pi),
+        young=rt.number("young", _default(Ring, "young"), gt=0.0),
+        poisson=rt.number("poisson", _default(Ring, "poisson"), gt=-1.0, le=0.5),
+        sectors=_sectors_from(rt.table("sectors", {})),
+        name=rt.string("name", _default(Ring, "name")),
+    )
+    rt.reject_unknown()
+    return ring
+
+
 def arm_from_dict(data: dict[str, Any], *, source: str | None = None) -> Arm:
-    """Build an :class:`Arm` from the parsed ``[arm]`` table (not the whole document)."""
+    """Build an :class:`Arm` from the parsed ``[arm]`` table (not the whole document); every
+    omitted key takes the dataclass default."""
     t = Table(data, "arm", source)
-    rings = []
-    for rt in t.tables("rings"):
-        st = rt.table("sectors", {})
-        sectors = Sectors(
-            count=st.integer("count", 3, ge=1),
-            width=st.number("width", math.pi / 4, gt=0.0),
-            offset=st.number("offset", 0.0),
-        )
-        st.reject_unknown()
-        pt = rt.table("profile", None)
-        profile = None
-        if pt is not None:
-            profile = RadiusProfile(Z=pt.vector("Z"), inner=pt.vector("inner"),
-                                    outer=pt.vector("outer"))
-            pt.reject_unknown()
-        # with a profile the base radii default to its first node
-        base_in = profile.inner[0] if profile and profile.inner else ...
-        base_out = profile.outer[0] if profile and profile.outer else ...
-        r_in = rt.number("inner_radius", base_in, ge=0.0)
-        r_out = rt.number("outer_radius", base_out, gt=0.0)
-        rings.append(
-            Ring(
-                inner_radius=r_in,
-                outer_radius=r_out,
-                inner_radius_tip=rt.number("inner_radius_tip", None, ge=0.0),
-                outer_radius_tip=rt.number("outer_radius_tip", None, gt=0.0),
-                profile=profile,
-                fiber_angle_out_of_plane=rt.number("fiber_angle_out_of_plane", 0.0,
-                                                   gt=-math.pi / 2, lt=math.pi / 2),
-                helix_angle=rt.number("helix_angle", 0.0, gt=-math.pi / 2, lt=math.pi / 2),
-                young=rt.number("young", 1.0, gt=0.0),
-                poisson=rt.number("poisson", 0.5, gt=-1.0, le=0.5),
-                sectors=sectors,
-                name=rt.string("name", ""),
-            )
-        )
-        rt.reject_unknown()
+    rings = tuple(_ring_from(rt) for rt in t.tables("rings"))
     try:
         arm = Arm(
             length=t.number("length", gt=0.0),
-            rings=tuple(rings),
-            filled=t.boolean("filled", True),
-            name=t.string("name", "arm"),
-            inextensible=t.boolean("inextensible", False),
-            density=t.number("density", None, gt=0.0),
-            core_young=t.number("core_young", None, gt=0.0),
-            core_poisson=t.number("core_poisson", None, gt=-1.0, le=0.5),
-            units=t.string("units", "nondimensional"),
+            rings=rings,
+            filled=t.boolean("filled", _default(Arm, "filled")),
+            name=t.string("name", _default(Arm, "name")),
+            inextensible=t.boolean("inextensible", _default(Arm, "inextensible")),
+            density=t.number("density", _default(Arm, "density"), gt=0.0),
+            core_young=t.number("core_young", _default(Arm, "core_young"), gt=0.0),
+            core_poisson=t.number("core_poisson", _default(Arm, "core_poisson"), gt=-1.0,
+                                  le=0.5),
+            units=t.string("units", _default(Arm, "units")),
         )
     except SpecError as e:
         if e.source is None and source is not None:

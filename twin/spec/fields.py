@@ -10,7 +10,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from twin.spec.errors import SpecError
+from twin.errors import SpecError
 
 
 class Table:
@@ -87,6 +87,8 @@ class Table:
     def vector(self, key: str, default: Any = ..., *, size: int | None = None,
                nonzero: bool = False) -> tuple[float, ...]:
         value = self.raw(key, default)
+        if value is None and default is None:  # optional and absent
+            return None
         if isinstance(value, str) or not isinstance(value, Sequence):
             raise self.error(key, f"got {value!r}, expected a list of numbers")
         if size is not None and len(value) != size:

@@ -12,8 +12,9 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from twin.control.geometry import Box, Cylinder, HalfSpace, Sphere
 from twin.control.problem import Problem
+from twin.lie import frame_with_z
+from twin.spec.obstacles import Box, Cylinder, HalfSpace, Sphere
 from twin.viz import pyplot
 from twin.viz.tube import DEFAULT_VIEW, plot_arm, set_equal_3d
 
@@ -28,13 +29,6 @@ def pose_at(s_way: np.ndarray, gamma_way: np.ndarray, s: float) -> np.ndarray:
     s_way = np.asarray(s_way, dtype=float)
     gamma_way = np.asarray(gamma_way, dtype=float)
     return np.array([np.interp(s, s_way, gamma_way[:, j]) for j in range(gamma_way.shape[1])])
-
-
-def _basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a = axis / np.linalg.norm(axis)
-    e1 = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(a, e1)
 
 
 def draw_obstacles(ax, obstacles, lo: np.ndarray, hi: np.ndarray, *, alpha: float = 0.35):
@@ -53,7 +47,7 @@ def draw_obstacles(ax, obstacles, lo: np.ndarray, hi: np.ndarray, *, alpha: floa
                 t = np.linspace(proj.min(), proj.max(), 2)
             else:
                 t = np.linspace(-ob.length / 2, ob.length / 2, 2)
-            e1, e2 = _basis(a)
+            e1, e2 = frame_with_z(a)[:, :2].T
             ring = ob.radius * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)
             P = c + ring[None, :, :] + t[:, None, None] * a
             ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color=OBSTACLE_COLOR, alpha=alpha,
@@ -84,7 +78,7 @@ def draw_obstacles(ax, obstacles, lo: np.ndarray, hi: np.ndarray, *, alpha: floa
         elif isinstance(ob, HalfSpace):
             n = np.asarray(ob.normal)
             p = np.asarray(ob.point)
-            e1, e2 = _basis(n)
+            e1, e2 = frame_with_z(n)[:, :2].T
             half = float(np.max(hi - lo)) / 2
             quad = [p + half * (a_ * e1 + b_ * e2) for a_, b_ in ((-1, -1), (1, -1), (1, 1),
                                                                    (-1, 1))]

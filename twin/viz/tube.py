@@ -1,10 +1,11 @@
 """The arm drawn as a tube with its activated fiber sectors highlighted (the paper's style).
 
 The surface point at material angle ``theta`` of the section at ``Z`` is
-``r(Z) + R0(Z) (cos theta d1(Z) + sin theta d2(Z))`` (``R0(Z)`` the local outer radius: constant
-unless the arm is tapered); a face is coloured by the activation of the sectors covering its
-``theta`` (summed over rings), and the outer ring's fibers are drawn as helices
-``theta = theta_f + Theta2(Z)`` (``Theta2 = k Z``, ``k = tan(alpha2)/R2``, for untapered arms).
+``r(Z) + R0(Z) (cos theta d1(Z) + sin theta d2(Z))`` (``R0(Z)`` the local outer radius:
+constant unless the arm is tapered); a face is coloured by the activation of the sectors
+covering its ``theta`` (summed over rings), and the outer ring's fibers are drawn as helices
+``theta = theta_f + Theta2(Z)`` (:func:`twin.model.strains.fiber_phase`; ``Theta2 = k Z``,
+``k = tan(alpha2)/R2``, on a uniform arm).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from twin.model.kinematics import Shape, intrinsic_shape
-from twin.model.taper import fiber_phase
+from twin.model.section import section
+from twin.model.strains import strain_field
 from twin.spec.arm import Arm
 from twin.viz import pyplot
 
@@ -33,20 +35,13 @@ def sector_activation(arm: Arm, gamma: np.ndarray, theta: np.ndarray) -> np.ndar
     return out
 
 
-def outer_radius_along(arm: Arm, Z: np.ndarray) -> np.ndarray:
-    """The local outer radius ``R0(Z)`` ``(nZ,)``."""
-    if not arm.tapered:
-        return np.full(np.shape(Z), arm.outer_radius)
-    return np.max(arm.radii(Z)[1], axis=0)
-
-
 def tube_surface(arm: Arm, shape: Shape, n_theta: int = 48):
     """Surface points ``(nZ, n_theta+1, 3)`` of the tube around one shape (no batch dims)."""
     theta = np.linspace(0, 2 * np.pi, n_theta + 1)
     ring = np.cos(theta)[:, None] * shape.D[:, None, :, 0] + np.sin(theta)[:, None] * shape.D[
         :, None, :, 1
     ]
-    R0 = outer_radius_along(arm, shape.Z)[:, None, None]
+    R0 = section(arm, shape.Z).outer[:, None, None]
     return shape.r[:, None, :] + R0 * ring, theta
 
 
@@ -82,9 +77,8 @@ def plot_arm(
                     antialiased=False, shade=False, rstride=1, cstride=1)
     ax.plot(*shape.r.T, color="k", lw=0.8, alpha=alpha)
     ax.scatter(*shape.r[0], color="k", marker="s", s=25, depthshade=False)  # the clamp
-    outer = arm.rings[-1]
-    phase = fiber_phase(arm, len(arm.rings) - 1, Z)[0] if arm.tapered else outer.helix_rate * Z
-    R0 = outer_radius_along(arm, Z)[:, None]
+    phase = strain_field(arm).factors(Z).theta[-1]  # the outer ring's fiber phase Theta2(Z)
+    R0 = section(arm, Z).outer[:, None]
     for j in range(fibers):
         th = 2 * np.pi * j / fibers + phase
         line = shape.r + 1.01 * R0 * (

@@ -1,0 +1,119 @@
+"""The package's shape: every stage imports only the stages before it, the physics core imports
+neither MuJoCo nor MCAP, and modules and functions stay small enough to read whole.
+
+The order is the pipeline (README "Layout"): errors and lie (the kit every stage uses) -> spec
+-> model -> control -> sim -> record -> loop -> analysis -> viz -> commands -> cli. Imports are
+read with ``ast`` from the source, function-level imports included, so a lazy import cannot
+hide a backward edge.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "twin"
+ORDER = ["errors", "lie", "spec", "model", "control", "sim", "record", "loop", "analysis",
+         "viz", "commands", "cli", "__main__"]
+#: The top-level package re-exports the cheap stages only.
+TOP_LEVEL_REACHES = "model"
+#: Third-party packages a stage must not need: the physics and the planner are pure numpy/scipy.
+FORBIDDEN = {"spec": ("mujoco", "mcap", "matplotlib"), "model": ("mujoco", "mcap", "matplotlib"),
+             "control": ("mujoco", "mcap", "matplotlib"), "sim": ("mcap", "matplotlib"),
+             "record": ("matplotlib",), "loop": ("matplotlib",), "analysis": ("matplotlib",)}
+MAX_MODULE_LINES = 600
+MAX_FUNCTION_LINES = 80  # lines of code, docstring, comments and blank lines aside
+
+
+def modules():
+    return sorted(p for p in PACKAGE.rglob("*.py"))
+
+
+def stage_of(rel: Path) -> str:
+    """The stage of a module given by its path relative to the package."""
+    name = rel.parts[0].removesuffix(".py")
+    return "__init__" if name == "__init__" else name
+
+
+def rank(stage: str) -> int:
+    return ORDER.index(TOP_LEVEL_REACHES if stage == "__init__" else stage)
+
+
+def imports(rel: Path, src: str):
+    """``(line, dotted name)`` of every import in ``src`` (relative ones resolved)."""
+    package = ".".join(("twin",) + rel.with_suffix("").parts[:-1])
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                names = [".".join(base + ([node.module] if node.module else []))]
+            else:
+                names = [node.module]
+        else:
+            continue
+        for name in names:
+            yield node.lineno, name
+
+
+def violations(rel: Path, src: str) -> list[str]:
+    """Backward imports (a later stage) and forbidden third-party imports of one module."""
+    here = stage_of(rel)
+    out = []
+    for line, name in imports(rel, src):
+        parts = name.split(".")
+        if parts[0] == "twin" and len(parts) > 1 and rank(parts[1]) > rank(here):
+            out.append(f"{rel}:{line} imports a later stage: {name}")
+        elif parts[0] in FORBIDDEN.get(here, ()):
+            out.append(f"{rel}:{line} ({here}) imports {name}")
+    return out
+
+
+def test_every_stage_is_known():
+    assert {stage_of(p.relative_to(PACKAGE)) for p in modules()} <= set(ORDER) | {"__init__"}
+
+
+@pytest.mark.parametrize("path", modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_imports_run_down_the_pipeline(path):
+    assert not violations(path.relative_to(PACKAGE), path.read_text())
+
+
+def test_the_check_catches_a_backward_import():
+    # the rule can fail: a model module that imports the simulator, a lazy import included
+    assert violations(Path("model/probe.py"), "from twin.sim import Twin\n")
+    assert violations(Path("control/probe.py"), "def f():\n    import twin.loop.validate\n")
+    assert violations(Path("model/probe.py"), "import mujoco\n")
+    assert not violations(Path("loop/probe.py"), "from twin.record import Recorder\n")
+
+
+def test_no_lazy_exports():
+    # the old control/__init__ resolved names on attribute access, so that `from twin.control
+    # import solve` could be the module or the function; every package now exports eagerly
+    for path in modules():
+        tree = ast.parse(path.read_text())
+        names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+        assert "__getattr__" not in names, path
+
+
+def _code_lines(src_lines, node) -> int:
+    body = node.body
+    start = body[0].lineno
+    if (isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)):
+        start = body[0].end_lineno + 1
+    return sum(1 for ln in src_lines[start - 1:node.end_lineno]
+               if ln.strip() and not ln.strip().startswith("#"))
+
+
+@pytest.mark.parametrize("path", modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_modules_and_functions_are_small(path):
+    src = path.read_text()
+    assert src.count("\n") <= MAX_MODULE_LINES, f"{path}: {src.count(chr(10))} lines"
+    lines = src.split("\n")
+    long = [f"{n.name}: {_code_lines(lines, n)}" for n in ast.walk(ast.parse(src))
+            if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
+            and _code_lines(lines, n) > MAX_FUNCTION_LINES]
+    assert not long, f"{path}: functions over {MAX_FUNCTION_LINES} lines of code: {long}"

@@ -1,0 +1,208 @@
+"""Check one activation on the MuJoCo twin: :func:`simulate` (``twin simulate`` as a library call).
+
+Without an activation the scenario's inverse problem is solved first
+(:func:`twin.control.solve`). The twin is built from the scenario's arm, ``[loads]``, ``[twin]``
+and obstacles, settled at the activation, and compared with the intrinsic shape (``tip_model``)
+and, when the arm touches no obstacle, with the loaded Kirchhoff rod (``tip_statics``,
+:func:`twin.model.rod.equilibrium`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from contextlib import nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.control.solver import SolveResult, solve
+from twin.errors import LoopError
+from twin.loop.recording import RecordOptions, open_logger
+from twin.model.kinematics import intrinsic_shape
+from twin.model.rod import equilibrium, gravity_number
+from twin.model.statics import StaticsError
+from twin.sim import (
+    SettleResult,
+    Twin,
+    TwinUnstable,
+    params_from_scenario,
+    save_mjcf,
+    settle,
+    settle_options_from_scenario,
+)
+from twin.spec.scenario import EndpointTerm, Scenario, load_scenario
+
+
+def solver_metadata(sc: Scenario, sol=None, gamma=None) -> dict:
+    """The recording's ``twin.solver`` record: solver settings and seed, and the solve's answer
+    (no wall-clock times: recordings of the same run are byte-identical)."""
+    out = {**dataclasses.asdict(sc.solver), "source": "solved" if sol is not None else "given"}
+    if sol is not None:
+        out.update(gamma=np.asarray(sol.gamma), cost=sol.cost, feasible=sol.feasible,
+                   reached=sol.reached, message=sol.message, nfev=sol.nfev)
+    elif gamma is not None:
+        out["gamma"] = np.asarray(gamma)
+    return out
+
+
+def endpoint_target(sc: Scenario) -> np.ndarray | None:
+    """The target of the objective's first term when it is an endpoint (drawn in recordings)."""
+    term = sc.objective.terms[0] if sc.objective.terms else None
+    return np.asarray(term.target, dtype=float) if isinstance(term, EndpointTerm) else None
+
+
+def check_gamma(sc: Scenario, gamma) -> np.ndarray:
+    """``gamma`` as ``(n_gamma,)`` for the scenario's arm, or a :class:`~twin.errors.LoopError`
+    naming the sector count."""
+    g = np.asarray(gamma, dtype=float)
+    arm = sc.arm
+    if g.shape != (arm.n_gamma,):
+        raise LoopError(
+            f"gamma: got {g.size} values, arm {arm.name!r} has {arm.n_gamma} sectors "
+            f"({' + '.join(str(r.sectors.count) for r in arm.rings)}, rings innermost first)")
+    return g
+
+
+@dataclass(frozen=True, eq=False)
+class SimulateResult:
+    """What :func:`simulate` found (the ``twin simulate --json`` object is :meth:`to_dict`)."""
+
+    scenario: Scenario
+    gamma: np.ndarray  # (n,)
+    solve: SolveResult | None  # the inverse solve, when the activation was not given
+    segments: int
+    gravity_number: float
+    representation: str
+    timestep: float
+    tip_model: np.ndarray  # (3,) intrinsic tip
+    settle: SettleResult | None  # None when the twin went unstable
+    error: str | None = None  # the instability, when there was one
+    tip_statics: np.ndarray | None = None  # loaded Kirchhoff rod (no contact)
+    statics_error: str | None = None
+    recording: str | None = None
+    mjcf: str | None = None
+    wall_s: float = 0.0
+
+    @property
+    def settled(self) -> bool:
+        return self.settle is not None and self.settle.settled
+
+    @property
+    def target(self) -> np.ndarray | None:
+        return endpoint_target(self.scenario)
+
+    def to_dict(self) -> dict:
+        sc, L = self.scenario, self.scenario.arm.length
+        d: dict = {"scenario": sc.name, "arm": sc.arm.name,
+                   "source": "solved" if self.solve is not None else "given"}
+        if self.solve is not None:
+            s = self.solve
+            d["solve"] = {"cost": s.cost, "feasible": s.feasible, "reached": s.reached,
+                          "time_s": s.time_s, "message": s.message}
+        if self.mjcf is not None:
+            d["mjcf"] = self.mjcf
+        d.update(gamma=self.gamma, segments=self.segments, gravity_number=self.gravity_number,
+                 representation=self.representation, timestep=self.timestep,
+                 tip_model=self.tip_model)
+        if self.recording is not None:
+            d["recording"] = self.recording
+        res = self.settle
+        if res is None:
+            d.update(settled=False, error=self.error, tip_twin=None, tip_statics=None,
+                     time_s=self.wall_s, wall_s=self.wall_s)
+            return d
+        d.update(tip_twin=res.tip, contacts=res.contacts.as_dict(), settled=res.settled,
+                 steps=res.steps, time_s=self.wall_s, sim_time=res.sim_time,
+                 wall_s=self.wall_s,
+                 sag_over_L=float(np.linalg.norm(res.tip - self.tip_model)) / L,
+                 tip_statics=self.tip_statics)
+        if self.statics_error is not None:
+            d["statics_error"] = self.statics_error
+        if self.tip_statics is not None:
+            d["twin_vs_statics_over_L"] = float(np.linalg.norm(res.tip - self.tip_statics)) / L
+        if self.target is not None:
+            err = float(np.linalg.norm(res.tip - self.target)) / L
+            d.update(target=self.target, target_error_model_over_L=float(
+                np.linalg.norm(self.tip_model - self.target)) / L, target_error_twin_over_L=err,
+                reached_under_load=bool(err <= sc.twin.tolerance))
+        return d
+
+
+_SUMMARY_KEYS = ("tip_model", "tip_twin", "tip_statics", "settled", "steps", "sag_over_L",
+                 "target_error_twin_over_L", "reached_under_load")
+
+
+def simulate(
+    scenario: Scenario | str | Path,
+    gamma=None,
+    *,
+    segments: int | None = None,
+    max_steps: int | None = None,
+    statics: bool = True,
+    record: RecordOptions | None = None,
+    mjcf: str | Path | None = None,
+) -> SimulateResult:
+    """Settle the scenario's twin at ``gamma (n,)`` (default: the inverse solve's answer).
+
+    ``segments``, ``max_steps`` override ``[twin]``; ``statics=False`` skips the loaded-statics
+    reference; ``record`` writes the run to MCAP; ``mjcf`` saves the twin's model.
+    """
+    wall0 = time.perf_counter()
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    arm = sc.arm
+    sol = None
+    if gamma is None:
+        sol = solve(sc)
+        g = np.asarray(sol.gamma, dtype=float)
+    else:
+        g = check_gamma(sc, gamma)
+    params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
+    opts = settle_options_from_scenario(sc)
+    if max_steps is not None:
+        opts["max_steps"] = max_steps
+    tip_model = intrinsic_shape(arm, g, np.array([0.0, arm.length])).r[-1]
+    twin = Twin(arm, params, g)
+    base = dict(scenario=sc, gamma=g, solve=sol, segments=params.n_segments,
+                gravity_number=gravity_number(arm, sc.loads),
+                representation=twin.representation, timestep=twin.timestep,
+                tip_model=tip_model, mjcf=None if mjcf is None else save_mjcf(twin.spec, mjcf))
+    logger = open_logger(record, "simulate", sc.name, twin, endpoint_target(sc))
+    with logger or nullcontext():
+        if logger is not None:
+            base["recording"] = logger.path
+            logger.describe(build_gamma=g, scenario=sc, solver=solver_metadata(sc, sol, g),
+                            settle_options=opts)
+            logger.log("info", f"simulate {sc.name} ({arm.name}), N = {params.n_segments}, "
+                       f"gravity number {base['gravity_number']:.6g}")
+        try:
+            res = settle(twin, g, on_step=logger.on_step if logger else None, **opts)
+        except TwinUnstable as e:
+            if logger is not None:
+                logger.fail(str(e))
+            return SimulateResult(settle=None, error=str(e),
+                                  wall_s=time.perf_counter() - wall0, **base)
+        if logger is not None:
+            logger.settle_results([res])
+        tip_statics = statics_error = None
+        if res.contacts.count == 0 and statics:
+            try:
+                ref = equilibrium(arm, g, sc.loads)
+            except StaticsError as e:  # e.g. beyond a buckling load: report, do not fail
+                statics_error = str(e)
+                if logger is not None:
+                    logger.log("warning", f"loaded statics not available: {e}")
+            else:
+                tip_statics = ref.r[-1]
+                if logger is not None:
+                    logger.statics(ref.r)
+        out = SimulateResult(settle=res, tip_statics=tip_statics, statics_error=statics_error,
+                             wall_s=time.perf_counter() - wall0, **base)
+        if logger is not None:
+            data = out.to_dict()
+            logger.summary("twin.result", {k: data[k] for k in _SUMMARY_KEYS if k in data})
+    return out
+
+
+__all__ = ["SimulateResult", "check_gamma", "endpoint_target", "simulate", "solver_metadata"]

@@ -1,0 +1,209 @@
+"""Is the planned goal met on the twin? :func:`validate` (``twin validate`` as a library call).
+
+Solves the scenario (:func:`twin.control.solve`; with ``under_loads`` also on the loaded statics,
+:func:`twin.control.solve_loaded`), builds the quasi-static path from rest to the answer (the
+obstacle-aware chain, or the loaded chain) and plays every waypoint in the MuJoCo twin under the
+scenario's loads and obstacles (:func:`twin.sim.play_path`: one continuous simulation). Reports,
+per waypoint, the tip of the intrinsic model and of the twin, their deviation (a fraction of
+``L``) and the obstacle contacts; the goal is met when the last waypoint settles with every
+position term of the objective within ``[twin] tolerance`` (a fraction of ``L``) of its target
+(:func:`twin.control.objectives.term_errors` on the twin's pose).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from contextlib import nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.control.loaded import solve_loaded
+from twin.control.loaded_path import loaded_path
+from twin.control.objectives import term_errors
+from twin.control.path import obstacle_aware_path
+from twin.control.problem import Problem
+from twin.control.solver import solve
+from twin.loop.recording import RecordOptions, open_logger
+from twin.loop.simulate import endpoint_target, solver_metadata
+from twin.model.kinematics import intrinsic_shape
+from twin.sim import (
+    ContactSummary,
+    Twin,
+    TwinUnstable,
+    params_from_scenario,
+    play_path,
+    settle_options_from_scenario,
+)
+from twin.spec.scenario import Scenario, load_scenario
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One waypoint of the played path."""
+
+    s: float
+    gamma: np.ndarray  # (n,)
+    tip_model: np.ndarray  # (3,) intrinsic tip
+    tip_twin: np.ndarray  # (3,) settled twin tip
+    deviation: float  # |tip_twin - tip_model| / L
+    contacts: ContactSummary
+    settled: bool
+    steps: int
+
+    def to_dict(self) -> dict:
+        return {"s": self.s, "gamma": self.gamma, "tip_model": self.tip_model,
+                "tip_twin": self.tip_twin, "deviation": self.deviation,
+                "contacts": self.contacts.as_dict(), "settled": self.settled,
+                "steps": self.steps}
+
+
+@dataclass(frozen=True, eq=False)
+class ValidateResult:
+    """What :func:`validate` found (the ``twin validate --json`` object is :meth:`to_dict`)."""
+
+    scenario: Scenario
+    goal: object  # the goal solve: SolveResult, or LoadedResult with under_loads
+    path_method: str
+    path_clear: bool
+    segments: int
+    waypoints: tuple[Waypoint, ...]  # empty when the twin went unstable
+    goal_met: bool
+    tip_error: float | None  # the worst position term's error / L at the last waypoint
+    terms: tuple[dict, ...]  # each term's error at the last waypoint
+    settled: bool
+    sim_time: float  # simulated time of the whole path (the arm's time unit)
+    error: str | None = None  # the instability, when there was one
+    n_waypoints: int = 0
+    recording: str | None = None
+    wall_s: float = 0.0
+
+    @property
+    def tolerance(self) -> float:
+        return float(self.scenario.twin.tolerance)
+
+    def to_dict(self) -> dict:
+        g = self.goal
+        d: dict = {
+            "scenario": self.scenario.name, "arm": self.scenario.arm.name,
+            "tolerance": self.tolerance, "segments": self.segments,
+            "goal_solve": {"gamma": g.gamma, "cost": g.cost, "feasible": g.feasible,
+                           "reached": g.reached, "message": g.message},
+            "path": {"method": self.path_method, "clear": self.path_clear,
+                     "waypoints": self.n_waypoints}}
+        if self.recording is not None:
+            d["recording"] = self.recording
+        if self.error is not None:
+            d.update(goal_met=False, tip_error=None, error=self.error, waypoints=[],
+                     time_s=self.wall_s, sim_time=self.sim_time, wall_s=self.wall_s)
+            return d
+        d.update(waypoints=[w.to_dict() for w in self.waypoints], goal_met=self.goal_met,
+                 tip_error=self.tip_error, terms=list(self.terms), settled=self.settled,
+                 time_s=self.wall_s, sim_time=self.sim_time, wall_s=self.wall_s)
+        return d
+
+
+def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
+    """The goal and the path to it: ``(problem, goal, s (K+1,), gamma (K+1, n), method,
+    clear)``."""
+    progress(f"solving {sc.name} ({sc.solver.starts} starts)")
+    problem = Problem.from_scenario(sc)
+    goal = solve(problem)
+    progress(f"goal: {goal.message}; building the path ({steps} steps)")
+    if under_loads:
+        goal = solve_loaded(sc, intrinsic=goal)
+        path = loaded_path(sc, steps=steps, goal=goal)
+    else:
+        path = obstacle_aware_path(problem, steps=steps, goal=goal,
+                                   samples=sc.path_settings.samples,
+                                   max_refinements=sc.path_settings.max_refinements)
+    return (problem, goal, np.asarray(path.s, dtype=float), np.asarray(path.gamma, dtype=float),
+            path.method, bool(path.clear))
+
+
+def validate(
+    scenario: Scenario | str | Path,
+    *,
+    steps: int | None = None,
+    segments: int | None = None,
+    under_loads: bool = False,
+    record: RecordOptions | None = None,
+    progress: Progress | None = None,
+) -> ValidateResult:
+    """Plan the scenario, play the path in the twin, and judge the goal (module docstring).
+
+    ``steps`` (path intervals) and ``segments`` override ``[path]`` and ``[twin]``;
+    ``under_loads`` plans on the loaded statics; ``record`` writes the run to MCAP; ``progress``
+    receives one line per stage and per waypoint.
+    """
+    wall0 = time.perf_counter()
+    say = progress or (lambda text: None)
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    arm, L = sc.arm, sc.arm.length
+    steps = sc.path_settings.steps if steps is None else steps
+    params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
+    opts = settle_options_from_scenario(sc)
+    problem, goal, S, G, method, clear = _plan(sc, steps, under_loads, say)
+    base = dict(scenario=sc, goal=goal, path_method=method, path_clear=clear,
+                segments=params.n_segments, n_waypoints=len(S))
+    twin = Twin(arm, params, G[0])
+    logger = open_logger(record, "validate", sc.name, twin, endpoint_target(sc))
+    count = {"i": -1}
+
+    def on_step(tw, k):
+        if k == 0:
+            count["i"] += 1
+            say(f"waypoint {count['i'] + 1}/{len(S)} (s = {S[count['i']]:.3f})")
+        if logger is not None:
+            logger.on_step(tw, k)
+
+    with logger or nullcontext():
+        if logger is not None:
+            base["recording"] = logger.path
+            logger.describe(build_gamma=G[0], scenario=sc, solver=solver_metadata(sc, goal),
+                            settle_options=opts)
+            logger.expect_path(S)
+            logger.log("info", f"validate {sc.name} ({arm.name}): {len(S)} waypoints "
+                       f"({method}), N = {params.n_segments}")
+        try:
+            res = play_path(twin, G, on_step=on_step, **opts)
+        except TwinUnstable as e:
+            if logger is not None:
+                logger.fail(str(e))
+            return ValidateResult(waypoints=(), goal_met=False, tip_error=None, terms=(),
+                                  settled=False, sim_time=twin.time, error=str(e),
+                                  wall_s=time.perf_counter() - wall0, **base)
+        waypoints = []
+        for s, g, w in zip(S, G, res.waypoints, strict=True):
+            tip_model = intrinsic_shape(arm, g, np.array([0.0, L])).r[-1]
+            waypoints.append(Waypoint(
+                s=float(s), gamma=g, tip_model=tip_model, tip_twin=w.tip,
+                deviation=float(np.linalg.norm(w.tip - tip_model)) / L, contacts=w.contacts,
+                settled=w.settled, steps=w.steps))
+        last = res.waypoints[-1]
+        terms = term_errors(problem.plan.terms, problem.pose_kinematics(last.centerline,
+                                                                        last.tip_frame), L)
+        pos = [t["error"] for t in terms if "error" in t]
+        tip_error = max(pos) if pos else None
+        tol = float(sc.twin.tolerance)
+        goal_met = bool(res.settled and (tip_error is None or tip_error <= tol))
+        out = ValidateResult(waypoints=tuple(waypoints), goal_met=goal_met, tip_error=tip_error,
+                             terms=tuple(terms), settled=res.settled,
+                             sim_time=float(sum(w.sim_time for w in res.waypoints)),
+                             wall_s=time.perf_counter() - wall0, **base)
+        if logger is not None:
+            logger.settle_results(res.waypoints)
+            logger.log("info" if goal_met else "warning",
+                       f"goal {'met' if goal_met else 'NOT met'} under load: error "
+                       f"{'n/a' if tip_error is None else f'{tip_error:.4g} L'} "
+                       f"(tolerance {tol:g} L)")
+            logger.summary("twin.result", {"goal_met": goal_met, "tip_error": tip_error,
+                                           "tolerance": tol, "waypoints": len(waypoints)})
+    return out
+
+
+__all__ = ["ValidateResult", "Waypoint", "validate"]

@@ -1,0 +1,265 @@
+"""The loaded rod on the RKMK4 grid: fields at the stage abscissae, one step of the
+Runge-Kutta-Munthe-Kaas method on SO(3) x R^3 and its interval transfer matrices
+(docs/physics.md Sec. 8; the method is described in :mod:`twin.model.statics`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from twin.lie import cross, exp_so3, hat, prefix_products
+from twin.model.strains import NonPhysicalActivation
+from twin.spec.loads import Loads
+
+FieldFn = Callable[[np.ndarray], np.ndarray]
+
+# 3-point Gauss-Legendre rule on [-1, 1] (exact for quintics) for the weight integral.
+_GL_X = np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
+_GL_W = np.array([5.0, 8.0, 5.0]) / 9.0
+
+
+def vec3(value: object, name: str) -> np.ndarray:
+    a = np.array(value, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite 3-vector, got {value!r}")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class RodFields:
+    """The arm as fields of the reference coordinate ``Z in [0, L]`` (docs/physics.md Secs. 3, 8).
+
+    Every callable is vectorised: it takes ``Z`` of shape ``(n,)``. Return values are broadcast
+    to the documented shape, so constants may be returned as scalars / length-3 or 4 vectors.
+
+    Attributes:
+        length: reference length ``L``.
+        zeta_hat: ``Z -> (n,)`` intrinsic (grown) stretch ``zeta_hat``; must be ``> 0``.
+        u_hat: ``Z -> (n, 3)`` intrinsic body strains ``u_hat`` per unit grown length.
+        stiffness: ``Z -> (n, 4)`` section stiffnesses ``K0`` (axial ``EA``), ``K1``, ``K2``
+            (bending ``EI``), ``K3`` (torsion ``GJ``); all ``> 0``.
+        weight: ``Z -> (n,)`` mass per unit reference length ``rho A(Z)`` (``>= 0``); it does not
+            change with stretch (docs/physics.md Sec. 8).
+    """
+
+    length: float
+    zeta_hat: FieldFn
+    u_hat: FieldFn
+    stiffness: FieldFn
+    weight: FieldFn
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.length) and self.length > 0):
+            raise ValueError(f"RodFields.length must be a positive number, got {self.length!r}")
+
+
+def eval_field(fn: FieldFn, Z: np.ndarray, tail: tuple[int, ...], name: str) -> np.ndarray:
+    value = np.asarray(fn(Z))
+    if np.iscomplexobj(value):
+        raise ValueError(f"RodFields.{name} returned complex values")
+    try:
+        value = np.broadcast_to(value.astype(float), (len(Z), *tail)).copy()
+    except ValueError:
+        raise ValueError(
+            f"RodFields.{name} must map Z of shape ({len(Z)},) to shape "
+            f"{(len(Z), *tail)}, got {np.shape(value)}"
+        ) from None
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"RodFields.{name} returned non-finite values")
+    return value
+
+
+class Stages(NamedTuple):
+    """Field values at the RKMK4 stage abscissae of every interval.
+
+    Leading axis 3: (start, midpoint, end) of the interval; then the grid axis ``n``.
+    """
+
+    zh: np.ndarray  # (3, n) zeta_hat
+    uh: np.ndarray  # (3, n, 3) u_hat
+    ik: np.ndarray  # (3, n, 3) 1/K1, 1/K2, 1/K3
+    ik0: np.ndarray  # (3, n) 1/K0
+    nw: np.ndarray  # (3, n, 3) internal force n(Z) at full load (world)
+
+
+@dataclass(frozen=True)
+class Grid:
+    Z: np.ndarray
+    h: float
+    stages: Stages
+    n_nodes: np.ndarray  # (n+1, 3) internal force at full load
+    W_fine: np.ndarray  # (2n+1,) integral_Z^L weight at nodes and midpoints
+    m_tip: np.ndarray
+    m_ref: float  # moment scale max(K1, K2, K3) / L for residuals
+    extensible: bool
+
+
+def fine_abscissae(L: float, n_steps: int) -> np.ndarray:
+    return np.linspace(0.0, L, 2 * n_steps + 1)
+
+
+def stage_view(fine: np.ndarray) -> np.ndarray:
+    """(2n+1, ...) values at nodes/midpoints -> (3, n, ...) (start, mid, end) per interval."""
+    return np.stack([fine[0:-1:2], fine[1::2], fine[2::2]])
+
+
+def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool) -> Grid:
+    L = float(fields.length)
+    fine = fine_abscissae(L, n_steps)
+    zh = eval_field(fields.zeta_hat, fine, (), "zeta_hat")
+    uh = eval_field(fields.u_hat, fine, (3,), "u_hat")
+    K = eval_field(fields.stiffness, fine, (4,), "stiffness")
+    if np.any(zh <= 0):
+        raise NonPhysicalActivation(
+            f"zeta_hat = {float(np.min(zh)):.6g} <= 0 on the statics grid: the arm would "
+            "contract to zero length (docs/physics.md Sec. 3)")
+    if np.any(K <= 0):
+        raise ValueError("RodFields.stiffness K0..K3 must be > 0 on [0, L]")
+
+    # integral_Z^L weight at every node and midpoint: Gauss-Legendre on each half-interval
+    # (exact for quintic weight profiles), then a reverse cumulative sum.
+    half = 0.5 * (fine[1] - fine[0])
+    centres = 0.5 * (fine[:-1] + fine[1:])
+    pts = (centres[:, None] + half * _GL_X[None, :]).ravel()
+    w_pts = eval_field(fields.weight, pts, (), "weight").reshape(-1, 3)
+    if np.any(w_pts < 0):
+        raise ValueError("RodFields.weight must be >= 0 on [0, L]")
+    pieces = half * (w_pts @ _GL_W)
+    W_fine = np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
+    n_fine = loads.tip_load[None, :] + W_fine[:, None] * np.asarray(loads.gravity)[None, :]
+
+    stages = Stages(
+        zh=stage_view(zh),
+        uh=stage_view(uh),
+        ik=stage_view(1.0 / K[:, 1:]),
+        ik0=stage_view(1.0 / K[:, 0]),
+        nw=stage_view(n_fine),
+    )
+    return Grid(
+        Z=fine[::2].copy(),
+        h=L / n_steps,
+        stages=stages,
+        n_nodes=n_fine[::2].copy(),
+        W_fine=W_fine,
+        m_tip=np.array(loads.tip_moment, dtype=float),
+        m_ref=float(np.max(K[:, 1:])) / L,
+        extensible=not inextensible,
+    )
+
+
+def dexpinv(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Inverse right-trivialised dexp, truncated after the terms RKMK4 needs.
+
+    For ``D = D0 exp([Theta]_x)`` with ``D' = D [w]_x``: ``Theta' = w + Theta x w / 2 +
+    Theta x (Theta x w) / 12 + O(|Theta|^4 |w|)``; the next term (Bernoulli ``B4``) enters the
+    local error at ``O(h^5)``, consistent with 4th order.
+    """
+    xw = cross(x, w)
+    return w + 0.5 * xw + cross(x, xw) / 12.0
+
+
+def rhs(D, m, zh, uh, ik, ik0, nw, extensible):
+    """Right-hand side at one stage: body rate ``zeta_hat u``, ``r'``, ``m'``, energy density."""
+    mb = np.einsum("...ji,...j->...i", D, m)  # D^T m: body components of the moment
+    omega = zh[..., None] * (uh + mb * ik)
+    d3 = D[..., :, 2]
+    psi2 = np.einsum("...i,...i->...", mb * ik, mb)  # sum m_b^2 / K_i
+    if extensible:
+        tension = np.einsum("...i,...i->...", nw, d3)
+        zeta = zh * (1.0 + tension * ik0)
+        psi2 = psi2 + tension * tension * ik0
+    else:
+        zeta = zh
+    rp = zeta[..., None] * d3
+    mp = cross(nw, rp)  # m' = -r' x n
+    return omega, rp, mp, 0.5 * zh * psi2
+
+
+def rkmk_step(D, m, st: Stages, lam, h: float, extensible: bool):
+    """One RKMK4 step on every interval at once.
+
+    ``D`` (..., n, 3, 3), ``m`` (..., n, 3) at the interval starts; stage fields from ``st``
+    (broadcast against the leading axes). Returns the end-of-interval ``D``, ``m``, the RK4
+    increments of ``r`` and of the elastic energy, and the second-stage (midpoint) state.
+    """
+    nw = st.nw * lam
+    s0 = (st.zh[0], st.uh[0], st.ik[0], st.ik0[0], nw[0], extensible)
+    s1 = (st.zh[1], st.uh[1], st.ik[1], st.ik0[1], nw[1], extensible)
+    s2 = (st.zh[2], st.uh[2], st.ik[2], st.ik0[2], nw[2], extensible)
+    w1, rp1, mp1, e1 = rhs(D, m, *s0)
+    k1 = h * w1
+    D2, m2 = D @ exp_so3(0.5 * k1), m + (0.5 * h) * mp1
+    w2, rp2, mp2, e2 = rhs(D2, m2, *s1)
+    k2 = h * dexpinv(0.5 * k1, w2)
+    w3, rp3, mp3, e3 = rhs(D @ exp_so3(0.5 * k2), m + (0.5 * h) * mp2, *s1)
+    k3 = h * dexpinv(0.5 * k2, w3)
+    w4, rp4, mp4, e4 = rhs(D @ exp_so3(k3), m + h * mp3, *s2)
+    k4 = h * dexpinv(k3, w4)
+    D_new = D @ exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
+    m_new = m + (h / 6.0) * (mp1 + 2.0 * (mp2 + mp3) + mp4)
+    dr = (h / 6.0) * (rp1 + 2.0 * (rp2 + rp3) + rp4)
+    de = (h / 6.0) * (e1 + 2.0 * (e2 + e3) + e4)
+    return D_new, m_new, dr, de, D2, m2
+
+
+def intrinsic(grid: Grid, base_frame: np.ndarray):
+    """Unloaded RKMK4 solution. With ``m = 0`` the body rate ``zeta_hat u_hat`` does not depend
+    on ``D``, so the RKMK4 increments are known up front and the frames are a prefix product of
+    per-interval rotations (no loop along ``Z``). Same discrete map as :func:`rkmk_step`."""
+    st, h = grid.stages, grid.h
+    w = st.zh[..., None] * st.uh  # (3, n, 3) body rates at the stage abscissae
+    k1 = h * w[0]
+    k2 = h * dexpinv(0.5 * k1, w[1])
+    k3 = h * dexpinv(0.5 * k2, w[1])
+    k4 = h * dexpinv(k3, w[2])
+    steps = exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
+    # D_{k+1} = D_k E_k  ->  D_k^T = E_{k-1}^T ... E_0^T D_0^T (a left-accumulated product).
+    ST = prefix_products(np.swapaxes(steps, -1, -2), left=True)
+    D = np.empty((len(steps) + 1, 3, 3))
+    D[0] = base_frame
+    D[1:] = base_frame[None] @ np.swapaxes(ST, -1, -2)
+    return D, np.zeros((len(D), 3))
+
+
+def transfer_approx(D, m, st: Stages, lam, h: float, extensible: bool) -> np.ndarray:
+    """Interval transfer matrices ``exp(h A)`` of the variational equations, ``A`` at the
+    midpoint state ``(D, m)`` (the RKMK4 second stage); Taylor series to ``(hA)^3``.
+
+    They differ from the exact Jacobians of the RKMK4 map by ``O(h^3)`` per interval, so the
+    condensed shooting Jacobian is ``O(h^2)``-accurate and Newton converges linearly with a
+    contraction factor ``O(h^2)`` (~1e-3 at 200 steps), at a sixth of the cost of the exact
+    complex-step Jacobian. Right perturbations ``D exp([xi]_x)``, ``m + mu`` give::
+
+        xi' = -omega x xi + zeta_hat K^-1 (D^T mu + m_b x xi),    omega = zeta_hat u
+        mu' = n x ((zeta I + zeta_hat/K0 d3 n^T) (-D [e3]_x xi))
+    """
+    zh, ik, ik0, nw = st.zh[1], st.ik[1], st.ik0[1], st.nw[1] * lam
+    mb = np.einsum("...ji,...j->...i", D, m)
+    omega = zh[..., None] * (st.uh[1] + mb * ik)
+    d1, d2, d3 = D[..., 0], D[..., 1], D[..., 2]
+    n = len(D)
+    A = np.zeros((n, 6, 6))
+    zk = (zh[:, None] * ik)[:, :, None]
+    A[:, :3, :3] = zk * hat(mb) - hat(omega)
+    A[:, :3, 3:] = zk * np.swapaxes(D, -1, -2)
+    # Columns of -D [e3]_x are (-d2, d1, 0): how d3 moves under body rotations about d1, d2.
+    B = np.zeros((n, 3, 3))
+    if extensible:
+        tension = np.einsum("ki,ki->k", nw, d3)
+        zeta = zh * (1.0 + tension * ik0)
+        c = (zh * ik0)[:, None]
+        B[:, :, 0] = -zeta[:, None] * d2 - (c * np.einsum("ki,ki->k", nw, d2)[:, None]) * d3
+        B[:, :, 1] = zeta[:, None] * d1 + (c * np.einsum("ki,ki->k", nw, d1)[:, None]) * d3
+    else:
+        B[:, :, 0] = -zh[:, None] * d2
+        B[:, :, 1] = zh[:, None] * d1
+    A[:, 3:, :3] = hat(nw) @ B
+    hA = h * A
+    hA2 = hA @ hA
+    T = hA + 0.5 * hA2 + hA2 @ hA / 6.0
+    T[:, np.arange(6), np.arange(6)] += 1.0
+    return T

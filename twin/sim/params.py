@@ -1,0 +1,223 @@
+"""The twin's parameters: loads, discretisation and numerics, and what follows from them
+(mass per length, the time scale ``tau1`` of docs/physics.md Sec. 9 (9.8), the defaults
+filled in).
+
+Nothing here needs a scenario file: :class:`TwinParams` takes plain numbers and a
+:class:`~twin.spec.loads.Loads`; :func:`params_from_scenario` adapts a
+:class:`~twin.spec.scenario.Scenario`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from twin.errors import SpecError
+from twin.model.rod import loads_for_gravity_number
+from twin.model.section import section
+from twin.sim.errors import TwinBuildError
+from twin.sim.rest import REPRESENTATIONS
+from twin.spec.arm import Arm
+from twin.spec.loads import Loads, density_of
+from twin.spec.obstacles import obstacle_from_dict
+from twin.spec.scenario import Scenario, TwinSettings
+
+#: Integrator names accepted by :class:`TwinParams` -> MuJoCo enum.
+INTEGRATORS = {
+    "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+
+
+@dataclass(frozen=True)
+class TwinParams:
+    """Physical and numerical parameters of the twin (units: the arm's, plus seconds).
+
+    Attributes:
+        n_segments: number of rod segments ``N``.
+        loads: the arm's :class:`~twin.spec.loads.Loads` (gravity, density, tip mass, force and
+            moment; world frame, the clamp's ``d3`` is +z), the same the statics take.
+        timestep: step ``h`` (default ``tau1 / 2``, :func:`time_scale`: a statics setting, the
+            implicit integrator then settles in a few tens of steps; use ``<= tau1 / 20`` for
+            dynamics).
+        damping: stiffness-proportional (Kelvin-Voigt) damping time ``tau_d`` (s): every joint's
+            damping is ``tau_d`` times its stiffness, so a mode of frequency ``omega`` has
+            damping ratio ``omega tau_d / 2``. Default ``tau1`` (heavy: for settling statics);
+            give the material's retardation time for dynamics. 0: undamped.
+        integrator: ``"discrete"`` (default; implicit in the joint springs: stable at any
+            timestep), ``"euler"`` or ``"rk4"`` (explicit in the springs: need a small timestep).
+        activation_timeconst: first-order activation dynamics ``tau_a`` (s) through MuJoCo's
+            ``act`` state (``dyntype="filterexact"``, exact for any timestep); 0 applies
+            ``ctrl`` directly.
+        gamma_range: ``(lo, hi)`` activation bounds, each a number or one per sector: the
+            actuators' ``ctrlrange`` (and ``actrange``). ``None``: unbounded.
+        obstacles: static obstacles: :mod:`twin.spec.obstacles` objects, or dicts with their
+            TOML keys (:func:`~twin.spec.obstacles.obstacle_from_dict`).
+        contact_timeconst: contact ``solref`` time constant (s) (default ``2 * timestep``).
+        contact_solimp: contact ``solimp`` ``(d0, dwidth, width)``; ``width`` as a fraction of
+            ``R0``.
+        friction: sliding friction coefficient arm/obstacle.
+        representation: the springs at each node: ``"auto"`` (``"ball_twist"`` for ``nu > 0``),
+            ``"ball_twist"``, ``"ball"`` or ``"hinges"`` (:func:`twin.sim.rest.joint_springs`).
+    """
+
+    n_segments: int = TwinSettings.segments
+    loads: Loads = field(default_factory=Loads)
+    timestep: float | None = TwinSettings.timestep
+    damping: float | None = TwinSettings.damping
+    integrator: str = "discrete"
+    activation_timeconst: float = 0.0
+    gamma_range: tuple[Any, Any] | None = None
+    obstacles: tuple[Any, ...] = field(default_factory=tuple)
+    contact_timeconst: float | None = None
+    contact_solimp: tuple[float, float, float] = (0.99, 0.999, 0.01)
+    friction: float = 0.5
+    representation: str = "auto"
+
+    def __post_init__(self):
+        def bad(name, msg):
+            raise TwinBuildError(f"TwinParams.{name}: got {getattr(self, name)!r}, {msg}")
+
+        if not (isinstance(self.n_segments, (int, np.integer)) and self.n_segments >= 2):
+            bad("n_segments", "expected an integer >= 2")
+        object.__setattr__(self, "n_segments", int(self.n_segments))
+        for name in ("timestep", "contact_timeconst"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                bad(name, "expected a finite number > 0 (or None for the default)")
+        if self.damping is not None and not (math.isfinite(self.damping) and self.damping >= 0):
+            bad("damping", "expected a damping time >= 0 in seconds (or None for the default)")
+        if not isinstance(self.loads, Loads):
+            bad("loads", "expected a twin.spec.loads.Loads")
+        if not (math.isfinite(self.activation_timeconst) and self.activation_timeconst >= 0):
+            bad("activation_timeconst", "expected >= 0 (0: no activation dynamics)")
+        if str(self.integrator).lower() not in INTEGRATORS:
+            bad("integrator", f"expected one of {sorted(INTEGRATORS)}")
+        object.__setattr__(self, "integrator", str(self.integrator).lower())
+        if self.gamma_range is not None:
+            try:
+                lo, hi = (np.asarray(x, dtype=float) for x in self.gamma_range)
+            except (TypeError, ValueError):
+                bad("gamma_range", "expected (lo, hi), each a number or one per sector")
+            if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
+                bad("gamma_range", "expected finite (lo, hi) with lo < hi")
+            object.__setattr__(self, "gamma_range", (_scalar_or_tuple(lo), _scalar_or_tuple(hi)))
+        try:
+            d0, dw, w = (float(x) for x in self.contact_solimp)
+        except (TypeError, ValueError):
+            bad("contact_solimp", "expected three numbers (d0, dwidth, width)")
+        if not (0 < d0 < 1 and 0 < dw < 1 and w > 0):
+            bad("contact_solimp", "expected (d0, dwidth, width) with 0 < d0, dwidth < 1, width > 0")
+        if not (math.isfinite(self.friction) and self.friction >= 0):
+            bad("friction", "expected >= 0")
+        if self.representation != "auto" and self.representation not in REPRESENTATIONS:
+            bad("representation", f"expected 'auto' or one of {REPRESENTATIONS}")
+        obstacles = []
+        for i, o in enumerate(self.obstacles):
+            try:
+                obstacles.append(obstacle_from_dict(o, f"TwinParams.obstacles[{i}]"))
+            except SpecError as e:
+                raise TwinBuildError(str(e)) from None
+        object.__setattr__(self, "obstacles", tuple(obstacles))
+
+    def bounds(self, n_gamma: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """``gamma_range`` broadcast to ``(n_gamma,)`` arrays (``None`` if unbounded)."""
+        if self.gamma_range is None:
+            return None
+        lo, hi = (np.broadcast_to(np.asarray(x, dtype=float), (n_gamma,)).copy()
+                  if np.size(x) in (1, n_gamma) else None for x in self.gamma_range)
+        if lo is None or hi is None:
+            raise TwinBuildError(f"TwinParams.gamma_range: got {self.gamma_range!r}, expected "
+                                 f"numbers or {n_gamma} values (one per sector)")
+        return lo, hi
+
+
+def _scalar_or_tuple(a: np.ndarray):
+    return float(a) if a.ndim == 0 else tuple(float(x) for x in a.reshape(-1))
+
+
+def _scalar_or_tuple(a: np.ndarray):
+    return float(a) if a.ndim == 0 else tuple(float(x) for x in a.reshape(-1))
+
+
+# ------------------------------------------------------------------------------------------
+# Derived physical quantities
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MassSection:
+    """Mass properties of the load-bearing section per unit reference length."""
+
+    mass_per_length: float  # rho A
+    polar: float  # rho J = rho int R^2 dA: rotary inertia per length about d3
+
+
+def mass_section(arm: Arm, params: TwinParams) -> MassSection:
+    """``rho A`` and the rotary inertia per length ``rho J`` of the load-bearing section at the
+    clamp (:func:`twin.model.section.section`, the density of ``params.loads``); along a tapered
+    arm they scale with the local section (:func:`twin.sim.build.segment_inertials`)."""
+    sec = section(arm)
+    rho = density_of(arm, params.loads)
+    return MassSection(rho * sec.area, rho * sec.polar)
+
+
+def time_scale(arm: Arm, params: TwinParams) -> float:
+    """``tau1 = 1 / omega1`` of the straight cantilever with the tip mass (Rayleigh quotient):
+    ``omega1^2 = 3 K1 / (L^3 (0.24267 rho A L + tip_mass))`` (docs/physics.md Sec. 9 (9.8);
+    0.24267 = 3 / 1.8751^4 makes it exact for no tip mass)."""
+    mu = mass_section(arm, params).mass_per_length
+    K1 = float(min(section(arm).K[1:3]))
+    L = arm.length
+    return math.sqrt(L**3 * (0.24267 * mu * L + params.loads.tip_mass) / (3 * K1))
+
+
+def resolved(arm: Arm, params: TwinParams) -> dict[str, float]:
+    """The defaults filled in: ``timestep``, ``damping``, ``contact_timeconst``, ``tau1``."""
+    tau1 = time_scale(arm, params)
+    h = params.timestep if params.timestep is not None else tau1 / 2
+    return {
+        "tau1": tau1,
+        "timestep": h,
+        "damping": params.damping if params.damping is not None else tau1,
+        "contact_timeconst": (params.contact_timeconst if params.contact_timeconst is not None
+                              else 2 * h),
+    }
+
+
+def params_from_scenario(scenario: Scenario, **overrides) -> TwinParams:
+    """:class:`TwinParams` of a :class:`~twin.spec.scenario.Scenario`: its ``[loads]``,
+    ``[twin]`` (segments, timestep, damping), obstacles and activation bounds; keyword
+    ``overrides`` win."""
+    tw = scenario.twin
+    kw: dict[str, Any] = dict(
+        loads=scenario.loads, n_segments=tw.segments, timestep=tw.timestep, damping=tw.damping,
+        obstacles=tuple(scenario.obstacles),
+        gamma_range=(tuple(scenario.constraints.gamma_min), tuple(scenario.constraints.gamma_max)))
+    kw.update(overrides)
+    return TwinParams(**kw)
+
+
+def params_for_gravity_number(arm: Arm, G: float, direction=(0.0, -1.0, 0.0),
+                              **kw) -> TwinParams:
+    """:class:`TwinParams` under gravity number ``G`` along ``direction`` (``|g| = 1`` and the
+    density that makes it so, :func:`twin.model.rod.loads_for_gravity_number`); ``kw`` are
+    further twin parameters."""
+    return TwinParams(loads=loads_for_gravity_number(arm, G, direction), **kw)
+
+
+def settle_options_from_scenario(scenario: Scenario) -> dict[str, Any]:
+    """:func:`twin.sim.run.settle` keywords from the scenario's ``[twin]`` table
+    (``settle_speed`` -> ``tol``, ``settle_max_steps`` -> ``max_steps``)."""
+    return {"tol": float(scenario.twin.settle_speed),
+            "max_steps": int(scenario.twin.settle_max_steps)}
+
+
+__all__ = ["INTEGRATORS", "MassSection", "TwinParams", "mass_section",
+           "params_for_gravity_number", "params_from_scenario", "resolved",
+           "settle_options_from_scenario", "time_scale"]

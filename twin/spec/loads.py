@@ -1,0 +1,98 @@
+"""External loads on the arm (docs/physics.md Sec. 8): the one ``Loads`` every stage uses.
+
+The scenario's ``[loads]`` table, the loaded statics (:mod:`twin.model.statics`), the MuJoCo
+twin and loaded reachability clouds all take this dataclass. Loads are dead loads in the world
+frame (the clamp's ``d3`` is ``+z``), in the arm's units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from twin.errors import SpecError
+from twin.spec.arm import Arm
+
+Vec3 = tuple[float, float, float]
+_ZERO: Vec3 = (0.0, 0.0, 0.0)
+
+
+def _vec3(value, name: str) -> Vec3:
+    try:
+        a = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise SpecError(f"loads.{name}", f"got {value!r}, expected a finite 3-vector")
+    return tuple(float(x) for x in a)
+
+
+@dataclass(frozen=True)
+class Loads:
+    """Dead loads (world frame).
+
+    Attributes:
+        gravity: gravitational acceleration; the distributed load is ``rho A(Z) gravity`` per
+            unit reference length.
+        density: mass per unit reference volume ``rho``; ``None`` takes the arm's
+            ``density`` (an error under gravity if the arm has none either, see
+            :func:`density_of`).
+        tip_mass: point mass at ``Z = L``; adds ``tip_mass * gravity`` to the tip force.
+        tip_force: dead force at ``Z = L``.
+        tip_moment: dead moment at ``Z = L``.
+    """
+
+    gravity: Vec3 = _ZERO
+    density: float | None = None
+    tip_mass: float = 0.0
+    tip_force: Vec3 = _ZERO
+    tip_moment: Vec3 = _ZERO
+
+    def __post_init__(self):
+        for name in ("gravity", "tip_force", "tip_moment"):
+            object.__setattr__(self, name, _vec3(getattr(self, name), name))
+        if self.density is not None:
+            if not (math.isfinite(self.density) and self.density > 0):
+                raise SpecError("loads.density", f"got {self.density!r}, expected 0 < density")
+            object.__setattr__(self, "density", float(self.density))
+        if not (math.isfinite(self.tip_mass) and self.tip_mass >= 0):
+            raise SpecError("loads.tip_mass", f"got {self.tip_mass!r}, expected tip_mass >= 0")
+        object.__setattr__(self, "tip_mass", float(self.tip_mass))
+
+    @property
+    def tip_load(self) -> np.ndarray:
+        """Total dead force at the tip, ``n(L) = tip_force + tip_mass * gravity``."""
+        return np.asarray(self.tip_force) + self.tip_mass * np.asarray(self.gravity)
+
+    @property
+    def any(self) -> bool:
+        """Whether any load acts (gravity, tip force or moment, or a weighed tip mass)."""
+        return bool(np.any(self.gravity) or np.any(self.tip_force) or np.any(self.tip_moment))
+
+    def scaled(self, factor: float) -> Loads:
+        """Every load times ``factor`` (the masses stay; gravity scales): load continuation."""
+        return Loads(gravity=tuple(factor * g for g in self.gravity), density=self.density,
+                     tip_mass=self.tip_mass, tip_force=tuple(factor * f for f in self.tip_force),
+                     tip_moment=tuple(factor * m for m in self.tip_moment))
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def density_of(arm: Arm, loads: Loads) -> float:
+    """The density the loads act on: ``loads.density``, else ``arm.density``; without either
+    the weight would be arbitrary, which is an error under gravity (else 1, where it only sets
+    the time scale of the twin)."""
+    if loads.density is not None:
+        return loads.density
+    if arm.density is not None:
+        return arm.density
+    if any(loads.gravity):
+        raise SpecError("loads.density", "no density given (neither [loads] density nor "
+                        "arm.density) but gravity is nonzero: the weight would be arbitrary")
+    return 1.0
+
+
+__all__ = ["Loads", "density_of"]

@@ -1,0 +1,261 @@
+"""Obstacles (docs/physics.md Sec. 6): the shapes, their exact signed distances, one parser.
+
+Each obstacle is a frozen dataclass with ``signed_distance(x) -> (phi, grad)`` for points
+``x (..., 3)``: ``phi (...)`` is the exact Euclidean signed distance (negative inside) and
+``grad (..., 3)`` its gradient (a unit vector wherever ``phi`` is differentiable; a valid
+one-sided choice on the medial set). Exact signed distances are 1-Lipschitz,
+``|phi(x) - phi(y)| <= |x - y|``, which is what makes the clearance certificate of
+:mod:`twin.control.clearance` rigorous. The planner, the MuJoCo twin (its static geoms) and the
+recordings (their scene) all read these same objects.
+
+:func:`obstacle_from_table` is the one reader of an ``[[obstacles]]`` entry, for scenario files
+and for the plain dicts stored in recordings (:func:`obstacle_from_dict`,
+:func:`obstacle_to_dict`). The keys (world frame, the arm's length units):
+
+* ``sphere``: ``center``, ``radius``;
+* ``cylinder``: ``center``, ``axis`` (default ``[0, 0, 1]``), ``radius``, optional ``length``
+  (infinite when omitted);
+* ``box``: ``center``, ``half_sizes``, optional orientation as ``rotation`` (3x3 rows, world
+  from box) or ``quat`` (``w, x, y, z``, MuJoCo's order), not both;
+* ``halfspace``: ``point``, ``normal`` (out of the solid);
+
+and ``name`` (optional) on every kind. Radii are the obstacle's own: the solver grows them by
+the arm's outer radius ``R0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Union
+
+import numpy as np
+
+from twin.errors import SpecError
+from twin.lie import frame_with_z, quat_to_matrix
+from twin.spec.fields import Table
+
+
+def _unit(v, what: str) -> tuple[float, float, float]:
+    """``v`` scaled to unit length; a vector already of unit length (to rounding) is kept as
+    it is, so that an obstacle written to a recording and read back is bitwise the same."""
+    v = np.asarray(v, dtype=float)
+    n = float(np.linalg.norm(v))
+    if v.shape != (3,) or not (n > 0 and math.isfinite(n)):
+        raise SpecError(what, f"got {v.tolist()}, expected a non-zero 3-vector")
+    if abs(n - 1.0) > 4e-16:
+        v = v / n
+    return tuple(float(c) for c in v)
+
+
+def _positive(value: float, what: str) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise SpecError(what, f"got {value!r}, expected a finite number > 0")
+
+
+def _safe_unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = np.linalg.norm(v, axis=-1)
+    ok = n > 1e-300
+    u = np.where(ok[..., None], v / np.where(ok, n, 1.0)[..., None], fallback)
+    return u, n
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """Ball ``|x - center| < radius``."""
+
+    center: tuple[float, float, float]
+    radius: float
+    name: str = ""
+
+    def __post_init__(self):
+        _positive(self.radius, "Sphere.radius")
+
+    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = np.asarray(x, dtype=float) - np.asarray(self.center)
+        n, d = _safe_unit(q, np.array([0.0, 0.0, 1.0]))
+        return d - self.radius, n
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """Solid circular cylinder of ``radius`` about the line through ``center`` along ``axis``.
+
+    ``length=None`` is infinite; otherwise the cylinder is capped at ``+-length/2`` from
+    ``center`` along ``axis``.
+    """
+
+    center: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    radius: float
+    length: float | None = None
+    name: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "axis", _unit(self.axis, "Cylinder.axis"))
+        _positive(self.radius, "Cylinder.radius")
+        if self.length is not None:
+            _positive(self.length, "Cylinder.length")
+
+    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        a = np.asarray(self.axis)
+        q = np.asarray(x, dtype=float) - np.asarray(self.center)
+        t = q @ a
+        radial = q - t[..., None] * a
+        # on the axis any perpendicular direction is a valid (one-sided) gradient
+        n_r, rho = _safe_unit(radial, frame_with_z(a)[:, 0])
+        dr = rho - self.radius
+        if self.length is None:
+            return dr, n_r
+        da = np.abs(t) - self.length / 2
+        n_a = np.where(t[..., None] >= 0, a, -a)
+        outside = np.hypot(np.maximum(dr, 0), np.maximum(da, 0))
+        phi = np.minimum(np.maximum(dr, da), 0.0) + outside
+        w = np.where(outside > 0, 1.0 / np.where(outside > 0, outside, 1.0), 0.0)
+        g_out = (np.maximum(dr, 0) * w)[..., None] * n_r + (np.maximum(da, 0) * w)[..., None] * n_a
+        g_in = np.where((dr >= da)[..., None], n_r, n_a)
+        return phi, np.where((outside > 0)[..., None], g_out, g_in)
+
+
+@dataclass(frozen=True)
+class Box:
+    """Solid box with ``half_sizes`` along the columns of ``rotation`` (world from box)."""
+
+    center: tuple[float, float, float]
+    half_sizes: tuple[float, float, float]
+    rotation: tuple[tuple[float, ...], ...] = ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))
+    name: str = ""
+
+    def __post_init__(self):
+        h = np.asarray(self.half_sizes, dtype=float)
+        if h.shape != (3,) or not np.all(h > 0):
+            raise SpecError("Box.half_sizes",
+                            f"got {self.half_sizes!r}, expected three numbers > 0")
+        R = np.asarray(self.rotation, dtype=float)
+        if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or not (
+                np.linalg.det(R) > 0):
+            raise SpecError("Box.rotation",
+                            f"got {R.tolist()}, expected a proper rotation matrix")
+        object.__setattr__(self, "rotation", tuple(tuple(float(c) for c in row) for row in R))
+
+    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        R = np.asarray(self.rotation)
+        p = (np.asarray(x, dtype=float) - np.asarray(self.center)) @ R  # box-frame coordinates
+        s = np.where(p >= 0, 1.0, -1.0)
+        q = np.abs(p) - np.asarray(self.half_sizes)
+        qp = np.maximum(q, 0.0)
+        outside = np.linalg.norm(qp, axis=-1)
+        inside = np.max(q, axis=-1)
+        phi = outside + np.minimum(inside, 0.0)
+        w = np.where(outside > 0, 1.0 / np.where(outside > 0, outside, 1.0), 0.0)
+        g_out = qp * w[..., None] * s
+        g_in = (np.arange(3) == np.argmax(q, axis=-1)[..., None]) * s
+        g = np.where((outside > 0)[..., None], g_out, g_in)
+        return phi, g @ R.T
+
+
+@dataclass(frozen=True)
+class HalfSpace:
+    """The half-space behind the plane through ``point`` with unit ``normal``.
+
+    ``normal`` points into free space: the obstacle is ``(x - point) . normal < 0``.
+    """
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    name: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "normal", _unit(self.normal, "HalfSpace.normal"))
+
+    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = np.asarray(self.normal)
+        q = np.asarray(x, dtype=float) - np.asarray(self.point)
+        return q @ n, np.broadcast_to(n, q.shape)
+
+
+Obstacle = Union[Sphere, Cylinder, Box, HalfSpace]  # noqa: UP007 (a runtime alias)
+#: The ``type`` key of each obstacle class.
+KINDS = {"sphere": Sphere, "cylinder": Cylinder, "box": Box, "halfspace": HalfSpace}
+
+
+def _point(t: Table, key: str, default: Any = ...) -> tuple[float, float, float]:
+    return t.vector(key, default, size=3)
+
+
+def _unit_key(t: Table, key: str, default: Any = ...) -> tuple[float, float, float]:
+    """A non-zero 3-vector (the obstacle normalises it)."""
+    return t.vector(key, default, size=3, nonzero=True)
+
+
+def _rotation(t: Table) -> tuple[tuple[float, ...], ...]:
+    if t.has("rotation") and t.has("quat"):
+        raise t.error("quat", "give rotation (3x3) or quat (w, x, y, z), not both")
+    if t.has("quat"):
+        q = np.asarray(t.vector("quat", size=4))
+        if not np.linalg.norm(q) > 0:
+            raise t.error("quat", f"got {q.tolist()}, expected a non-zero quaternion")
+        t.raw("rotation", None)
+        return tuple(tuple(row) for row in quat_to_matrix(q / np.linalg.norm(q)))
+    t.raw("quat", None)
+    rows = t.raw("rotation", None)
+    if rows is None:
+        return Box.__dataclass_fields__["rotation"].default
+    if not (isinstance(rows, list | tuple) and len(rows) == 3 and all(
+            isinstance(r, list | tuple) and len(r) == 3 and all(
+                isinstance(c, int | float) and not isinstance(c, bool) for c in r)
+            for r in rows)):
+        raise t.error("rotation", f"got {rows!r}, expected a 3x3 matrix (rows)")
+    return tuple(tuple(float(c) for c in r) for r in rows)
+
+
+def obstacle_from_table(t: Table) -> Obstacle:
+    """The obstacle of one ``[[obstacles]]`` table (keys in the module docstring); every
+    mistake is a :class:`~twin.errors.SpecError` naming the key."""
+    kind = t.string("type", choices=tuple(KINDS))
+    name = t.string("name", "")
+    try:
+        if kind == "sphere":
+            ob = Sphere(center=_point(t, "center"), radius=t.number("radius", gt=0.0), name=name)
+        elif kind == "cylinder":
+            ob = Cylinder(center=_point(t, "center"), axis=_unit_key(t, "axis", (0.0, 0.0, 1.0)),
+                          radius=t.number("radius", gt=0.0),
+                          length=t.number("length", None, gt=0.0), name=name)
+        elif kind == "box":
+            half = t.vector("half_sizes", size=3)
+            if not all(h > 0 for h in half):
+                raise t.error("half_sizes", f"got {list(half)}, expected three numbers > 0")
+            ob = Box(center=_point(t, "center"), half_sizes=half, rotation=_rotation(t),
+                     name=name)
+        else:
+            ob = HalfSpace(point=_point(t, "point"), normal=_unit_key(t, "normal"), name=name)
+    except SpecError as e:
+        if e.field.startswith(t.path):
+            raise
+        # a check of the dataclass itself (e.g. a rotation that is not orthonormal)
+        raise t.error(e.field.split(".")[-1], e.detail) from None
+    t.reject_unknown()
+    return ob
+
+
+def obstacle_from_dict(data: Mapping[str, Any] | Obstacle, where: str = "obstacle") -> Obstacle:
+    """An obstacle from a dict with the TOML keys (as stored in recordings), or an obstacle
+    object unchanged."""
+    if isinstance(data, Sphere | Cylinder | Box | HalfSpace):
+        return data
+    return obstacle_from_table(Table(data, where))
+
+
+def obstacle_to_dict(ob: Obstacle) -> dict[str, Any]:
+    """The TOML keys of ``ob``: :func:`obstacle_from_dict` rebuilds an equal obstacle."""
+    kind = next(k for k, cls in KINDS.items() if isinstance(ob, cls))
+    fields = {k: v for k, v in dataclasses.asdict(ob).items() if v is not None}
+    if not fields.get("name"):
+        fields.pop("name", None)
+    return {"type": kind, **fields}
+
+
+__all__ = ["Box", "Cylinder", "HalfSpace", "KINDS", "Obstacle", "Sphere", "obstacle_from_dict",
+           "obstacle_from_table", "obstacle_to_dict"]
