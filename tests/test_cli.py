@@ -37,7 +37,8 @@ def test_forward_errors_are_one_line(capsys, tmp_path):
     bad.write_text((ARMS / "fig2b.toml").read_text().replace("poisson = 0.5", "poisson = 0.7"))
     code, out, err = run_cli(capsys, "forward", str(bad), "--gamma=-1,-0.5,-2")
     assert code == 2 and "arm.rings[0].poisson" in err and err.count("\n") == 1
-    code, out, err = run_cli(capsys, "forward", str(ARMS / "fig2b.toml"), "--gamma=-40,-40,-40")
+    code, out, err = run_cli(capsys, "forward", str(ARMS / "fig2b.toml"), "--gamma=-40,-40,-40",
+                             "--gamma-min=-50")
     assert code == 2 and "zeta_hat" in err
 
 

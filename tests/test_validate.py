@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from twin.cli import main
 from twin.record.replay import load_run, replay
@@ -95,5 +96,7 @@ normal = [1.0, 0.0, 0.0]
 
 
 def test_validate_bad_steps(tmp_path, capsys):
-    assert main(["validate", str(write(tmp_path)), "--steps", "0", "--no-record"]) == 2
-    assert capsys.readouterr().err.startswith("twin validate: error: --steps")
+    with pytest.raises(SystemExit) as e:  # checked by the parser, before any work
+        main(["validate", str(write(tmp_path)), "--steps", "0", "--no-record"])
+    assert e.value.code == 2
+    assert "twin validate: error: argument --steps" in capsys.readouterr().err

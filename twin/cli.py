@@ -3,9 +3,13 @@
 Each subcommand lives in ``twin/commands/<name>.py`` with ``register(subparsers)``, which adds
 its parser and sets ``run(args) -> CommandResult``. Exit codes: 0 success, 1 a verdict that
 failed (goal not met, not settled, not verified), 2 a mistake the user can fix (every
-:class:`twin.errors.TwinError`: one line on stderr), 130 interrupted, and
-:data:`EXIT_INTERNAL` for a bug in twin (the message says so and names the file that holds the
-traceback; ``TWIN_TRACEBACK=1`` prints it instead).
+:class:`twin.errors.TwinError`: one line on stderr), 130 interrupted (Ctrl-C, SIGINT), 143
+terminated (SIGTERM), and :data:`EXIT_INTERNAL` for a bug in twin (the message says so and
+names the file that holds the traceback; ``TWIN_TRACEBACK=1`` prints it instead).
+
+SIGTERM is turned into :class:`Terminated`, a ``KeyboardInterrupt``, so both signals unwind
+the same way: ``with`` blocks close recordings (marked as interrupted) and shut worker pools
+down (their processes are terminated, none is left behind).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import importlib
 import json
 import os
 import pkgutil
+import signal
 import sys
 import tempfile
 import traceback
@@ -28,6 +33,17 @@ from twin.errors import TwinError
 
 #: Exit code of an internal error (a bug), from BSD's sysexits EX_SOFTWARE.
 EXIT_INTERNAL = 70
+#: Exit codes of an interrupted run: 128 + the signal number, as a shell reports it.
+EXIT_SIGINT = 128 + signal.SIGINT
+EXIT_SIGTERM = 128 + signal.SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is, so it unwinds like Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def _to_json(obj):
@@ -71,15 +87,23 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (main() called from a library user's thread)
+        previous = None
+    try:
         result: CommandResult = args.run(args)
     except TwinError as e:
         print(f"twin {args.command}: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"twin {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        term = isinstance(e, Terminated)
+        print(f"twin {args.command}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
+        return EXIT_SIGTERM if term else EXIT_SIGINT
     except Exception as e:  # anything else is a bug, shown as one
         return _internal_error(args.command, e)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     try:
         if getattr(args, "json", False):
             print(json.dumps(result.data, default=_to_json, allow_nan=False))

@@ -141,7 +141,7 @@ def test_cli_reach_json(tmp_path, capsys):
                 "max_distance", "reach_+x", "reach_-x", "reach_+y", "reach_-y", "reach_+z",
                 "reach_-z"):
         assert key in data
-    assert "samples" in out.err  # progress goes to stderr, not into the JSON
+    assert out.err == ""  # a run of a second stays quiet; progress would go to stderr
     with np.load(data["cloud"]) as f:
         n = data["count"]
         assert f["gamma"].shape == (n, 3)

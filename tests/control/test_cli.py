@@ -21,7 +21,10 @@ def copied(tmp_path, name, old="", new="", extra=""):
 
 
 def run(capsys, *argv):
-    code = main(list(argv))
+    try:
+        code = main(list(argv))
+    except SystemExit as e:  # argparse's own errors (a missing file, a bad number)
+        code = e.code
     out = capsys.readouterr()
     return code, out.out, out.err
 

@@ -156,8 +156,13 @@ def test_mcap_that_is_not_a_run(tmp_path, capsys, sample_writer):
     assert main(["replay", str(path)]) == 2
     assert "not a twin run recording" in capsys.readouterr().err
     missing = tmp_path / "missing.mcap"
-    assert main(["replay", str(missing)]) == 2
-    assert "cannot read" in capsys.readouterr().err
+    try:  # refused by the parser (SystemExit) or by the reader (exit code): both say so
+        code = main(["replay", str(missing)])
+    except SystemExit as e:
+        code = e.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "missing.mcap" in err and ("cannot read" in err or "no such file" in err)
 
 
 def test_sample_copy_is_read_from_anywhere(tmp_path):

@@ -349,10 +349,11 @@ def test_nonphysical_activation(arms):
 def test_obstacle_at_the_base_is_rejected(arms):
     arm = arms["fig2b"]
     sphere = {"type": "sphere", "center": (0.3, 0.0, 0.2), "radius": 0.2, "name": "rock"}
-    with pytest.raises(TwinBuildError, match="rock.*base"):
+    # the spec stage's check (twin.spec.obstacles.check_base_clear), as for scenario files
+    with pytest.raises(SpecError, match="rock.*base"):
         build_spec(arm, TwinParams(n_segments=4, obstacles=(sphere,)))
     floor = {"type": "halfspace", "point": (0, 0, 0.1), "normal": (0, 0, 1)}
-    with pytest.raises(TwinBuildError, match="base"):
+    with pytest.raises(SpecError, match="base"):
         Twin(arm, TwinParams(n_segments=4, obstacles=(floor,)))
 
 

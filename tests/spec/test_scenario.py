@@ -147,13 +147,13 @@ center = [1.0, 1.0, 1.0]
 radius = 0.3
 [[obstacles]]
 type = "cylinder"
-center = [0.0, 0.0, 0.0]
+center = [0.0, 3.0, 5.0]
 axis = [1.0, 0.0, 0.0]
 radius = 0.2
 length = 2.0
 [[obstacles]]
 type = "box"
-center = [0.0, 0.0, 0.0]
+center = [4.0, 4.0, 5.0]
 half_sizes = [0.5, 1.0, 1.5]
 quat = [1.0, 0.0, 0.0, 1.0]
 [[obstacles]]

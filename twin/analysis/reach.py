@@ -21,6 +21,7 @@ import time
 import warnings
 from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -102,14 +103,21 @@ def tune_worker() -> None:
     no-op elsewhere): one BLAS thread per process (OpenBLAS via ctypes), and glibc's malloc
     keeps large freed blocks instead of returning them to the OS, so the multi-megabyte
     temporaries of each chunk do not page-fault afresh (measured: a spawned worker spent ~40%
-    of its time in the kernel without this)."""
+    of its time in the kernel without this). Workers ignore SIGINT (Ctrl-C reaches the whole
+    process group; the parent decides and terminates them) and die with their parent
+    (``PR_SET_PDEATHSIG``), so a killed run leaves no idle workers behind."""
     import ctypes
     import re
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the CLI's handler a fork inherits
 
     try:
         libc = ctypes.CDLL("libc.so.6")
         libc.mallopt(-3, 1 << 30)  # M_MMAP_THRESHOLD: serve blocks < 1 GiB from the heap
         libc.mallopt(-1, 1 << 31)  # M_TRIM_THRESHOLD: keep up to 2 GiB of free heap
+        libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG: SIGTERM when the parent dies
     except (OSError, AttributeError):
         pass
     try:
@@ -130,10 +138,28 @@ def tune_worker() -> None:
                 break
 
 
-def process_pool(workers: int) -> ProcessPoolExecutor:
+@contextmanager
+def process_pool(workers: int):
     """A ``ProcessPoolExecutor`` of ``workers`` processes initialised by :func:`tune_worker`
-    (default start method). The cloud does not depend on the executor."""
-    return ProcessPoolExecutor(int(workers), initializer=tune_worker)
+    (default start method), as a context manager. The cloud does not depend on the executor.
+
+    On an exception, Ctrl-C or SIGTERM (a ``KeyboardInterrupt`` in the CLI) the queued chunks
+    are cancelled and the workers terminated at once: ``ProcessPoolExecutor.shutdown`` alone
+    would wait for every queued chunk (minutes for a loaded cloud)."""
+    ex = ProcessPoolExecutor(int(workers), initializer=tune_worker)
+    try:
+        yield ex
+    except BaseException:
+        # the pool's own processes: terminate() is public from Python 3.14 on only
+        procs = list(getattr(ex, "_processes", {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(timeout=2.0)
+        raise
+    else:
+        ex.shutdown(wait=True)
 
 
 # ---------------------------------------------------------------------------------------------

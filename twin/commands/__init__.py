@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from twin.errors import UsageError
+from twin.commands._args import input_file, integer, output_file
 from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY, RECORD_DIR_ENV
 from twin.spec.scenario import METHODS
 
@@ -55,7 +55,7 @@ def command_parser(sub, name: str, run, *, help: str, description: str | None = 
     and ``run``; the command adds its own options."""
     p = sub.add_parser(name, help=help, description=description)
     if input is not None:
-        p.add_argument(input, help=INPUTS[input])
+        p.add_argument(input, type=input_file, help=INPUTS[input])
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(run=run)
     return p
@@ -65,14 +65,16 @@ def command_parser(sub, name: str, run, *, help: str, description: str | None = 
 OPTIONS: dict[str, dict[str, Any]] = {
     "--gamma": dict(type=parse_floats, metavar="G,G,...", help="sector activations, "
                     "comma-separated, rings innermost first (write --gamma=-1,-0.5,-2)"),
-    "--segments": dict(type=int, default=None, metavar="N",
+    "--segments": dict(type=integer(2), default=None, metavar="N",
                        help="twin segments (default: the scenario's [twin] segments)"),
-    "--steps": dict(type=int, default=None, metavar="K", help="path intervals: waypoints - 1 "
-                    "(default: the scenario's [path] steps)"),
+    "--steps": dict(type=integer(1), default=None, metavar="K", help="path intervals: "
+                    "waypoints - 1 (default: the scenario's [path] steps)"),
     "--method": dict(choices=METHODS, default=None,
                      help="solver for the goal (default: the scenario's [solver] method)"),
-    "--plot": dict(metavar="OUT.png", default=None),
+    "--plot": dict(metavar="OUT.png", default=None, type=output_file(".png")),
     "--quiet": dict(action="store_true", help="no progress lines on stderr"),
+    "--allow-long": dict(action="store_true", help="run even when the up-front estimate is "
+                         "over two minutes (default: refuse, naming the estimate)"),
 }
 
 
@@ -86,22 +88,16 @@ def add_option(p: argparse.ArgumentParser, name: str, *, more_help: str = "", **
     p.add_argument(name, **kw)
 
 
-def at_least(value: int | None, option: str, minimum: int) -> None:
-    """A :class:`~twin.errors.UsageError` unless ``value`` is ``None`` or ``>= minimum``."""
-    if value is not None and value < minimum:
-        raise UsageError(f"{option}: got {value}, expected >= {minimum}")
-
-
 def add_record_flags(p: argparse.ArgumentParser) -> None:
     """``--record PATH`` / ``--no-record`` / ``--record-every K``: how ``simulate`` and
     ``validate`` record their run (:class:`twin.loop.RecordOptions`)."""
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--record", metavar="PATH.mcap", default=None,
+    g.add_argument("--record", metavar="PATH.mcap", default=None, type=output_file(".mcap"),
                    help="write the run to this MCAP file (default: a timestamped file "
                         f"<command>_<scenario>_<time>.mcap in ${RECORD_DIR_ENV} or "
                         f"{DEFAULT_DIRECTORY}/)")
     g.add_argument("--no-record", action="store_true", help="do not record the run")
-    p.add_argument("--record-every", type=int, default=DEFAULT_RECORD_EVERY, metavar="K",
+    p.add_argument("--record-every", type=integer(1), default=DEFAULT_RECORD_EVERY, metavar="K",
                    help="full state and scene every K steps (the inputs are logged every "
                         f"step; default {DEFAULT_RECORD_EVERY})")
 
@@ -112,5 +108,12 @@ def record_options(args: argparse.Namespace):
 
     if args.no_record:
         return None
-    at_least(args.record_every, "--record-every", 1)
     return RecordOptions(path=args.record, every=args.record_every)
+
+
+def at_least(value: int | None, option: str, minimum: int) -> None:
+    """A :class:`~twin.errors.UsageError` unless ``value`` is ``None`` or ``>= minimum``."""
+    from twin.errors import UsageError
+
+    if value is not None and value < minimum:
+        raise UsageError(f"{option}: got {value}, expected >= {minimum}")

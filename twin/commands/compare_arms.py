@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 from twin.commands import CommandResult, command_parser
-from twin.commands.reach import add_box_options, compute_cloud
+from twin.commands._args import input_file
+from twin.commands.reach import add_box_options, check_box, compute_cloud
 from twin.errors import UsageError
 from twin.spec.arm import load_arm
 
@@ -25,9 +26,17 @@ def register(sub) -> None:
         "(same sampler and seed) and tabulate the workspace metrics; writes "
         "DIR/compare_arms.png and one .npz per arm.",
     )
-    p.add_argument("arms", nargs="+", metavar="ARM.toml", help="arm specs")
+    p.add_argument("arms", nargs="+", metavar="ARM.toml", type=input_file, help="arm specs")
     add_box_options(p, 200_000)
-    p.add_argument("--name", default="compare_arms", help="file stem of the figure")
+    p.add_argument("--name", default="compare_arms", type=_stem,
+                   help="file stem of the figure (default compare_arms)")
+
+
+def _stem(text: str) -> str:
+    if not text or "/" in text or "\\" in text or text in (".", ".."):
+        raise argparse.ArgumentTypeError(f"expected a file name without a directory, got "
+                                         f"{text!r}")
+    return text
 
 
 def format_table(rows: list[dict]) -> str:
@@ -49,6 +58,8 @@ def run(args: argparse.Namespace) -> CommandResult:
     names = [a.name for a in arms]
     if len(set(names)) != len(names):
         raise UsageError(f"arm names must be distinct, got {names}")
+    for arm in arms:
+        check_box(args, arm)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, clouds = [], []

@@ -1,9 +1,15 @@
 """``twin export RECORDING.mcap --csv DIR | --png DIR``: centerlines as CSV, pictures as PNG.
 
 ``--csv`` writes the twin's, the model's and the statics' centerlines (long format) and the
-activations; ``--png`` a matplotlib figure of the final centerlines and, when offscreen OpenGL
-works headless (EGL, in a child process unless ``MUJOCO_GL=egl`` is set), MuJoCo's render of
-the last state.
+activations; ``--png`` a matplotlib figure of the final state (centerlines, base, target,
+obstacles) and, when offscreen OpenGL works headless (EGL, in a child process unless
+``MUJOCO_GL=egl`` is set), MuJoCo's render of the last state.
+
+Every path is checked while parsing, before anything is read or written
+(:mod:`twin.commands._args`): a ``DIR`` that is a file or cannot be created, and a recording
+that is missing or a directory, are errors with exit 2. So is a recording with nothing to
+export (e.g. a run killed before its first chunk reached the file): an export that writes
+nothing is not a success.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import sys
 import warnings
 
 from twin.commands import CommandResult, command_parser
+from twin.commands._args import output_dir
 from twin.commands.replay import open_run, user_error, warn_truncated
 from twin.errors import RecordingError, UsageError
 
@@ -20,8 +27,10 @@ from twin.errors import RecordingError, UsageError
 def register(sub) -> None:
     p = command_parser(sub, "export", run, input="recording",
                        help="export a twin recording: centerlines as CSV, PNG pictures")
-    p.add_argument("--csv", metavar="DIR", help="write CSV files into DIR")
-    p.add_argument("--png", metavar="DIR", help="write PNG pictures into DIR")
+    p.add_argument("--csv", metavar="DIR", type=output_dir,
+                   help="write CSV files into DIR (created if missing)")
+    p.add_argument("--png", metavar="DIR", type=output_dir,
+                   help="write PNG pictures into DIR (created if missing)")
     p.add_argument("--no-render", action="store_true",
                    help="with --png: matplotlib only, no offscreen MuJoCo render")
 
@@ -30,12 +39,16 @@ def run(args: argparse.Namespace) -> CommandResult:
     if not args.csv and not args.png:
         raise UsageError("give --csv DIR and/or --png DIR")
     from twin.record.export import export_csv
-    from twin.viz.recording import export_png
+    from twin.record.replay import check_recoverable
+    from twin.viz.recording import check_plottable, export_png
 
     rec = open_run(args.recording)
     files: list[str] = []
     caught: list = []
     try:
+        check_recoverable(rec)
+        if args.png:  # before the CSV files, so a refused export writes nothing at all
+            check_plottable(rec)
         if args.csv:
             files += export_csv(rec, args.csv)
         if args.png:
@@ -44,6 +57,9 @@ def run(args: argparse.Namespace) -> CommandResult:
                 files += export_png(rec, args.png, render=not args.no_render)
     except RecordingError as e:
         raise user_error(rec, e) from None
+    except OSError as e:  # the disk filled up, a race with another process: not a bug of ours
+        raise UsageError(f"cannot write {e.filename or 'the export'}: "
+                         f"{e.strerror or e}") from None
     warn_truncated(rec, "export")
     for w in caught:
         print(f"twin export: warning: {w.message}", file=sys.stderr)

@@ -2,6 +2,8 @@
 
 Channels (schema, message count, time span), duration in simulated time, the activations
 (one entry per waypoint), settle metrics, contacts, log levels, versions and the run's outcome.
+A truncated recording gives one warning line and the summary of what it holds; one with no
+messages at all (or a missing file, a directory) is a one-line error, exit 2.
 """
 
 from __future__ import annotations
@@ -22,9 +24,11 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.record.inspect import inspect_run
+    from twin.record.replay import check_recoverable
 
     run_ = open_run(args.recording)
     try:
+        check_recoverable(run_)  # a summary of nothing is not a success
         info = inspect_run(run_)
     except RecordingError as e:
         raise user_error(run_, e) from None

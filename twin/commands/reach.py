@@ -3,36 +3,54 @@
 from __future__ import annotations
 
 import argparse
-import sys
+import time
 from pathlib import Path
 
-from twin.commands import CommandResult, add_option, at_least, command_parser
+import numpy as np
+
+from twin.commands import CommandResult, add_option, command_parser
+from twin.commands._args import input_file, integer, number, output_dir
+from twin.commands._work import Progress, check_size
+from twin.errors import UsageError
 from twin.spec.arm import load_arm
 from twin.spec.scenario import Constraints
 
 CSV_AUTO_MAX = 200_000  # write the CSV by default only up to this many tips
+#: Default sample counts: the intrinsic cloud is cheap, a loaded one solves a BVP per sample.
+DEFAULT_SAMPLES = 2_000_000
+DEFAULT_SAMPLES_LOADED = 20_000
+#: More than this fraction of statics failures makes a loaded cloud a failed result (exit 1).
+MAX_FAILED_FRACTION = 0.01
 
 
-def add_box_options(p: argparse.ArgumentParser, samples: int) -> None:
-    p.add_argument("--samples", type=int, default=samples, metavar="N",
-                   help=f"number of sampled activations (default {samples})")
-    p.add_argument("--gamma-min", type=float, default=Constraints.DEFAULT_GAMMA_MIN,
+def add_box_options(p: argparse.ArgumentParser, samples: int | None) -> None:
+    """The sampling options of ``reach`` (``samples=None``: its defaults, which depend on
+    ``--under-loads``) and ``compare-arms`` (a fixed default, no loads)."""
+    loaded = samples is None
+    p.add_argument("--samples", type=integer(1), default=samples, metavar="N",
+                   help="number of sampled activations (default "
+                   + (f"{samples:,}" if samples else f"{DEFAULT_SAMPLES:,}, "
+                      f"{DEFAULT_SAMPLES_LOADED:,} with --under-loads") + ")")
+    p.add_argument("--gamma-min", type=number(), default=Constraints.DEFAULT_GAMMA_MIN,
                    metavar="G", help="lower activation bound (default: the paper's -8; write "
                    "--gamma-min=-8)")
-    p.add_argument("--gamma-max", type=float, default=Constraints.DEFAULT_GAMMA_MAX,
+    p.add_argument("--gamma-max", type=number(), default=Constraints.DEFAULT_GAMMA_MAX,
                    metavar="G", help="upper activation bound (default 0)")
     p.add_argument("--method", choices=("sobol", "uniform"), default="sobol",
                    help="scrambled Sobol (default) or i.i.d. uniform sampling")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="worker processes (default 1; 2 with --under-loads)")
-    p.add_argument("--chunk", type=int, default=None, metavar="N",
-                   help="samples per task (default 65536; 256 with --under-loads)")
-    p.add_argument("--voxel", type=float, default=None, metavar="H",
+    p.add_argument("--seed", type=integer(0), default=0, help="sampling seed (default 0)")
+    p.add_argument("--workers", type=integer(1), default=None, metavar="N",
+                   help="worker processes (default 1" + ("; 2 with --under-loads)" if loaded
+                                                         else ")"))
+    p.add_argument("--chunk", type=integer(1), default=None, metavar="N",
+                   help="samples per task (default 65536" + ("; 256 with --under-loads)"
+                                                              if loaded else ")"))
+    p.add_argument("--voxel", type=number(gt=0.0), default=None, metavar="H",
                    help="voxel edge of the volume estimate (default L/50)")
-    p.add_argument("--out", default="reach_out", metavar="DIR",
+    p.add_argument("--out", type=output_dir, default="reach_out", metavar="DIR",
                    help="output directory (default ./reach_out)")
     add_option(p, "--quiet")
+    add_option(p, "--allow-long")
 
 
 def register(sub) -> None:
@@ -44,8 +62,8 @@ def register(sub) -> None:
         "--under-loads) and report workspace metrics; writes DIR/<arm>_reach.npz, a CSV and "
         "DIR/<arm>_reach.png.",
     )
-    add_box_options(p, 2_000_000)
-    p.add_argument("--under-loads", metavar="SCENARIO",
+    add_box_options(p, None)
+    p.add_argument("--under-loads", metavar="SCENARIO", type=input_file,
                    help="scenario TOML whose [loads] (gravity, density, tip_mass, tip_force, "
                         "tip_moment) act on the arm: one statics solve per sample")
     p.add_argument("--csv", choices=("auto", "yes", "no"), default="auto",
@@ -55,35 +73,51 @@ def register(sub) -> None:
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
 
 
-def stderr_progress(label: str, quiet: bool = False):
-    if quiet:
-        return None
-    state = {"last": -1}
+def check_box(args, arm) -> None:
+    """The box options that need the arm or each other, before any work."""
+    if not args.gamma_min < args.gamma_max:
+        raise UsageError(f"--gamma-min {args.gamma_min:g} must be below --gamma-max "
+                         f"{args.gamma_max:g}")
+    color = getattr(args, "color_by", "zeta_hat")
+    if color != "zeta_hat":
+        j = color.removeprefix("gamma_")
+        if not (color.startswith("gamma_") and j.isdigit() and int(j) < arm.n_gamma):
+            raise UsageError(f"--color-by: got {color!r}, expected zeta_hat or gamma_J with "
+                             f"J in 0..{arm.n_gamma - 1} (arm {arm.name!r} has {arm.n_gamma} "
+                             "sectors)")
 
-    def progress(done: int, total: int) -> None:
-        pct = int(100 * done / total)
-        if pct != state["last"]:
-            state["last"] = pct
-            print(f"twin {label}: {done:,}/{total:,} samples ({pct}%)", file=sys.stderr,
-                  flush=True)
 
-    return progress
+def _estimate(arm, samples: int, workers: int, loads) -> float:
+    """Seconds for ``samples`` from timing a few in this process (the first call's imports and
+    caches excluded by a warm-up sample)."""
+    from twin.analysis.reach import reach_cloud
+
+    probe = 8 if loads is not None else 512
+    rng = np.random.default_rng(0)
+    gamma = rng.uniform(Constraints.DEFAULT_GAMMA_MIN / 2, 0.0, (probe + 1, arm.n_gamma))
+    reach_cloud(arm, 1, gamma=gamma[:1], loads=loads)
+    t0 = time.perf_counter()
+    reach_cloud(arm, probe, gamma=gamma[1:], loads=loads)
+    return (time.perf_counter() - t0) / probe * samples / workers
 
 
 def compute_cloud(args, arm, loads=None, label="reach"):
-    """Shared by ``reach`` and ``compare-arms``: the cloud for the box options in ``args``."""
+    """Shared by ``reach`` and ``compare-arms``: the cloud for the box options in ``args``,
+    after the size check (estimate from a timed probe)."""
     from twin.analysis.reach import process_pool, reach_cloud
 
-    at_least(args.samples, "--samples", 1)
-    at_least(args.workers, "--workers", 1)
     workers = args.workers if args.workers is not None else (2 if loads is not None else 1)
+    samples = args.samples or (DEFAULT_SAMPLES_LOADED if loads is not None else DEFAULT_SAMPLES)
+    check_size(label, _estimate(arm, samples, workers, loads), f"{samples:,} samples of "
+               f"{arm.name}" + (" under loads" if loads is not None else ""),
+               "lower --samples", allow=args.allow_long, quiet=args.quiet)
     kw = dict(gamma_min=args.gamma_min, gamma_max=args.gamma_max, method=args.method,
               seed=args.seed, chunk=args.chunk, loads=loads,
-              progress=stderr_progress(f"{label} {arm.name}", args.quiet))
+              progress=Progress(label, arm.name, "samples", args.quiet))
     if workers == 1:
-        return reach_cloud(arm, args.samples, **kw), workers
+        return reach_cloud(arm, samples, **kw), workers
     with process_pool(workers) as ex:
-        return reach_cloud(arm, args.samples, executor=ex, **kw), workers
+        return reach_cloud(arm, samples, executor=ex, **kw), workers
 
 
 def run(args: argparse.Namespace) -> CommandResult:
@@ -91,8 +125,19 @@ def run(args: argparse.Namespace) -> CommandResult:
     from twin.spec.scenario import load_scenario
 
     arm = load_arm(args.arm)
+    check_box(args, arm)
     loads = load_scenario(args.under_loads).loads if args.under_loads else None
     cloud, workers = compute_cloud(args, arm, loads)
+    summary = (f"arm {arm.name}: {cloud.count:,} tips of {cloud.requested:,} samples "
+               f"({cloud.rejected:,} rejected: zeta_hat <= 0"
+               + (f"; {cloud.failed:,} statics failures" if cloud.failed else "") + ")"
+               + (" under loads" if loads is not None else "")
+               + f" in {cloud.time_s:.2f} s on {workers} worker(s)")
+    if cloud.count == 0:
+        data = {"count": 0, "requested": cloud.requested, "rejected": cloud.rejected,
+                "failed": cloud.failed, "time_s": cloud.time_s, "cloud": None}
+        return CommandResult(data=data, exit_code=1, text=summary + "\nno tips: nothing "
+                             "written (every sample was rejected or failed)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = f"{arm.name}_reach" + ("_loaded" if loads is not None else "")
@@ -109,17 +154,18 @@ def run(args: argparse.Namespace) -> CommandResult:
         from twin.viz.reach import plot_cloud
 
         data["plot"] = str(plot_cloud(cloud, out / f"{stem}.png", color_by=args.color_by))
+    failed = cloud.failed > MAX_FAILED_FRACTION * cloud.requested
+    data["failed"] = cloud.failed
     text = "\n".join([
-        f"arm {arm.name}: {cloud.count:,} tips of {cloud.requested:,} samples "
-        f"({cloud.rejected:,} rejected: zeta_hat <= 0"
-        + (f"; {cloud.failed:,} statics failures" if cloud.failed else "") + ")"
-        + (" under loads" if loads is not None else "")
-        + f" in {cloud.time_s:.2f} s on {workers} worker(s)",
+        summary,
         format_metrics(metrics),
         f"cloud: {npz}" + (f"\ncsv: {csv}" if csv else "")
         + (f"\nfigure: {data['plot']}" if "plot" in data else ""),
     ])
-    return CommandResult(data=data, text=text)
+    if failed:
+        text += (f"\nFAILED: {cloud.failed:,} of {cloud.requested:,} statics solves failed "
+                 f"(more than {MAX_FAILED_FRACTION:.0%}); the cloud misses those samples")
+    return CommandResult(data=data, text=text, exit_code=1 if failed else 0)
 
 
 def _g(v, fmt=".4g") -> str:

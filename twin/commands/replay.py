@@ -15,6 +15,7 @@ import sys
 import warnings
 
 from twin.commands import CommandResult, command_parser
+from twin.commands._args import number
 from twin.errors import RecordingError
 from twin.record.errors import RecordingWarning
 
@@ -26,7 +27,7 @@ def register(sub) -> None:
         description="Rebuild the twin from a recording, re-run it from the logged controls and "
         "compare with the logged states (bitwise under the same versions).",
     )
-    p.add_argument("--tolerance", type=float, default=None, metavar="REL",
+    p.add_argument("--tolerance", type=number(ge=0.0), default=None, metavar="REL",
                    help="relative state tolerance instead of the default (bitwise under the "
                         "recording's versions, 1e-6 otherwise)")
 

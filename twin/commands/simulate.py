@@ -11,10 +11,11 @@ from twin.commands import (
     CommandResult,
     add_option,
     add_record_flags,
-    at_least,
     command_parser,
     record_options,
 )
+from twin.commands._args import integer, output_file
+from twin.commands._work import Progress, check_size
 
 
 def register(sub) -> None:
@@ -27,24 +28,36 @@ def register(sub) -> None:
     )
     add_option(p, "--gamma", more_help="; default: solve the scenario first")
     add_option(p, "--segments")
-    p.add_argument("--max-steps", type=int, default=None, metavar="N",
+    p.add_argument("--max-steps", type=integer(1), default=None, metavar="N",
                    help="give up settling after N steps (default: [twin] settle_max_steps)")
     p.add_argument("--no-statics", action="store_true",
                    help="skip the loaded-statics reference")
-    p.add_argument("--mjcf", metavar="OUT.xml", help="also save the twin's model as MJCF")
+    p.add_argument("--mjcf", metavar="OUT.xml", type=output_file(".xml"),
+                   help="also save the twin's model as MJCF")
+    add_option(p, "--quiet")
+    add_option(p, "--allow-long")
     add_record_flags(p)
+
+
+#: Steps a settle typically takes (32 to ~150 on the shipped scenarios), for the estimate.
+TYPICAL_SETTLE_STEPS = 200
 
 
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.loop import simulate
+    from twin.sim.cost import run_seconds
     from twin.spec.scenario import load_scenario
 
-    at_least(args.segments, "--segments", 2)
-    at_least(args.max_steps, "--max-steps", 1)
     record = record_options(args)
     sc = load_scenario(args.scenario)
+    n = args.segments or sc.twin.segments
+    max_steps = args.max_steps or sc.twin.settle_max_steps
+    check_size("simulate", run_seconds(n, min(max_steps, TYPICAL_SETTLE_STEPS)),
+               f"a twin of {n:,} segments", "lower --segments", allow=args.allow_long,
+               quiet=args.quiet)
     res = simulate(sc, args.gamma, segments=args.segments, max_steps=args.max_steps,
-                   statics=not args.no_statics, record=record, mjcf=args.mjcf)
+                   statics=not args.no_statics, record=record, mjcf=args.mjcf,
+                   progress=Progress("simulate", "settle steps (at most)", quiet=args.quiet))
     data = res.to_dict()
     if res.settle is None:
         return CommandResult(data=data, text=f"twin {sc.name}: {res.error}", exit_code=1)

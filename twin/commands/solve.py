@@ -6,7 +6,8 @@ import argparse
 
 import numpy as np
 
-from twin.commands import CommandResult, add_option, at_least, command_parser
+from twin.commands import CommandResult, add_option, command_parser
+from twin.commands._args import integer
 from twin.spec.scenario import load_scenario
 
 
@@ -20,9 +21,9 @@ def register(sub) -> None:
         "(gradient) or the paper's multistart Nelder-Mead (nelder-mead).",
     )
     add_option(p, "--method")
-    p.add_argument("--starts", type=int, default=None, help="multistart points (default: "
-                   "the scenario's [solver] starts)")
-    p.add_argument("--seed", type=int, default=None, help="seed of the starting points")
+    p.add_argument("--starts", type=integer(1), default=None, help="multistart points "
+                   "(default: the scenario's [solver] starts)")
+    p.add_argument("--seed", type=integer(0), default=None, help="seed of the starting points")
     add_option(p, "--plot", help="draw the solution, target and obstacles")
     p.add_argument("--under-loads", action="store_true", help="plan on the loaded statics "
                    "under the scenario's [loads], from the intrinsic answer "
@@ -33,8 +34,6 @@ def run(args: argparse.Namespace) -> CommandResult:
     from twin.control import solve, solve_loaded
 
     scenario = load_scenario(args.scenario)
-    at_least(args.starts, "--starts", 1)
-    at_least(args.seed, "--seed", 0)
     result = solve(scenario, method=args.method, starts=args.starts, seed=args.seed)
     if args.under_loads:
         result = solve_loaded(scenario, intrinsic=result)

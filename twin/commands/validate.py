@@ -12,10 +12,10 @@ from twin.commands import (
     CommandResult,
     add_option,
     add_record_flags,
-    at_least,
     command_parser,
     record_options,
 )
+from twin.commands._work import check_size
 
 
 def register(sub) -> None:
@@ -30,20 +30,31 @@ def register(sub) -> None:
     add_option(p, "--steps")
     add_option(p, "--segments")
     add_option(p, "--quiet")
+    add_option(p, "--allow-long")
     p.add_argument("--under-loads", action="store_true", help="plan the goal and every "
                    "waypoint on the loaded statics under the scenario's [loads] "
                    "(twin.control.loaded) before playing the path")
     add_record_flags(p)
 
 
+#: Settle steps per waypoint of a played path (measured 26-60 on the shipped scenarios), for
+#: the estimate.
+STEPS_PER_WAYPOINT = 60
+
+
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.loop import validate
+    from twin.sim.cost import run_seconds
     from twin.spec.scenario import load_scenario
 
-    at_least(args.steps, "--steps", 1)
-    at_least(args.segments, "--segments", 2)
     record = record_options(args)
     sc = load_scenario(args.scenario)
+    n = args.segments or sc.twin.segments
+    steps = args.steps or sc.path_settings.steps
+    # a path of K sub-problems has up to ~2 K waypoints, each a short settle
+    check_size("validate", run_seconds(n, 2 * (steps + 1) * STEPS_PER_WAYPOINT),
+               f"{steps:,} path steps on a twin of {n:,} segments", "lower --steps or "
+               "--segments", allow=args.allow_long, quiet=args.quiet)
 
     def progress(text: str) -> None:
         if not args.quiet:
@@ -53,24 +64,30 @@ def run(args: argparse.Namespace) -> CommandResult:
                    record=record, progress=progress)
     data = res.to_dict()
     if res.error is not None:
-        return CommandResult(data=data, text=f"twin validate {sc.name}: {res.error}",
+        return CommandResult(data=data, text=f"twin validate {sc.name}: {res.cause}",
                              exit_code=1)
     return CommandResult(data=data, text=_text(res), exit_code=0 if res.goal_met else 1)
+
+
+def _clearance(res) -> str:
+    if not res.scenario.obstacles:
+        return ""
+    if not res.path_clear:
+        return ", clearance NOT certified"
+    return ", certified clear" if res.path_certified else ", waypoints clear"
 
 
 def _text(res) -> str:
     sc = res.scenario
     lines = [f"twin validate {sc.name} ({sc.arm.name}, N = {res.segments}): "
              f"{res.n_waypoints} waypoints "
-             f"({res.path_method}{', certified clear' if res.path_clear else ''})",
+             f"({res.path_method}{_clearance(res)})",
              "      s   deviation/L  contacts  settled  tip_twin"]
     for w in res.waypoints:
         lines.append(f"  {w.s:6.3f}  {w.deviation:10.3g}  {w.contacts.count:8d}  "
                      f"{'yes' if w.settled else 'NO':>7}  "
                      f"{np.array2string(np.asarray(w.tip_twin), precision=4)}")
-    err = "n/a" if res.tip_error is None else f"{res.tip_error:.4g} L"
-    lines.append(f"goal {'MET' if res.goal_met else 'NOT met'} under load: error {err}, "
-                 f"tolerance {res.tolerance:g} L")
+    lines.append(res.cause)
     if res.recording is not None:
         lines.append(f"recording {res.recording}")
     return "\n".join(lines)

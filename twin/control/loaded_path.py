@@ -34,6 +34,10 @@ class LoadedPath:
     goal: LoadedResult
     clear: bool  # every waypoint's loaded pose clears the obstacles (certified per pose)
     method: str = "loaded chain"
+    #: the clearance is certified at the waypoints only, not along the segments between them
+    certified_segments = False
+    #: the last waypoint is the goal solve itself
+    at_goal = True
 
     def to_dict(self) -> dict:
         return {"s": self.s.tolist(), "gamma": self.gamma.tolist(), "tips": self.tips.tolist(),

@@ -103,19 +103,29 @@ def objective_residuals(terms: tuple[CompiledTerm, ...], kin, *, jac: bool = Tru
 
 
 def term_errors(terms: tuple[CompiledTerm, ...], kin, length: float) -> list[dict]:
-    """Each term's error on the first pose of ``kin``, as a verdict reads it: position terms as
-    the worst point's distance over ``length`` (``"error"``; endpoint: the tip), direction
-    terms as the angle of ``d3(L)`` in radians (``"angle"``)."""
+    """Each term's goal error on the first pose of ``kin``: the one measure every verdict uses
+    (solve, path, simulate, validate; docs/physics.md Sec. 6).
+
+    Position terms: ``"error"`` = the term's deviation over ``length``, i.e. the endpoint
+    distance ``|r(L) - r_G| / L`` or the configuration's weighted RMS distance
+    ``sqrt(sum w_i |r(Z_i) - r_G(S_i)|^2 / sum w_i) / L`` (the norm Eq. 8 minimises);
+    direction terms: ``"angle"`` of ``d3(L)`` to the target, in radians."""
+    _, _, deviations = objective_value(terms, kin, grad=False)
     out = []
-    for t in terms:
+    for t, d in zip(terms, deviations, strict=True):
         if t.kind == "direction":
-            c = float(np.clip(kin.d3[0, t.index[0]] @ t.target[0], -1.0, 1.0))
-            out.append({"type": "direction", "angle": float(np.arccos(c))})
-            continue
-        d = np.linalg.norm(kin.r[0, t.index] - t.target, axis=-1)
-        out.append({"type": t.kind, "error": float(np.max(d)) / length})
+            out.append({"type": "direction", "angle": float(d[0])})
+        else:
+            out.append({"type": t.kind, "error": float(d[0]) / length})
     return out
 
 
-__all__ = ["CompiledTerm", "compile_objective", "objective_residuals", "objective_value",
-           "term_errors"]
+def goal_error(errors: list[dict]) -> float | None:
+    """The worst position term's error (a fraction of ``L``) of :func:`term_errors`, or
+    ``None`` when the objective has only direction terms."""
+    pos = [e["error"] for e in errors if "error" in e]
+    return max(pos) if pos else None
+
+
+__all__ = ["CompiledTerm", "compile_objective", "goal_error", "objective_residuals",
+           "objective_value", "term_errors"]

@@ -29,11 +29,13 @@ checker bisects until each interval is certified, or a sampled pose is found ins
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from twin.control.clearance import body_clearance
+from twin.control.objectives import goal_error
 from twin.control.problem import Problem
 from twin.control.solver import SolveResult, solve
 from twin.model.activation import fourier_coefficients
@@ -92,13 +94,25 @@ class QuasiStaticPath:
     method: str  # "chain" or "scaling"
     subgoals: np.ndarray | None = None  # (K+1,) how far along start -> goal each sub-goal was
     reached: bool = False  # the path ends at a pose that reaches the goal (target met)
-    at_goal: bool = False  # the path ends at a pose no worse than the goal solve
+    at_goal: bool = False  # the path ends at the goal solve's pose, or one no worse
+    end_error: float | None = None  # goal error of the last pose / L (objectives.term_errors)
+    goal_error: float | None = None  # goal error of the goal solve / L
+
+    #: ``clear`` is certified for every pose along the segments, not only at the waypoints
+    certified_segments = True
+
+    @property
+    def stops_short(self) -> bool:
+        """The path does not end at its goal (``at_goal`` is False)."""
+        return not self.at_goal
 
     def to_dict(self) -> dict:
         return {
             "method": self.method, "s": self.s.tolist(), "gamma": self.gamma.tolist(),
             "subgoals": None if self.subgoals is None else self.subgoals.tolist(),
             "clear": self.clear, "reached": self.reached, "at_goal": self.at_goal,
+            "stops_short": self.stops_short, "end_error": self.end_error,
+            "goal_error": self.goal_error,
             "check": self.check.to_dict(),
             "scaling": self.scaling.to_dict(),
             "goal": {"gamma": self.goal.gamma.tolist(), "cost": self.goal.cost,
@@ -305,6 +319,7 @@ def obstacle_aware_path(
     samples: int = PathSettings.samples,
     max_refinements: int = PathSettings.max_refinements,
     interpolation: str = "scaling",
+    progress: Callable[[float, float], None] | None = None,
 ) -> QuasiStaticPath:
     """The chain of sub-problems of paper Sec. III-A (module docstring).
 
@@ -316,6 +331,13 @@ def obstacle_aware_path(
     follows the scaling path and deviates from it only where the obstacles force it to, so it
     stays on the goal's side of them) or the straight line between the start's and the goal's
     targets (``"linear"``). The last sub-problem is ``problem`` itself.
+
+    A chain can stall against an obstacle or settle in another local optimum; then the chain
+    from the goal back to the start is tried (it starts on the goal's side), and then both with
+    the other interpolation. The first chain that is certified clear and ends at the goal is
+    returned; if none does, the forward chain is, with ``at_goal = False`` and its
+    ``end_error``: the path stops short, and says by how much. ``progress(done, 4)`` is called
+    after each chain tried.
     """
     if interpolation not in ("scaling", "linear"):
         raise ValueError(f"interpolation must be 'scaling' or 'linear', got {interpolation!r}")
@@ -327,41 +349,69 @@ def obstacle_aware_path(
                     else np.asarray(gamma_start, dtype=float), lo, hi)
     goal = goal if goal is not None else solve(problem)
     scaling = scaling_path(problem, goal.gamma)
-
-    span = float(np.max(problem.upper - problem.lower))
-    tol = 1e-6 * max(1.0, span)
-
-    forward = _chain(problem, start, goal.gamma, problem.objective, steps=steps, samples=samples,
-                     max_refinements=max_refinements, interpolation=interpolation)
-    chosen = forward
-    good = forward.clear and forward.finished and (
-        forward.cost <= goal.cost + 1e-9 * max(1.0, goal.cost))
-    if not good:
-        # A chain from the goal back to the start connects them too (reversed): it starts on
-        # the goal's side of the obstacles, which the forward chain may never reach.
-        back = _chain(problem, goal.gamma, start, _targets_of(problem, start), steps=steps,
-                      samples=samples, max_refinements=max_refinements,
-                      interpolation=interpolation)
-        g_back = back.gamma
-        if float(np.max(np.abs(g_back[-1] - start))) > tol and clear_segment(
-                problem, g_back[-1], start, samples):
-            g_back = np.vstack([g_back, start])
-        if float(np.max(np.abs(g_back[-1] - start))) <= tol:
-            g_back = np.vstack([g_back[:-1], start])  # end exactly at the start
-        if back.clear and float(np.max(np.abs(g_back[-1] - start))) <= tol:
-            chosen = _Chain(gamma=g_back[::-1].copy(), subgoals=1.0 - np.concatenate(
-                [back.subgoals, [1.0] * (len(g_back) - len(back.subgoals))])[::-1],
-                results=(None,) * len(g_back), clear=True, reached=goal.reached,
-                finished=True, cost=goal.cost)
+    kw = dict(steps=steps, samples=samples, max_refinements=max_refinements)
+    order = [interpolation, "linear" if interpolation == "scaling" else "scaling"]
+    attempts = [(how, back) for how in order for back in (False, True)]
+    first, chosen = None, None
+    for k, (how, back) in enumerate(attempts):
+        chain = (_backward(problem, start, goal, interpolation=how, **kw) if back else
+                 _forward(problem, start, goal, interpolation=how, **kw))
+        first = first or chain
+        if progress is not None:
+            progress(k + 1, len(attempts))
+        if chain.clear and chain.at_goal:
+            chosen = chain
+            break
+    chosen = chosen or first
     g_arr = chosen.gamma
     # path parameter: cumulative activation change, so s = 0.25 ... are evenly spread poses
     d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(g_arr, axis=0), axis=1))])
     s_arr = d / d[-1] if d[-1] > 0 else np.linspace(0.0, 1.0, len(d))
     check = check_path(problem, s_arr, g_arr, samples=samples)
+    end_error = goal_error(problem.goal_errors(g_arr[-1]))
     return QuasiStaticPath(s=s_arr, gamma=g_arr, clear=check.clear, check=check, scaling=scaling,
-                goal=goal, waypoints=chosen.results, method="chain" if chosen is forward
-                else "chain (from the goal back)", subgoals=chosen.subgoals,
-                reached=bool(chosen.reached), at_goal=bool(good or chosen is not forward))
+                           goal=goal, waypoints=chosen.results, method=chosen.method,
+                           subgoals=chosen.subgoals, reached=bool(chosen.reached),
+                           at_goal=bool(chosen.at_goal), end_error=end_error,
+                           goal_error=goal_error(problem.goal_errors(goal.gamma)))
+
+
+def _forward(problem: Problem, start, goal: SolveResult, *, interpolation, **kw) -> _Chain:
+    """The chain from the start to the goal. It is at the goal when it converged to a pose as
+    good as the goal solve's (both reach the target, or its cost is no worse); its last
+    waypoint is then replaced by the goal solve's own pose when the step there is certified
+    clear (the two differ by the solver's tolerance, or are two exact hits of the target)."""
+    c = _chain(problem, start, goal.gamma, problem.objective, interpolation=interpolation, **kw)
+    good = c.finished and ((goal.reached and c.reached)
+                           or c.cost <= goal.cost + 1e-9 * max(1.0, goal.cost))
+    method = "chain" if interpolation == "scaling" else "chain (linear)"
+    if good and len(c.gamma) > 1 and clear_segment(problem, c.gamma[-2], goal.gamma,
+                                                   kw["samples"]):
+        g = np.vstack([c.gamma[:-1], goal.gamma])
+        return dataclasses.replace(c, gamma=g, at_goal=True, reached=goal.reached,
+                                   cost=goal.cost, method=method)
+    return dataclasses.replace(c, at_goal=good, method=method)
+
+
+def _backward(problem: Problem, start, goal: SolveResult, *, interpolation, **kw) -> _Chain:
+    """The chain from the goal back to the start, reversed: it starts on the goal's side of
+    the obstacles, which a forward chain may never reach. It ends exactly at the goal."""
+    span = float(np.max(problem.upper - problem.lower))
+    tol = 1e-6 * max(1.0, span)
+    back = _chain(problem, goal.gamma, start, _targets_of(problem, start),
+                  interpolation=interpolation, **kw)
+    g = back.gamma
+    if float(np.max(np.abs(g[-1] - start))) > tol and clear_segment(
+            problem, g[-1], start, kw["samples"]):
+        g = np.vstack([g, start])
+    ok = float(np.max(np.abs(g[-1] - start))) <= tol
+    if ok:
+        g = np.vstack([g[:-1], start])  # end exactly at the start
+    subgoals = 1.0 - np.concatenate([back.subgoals, [1.0] * (len(g) - len(back.subgoals))])
+    method = "chain (from the goal back" + (")" if interpolation == "scaling" else ", linear)")
+    return _Chain(gamma=g[::-1].copy(), subgoals=subgoals[::-1], results=(None,) * len(g),
+                  clear=bool(back.clear and ok), reached=goal.reached, finished=ok,
+                  cost=goal.cost, at_goal=ok, method=method)
 
 
 @dataclass(frozen=True, eq=False)
@@ -373,6 +423,8 @@ class _Chain:
     reached: bool  # the last pose reaches the final sub-problem's goal
     finished: bool  # the last sub-problem converged
     cost: float  # its cost
+    at_goal: bool = False  # ends at the goal solve's pose or one no worse
+    method: str = "chain"
 
 
 def clear_segment(problem: Problem, g0, g1, samples: int = 16) -> bool:

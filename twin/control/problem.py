@@ -41,6 +41,7 @@ from twin.control.objectives import (
     compile_objective,
     objective_residuals,
     objective_value,
+    term_errors,
 )
 from twin.lie import cross
 from twin.model.activation import fourier_coefficients
@@ -262,6 +263,11 @@ class Problem:
             dg=None if dg is None else dg[0], deviations=tuple(float(d[0]) for d in dev),
             violation=float(violation(self.plan.cons, gamma, g)[0]),
             endpoint=kin.r[0, self.plan.tip_index].copy(), zeta_hat=kin.zeta_hat[0].copy())
+
+    def goal_errors(self, gamma) -> list[dict]:
+        """:func:`~twin.control.objectives.term_errors` of the intrinsic pose ``gamma (n,)``."""
+        kin = self.kinematics(np.asarray(gamma, dtype=float).reshape(1, self.n), jac=False)
+        return term_errors(self.plan.terms, kin, self.arm.length)
 
     def reached(self, deviations) -> bool:
         """Every term within tolerance: positions ``<= tolerance * L``, directions

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from twin.control.loaded import LoadedProblem, as_loaded
-from twin.control.objectives import objective_residuals, term_errors
+from twin.control.objectives import goal_error, objective_residuals, term_errors
 from twin.control.problem import Problem
 from twin.sim.run import SettleResult, settle
 from twin.spec.loads import Loads
@@ -61,8 +61,8 @@ def twin_residuals(problem: Problem, centerline: np.ndarray, tip_frame: np.ndarr
     fraction of ``L`` (:func:`~twin.control.objectives.term_errors`)."""
     kin = problem.pose_kinematics(centerline, tip_frame)
     e, _ = objective_residuals(problem.plan.terms, kin, jac=False)
-    errors = term_errors(problem.plan.terms, kin, problem.arm.length)
-    return e[0], max((t["error"] for t in errors if "error" in t), default=0.0)
+    worst = goal_error(term_errors(problem.plan.terms, kin, problem.arm.length))
+    return e[0], 0.0 if worst is None else worst
 
 
 def correct_in_twin(

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +21,7 @@ import numpy as np
 from twin.control.solver import SolveResult, solve
 from twin.errors import LoopError
 from twin.loop.recording import RecordOptions, open_logger
+from twin.model.activation import check_bounds
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import equilibrium, gravity_number
 from twin.model.statics import StaticsError
@@ -55,14 +57,16 @@ def endpoint_target(sc: Scenario) -> np.ndarray | None:
 
 def check_gamma(sc: Scenario, gamma) -> np.ndarray:
     """``gamma`` as ``(n_gamma,)`` for the scenario's arm, or a :class:`~twin.errors.LoopError`
-    naming the sector count."""
+    naming the sector count, or :class:`~twin.model.activation.ActivationOutOfBounds` outside
+    the scenario's activation bounds (the twin's ``ctrlrange``: refused, never clamped)."""
     g = np.asarray(gamma, dtype=float)
     arm = sc.arm
     if g.shape != (arm.n_gamma,):
         raise LoopError(
             f"gamma: got {g.size} values, arm {arm.name!r} has {arm.n_gamma} sectors "
             f"({' + '.join(str(r.sectors.count) for r in arm.rings)}, rings innermost first)")
-    return g
+    return check_bounds(g, sc.constraints.gamma_min, sc.constraints.gamma_max,
+                        source="the scenario's [constraints] gamma_min, gamma_max")
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,6 +138,24 @@ _SUMMARY_KEYS = ("tip_model", "tip_twin", "tip_statics", "settled", "steps", "sa
                  "target_error_twin_over_L", "reached_under_load")
 
 
+#: Settle steps between two progress calls.
+PROGRESS_EVERY = 100
+
+
+def _on_step(logger, progress, max_steps: int):
+    """The settle's per-step callback: the recorder's, plus progress every few steps."""
+    if progress is None:
+        return logger.on_step if logger is not None else None
+
+    def on_step(tw, k):
+        if logger is not None:
+            logger.on_step(tw, k)
+        if k % PROGRESS_EVERY == 0:
+            progress(k, max_steps)
+
+    return on_step
+
+
 def simulate(
     scenario: Scenario | str | Path,
     gamma=None,
@@ -143,11 +165,13 @@ def simulate(
     statics: bool = True,
     record: RecordOptions | None = None,
     mjcf: str | Path | None = None,
+    progress: Callable[[float, float], None] | None = None,
 ) -> SimulateResult:
     """Settle the scenario's twin at ``gamma (n,)`` (default: the inverse solve's answer).
 
     ``segments``, ``max_steps`` override ``[twin]``; ``statics=False`` skips the loaded-statics
-    reference; ``record`` writes the run to MCAP; ``mjcf`` saves the twin's model.
+    reference; ``record`` writes the run to MCAP; ``mjcf`` saves the twin's model;
+    ``progress(step, max_steps)`` is called every :data:`PROGRESS_EVERY` steps.
     """
     wall0 = time.perf_counter()
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
@@ -177,7 +201,7 @@ def simulate(
             logger.log("info", f"simulate {sc.name} ({arm.name}), N = {params.n_segments}, "
                        f"gravity number {base['gravity_number']:.6g}")
         try:
-            res = settle(twin, g, on_step=logger.on_step if logger else None, **opts)
+            res = settle(twin, g, on_step=_on_step(logger, progress, opts["max_steps"]), **opts)
         except TwinUnstable as e:
             if logger is not None:
                 logger.fail(str(e))

@@ -7,7 +7,14 @@ scenario's loads and obstacles (:func:`twin.sim.play_path`: one continuous simul
 per waypoint, the tip of the intrinsic model and of the twin, their deviation (a fraction of
 ``L``) and the obstacle contacts; the goal is met when the last waypoint settles with every
 position term of the objective within ``[twin] tolerance`` (a fraction of ``L``) of its target
-(:func:`twin.control.objectives.term_errors` on the twin's pose).
+(:func:`twin.control.objectives.term_errors` on the twin's pose: the one goal-error measure
+every verdict uses, docs/physics.md Sec. 6).
+
+When it is not met, the verdict names the first cause that applies (:data:`VERDICTS`): the twin
+went unstable or did not settle; the path stops short of the goal; the goal is out of reach of
+the plan's own model (the solve's error over the tolerance); the twin is held off by contact;
+the loads move it off the plan (only when there is a load); or, with none of these, the twin
+disagrees with the model (its discretisation).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import numpy as np
 
 from twin.control.loaded import solve_loaded
 from twin.control.loaded_path import loaded_path
-from twin.control.objectives import term_errors
+from twin.control.objectives import goal_error, term_errors
 from twin.control.path import obstacle_aware_path
 from twin.control.problem import Problem
 from twin.control.solver import solve
@@ -40,6 +47,11 @@ from twin.sim import (
 from twin.spec.scenario import Scenario, load_scenario
 
 Progress = Callable[[str], None]
+
+#: The verdict keys of :class:`ValidateResult` (``"verdict"`` in the JSON), in the order the
+#: causes are tested.
+VERDICTS = ("met", "unstable", "not_settled", "stops_short", "unreachable",
+            "blocked_by_contact", "missed_under_load", "twin_disagrees")
 
 
 @dataclass(frozen=True)
@@ -81,6 +93,11 @@ class ValidateResult:
     n_waypoints: int = 0
     recording: str | None = None
     wall_s: float = 0.0
+    verdict: str = "met"  # one of VERDICTS
+    cause: str = ""  # the verdict in words, one line
+    model_error: float | None = None  # the plan's own goal error at the last waypoint / L
+    path_at_goal: bool = True
+    path_certified: bool = True  # clearance certified along the segments, not only at waypoints
 
     @property
     def tolerance(self) -> float:
@@ -94,7 +111,9 @@ class ValidateResult:
             "goal_solve": {"gamma": g.gamma, "cost": g.cost, "feasible": g.feasible,
                            "reached": g.reached, "message": g.message},
             "path": {"method": self.path_method, "clear": self.path_clear,
-                     "waypoints": self.n_waypoints}}
+                     "waypoints": self.n_waypoints, "at_goal": self.path_at_goal,
+                     "certified_segments": self.path_certified},
+            "verdict": self.verdict, "cause": self.cause, "model_error": self.model_error}
         if self.recording is not None:
             d["recording"] = self.recording
         if self.error is not None:
@@ -108,12 +127,11 @@ class ValidateResult:
 
 
 def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
-    """The goal and the path to it: ``(problem, goal, s (K+1,), gamma (K+1, n), method,
-    clear)``."""
+    """The goal and the path to it: ``(problem, goal, path)``."""
     progress(f"solving {sc.name} ({sc.solver.starts} starts)")
     problem = Problem.from_scenario(sc)
     goal = solve(problem)
-    progress(f"goal: {goal.message}; building the path ({steps} steps)")
+    progress(f"goal: {goal.message}; building the path ({steps} sub-problems)")
     if under_loads:
         goal = solve_loaded(sc, intrinsic=goal)
         path = loaded_path(sc, steps=steps, goal=goal)
@@ -121,8 +139,50 @@ def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
         path = obstacle_aware_path(problem, steps=steps, goal=goal,
                                    samples=sc.path_settings.samples,
                                    max_refinements=sc.path_settings.max_refinements)
-    return (problem, goal, np.asarray(path.s, dtype=float), np.asarray(path.gamma, dtype=float),
-            path.method, bool(path.clear))
+    progress(f"path: {len(path.s)} waypoints ({path.method})")
+    return problem, goal, path
+
+
+def _model_error(problem: Problem, goal) -> float | None:
+    """The plan's own goal error at its goal, a fraction of ``L``: the worst position term's
+    deviation of the goal solve (intrinsic, or on the loaded statics with ``under_loads``),
+    the measure of :func:`~twin.control.objectives.term_errors`."""
+    L = problem.arm.length
+    pos = [d / L for t, d in zip(problem.plan.terms, goal.deviations, strict=True)
+           if t.kind != "direction"]
+    return max(pos) if pos else None
+
+
+def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
+          model_error: float | None, contacts: int, loaded: bool,
+          diagnosis: str = "") -> tuple[str, str]:
+    """``(verdict, cause)`` of a played path: the first cause in :data:`VERDICTS` that applies
+    (module docstring). Errors are fractions of ``L``."""
+    def e(x):
+        return "n/a" if x is None else f"{x:.4g} L"
+
+    where = " under load" if loaded else ""
+    if not settled:
+        return "not_settled", ("the twin did not settle at the last waypoint"
+                               + (f": {diagnosis}" if diagnosis else ""))
+    if twin_error is None or twin_error <= tolerance:
+        return "met", f"goal MET{where}: error {e(twin_error)}, tolerance {tolerance:g} L"
+    miss = f"goal NOT met: twin error {e(twin_error)}, tolerance {tolerance:g} L"
+    if not path_at_goal:
+        return "stops_short", f"{miss}; the path stops short of the goal"
+    if model_error is not None and model_error > tolerance:
+        return "unreachable", (f"{miss}; the goal is out of reach of the plan's model (its "
+                               f"error {e(model_error)})")
+    if contacts:
+        return "blocked_by_contact", f"{miss}; {contacts} contact(s) hold the arm off the goal"
+    if loaded:
+        return "missed_under_load", (f"goal NOT met under load: twin error {e(twin_error)}, "
+                                     f"tolerance {tolerance:g} L (the plan's model: "
+                                     f"{e(model_error)}); plan on the loaded statics "
+                                     "(--under-loads)")
+    return "twin_disagrees", (f"{miss}, though the model reaches it ({e(model_error)}) with no "
+                              "load and no contact: the twin disagrees with the model (raise "
+                              "[twin] segments)")
 
 
 def validate(
@@ -147,17 +207,24 @@ def validate(
     steps = sc.path_settings.steps if steps is None else steps
     params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
     opts = settle_options_from_scenario(sc)
-    problem, goal, S, G, method, clear = _plan(sc, steps, under_loads, say)
-    base = dict(scenario=sc, goal=goal, path_method=method, path_clear=clear,
-                segments=params.n_segments, n_waypoints=len(S))
+    problem, goal, path = _plan(sc, steps, under_loads, say)
+    S, G = np.asarray(path.s, dtype=float), np.asarray(path.gamma, dtype=float)
+    model_error = _model_error(problem, goal)
+    base = dict(scenario=sc, goal=goal, path_method=path.method, path_clear=bool(path.clear),
+                segments=params.n_segments, n_waypoints=len(S), model_error=model_error,
+                path_at_goal=bool(path.at_goal), path_certified=bool(path.certified_segments))
+    loaded = bool(sc.loads.any)
     twin = Twin(arm, params, G[0])
     logger = open_logger(record, "validate", sc.name, twin, endpoint_target(sc))
-    count = {"i": -1}
+    count = {"i": -1, "t0": time.perf_counter()}
 
     def on_step(tw, k):
         if k == 0:
             count["i"] += 1
-            say(f"waypoint {count['i'] + 1}/{len(S)} (s = {S[count['i']]:.3f})")
+            i = count["i"]
+            spent = time.perf_counter() - count["t0"]
+            left = f", ~{spent / i * (len(S) - i):.0f} s left" if i and spent > 2 else ""
+            say(f"waypoint {i + 1}/{len(S)} (s = {S[i]:.3f}){left}")
         if logger is not None:
             logger.on_step(tw, k)
 
@@ -168,7 +235,7 @@ def validate(
                             settle_options=opts)
             logger.expect_path(S)
             logger.log("info", f"validate {sc.name} ({arm.name}): {len(S)} waypoints "
-                       f"({method}), N = {params.n_segments}")
+                       f"({path.method}), N = {params.n_segments}")
         try:
             res = play_path(twin, G, on_step=on_step, **opts)
         except TwinUnstable as e:
@@ -176,7 +243,8 @@ def validate(
                 logger.fail(str(e))
             return ValidateResult(waypoints=(), goal_met=False, tip_error=None, terms=(),
                                   settled=False, sim_time=twin.time, error=str(e),
-                                  wall_s=time.perf_counter() - wall0, **base)
+                                  wall_s=time.perf_counter() - wall0, verdict="unstable",
+                                  cause=f"the twin went unstable: {e}", **base)
         waypoints = []
         for s, g, w in zip(S, G, res.waypoints, strict=True):
             tip_model = intrinsic_shape(arm, g, np.array([0.0, L])).r[-1]
@@ -187,23 +255,25 @@ def validate(
         last = res.waypoints[-1]
         terms = term_errors(problem.plan.terms, problem.pose_kinematics(last.centerline,
                                                                         last.tip_frame), L)
-        pos = [t["error"] for t in terms if "error" in t]
-        tip_error = max(pos) if pos else None
+        tip_error = goal_error(terms)
         tol = float(sc.twin.tolerance)
-        goal_met = bool(res.settled and (tip_error is None or tip_error <= tol))
+        verdict, cause = judge(settled=res.settled, twin_error=tip_error, tolerance=tol,
+                               path_at_goal=path.at_goal, model_error=model_error,
+                               contacts=last.contacts.count, loaded=loaded,
+                               diagnosis=getattr(last, "diagnosis", ""))
+        goal_met = verdict == "met"
         out = ValidateResult(waypoints=tuple(waypoints), goal_met=goal_met, tip_error=tip_error,
                              terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
-                             wall_s=time.perf_counter() - wall0, **base)
+                             wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
+                             **base)
         if logger is not None:
             logger.settle_results(res.waypoints)
-            logger.log("info" if goal_met else "warning",
-                       f"goal {'met' if goal_met else 'NOT met'} under load: error "
-                       f"{'n/a' if tip_error is None else f'{tip_error:.4g} L'} "
-                       f"(tolerance {tol:g} L)")
+            logger.log("info" if goal_met else "warning", cause)
             logger.summary("twin.result", {"goal_met": goal_met, "tip_error": tip_error,
-                                           "tolerance": tol, "waypoints": len(waypoints)})
+                                           "tolerance": tol, "waypoints": len(waypoints),
+                                           "verdict": verdict})
     return out
 
 
-__all__ = ["ValidateResult", "Waypoint", "validate"]
+__all__ = ["VERDICTS", "ValidateResult", "Waypoint", "judge", "validate"]

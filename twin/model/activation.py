@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from twin.errors import ModelError
 from twin.spec.arm import Arm, Sectors
 
 
@@ -67,3 +68,24 @@ def amplitude_phase(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ``b1 = -A sin phi``)."""
     a1, b1 = coefficients[..., 1], coefficients[..., 2]
     return np.hypot(a1, b1), -np.arctan2(b1, a1)
+
+
+class ActivationOutOfBounds(ModelError):
+    """An activation outside its bounds: twin refuses it everywhere (forward, solve, simulate,
+    validate, the twin's controls) rather than clamping it in one stage and not another."""
+
+
+def check_bounds(gamma, lower, upper, *, source: str = "the activation bounds") -> np.ndarray:
+    """``gamma (n,)`` unchanged if ``lower <= gamma <= upper`` (scalars or ``(n,)``), else
+    :class:`ActivationOutOfBounds` naming the first offending sector, its bounds and where the
+    bounds come from (``source``)."""
+    g = np.asarray(gamma, dtype=float)
+    lo = np.broadcast_to(np.asarray(lower, dtype=float), g.shape)
+    hi = np.broadcast_to(np.asarray(upper, dtype=float), g.shape)
+    bad = np.flatnonzero((g < lo) | (g > hi))
+    if bad.size:
+        i = int(bad[0])
+        raise ActivationOutOfBounds(
+            f"gamma[{i}] = {g[i]:g} is outside [{lo[i]:g}, {hi[i]:g}] ({source}); "
+            f"{bad.size} of {g.size} sectors out of bounds")
+    return g

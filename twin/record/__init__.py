@@ -2,6 +2,7 @@
 
 from twin.record.errors import (
     CorruptRecording,
+    EmptyRecording,
     NotAnMcapFile,
     RecordingError,
     RecordingWarning,
@@ -11,6 +12,6 @@ from twin.record.reader import Recording, open_recording
 from twin.record.writer import Recorder
 
 __all__ = [
-    "CorruptRecording", "NotAnMcapFile", "Recorder", "Recording", "RecordingError",
-    "RecordingWarning", "TruncatedRecording", "open_recording",
+    "CorruptRecording", "EmptyRecording", "NotAnMcapFile", "Recorder", "Recording",
+    "RecordingError", "RecordingWarning", "TruncatedRecording", "open_recording",
 ]

@@ -34,9 +34,16 @@ class CorruptRecording(RecordingError):
     """The file is an MCAP file but its contents are inconsistent or cannot be decoded."""
 
 
+class EmptyRecording(RecordingError):
+    """Nothing usable is left: no messages (or, for a truncated file, not even the run's
+    metadata) survived. Inspecting, replaying or exporting it would report success on nothing,
+    so the commands refuse it (one error line, exit 2)."""
+
+
 class RecordingWarning(UserWarning):
     """A recording could only be read in part (e.g. it is truncated)."""
 
 
-__all__ = ["ChannelConflict", "CorruptRecording", "NotAnMcapFile", "RecorderClosed",
+__all__ = ["ChannelConflict", "CorruptRecording", "EmptyRecording", "NotAnMcapFile",
+           "RecorderClosed",
            "RecordingError", "RecordingWarning", "TruncatedRecording", "UnknownSchema"]

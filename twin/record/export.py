@@ -6,6 +6,7 @@ import csv
 import os
 from pathlib import Path
 
+from twin.record.errors import EmptyRecording
 from twin.record.replay import RunRecording, topic_messages
 
 CENTERLINE_TOPICS = ("/twin/centerline", "/model/centerline", "/statics/centerline")
@@ -15,14 +16,22 @@ def export_csv(run: RunRecording, directory: str | os.PathLike) -> list[str]:
     """Write ``twin_centerline.csv``, ``model_centerline.csv``, ``statics_centerline.csv``
     (long format: log_time_ns, sim_time, point, x, y, z) and ``activation.csv`` (log_time_ns,
     sim_time, s, gamma0, ...) for the topics present; ``sim_time`` is the simulated time in the
-    arm's time unit (the log time over 1e9). Returns the paths written."""
+    arm's time unit (the log time over 1e9). Returns the paths written.
+
+    Raises:
+        EmptyRecording: none of these topics has a message; nothing is written (not even the
+            directory).
+    """
+    tables = {topic: topic_messages(run.recording, topic) for topic in CENTERLINE_TOPICS}
+    tables = {topic: msgs for topic, msgs in tables.items() if msgs}
+    acts = topic_messages(run.recording, "/twin/activation")
+    if not tables and not acts:  # checked before creating anything: an empty export is no export
+        raise EmptyRecording(f"{run.path}: nothing to export as CSV: no centerline or "
+                             "/twin/activation messages")
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for topic in CENTERLINE_TOPICS:
-        msgs = topic_messages(run.recording, topic)
-        if not msgs:
-            continue
+    for topic, msgs in tables.items():
         path = out / (topic.strip("/").replace("/", "_") + ".csv")
         with open(path, "w", newline="") as f:
             w = csv.writer(f)
@@ -32,7 +41,6 @@ def export_csv(run: RunRecording, directory: str | os.PathLike) -> list[str]:
                     w.writerow([t, repr(t / 1e9), i, repr(pt["x"]), repr(pt["y"]),
                                 repr(pt["z"])])
         written.append(str(path))
-    acts = topic_messages(run.recording, "/twin/activation")
     if acts:
         path = out / "activation.csv"
         n = len(acts[0][1]["gamma"])

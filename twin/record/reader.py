@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import stat
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -77,9 +78,14 @@ class _Source:
         if isinstance(source, str | os.PathLike):
             self._path = self.name = os.fspath(source)
             try:
-                self.size = os.stat(self._path).st_size
+                st = os.stat(self._path)
             except OSError as exc:
                 raise RecordingError(f"{self.name}: cannot read: {exc.strerror or exc}") from None
+            if stat.S_ISDIR(st.st_mode):
+                raise RecordingError(f"{self.name}: is a directory, not an MCAP file")
+            if not stat.S_ISREG(st.st_mode):  # a FIFO or a device: reading could block forever
+                raise RecordingError(f"{self.name}: not a regular file, so not an MCAP file")
+            self.size = st.st_size
             return
         if isinstance(source, bytes | bytearray | memoryview):
             self._data, self.name = bytes(source), "<bytes>"

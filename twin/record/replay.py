@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import SimError, SpecError
-from twin.record.errors import CorruptRecording, RecordingError
+from twin.record.errors import CorruptRecording, EmptyRecording, RecordingError
 from twin.record.metadata import MODEL_ATTACHMENT, params_from_dict, time_ns, versions
 from twin.record.reader import Recording, Source, open_recording
 from twin.sim import Twin, TwinParams, to_mjcf
@@ -77,6 +77,10 @@ def load_run(source: Source | Recording) -> RunRecording:
     rec = source if isinstance(source, Recording) else open_recording(source)
     md = rec.metadata
     missing = [n for n in ("twin.arm", "twin.params") if n not in md]
+    if missing and not rec.complete:  # cut before describe(): say so, not "not a twin run"
+        cut = (rec.problem or "truncated").removeprefix(f"{rec.path}: ")
+        raise EmptyRecording(f"{rec.path}: nothing recoverable: the file was cut before the "
+                             f"run's metadata ({', '.join(missing)}) was saved ({cut})")
     if missing:
         raise NotARunRecording(f"{rec.path}: not a twin run recording (no {', '.join(missing)} "
                                "metadata)")
@@ -97,6 +101,16 @@ def load_run(source: Source | Recording) -> RunRecording:
                         versions=dict(md.get("twin.versions", {})), record_every=record_every,
                         command=md.get("twin.run", {}).get("command", ""), resets=resets,
                         outcome=dict(md.get("twin.outcome", {})))
+
+
+def check_recoverable(run: RunRecording) -> None:
+    """Raise :class:`~twin.record.errors.EmptyRecording` if the recording holds no messages
+    (e.g. a run killed before its first chunk was written): there is nothing to inspect,
+    replay or export, and reporting success on it would be a lie."""
+    if run.recording.message_count == 0:
+        what = "no messages were saved before the cut" if not run.complete else \
+            "the recording holds no messages"
+        raise EmptyRecording(f"{run.path}: nothing recoverable: {what}")
 
 
 def topic_messages(rec: Recording, topic: str) -> list[tuple[int, Any]]:
@@ -169,6 +183,7 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
     run = run if isinstance(run, RunRecording) else load_run(run)
     bitwise = tolerance is None and run.same_versions()
     tol = 0.0 if bitwise else (CROSS_VERSION_TOLERANCE if tolerance is None else float(tolerance))
+    check_recoverable(run)
     rec = run.recording
     acts = topic_messages(rec, "/twin/activation")
     states = topic_messages(rec, "/twin/state")
@@ -228,4 +243,4 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
 
 
 __all__ = ["CROSS_VERSION_TOLERANCE", "NotARunRecording", "ReplayResult", "RunRecording",
-           "load_run", "replay", "topic_messages"]
+           "check_recoverable", "load_run", "replay", "topic_messages"]

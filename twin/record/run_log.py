@@ -199,7 +199,11 @@ class RunLogger:
             try:
                 self._finish_waypoint()
                 failed = exc is not None or self._failure is not None
-                outcome = {"status": "failed" if failed else "completed",
+                # Ctrl-C or SIGTERM (the CLI raises a KeyboardInterrupt for both): the run was
+                # stopped, not broken, and what was logged up to then is valid
+                stopped = isinstance(exc, KeyboardInterrupt)
+                outcome = {"status": "interrupted" if stopped else "failed" if failed
+                           else "completed",
                            "steps": str(self._global_step),
                            "end_time_ns": str(self._end["time_ns"] if self._end else 0)}
                 if exc is not None:

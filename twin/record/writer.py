@@ -109,6 +109,32 @@ def _check_time(time_ns: int, what: str) -> int:
     return t
 
 
+class _FlushingStream:
+    """What the mcap Writer writes to: every write it makes is whole records (the header, one
+    metadata record or attachment, a finished chunk, its message indexes, the summary), and each
+    is flushed to the OS at once. A process killed mid-run (``kill -9``) therefore leaves every
+    finished record in the file and loses only the chunk still being built in memory; without
+    this, Python's buffer would also hold back the header, the run's metadata and the last
+    chunk's indexes. There is no ``os.fsync``: the OS keeps what it was given when a process
+    dies; fsync only matters for an OS crash or power loss, and costs a disk round trip per
+    chunk."""
+
+    def __init__(self, stream: IO[bytes]) -> None:
+        self._stream = stream
+
+    def write(self, data: bytes) -> int:
+        n = self._stream.write(data)
+        if data:
+            self._stream.flush()
+        return len(data) if n is None else n
+
+    def tell(self) -> int:
+        return self._stream.tell()
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+
 def _describe(exc: BaseException) -> str:
     kind = type(exc).__qualname__
     if type(exc).__module__ not in ("builtins", "__main__"):
@@ -127,6 +153,11 @@ class Recorder:
     Topics are registered with `channel()`, or implicitly by `write()` for the topics in
     `twin.record.schemas.TOPIC_SCHEMAS`. A path target is opened here and closed by
     `finish()`; a stream target is left open.
+
+    Everything reaches the target as soon as it is complete: the header at construction, each
+    metadata record and attachment when added, each chunk (``chunk_size`` bytes of messages,
+    before compression) when full; each is flushed. A killed process leaves a file that
+    `twin.record.reader` reads up to the last finished chunk.
     """
 
     def __init__(
@@ -162,7 +193,9 @@ class Recorder:
             self._stream = io.BufferedWriter(target) if self._detach else target  # type: ignore[arg-type]
         try:
             self._writer = Writer(
-                self._stream, chunk_size=chunk_size, compression=_COMPRESSION_TYPES[compression]
+                _FlushingStream(self._stream),
+                chunk_size=chunk_size,
+                compression=_COMPRESSION_TYPES[compression],
             )
             self._writer.start(profile=profile, library=_library_id())
         except BaseException:

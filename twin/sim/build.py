@@ -19,7 +19,6 @@ keyframe ``rest``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 
 import mujoco
@@ -28,11 +27,10 @@ import numpy as np
 from twin.lie import frame_with_z
 from twin.model.activation import check_activation
 from twin.model.section import section
-from twin.sim.errors import TwinBuildError
 from twin.sim.params import INTEGRATORS, MassSection, TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
-from twin.spec.obstacles import Box, Cylinder, Obstacle, Sphere
+from twin.spec.obstacles import Box, Cylinder, Obstacle, Sphere, check_base_clear
 
 # The arm's capsules collide with obstacles only (never with each other: neighbouring capsules
 # overlap at every joint by construction): arm contype 1 / conaffinity 2, obstacles 2 / 1.
@@ -77,7 +75,7 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     (default zero activation, the straight arm).
 
     Raises:
-        TwinBuildError: bad parameters, or an obstacle that intersects the clamped base.
+        TwinBuildError: bad parameters; SpecError: an obstacle that intersects the clamped base.
         NonPhysicalActivation: ``gamma`` gives ``zeta_hat <= 0``.
     """
     params = params or TwinParams()
@@ -85,7 +83,7 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     R0 = arm.outer_radius
     L = arm.length
     res = resolved(arm, params)
-    _check_obstacles(arm, params.obstacles)
+    check_base_clear(params.obstacles, arm.outer_radius)
     rest = rest_configuration(arm, g, int(params.n_segments))
 
     spec = mujoco.MjSpec()
@@ -217,19 +215,6 @@ def _add_joints(body, k: int, rest: RestConfig, springs, representation: str, ta
         # armature gives it inertia so that the mass matrix is regular.
         add(f"twist{k}", H, "twist", rest.hinge_axes[k, 2], armature=twist_armature)
     add(f"bend{k}", mujoco.mjtJoint.mjJNT_BALL, "ball")
-
-
-def _check_obstacles(arm: Arm, obstacles: Sequence[Obstacle]) -> None:
-    """The clamp (a ball of radius R0 about the base point) must be clear of every obstacle."""
-    R0 = arm.outer_radius
-    for i, ob in enumerate(obstacles):
-        phi, _ = ob.signed_distance(np.zeros(3))
-        d = float(phi)
-        if d < R0:
-            raise TwinBuildError(
-                f"obstacles[{i}] ({ob.name or type(ob).__name__}): intersects the clamped base "
-                f"(the clamp point is {d:.6g} from its surface, less than the arm radius "
-                f"R0 = {R0:.6g}); move it away from the base")
 
 
 def _add_obstacle(world, i, ob: Obstacle, arm: Arm, params: TwinParams, solref,

@@ -6,6 +6,7 @@ Every spec loader goes through these helpers so that error messages look the sam
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -37,6 +38,12 @@ class Table:
         self._read.add(key)
         if key not in self.data:
             if default is ...:
+                # a misspelt required key is an unknown key first: name it, not its absence
+                # (one or two edits away: a legitimate key read later is further)
+                typo = [k for k in sorted(set(self.data) - self._read)
+                        if _edits(k, key) <= min(2, len(key) // 3)]
+                if typo:
+                    raise self.error(typo[0], f"unknown key (did you mean {key!r}?)")
                 raise self.error(key, "is required but missing")
             return default
         return self.data[key]
@@ -119,7 +126,20 @@ class Table:
         unknown = sorted(set(self.data) - self._read)
         if unknown:
             allowed = ", ".join(sorted(self._read))
-            raise self.error(unknown[0], f"unknown key (allowed here: {allowed})")
+            close = difflib.get_close_matches(unknown[0], sorted(self._read), 1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise self.error(unknown[0], f"unknown key ({hint}allowed here: {allowed})")
+
+
+def _edits(a: str, b: str) -> int:
+    """Levenshtein distance (insertions, deletions, substitutions)."""
+    prev = list(range(len(b) + 1))
+    for i, ca in enumerate(a, 1):
+        cur = [i]
+        for j, cb in enumerate(b, 1):
+            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (ca != cb)))
+        prev = cur
+    return prev[-1]
 
 
 def _check_range(t: Table, key: str, value: float, *, gt=None, ge=None, lt=None, le=None) -> None:

@@ -248,6 +248,19 @@ def obstacle_from_dict(data: Mapping[str, Any] | Obstacle, where: str = "obstacl
     return obstacle_from_table(Table(data, where))
 
 
+def check_base_clear(obstacles, R0: float, *, source: str | None = None) -> None:
+    """The clamp (a ball of radius ``R0`` about the base point, the origin) must be clear of
+    every obstacle: otherwise no activation is feasible and no twin can be built, so the spec is
+    refused here with the obstacle named, for every command alike."""
+    for i, ob in enumerate(obstacles):
+        d = float(ob.signed_distance(np.zeros(3))[0])
+        if d < R0:
+            raise SpecError(f"obstacles[{i}]", f"{ob.name or type(ob).__name__} intersects the "
+                            f"clamped base (the clamp point is {d:.6g} from its surface, less "
+                            f"than the arm radius R0 = {R0:.6g}); move it away from the base",
+                            source=source)
+
+
 def obstacle_to_dict(ob: Obstacle) -> dict[str, Any]:
     """The TOML keys of ``ob``: :func:`obstacle_from_dict` rebuilds an equal obstacle."""
     kind = next(k for k, cls in KINDS.items() if isinstance(ob, cls))

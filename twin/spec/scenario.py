@@ -56,7 +56,7 @@ from twin.errors import SpecError
 from twin.spec.arm import Arm, arm_from_dict, load_arm, read_toml
 from twin.spec.fields import Table
 from twin.spec.loads import Loads, density_of
-from twin.spec.obstacles import Obstacle, obstacle_from_table
+from twin.spec.obstacles import Obstacle, check_base_clear, obstacle_from_table
 
 # ---------------------------------------------------------------------------------------------
 # objective terms (paper Sec. III, Eqs. 7-8)
@@ -229,6 +229,7 @@ def scenario_from_dict(
     objective = _objective(t.table("objective"), L)
     constraints = _constraints(t.table("constraints", {}), n)
     obstacles = tuple(obstacle_from_table(ot) for ot in t.tables("obstacles", []))
+    check_base_clear(obstacles, arm.outer_radius, source=source)
     solver = read_settings(t.table("solver", {}), SolverSettings)
     path_settings = read_settings(t.table("path", {}), PathSettings)
     loads = _loads(t.table("loads", {}), arm)

@@ -1,0 +1,117 @@
+"""Ctrl-C and SIGTERM stop a command within 2 s with exit 130 / 143, worker processes included,
+and a recording being written is finished: real subprocesses, real signals."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from twin.record.replay import load_run
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM = str(ROOT / "models" / "arms" / "fig2b.toml")
+DEFAULT = str(ROOT / "models" / "scenarios" / "default.toml")
+#: The bar of the issue: stopped within this many seconds of the signal.
+STOP_WITHIN_S = 2.0
+
+
+def _children(pid: int) -> list[int]:
+    """Direct children of ``pid`` (from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+
+
+def _start(argv, tmp_path):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen([sys.executable, "-m", "twin", *argv], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def _wait_for(proc, predicate, timeout=60.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if predicate():
+            return
+        if proc.poll() is not None:
+            pytest.fail(f"exited early ({proc.returncode}): {proc.stderr.read()}")
+        time.sleep(0.05)
+    proc.kill()
+    pytest.fail("the command never reached the state to interrupt")
+
+
+@pytest.mark.skipif(not Path("/proc").exists(), reason="needs /proc to find the workers")
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_loaded_reach_stops_with_its_workers(tmp_path, sig, code):
+    proc = _start(["reach", ARM, "--samples", "20000", "--under-loads", DEFAULT, "--workers",
+                   "2", "--allow-long", "--quiet", "--out", "out"], tmp_path)
+    _wait_for(proc, lambda: len(_children(proc.pid)) >= 2)
+    time.sleep(0.5)  # the workers are busy with chunks now
+    workers = _children(proc.pid)
+    # Ctrl-C reaches the whole process group; SIGTERM (a kill, a scheduler) only the parent
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
+    t0 = time.monotonic()
+    try:
+        proc.wait(timeout=STOP_WITHIN_S + 3)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("still running 5 s after the signal")
+    stopped = time.monotonic() - t0
+    deadline = time.monotonic() + STOP_WITHIN_S
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = [w for w in workers if _alive(w)]
+    for w in left:
+        os.kill(w, signal.SIGKILL)
+    err = proc.stderr.read()
+    assert proc.returncode == code, err
+    assert stopped < STOP_WITHIN_S, stopped
+    assert not left, f"workers left behind: {left}"
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith("twin reach: ")
+
+
+def test_interrupted_validate_finishes_its_recording(tmp_path):
+    rec = tmp_path / "run.mcap"
+    proc = _start(["validate", DEFAULT, "--record", str(rec), "--record-every", "1"], tmp_path)
+    # interrupt while the twin is playing the path (the progress names the waypoints)
+    lines = []
+
+    def playing():
+        line = proc.stderr.readline()
+        lines.append(line)
+        return "waypoint 3/" in line
+
+    _wait_for(proc, playing)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.wait(timeout=STOP_WITHIN_S + 3)
+    err = "".join(lines) + proc.stderr.read()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    run = load_run(rec)  # complete: summary and index written on the way out
+    assert run.recording.complete
+    assert run.outcome["status"] == "interrupted"
+    assert "KeyboardInterrupt" in run.outcome["reason"]
