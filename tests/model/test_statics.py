@@ -442,12 +442,15 @@ def column(eps=0.0, K2=1.0):
     ],
 )
 def test_straight_column_loses_stability_at_greenhills_load(K2, number, modes):
-    # The straight column is an equilibrium at every load (the solver keeps it: no imperfection)
-    # but the Jacobi test must see the unstable modes appear at the classical loads.
-    res = solve_statics(column(K2=K2), Loads(gravity=(0, 0, -number)))
+    # The straight column is an equilibrium at every load (without seek_stable the solver keeps
+    # it: no imperfection) but the Jacobi test must see the unstable modes appear at the
+    # classical loads, and the result must say that it is unstable.
+    res = solve_statics(column(K2=K2), Loads(gravity=(0, 0, -number)), seek_stable=False)
     np.testing.assert_allclose(res.r[:, :2], 0.0, atol=1e-15)
     assert res.unstable_modes == modes
     assert res.stable is (modes == 0)
+    assert not res.left_unstable_branch
+    assert res.note.startswith("UNSTABLE") if modes else res.note == ""
 
 
 @pytest.mark.parametrize(("factor", "modes"), [(0.97, 0), (1.03, 1)])
@@ -458,9 +461,14 @@ def test_deep_cantilever_buckles_laterally_at_prandtls_load(factor, modes):
     a large bending moment, which the canonical momentum of the Jacobi test accounts for."""
     B, C = 1.0, 0.8
     P = factor * 4.0126 * np.sqrt(B * C)
-    res = solve_statics(uniform(1.0, K=(1e6, 1000 * B, B, C), w=0.0), Loads(tip_force=(0, P, 0)))
+    fields, loads = uniform(1.0, K=(1e6, 1000 * B, B, C), w=0.0), Loads(tip_force=(0, P, 0))
+    res = solve_statics(fields, loads, seek_stable=False)
     assert abs(res.r[-1, 0]) < 1e-15  # no lateral deflection: the in-plane branch
     assert res.unstable_modes == modes
+    # By default the solver leaves the unstable in-plane branch for the laterally buckled one.
+    seek = solve_statics(fields, loads)
+    assert seek.stable and seek.left_unstable_branch is bool(modes)
+    assert bool(abs(seek.r[-1, 0]) > 0.05) == bool(modes)  # measured 0.156 L sideways at 1.03
 
 
 def test_jacobi_frames_are_lagrangian():

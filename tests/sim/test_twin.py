@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from twin.errors import SpecError
+from twin.model.activation import ActivationOutOfBounds
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import equilibrium
 from twin.model.section import section
@@ -239,10 +240,17 @@ def test_actuators_exert_zero_force(arms):
     np.testing.assert_array_equal(tw.rest_gamma, GAMMA["fig3c"])
 
 
-def test_ctrl_is_clamped_to_ctrlrange(arms):
+def test_ctrl_outside_ctrlrange_is_refused_not_clamped(arms):
+    """One policy for every stage: out-of-bounds activations are refused with the bounds
+    (MuJoCo would clamp data.ctrl silently while the model and statics would not)."""
     arm = arms["fig2b"]
     tw = Twin(arm, TwinParams(n_segments=6, gamma_range=(-8.0, 0.0)))
-    tw.set_ctrl([-9.0, 1.0, -2.0])
+    with pytest.raises(ActivationOutOfBounds, match=r"gamma\[0\] = -9 is outside \[-8, 0\]"):
+        tw.set_ctrl([-9.0, 1.0, -2.0])
+    with pytest.raises(ActivationOutOfBounds, match="ctrlrange"):
+        settle(tw, [0.0, 1.0, -2.0])
+    # a controller writing data.ctrl directly is clamped by MuJoCo, and activation() says so
+    tw.data.ctrl[:] = [-9.0, 1.0, -2.0]
     np.testing.assert_array_equal(tw.activation(), [-8.0, 0.0, -2.0])
 
 

@@ -76,6 +76,8 @@ def _text(res, data) -> str:
     if res.tip_statics is not None:
         lines.append(f"  tip_statics {fmt(res.tip_statics)}   (twin - statics "
                      f"{data['twin_vs_statics_over_L']:.2g} L)")
+        if res.statics_note:
+            lines.append(f"  statics: {res.statics_note}")
     elif res.statics_error is not None:
         lines.append(f"  tip_statics: not available ({res.statics_error})")
     c = s.contacts
@@ -86,6 +88,10 @@ def _text(res, data) -> str:
                      f"twin {data['target_error_twin_over_L']:.3g} L "
                      f"({'within' if data['reached_under_load'] else 'beyond'} the tolerance "
                      f"{sc.twin.tolerance:g} L)")
+    if not s.settled and s.diagnosis:
+        lines.append(f"  not settled: {s.diagnosis}")
+    for w in s.warnings:
+        lines.append(f"  MuJoCo warning: {w}")
     if res.recording is not None:
         lines.append(f"  recording {res.recording}")
     return "\n".join(lines)

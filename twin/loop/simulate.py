@@ -85,6 +85,8 @@ class SimulateResult:
     error: str | None = None  # the instability, when there was one
     tip_statics: np.ndarray | None = None  # loaded Kirchhoff rod (no contact)
     statics_error: str | None = None
+    statics_stable: bool | None = None  # the statics' stability verdict (Jacobi test)
+    statics_note: str = ""  # e.g. it left an unstable branch for the stable neighbour
     recording: str | None = None
     mjcf: str | None = None
     wall_s: float = 0.0
@@ -119,7 +121,9 @@ class SimulateResult:
             return d
         d.update(tip_twin=res.tip, contacts=res.contacts.as_dict(), settled=res.settled,
                  steps=res.steps, time_s=self.wall_s, sim_time=res.sim_time,
-                 wall_s=self.wall_s,
+                 wall_s=self.wall_s, diagnosis=res.diagnosis, cause=res.cause,
+                 mujoco_warnings=list(res.warnings),
+                 statics_stable=self.statics_stable, statics_note=self.statics_note,
                  sag_over_L=float(np.linalg.norm(res.tip - self.tip_model)) / L,
                  tip_statics=self.tip_statics)
         if self.statics_error is not None:
@@ -209,7 +213,8 @@ def simulate(
                                   wall_s=time.perf_counter() - wall0, **base)
         if logger is not None:
             logger.settle_results([res])
-        tip_statics = statics_error = None
+        tip_statics = statics_error = stable = None
+        note = ""
         if res.contacts.count == 0 and statics:
             try:
                 ref = equilibrium(arm, g, sc.loads)
@@ -219,9 +224,13 @@ def simulate(
                     logger.log("warning", f"loaded statics not available: {e}")
             else:
                 tip_statics = ref.r[-1]
+                stable, note = ref.stable, ref.note
                 if logger is not None:
                     logger.statics(ref.r)
+                    if note:
+                        logger.log("warning", f"loaded statics: {note}")
         out = SimulateResult(settle=res, tip_statics=tip_statics, statics_error=statics_error,
+                             statics_stable=stable, statics_note=note,
                              wall_s=time.perf_counter() - wall0, **base)
         if logger is not None:
             data = out.to_dict()

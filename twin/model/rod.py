@@ -110,7 +110,10 @@ def loads_for_gravity_number(arm: Arm, G: float, direction=(0.0, -1.0, 0.0), **k
 def equilibrium(arm: Arm, gamma, loads: Loads, *, n_steps: int = 400, load_steps: int = 4,
                 **kw) -> StaticsResult:
     """The arm's loaded equilibrium at ``gamma`` (:func:`~twin.model.statics.solve_statics`
-    with :func:`rod_fields`; ``kw`` are further options of the solver)."""
+    with :func:`rod_fields`; ``kw`` are further options of the solver, e.g.
+    ``seek_stable=False``). Its stability is part of the result (``stable``,
+    ``unstable_modes``, ``left_unstable_branch``, ``note``; docs/physics.md Sec. 8.5): past a
+    buckling load it is the stable buckled neighbour, or flagged unstable."""
     return solve_statics(rod_fields(arm, gamma, loads), loads, inextensible=arm.inextensible,
                          n_steps=n_steps, load_steps=load_steps, **kw)
 

@@ -18,10 +18,42 @@ timestep), ``d1 = max |x_n - x_{n-1}|`` and ``d2 = max |x_n - 2 x_{n-1} + x_{n-2
 
 A run that has not settled after ``max_steps`` returns ``settled = False``; an unstable one raises
 :class:`~twin.sim.errors.TwinUnstable`.
+
+Diagnosis of a run that does not settle (docs/twin.md Sec. 4)
+--------------------------------------------------------------
+Every step already yields the motion measure above, the tip position and ``data.ncon``; per
+block of ``B`` steps the run keeps the largest motion measure, the tip's bounding box and how
+often the number of contacts changed (a few array operations per step, no extra pass). The
+*window* is ``W = max(200, 50 tau_v / h)`` steps, ``B = min(W, max_steps) / 20``. The result of a
+run that did not settle names the cause (``cause``, ``diagnosis``, and ``more_steps``), checked in
+this order:
+
+* ``"timestep"``, large motion that does not die out: over each of the last three windows the
+  tip sweeps more than ``0.1 L``, and the largest motion measure of the last window is at least
+  half that of the first. The usual cause is a timestep too large for the loads (MuJoCo's
+  ``discrete`` integrator is implicit in the springs only; gravity and tip loads are explicit,
+  :meth:`~twin.sim.twin.Twin.load_timestep_limit`), or too little damping.
+* ``"activation"``: activation dynamics still filtering (``|act - ctrl| > tol``); ``more_steps``
+  from the activation time constant.
+* ``"contact_chatter"``: the number of contacts changed at least 10 times, and in at least 2% of
+  the steps, over the last window.
+* ``"creep"``: still converging; the decay rate of the block maxima over the last half of the run
+  gives ``more_steps``, the steps still needed to reach ``tol`` (a run of fewer than three blocks
+  is too short to judge and says so).
+* ``"stalled"``: small motion that does not decay.
+
+**Early stop.** Once ``3 W`` steps are done, every quarter window: if the tip swept more than
+``0.1 L`` in each of the last three windows and the motion is not decaying fast enough to settle
+within the remaining steps (the last window's largest motion measure ``E3`` is not below the
+first one's ``E1``, or ``ln(E3 / tol) / ln(E1 / E3)`` times ``2 W`` exceeds the remaining
+steps), the run stops with ``settled = False``, ``stopped_early = True`` and cause
+``"timestep"``: a thrashing arm does not get better by stepping on (measured: fig2b at gravity
+number 50 with ``h = 2 tau1`` thrashed for all of 60000 steps; now it stops after 600).
 """
 
 from __future__ import annotations
 
+import math
 import time as _time
 from collections import deque
 from collections.abc import Callable
@@ -30,10 +62,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.model.activation import check_activation
 from twin.sim.contacts import ContactSummary, active_contacts, summarize
 from twin.sim.twin import Twin
 from twin.spec.scenario import TwinSettings
+
+# Diagnosis of runs that do not settle (module docstring).
+_WINDOW_MIN = 200  # steps
+_WINDOW_TAU = 50.0  # window length in tau_v: 50 tau_v damps a mode of damping time tau_v by e^50
+_SWEEP = 0.1  # tip sweep per window (fraction of L) that counts as large motion
+_BLOCKS = 20  # blocks per window
+_MAX_BLOCKS = 4096  # then neighbouring blocks are merged (memory stays bounded)
+_CHATTER_FLIPS = 10
+_CHATTER_RATE = 0.02
 
 
 @dataclass(frozen=True)
@@ -55,6 +95,17 @@ class SettleResult:
         motion: the last value of the velocity/acceleration measure divided by ``L`` (``<= tol``
             when settled).
         kinetic_energy: at the end.
+        cause: why it did not settle, ``""`` when settled: ``"timestep"`` (large motion that
+            does not die out, usually a timestep too large for the loads), ``"activation"``
+            (activation dynamics not done), ``"contact_chatter"``, ``"creep"`` (still
+            converging: more steps needed), ``"stalled"`` (small motion that does not decay);
+            see the module docstring.
+        diagnosis: the cause and the remedy in one or two sentences, with numbers (``""`` when
+            settled).
+        more_steps: for ``"creep"`` and ``"activation"``: about how many more steps it needs,
+            from the observed decay rate (``None`` otherwise).
+        stopped_early: the run was stopped before ``max_steps`` because it was thrashing.
+        warnings: MuJoCo's warnings during the run (their text; MuJoCo writes no log file).
     """
 
     gamma: np.ndarray
@@ -70,6 +121,11 @@ class SettleResult:
     wall_s: float
     motion: float
     kinetic_energy: float
+    cause: str = ""
+    diagnosis: str = ""
+    more_steps: int | None = None
+    stopped_early: bool = False
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -93,15 +149,28 @@ class PathResult:
     def settled(self) -> bool:
         return all(w.settled for w in self.waypoints)
 
+    @property
+    def diagnosis(self) -> str:
+        """The first waypoint that did not settle and its diagnosis (``""`` if all settled)."""
+        for i, w in enumerate(self.waypoints):
+            if not w.settled:
+                return f"waypoint {i}: {w.diagnosis}"
+        return ""
+
 
 def contact_summary(twin: Twin) -> ContactSummary:
     """Active arm/obstacle contacts of the current ``data`` (after :meth:`Twin.forward`)."""
     return summarize(active_contacts(twin.model, twin.data))
 
 
-def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion) -> SettleResult:
+def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verdict=None,
+            stopped_early=False) -> SettleResult:
     twin.forward()
     pos, quat = twin.segment_poses()
+    cause, diagnosis, more = verdict if verdict is not None else ("", "", None)
+    warned = twin.mujoco_warnings(since)
+    if warned:
+        diagnosis = (diagnosis + " " if diagnosis else "") + f"MuJoCo warned: {warned[0]}"
     return SettleResult(
         gamma=np.array(gamma, dtype=float), tip=twin.tip_position(), tip_frame=twin.tip_frame(),
         centerline=twin.node_positions(), segment_pos=pos, segment_quat=quat,
@@ -109,6 +178,8 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion) -> SettleResul
         sim_time=float(twin.time - t0), wall_s=_time.perf_counter() - wall0,
         motion=float(motion),
         kinetic_energy=float(twin.data.energy[1]),
+        cause=cause, diagnosis=diagnosis, more_steps=more, stopped_early=bool(stopped_early),
+        warnings=warned,
     )
 
 
@@ -138,6 +209,11 @@ def settle(
             after every step ``k = 1, 2, ...`` (e.g. a recorder). It must not change the state
             (``qpos``, ``qvel``, ``act``, ``ctrl``); it may call ``twin.forward()``.
 
+    Returns:
+        :class:`SettleResult`. If it did not settle, ``cause``, ``diagnosis`` and
+        ``more_steps`` say why and what to change; a thrashing run stops before ``max_steps``
+        (``stopped_early``; module docstring). MuJoCo's warnings are in ``warnings``.
+
     Raises:
         TwinUnstable: the run went unstable (the message says when and what to change).
         NonPhysicalActivation: ``gamma`` gives ``zeta_hat <= 0``.
@@ -147,11 +223,19 @@ def settle(
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol!r}")
     wall0 = _time.perf_counter()
-    g = np.array(twin.data.ctrl) if gamma is None else check_activation(twin.arm, gamma)
+    g = np.array(twin.data.ctrl) if gamma is None else twin.check_bounds(gamma)
+    # MuJoCo's warnings of the whole run go to the twin, not to MUJOCO_LOG.TXT (errors.py),
+    # and from there into the result.
+    with twin.capture_warnings():
+        return _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0)
+
+
+def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0):
     if reset:
         twin.reset(g)
     else:
         twin.set_ctrl(g)
+    since = twin.warning_mark()
     t0 = twin.time
     if on_step is not None:
         on_step(twin, 0)
@@ -163,6 +247,8 @@ def settle(
     ke_max = 0.5 * twin.total_mass * (tol * L / (cv * h)) ** 2  # speed bound tol L / tau_v
     act_tol = tol * max(1.0, float(np.max(np.abs(g))))
     target = twin.clip_to_bounds(g)
+    window = max(_WINDOW_MIN, math.ceil(_WINDOW_TAU * cv))
+    watch = _Watch(window, max_steps)
     hist: deque[np.ndarray] = deque(maxlen=3)
     streak, motion, steps = 0, np.inf, 0
     for steps in range(1, max_steps + 1):
@@ -181,8 +267,171 @@ def settle(
             ok = float(np.max(np.abs(twin.activation() - target))) <= act_tol
         streak = streak + 1 if ok else 0
         if streak >= patience:
-            return _result(twin, g, True, steps, t0, wall0, motion)
-    return _result(twin, g, False, steps, t0, wall0, motion)
+            return _result(twin, g, True, steps, t0, wall0, motion, since=since)
+        # the early-stop test every 5 blocks (a quarter window): ~1 us per step
+        if (watch.add(steps, motion, x2[-1], twin.data.ncon) and steps >= 3 * window
+                and len(watch.ends) % 5 == 0):
+            thrash = watch.thrashing(L, tol, max_steps - steps)
+            if thrash is not None:
+                verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
+                return _result(twin, g, False, steps, t0, wall0, motion, since=since,
+                               verdict=verdict, stopped_early=True)
+    thrash = watch.thrashing(L, tol, None)
+    verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
+    return _result(twin, g, False, steps, t0, wall0, motion, since=since, verdict=verdict)
+
+
+class _Watch:
+    """What a run that does not settle is diagnosed from (module docstring): per block of steps
+    the largest motion measure, the tip's bounding box and the changes of the contact count.
+    Constant work per step; at most ``_MAX_BLOCKS`` blocks (neighbours are merged)."""
+
+    def __init__(self, window: int, max_steps: int):
+        self.window = window
+        self.block = max(1, min(window, max_steps) // _BLOCKS)
+        self.ends: list[int] = []
+        self.peaks: list[float] = []
+        self.boxes: list[np.ndarray] = []  # (2, 3) tip min, max
+        self.flips: list[int] = []
+        self.ncon: int | None = None
+        self._open()
+
+    def _open(self) -> None:
+        self.n, self.peak, self.nflips = 0, 0.0, 0
+        self.lo, self.hi = [math.inf] * 3, [-math.inf] * 3
+
+    def add(self, step: int, motion: float, tip: np.ndarray, ncon: int) -> bool:
+        """Record one step; ``True`` when it closed a block. Plain Python on floats: cheaper
+        than numpy calls on a 3-vector (~2 us per step in all)."""
+        if motion > self.peak:
+            self.peak = motion
+        lo, hi = self.lo, self.hi
+        for i, x in enumerate(tip.tolist()):
+            if x < lo[i]:
+                lo[i] = x
+            if x > hi[i]:
+                hi[i] = x
+        if ncon != self.ncon:
+            self.nflips += self.ncon is not None
+            self.ncon = ncon
+        self.n += 1
+        if self.n < self.block:
+            return False
+        self.ends.append(step)
+        self.peaks.append(self.peak)
+        self.boxes.append(np.array([lo, hi]))
+        self.flips.append(self.nflips)
+        self._open()
+        if len(self.ends) > _MAX_BLOCKS:  # merge pairs: twice the block length
+            self.ends = _pairs(self.ends, lambda a, b: b)
+            self.peaks = _pairs(self.peaks, max)
+            self.boxes = _pairs(self.boxes, lambda a, b: np.stack([np.minimum(a[0], b[0]),
+                                                                   np.maximum(a[1], b[1])]))
+            self.flips = _pairs(self.flips, lambda a, b: a + b)
+            self.block *= 2
+        return True
+
+    def since(self, steps: int) -> slice:
+        """The blocks that end within the last ``steps`` recorded steps."""
+        if not self.ends:
+            return slice(0, 0)
+        first = int(np.searchsorted(np.asarray(self.ends), self.ends[-1] - steps, side="right"))
+        return slice(first, len(self.ends))
+
+    def thrashing(self, L: float, tol: float, remaining: int | None):
+        """``(sweep / L, E1, E3, span)`` if the last three windows (or, for a shorter run, its
+        thirds) show large motion that does not die out (module docstring), else ``None``.
+        ``remaining``: steps left (early stop), ``None`` at the end of the run."""
+        span = min(3 * self.window, self.ends[-1] - self.ends[0] + self.block) if self.ends else 0
+        sel = self.since(span)
+        ends = np.asarray(self.ends[sel])
+        if len(ends) < 3:
+            return None
+        part = np.minimum((3 * (ends - ends[0]) // max(ends[-1] - ends[0] + 1, 1)), 2)
+        peaks, boxes = np.asarray(self.peaks[sel]), np.asarray(self.boxes[sel])
+        E, sweep = np.zeros(3), np.zeros(3)
+        for i in range(3):
+            mine = part == i
+            if not np.any(mine):
+                return None
+            E[i] = peaks[mine].max()
+            sweep[i] = float(np.max(boxes[mine, 1].max(axis=0) - boxes[mine, 0].min(axis=0)))
+        if sweep.min() < _SWEEP * L:
+            return None
+        if remaining is None:
+            slow = E[2] >= 0.5 * E[0]
+        else:
+            rate = math.log(E[0] / E[2]) / (2 * span / 3) if E[2] < E[0] else 0.0
+            slow = rate <= 0.0 or math.log(max(E[2], tol) / tol) / rate > remaining
+        return (float(sweep.min()) / L, float(E[0]), float(E[2]), int(span)) if slow else None
+
+
+def _pairs(items: list, join) -> list:
+    """Neighbouring pairs joined (``join(a, b)``), an odd last item kept."""
+    k = len(items) // 2 * 2
+    return [join(items[i], items[i + 1]) for i in range(0, k, 2)] + items[k:]
+
+
+def _diagnose(twin: Twin, watch: _Watch, steps, motion, tol, act_tol, target, thrash):
+    """``(cause, diagnosis, more_steps)`` of a run that did not settle after ``steps``
+    (module docstring)."""
+    h, tau1, tau_d = twin.timestep, twin.tau1, twin.damping_time
+    now = f"h = {h:.3g} = {h / tau1:.3g} tau1, tau1 = {tau1:.3g}, damping tau_d = {tau_d:.3g}"
+    limit = twin.load_timestep_limit()
+    if thrash is not None:
+        sweep, E1, E3, span = thrash
+        trend = ("does not decay" if E3 >= E1 else f"decays too slowly to settle (its largest "
+                 f"motion fell only {E1 / E3:.3g}-fold over {2 * span // 3} steps)")
+        if h > 0.5 * limit:
+            fix = (f"the timestep is too large for these loads (now {now}): reduce it below "
+                   f"about {0.5 * limit:.3g} = {0.5 * limit / tau1:.2g} tau1 (half the explicit "
+                   f"limit 2 / omega_load of gravity and tip loads) or raise the damping")
+        else:
+            fix = (f"too little damping for these loads ({now}): raise the damping or check "
+                   "the loads (near buckling?)")
+        return ("timestep", f"large motion that {trend}: the tip sweeps {sweep:.2g} L in each of "
+                f"the last {span} steps (motion measure {E3:.2g} L); {fix}", None)
+    if twin.has_activation_dynamics:
+        gap = float(np.max(np.abs(twin.activation() - target)))
+        if gap > act_tol:
+            tau_a = float(twin.params.activation_timeconst)
+            more = math.ceil(tau_a * math.log(gap / act_tol) / h)
+            return ("activation", f"activation dynamics not done: |act - ctrl| = {gap:.3g} > "
+                    f"{act_tol:.3g} with activation_timeconst {tau_a:.3g}; about {more} more "
+                    "steps (raise max_steps) or a shorter activation time constant", more)
+    if len(watch.ends) < 3:  # a decay rate needs 3 blocks (the measure needs 3 positions)
+        return ("creep", f"stopped after {steps} steps, too few to judge the motion: raise "
+                "max_steps", None)
+    last = watch.since(watch.window)
+    flips = int(np.sum(watch.flips[last]))
+    covered = watch.ends[-1] - watch.ends[last.start] + watch.block
+    if flips >= _CHATTER_FLIPS and flips >= _CHATTER_RATE * covered:
+        ct = float(twin.params.contact_timeconst or 2 * h)
+        return ("contact_chatter", f"contact chatter: the number of contacts changed {flips} "
+                f"times in the last {covered} steps ({now}): reduce the timestep or soften the "
+                f"contact (contact_timeconst, now {ct:.3g}; contact_solimp)", None)
+    more = _more_steps(watch, motion, tol)
+    if more is not None:
+        return ("creep", f"still converging: motion {motion:.2g} L > tol {tol:.2g} L, decaying "
+                f"steadily; about {more} more steps needed (raise max_steps, now {steps})", more)
+    fix = "reduce the timestep" if h > 0.5 * limit else "raise the damping"
+    return ("stalled", f"not converging: motion stays near {motion:.2g} L (tol {tol:.2g} L) "
+            f"without decaying ({now}): {fix}, or check the loads (near buckling?)", None)
+
+
+def _more_steps(watch: _Watch, motion: float, tol: float) -> int | None:
+    """Steps still needed to bring ``motion`` down to ``tol`` at the decay rate of the block
+    maxima over the last half of the run (``None`` if they do not decay)."""
+    n = len(watch.ends)
+    if n < 3 or not (motion > 0 and np.isfinite(motion)):
+        return None
+    sel = slice(n - max(3, n // 2), n)
+    x = np.asarray(watch.ends[sel], dtype=float)
+    y = np.log(np.maximum(np.asarray(watch.peaks[sel]), 1e-300))
+    slope = float(np.polyfit(x, y, 1)[0])
+    if not slope < 0:
+        return None
+    return max(1, math.ceil(math.log(max(motion, tol) / tol) / -slope))
 
 
 def play_path(twin: Twin, gammas, *, reset: bool = True, **settle_kw) -> PathResult:

@@ -23,22 +23,26 @@ model field                what is written
 =========================  =====================================================================
 
 All addresses are resolved once at construction, so a rest update is a few vectorised array
-writes. A user's controller drives the twin through ``twin.data.ctrl`` (one entry per fiber
-sector, actuator ``gamma{ring}_{sector}``); the actuators themselves produce no force.
+writes. MuJoCo's warnings while the twin steps, resets or runs ``mj_forward`` are routed to the
+twin (:func:`twin.sim.errors.capture_mujoco_warnings`, :meth:`Twin.mujoco_warnings`) instead of
+the console and ``MUJOCO_LOG.TXT``. A user's controller drives the twin through
+``twin.data.ctrl`` (one entry per fiber sector, actuator ``gamma{ring}_{sector}``); the actuators
+themselves produce no force.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+import re
 
 import mujoco
 import numpy as np
 
-from twin.model.activation import check_activation
+from twin.model.activation import check_activation, check_bounds
 from twin.model.section import section
 from twin.sim.build import build_spec, segment_inertials
-from twin.sim.errors import TwinUnstable
+from twin.sim.errors import TwinUnstable, capture_mujoco_warnings
 from twin.sim.params import TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
@@ -52,6 +56,9 @@ _BAD_WARNINGS = {
     mujoco.mjtWarning.mjWARN_CONTACTFULL: "the contact buffer is full (mjWARN_CONTACTFULL)",
     mujoco.mjtWarning.mjWARN_CNSTRFULL: "the constraint buffer is full (mjWARN_CNSTRFULL)",
 }
+_WARNING_NAMES = {int(w): name for name, w in mujoco.mjtWarning.__members__.items()
+                  if name != "mjNWARNING"}
+_digits = re.compile(r"\d+")
 _EXPLODE_FACTOR = 1e3  # kinetic energy above this many energy scales is an instability
 _RUNAWAY_FACTOR = 3.0  # a node farther than this many arm lengths from the clamp
 
@@ -119,6 +126,7 @@ class Twin:
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self._init_constants()
+        self._mj_messages: list[str] = []
         self.reset(g0)
 
     def _init_constants(self) -> None:
@@ -189,9 +197,17 @@ class Twin:
         """``gamma`` clamped to the actuators' ``ctrlrange`` (unchanged if unbounded)."""
         return np.clip(np.asarray(gamma, dtype=float), self._ctrl_lo, self._ctrl_hi)
 
+    def check_bounds(self, gamma) -> np.ndarray:
+        """``gamma (n_gamma,)`` if within the actuators' ``ctrlrange``, else
+        :class:`~twin.model.activation.ActivationOutOfBounds`: MuJoCo would clamp it silently,
+        and the model and statics would not (one policy: refuse)."""
+        return check_bounds(check_activation(self.arm, gamma), self._ctrl_lo, self._ctrl_hi,
+                            source="the twin's ctrlrange, TwinParams.gamma_range")
+
     def set_ctrl(self, gamma) -> None:
-        """Write activations ``(n_gamma,)`` to ``data.ctrl`` (what a controller does)."""
-        self.data.ctrl[:] = check_activation(self.arm, gamma)
+        """Write activations ``(n_gamma,)`` to ``data.ctrl`` (what a controller does); outside
+        the ``ctrlrange`` they are refused (:meth:`check_bounds`)."""
+        self.data.ctrl[:] = self.check_bounds(gamma)
 
     def activation(self) -> np.ndarray:
         """The effective activation ``(n_gamma,)``: ``data.act`` with activation dynamics, else
@@ -259,6 +275,12 @@ class Twin:
         """
         g = self._rest_gamma if gamma is None and hasattr(self, "_rest_gamma") else gamma
         g = np.zeros(self.n_gamma) if g is None else check_activation(self.arm, g)
+        self._mj_messages.clear()  # MuJoCo's counters restart too
+        with capture_mujoco_warnings(self._mj_messages):
+            self._reset_data(g)
+        self.steps = 0
+
+    def _reset_data(self, g: np.ndarray) -> None:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.ctrl[:] = g
@@ -274,7 +296,6 @@ class Twin:
         d.xfrc_applied[self._layout.tip, :3] = self._tip_force
         d.xfrc_applied[self._layout.tip, 3:] = self._tip_moment
         mujoco.mj_forward(m, d)
-        self.steps = 0
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps, updating the rest configuration from the activations before each
@@ -285,12 +306,14 @@ class Twin:
             NonPhysicalActivation: the activation gives ``zeta_hat <= 0``.
         """
         m, d = self.model, self.data
-        for _ in range(int(n)):
-            self.sync()
-            t = float(d.time)
-            mujoco.mj_step(m, d)
-            self.steps += 1
-            self.check(t + float(m.opt.timestep))
+        # MuJoCo's warnings of these steps go to this twin (errors.capture_mujoco_warnings).
+        with capture_mujoco_warnings(self._mj_messages):
+            for _ in range(int(n)):
+                self.sync()
+                t = float(d.time)
+                mujoco.mj_step(m, d)
+                self.steps += 1
+                self.check(t + float(m.opt.timestep))
 
     def check(self, time: float | None = None) -> None:
         """Raise :class:`TwinUnstable` if the state is not finite, MuJoCo raised a warning, the
@@ -300,10 +323,16 @@ class Twin:
         reason = None
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             reason = "non-finite qpos/qvel"
+            said = self.mujoco_warnings()
+            if said:  # e.g. a near-singular inertia before the state blew up
+                reason += f" (MuJoCo warned: {said[0].rstrip('.')})"
         else:
             for w, text in _BAD_WARNINGS.items():
                 if d.warning[w].number > 0:
                     reason = f"{text} (info {d.warning[w].lastinfo})"
+                    said = self.mujoco_warnings()
+                    if said:
+                        reason += f": MuJoCo: {said[0].rstrip('.')}"
                     break
         if reason is None:
             ke = float(d.energy[1])
@@ -317,7 +346,58 @@ class Twin:
                     reason = f"a node is {reach:.3g} from the clamp (> {limit:.3g})"
         if reason is not None:
             raise TwinUnstable(step=self.steps, time=float(d.time) if time is None else time,
-                               reason=reason, hint=self._hint())
+                               reason=reason, hint=self._hint(),
+                               warnings=self.mujoco_warnings())
+
+    def capture_warnings(self):
+        """Context manager: MuJoCo's warnings raised on this thread go to this twin
+        (:meth:`mujoco_warnings`) instead of the console and ``MUJOCO_LOG.TXT``
+        (:func:`twin.sim.errors.capture_mujoco_warnings`); :meth:`step` uses it already."""
+        return capture_mujoco_warnings(self._mj_messages)
+
+    def warning_mark(self) -> tuple[int, np.ndarray]:
+        """Where the warnings stand now, for :meth:`mujoco_warnings` ``(since=...)``."""
+        return len(self._mj_messages), self.warning_counts()
+
+    def warning_counts(self) -> np.ndarray:
+        """``(mjNWARNING,)`` MuJoCo's warning counters (``data.warning[i].number``) since the
+        last reset."""
+        return np.array([w.number for w in self.data.warning], dtype=np.int64)
+
+    def mujoco_warnings(self, since: tuple[int, np.ndarray] | None = None) -> tuple[str, ...]:
+        """MuJoCo's warnings since the last reset (or since ``since = (len(messages), counts)``
+        taken earlier, see :func:`twin.sim.run.settle`): the messages twin's handler received,
+        then one line for every warning type counted again without a new message (MuJoCo prints
+        a warning type only the first time after a reset)."""
+        n0, c0 = since if since is not None else (0, np.zeros(len(self.data.warning), np.int64))
+        out = list(dict.fromkeys(self._mj_messages[n0:]))
+        for w, k in enumerate(self.warning_counts() - c0):
+            if k <= 0:
+                continue
+            text = mujoco.mju_warningText(w, int(self.data.warning[w].lastinfo))
+            # the message names another DOF or time than lastinfo: compare without numbers
+            if not any(_digits.sub("#", x).startswith(_digits.sub("#", text)) for x in out):
+                out.append(f"{text} ({_WARNING_NAMES.get(w, w)}, {int(k)} times)")
+        return tuple(out)
+
+    def load_timestep_limit(self) -> float:
+        """``2 / omega_load``: the timestep above which the loads alone make a step unstable
+        (``inf`` without loads). MuJoCo's ``discrete`` integrator is implicit only in the joint
+        springs and damping; gravity and the tip loads enter explicitly, so the arm swinging
+        about its clamp under them, ``omega_load^2 = (|g| (M L / 2 + m_t L) + |F| L) /
+        (M L^2 / 3 + m_t L^2)`` (``M = rho A L``), limits the step like an explicit pendulum.
+        Measured (fig2b, default damping ``tau_d = tau1``, gravity numbers 50-200): the threshold
+        between settling and thrashing lies between 0.74 and 1.85 x this limit; with less
+        damping it is lower (docs/twin.md Sec. 4)."""
+        L = self.arm.length
+        M = self._mass.mass_per_length * L
+        mt = float(self.params.loads.tip_mass)
+        g = float(np.linalg.norm(self.params.loads.gravity))
+        torque = g * (M * L / 2 + mt * L) + float(np.linalg.norm(self._tip_force)) * L
+        inertia = M * L**2 / 3 + mt * L**2
+        if not (torque > 0 and inertia > 0):
+            return math.inf
+        return 2.0 / math.sqrt(torque / inertia)
 
     def _hint(self) -> str:
         h = self.timestep
@@ -337,14 +417,20 @@ class Twin:
             return (f"reduce the timestep (now {h:.3g} arm time units; the explicit '{integ}' "
                     f"integrator is stable below about {2 / w:.3g} for this arm) or use "
                     "integrator='discrete'")
-        return (f"reduce the timestep (now {h:.3g} arm time units) or increase the damping "
-                f"(now {self.damping_time:.3g}); check that the loads are not beyond buckling")
+        limit = self.load_timestep_limit()
+        below = (f"; gravity and tip loads are explicit in the 'discrete' integrator, stable "
+                 f"below about {limit:.3g} (2 / omega_load), less with little damping"
+                 if math.isfinite(limit) else "")
+        return (f"reduce the timestep (now {h:.3g} arm time units{below}) or increase the "
+                f"damping (now {self.damping_time:.3g}); check that the loads are not beyond "
+                "buckling")
 
     # -- readouts ---------------------------------------------------------------------------
 
     def forward(self) -> None:
         """``mj_forward``: positions, contacts and forces consistent with the current state."""
-        mujoco.mj_forward(self.model, self.data)
+        with capture_mujoco_warnings(self._mj_messages):
+            mujoco.mj_forward(self.model, self.data)
 
     def node_positions(self) -> np.ndarray:
         """Centerline ``(N+1, 3)`` from the last kinematics: the clamp, the origins of segments
@@ -373,6 +459,7 @@ class Twin:
         other.model = copy.copy(self.model)
         other.data = mujoco.MjData(other.model)
         other._init_constants()
+        other._mj_messages = []
         other._rest, other._rest_gamma = self._rest, self._rest_gamma.copy()
         other.reset(self._rest_gamma)
         return other

@@ -39,7 +39,15 @@ Method
   (an upright arm heavier than Greenhill's ``rho g A L^3 / EI = 7.84``). Every accepted state
   gets the Jacobi conjugate-point test (:func:`~twin.model.statics.stability.unstable_modes`),
   and load steps that lose stability are refined so the continuation follows the stable
-  branch.
+  branch. A perfectly symmetric rod cannot leave its unstable branch by load steps (the
+  straight column is an equilibrium at every load): then the solver perturbs the equilibrium
+  along its unstable mode, re-solves and returns the stable neighbour, marked
+  ``left_unstable_branch``; if there is none the result is returned with ``stable = False``
+  and a ``note`` that says so. The verdict is part of every result (``unstable_modes``,
+  ``stable``, ``note``).
+* Failures raise :class:`StaticsError` with the cause (:mod:`.report`: loads too large for the
+  continuation or the grid, a residual at round-off); numpy's floating-point warnings of the
+  rejected trial states are silenced.
 * Sensitivities: :func:`statics_sensitivity` solves the same linear system with the derivative
   of the discrete map along given perturbations of ``zeta_hat``, ``u_hat`` and the loads, i.e. the
   exact tangent of the discrete solution (for a load-aware inverse solver: the strains are affine
@@ -52,8 +60,10 @@ and ``n . d3``)::
     psi = zeta_hat * ( sum_i K_i (u_i - u_hat_i)^2 / 2 + K0 (zeta / zeta_hat - 1)^2 / 2 )
 
 The package splits along its concerns: :mod:`.grid` (the arm as fields on the RKMK4 grid, the
-step and its transfer matrices), :mod:`.solve` (multiple shooting, Newton, load continuation),
-:mod:`.stability` (the Jacobi conjugate-point test), :mod:`.sensitivity` (the exact tangent).
+step and its transfer matrices), :mod:`.solve` (multiple shooting, Newton, load continuation,
+the stable neighbour), :mod:`.stability` (the Jacobi conjugate-point test and the unstable
+mode), :mod:`.report` (load number, failure messages), :mod:`.sensitivity` (the exact
+tangent).
 """
 
 from twin.model.statics.grid import FieldFn, RodFields

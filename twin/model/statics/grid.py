@@ -151,6 +151,12 @@ def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool
     )
 
 
+def node_stiffness(grid: Grid) -> np.ndarray:
+    """``(n+1, 3)`` ``K1, K2, K3`` at the nodes (interval starts and the last end)."""
+    ik = grid.stages.ik
+    return 1.0 / np.concatenate([ik[0], ik[2][-1:]])
+
+
 def dexpinv(x: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Inverse right-trivialised dexp, truncated after the terms RKMK4 needs.
 

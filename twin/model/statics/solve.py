@@ -4,7 +4,7 @@ system, Newton with backtracking, load continuation that follows the stable bran
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -16,19 +16,32 @@ from twin.model.statics.grid import (
     RodFields,
     build_grid,
     intrinsic,
+    node_stiffness,
     rkmk_step,
     transfer_approx,
     vec3,
 )
-from twin.model.statics.stability import unstable_modes
+from twin.model.statics.report import failure_message
+from twin.model.statics.stability import unstable_mode_shape, unstable_modes
 from twin.spec.loads import Loads
 
 # A load increment that leads from a stable to an unstable state is halved until it is 2^-5 of
 # the initial increment; an unstable state reached with the smallest increment is accepted as a
 # genuine loss of stability (a perfect column past its buckling load, a limit point).
 _STABILITY_CUTS = 5
-
-
+# On an imperfect rod (see _IMPERFECTIONS) the stable branch exists all the way, but near the
+# critical load it turns within a load range of about eps^(2/3) of it (1% for eps = 1e-3): the
+# increments are cut down to 2^-12 of the first one (a few Newton solves more) to stay on it,
+# within a larger budget of increments.
+_IMPERFECT_CUTS = 12
+_IMPERFECT_BUDGET = 4
+# Imperfections that take an unstable equilibrium off its branch (docs/physics.md Sec. 8.5):
+# intrinsic curvature along the unstable mode xi (max |xi| = 1 rad) that would rotate the frames
+# by at most eps rad. 1e-3 follows the bifurcation closely (with _IMPERFECT_CUTS it finds the
+# buckled heavy column from just past Greenhill's load to 100, past its third critical load);
+# 1e-1 is the fallback when that continuation fails (without the deeper cuts 1e-3 and 1e-2 fell
+# back onto the straight branch at G = 60, 1e-1 did not).
+_IMPERFECTIONS = (1e-3, 1e-1)
 class StaticsError(ModelError, RuntimeError):
     """The loaded statics did not converge.
 
@@ -73,7 +86,17 @@ class StaticsResult:
         unstable_modes: number of conjugate points (unstable modes) by the Jacobi test; 0 means
             a stable equilibrium. ``None`` when not checked (``check_stability=False``) or when a
             tip moment is applied: a dead (world-fixed) couple is not conservative, so the
-            energy criterion does not apply.
+            energy criterion does not apply. A neutral mode (a continuous family of equilibria,
+            e.g. a buckled round column turned about the load axis) is not counted.
+        left_unstable_branch: ``True`` when the load continuation ended on an unstable
+            equilibrium and this one is its stable neighbour, found by perturbing that
+            equilibrium along its unstable mode (docs/physics.md Sec. 8.5): e.g. the buckled
+            shape of a perfectly straight column past Greenhill's load, where the straight
+            column is still an (unstable) equilibrium.
+        note: what a verdict should say about this equilibrium; empty when it is stable and was
+            reached directly. Set when it is unstable (no stable neighbour found: the arm would
+            not rest here), when it was reached by leaving an unstable branch, and when the
+            stability was not judged (tip moment). One sentence.
     """
 
     Z: np.ndarray
@@ -92,6 +115,8 @@ class StaticsResult:
     load_steps: int
     inextensible: bool
     unstable_modes: int | None
+    left_unstable_branch: bool = False
+    note: str = ""
 
     @property
     def n_steps(self) -> int:
@@ -99,7 +124,9 @@ class StaticsResult:
 
     @property
     def stable(self) -> bool | None:
-        """``True`` if the equilibrium is stable; ``None`` if not checked or not decidable."""
+        """``True`` if the equilibrium is stable (``unstable_modes == 0``); ``False`` if it is
+        unstable (the solver found no stable neighbour, see :attr:`note`); ``None`` if not
+        checked or not decidable (tip moment)."""
         return None if self.unstable_modes is None else self.unstable_modes == 0
 
 
@@ -127,6 +154,7 @@ def solve_statics(
     max_load_steps: int = 64,
     warm_start: StaticsResult | None = None,
     check_stability: bool = True,
+    seek_stable: bool = True,
 ) -> StaticsResult:
     """Equilibrium of the clamped, loaded morphoelastic rod (docs/physics.md Sec. 8).
 
@@ -156,13 +184,22 @@ def solve_statics(
             past a buckling load (an upright arm with ``rho g A L^3 / EI > 7.84``, Greenhill)
             ends on its stable, buckled branch rather than on the unstable near-straight one.
             ``False`` skips all of this (``unstable_modes = None``).
+        seek_stable: with ``check_stability``, when the continuation still ends on an unstable
+            equilibrium (a *perfectly* symmetric rod past a bifurcation: the straight upright
+            column stays an equilibrium at every load, so no load step leaves it), perturb it
+            along its unstable mode, re-solve and return the stable neighbour with
+            ``left_unstable_branch = True`` (docs/physics.md Sec. 8.5). If none is found, or
+            with ``seek_stable=False``, the unstable equilibrium is returned with
+            ``unstable_modes > 0`` and a :attr:`StaticsResult.note` saying so; never silently.
 
     Returns:
         :class:`StaticsResult`.
 
     Raises:
-        StaticsError: no equilibrium found; the message names the load factor reached and the
-            residual.
+        StaticsError: no equilibrium found; the message names the cause (loads too large for
+            the continuation or for the grid, a residual stalled at round-off, ...), the load
+            factor reached and the residual. Numpy's floating-point warnings of the failed
+            trial states are suppressed (they are expected, and the error says what happened).
         ValueError: invalid fields, loads or options.
     """
     if int(n_steps) != n_steps or n_steps < 1:
@@ -175,19 +212,32 @@ def solve_statics(
     frame = _check_frame(base_frame)
     origin = vec3(np.zeros(3) if base_position is None else base_position, "base_position")
     grid = build_grid(fields, loads, n_steps, inextensible)
+    if warm_start is not None and warm_start.n_steps != n_steps:
+        raise ValueError(f"warm_start has {warm_start.n_steps} steps, this solve uses {n_steps}")
+    # Far from equilibrium (loads too large for a load step, a Newton step out of the basin)
+    # trial states overflow. Newton rejects them (non-finite merit), the continuation cuts the
+    # step and in the end raises a StaticsError naming the cause, so numpy's overflow and
+    # invalid-value RuntimeWarnings along the way are expected and would only be noise.
+    with np.errstate(all="ignore"):
+        return _solve(grid, origin, frame, loads, load_steps, tol, max_iter, max_halvings,
+                      max_load_steps, warm_start, check_stability, seek_stable)
 
+
+def _solve(grid, origin, frame, loads, load_steps, tol, max_iter, max_halvings, max_load_steps,
+           warm_start, check_stability, seek_stable) -> StaticsResult:
     # The Jacobi stability test needs conservative loads; a dead tip couple is not.
     conservative = check_stability and not np.any(loads.tip_moment)
 
-    def modes(D, m, ev):
-        return unstable_modes(ev.T, D, m) if conservative else None
+    K, L = node_stiffness(grid), float(grid.Z[-1])
 
+    def modes(D, m, ev):
+        return unstable_modes(ev.T, D, m, K, L) if conservative else None
+
+    cont = (load_steps, tol, max_iter, max_halvings, max_load_steps)
+    note = "" if conservative or not check_stability else (
+        "stability not judged: a dead tip moment is not a conservative load")
     iterations = 0
     if warm_start is not None:
-        if warm_start.n_steps != n_steps:
-            raise ValueError(
-                f"warm_start has {warm_start.n_steps} steps, this solve uses {n_steps}"
-            )
         # Re-clamp: the warm start may come from another base frame; rotate it rigidly.
         Q = frame @ warm_start.D[0].T
         ok, D, m, ev, it, _ = newton(
@@ -198,26 +248,113 @@ def solve_statics(
             unstable = modes(D, m, ev)
             # An unstable end state may sit on the wrong branch: redo by continuation then.
             if not unstable:
-                return _assemble(grid, origin, D, m, ev, iterations, 1, unstable)
+                return _assemble(grid, origin, D, m, ev, iterations, 1, unstable, note=note)
 
-    D, m, ev, unstable, it, accepted, lost = _continuation(
-        grid, frame, modes, load_steps, tol, max_iter, max_halvings, max_load_steps
-    )
+    D, m, ev, unstable, it, accepted, lost = _continuation(grid, frame, modes, *cont)
     iterations += it
     if lost:
         # Stability was lost along the load path. With load steps that are large compared to
         # the sharp turn of a near-bifurcating (nearly symmetric) rod, Newton lands on the
         # unstable branch; finer steps follow the stable one. Keep the retry if it is stable.
-        retry = _continuation(
-            grid, frame, modes, 16 * load_steps, tol, max_iter, max_halvings, max_load_steps
-        )
+        retry = _continuation(grid, frame, modes, 16 * load_steps, *cont[1:])
         iterations += retry[4]
         if retry[3] == 0:
             D, m, ev, unstable, _, accepted, _ = retry
-    return _assemble(grid, origin, D, m, ev, iterations, accepted, unstable)
+    left = False
+    if unstable and seek_stable:
+        # Still unstable: a perfectly symmetric rod past a bifurcation (the straight column is
+        # an equilibrium at every load; no load step can leave it) or a state past a limit
+        # point. Look for the stable neighbour along the unstable mode.
+        found = _stable_neighbour(grid, frame, modes, D, m, ev, cont)
+        iterations += found[-1]
+        if found[0] is not None:
+            was = unstable
+            D, m, ev, accepted, _ = found
+            unstable, left = 0, True
+            note = (f"left an unstable equilibrium ({was} unstable mode{'s' * (was > 1)}, "
+                    "e.g. a straight column past its buckling load) for this stable neighbour, "
+                    "found by perturbing it along its unstable mode")
+    if unstable:
+        searched = ("no stable neighbour found along the unstable mode" if seek_stable
+                    else "no stable neighbour searched (seek_stable=False)")
+        note = (f"UNSTABLE equilibrium: {unstable} unstable mode{'s' * (unstable > 1)} by the "
+                f"Jacobi test and {searched}; the arm would not rest here (past a buckling or "
+                "limit load?)")
+    return _assemble(grid, origin, D, m, ev, iterations, accepted, unstable, left=left,
+                     note=note)
 
 
-def _continuation(grid, frame, modes, load_steps, tol, max_iter, max_halvings, max_load_steps):
+def _with_imperfection(grid: Grid, du: np.ndarray) -> Grid:
+    """The grid with intrinsic curvature ``u_hat + du`` (``du`` ``(n, 3)``, per interval)."""
+    st = grid.stages
+    return replace(grid, stages=st._replace(uh=st.uh + du[None]))
+
+
+def _stable_neighbour(grid, frame, modes, D, m, ev, cont):
+    """A stable equilibrium next to the unstable one ``(D, m)`` (docs/physics.md Sec. 8.5).
+
+    The unstable mode ``xi(Z)`` (:func:`~twin.model.statics.stability.unstable_mode_shape`)
+    gives an imperfection: the intrinsic curvature that would rotate the arm's frames by
+    ``eps xi`` (``d(eps xi)/dZ + omega x eps xi`` per unit grown length, ``eps = 1e-3``, then
+    ``1e-1`` rad; both signs). The load continuation of the imperfect rod follows its stable
+    branch (the imperfection makes the bifurcation an imperfect one); the imperfection is then
+    removed at full load by Newton steps that keep to stable states.
+
+    Returns ``(D, m, ev, accepted_load_steps, iterations)``, ``(None, ..., iterations)`` if no
+    stable neighbour was found.
+    """
+    iterations = 0
+    xi = unstable_mode_shape(ev.T, D, m, node_stiffness(grid), float(grid.Z[-1]))
+    if xi is None:
+        return None, None, None, 0, iterations
+    st = grid.stages
+    # Body rate and moment at the interval midpoints: the curvature change of the rotation
+    # field xi is xi' + omega x xi (right perturbations D exp([xi]_x)), per unit grown length.
+    xi_mid = 0.5 * (xi[1:] + xi[:-1])
+    mb = np.einsum("kji,kj->ki", D[:-1], 0.5 * (m[1:] + m[:-1]))
+    omega = st.zh[1][:, None] * (st.uh[1] + mb * st.ik[1])
+    du = (np.diff(xi, axis=0) / grid.h + np.cross(omega, xi_mid)) / st.zh[1][:, None]
+    for eps in _IMPERFECTIONS:
+        for sign in (1.0, -1.0):
+            bump = sign * eps * du
+            try:
+                Db, mbk, _, unstable, it, accepted, _ = _continuation(
+                    _with_imperfection(grid, bump), frame, modes, *cont[:-1],
+                    _IMPERFECT_BUDGET * cont[-1], _IMPERFECT_CUTS)
+            except StaticsError:
+                continue
+            iterations += it
+            if unstable:
+                continue
+            out = _remove_imperfection(grid, bump, Db, mbk, modes, cont[1], cont[2])
+            iterations += out[-1]
+            if out[0] is not None:
+                return out[0], out[1], out[2], accepted, iterations
+    return None, None, None, 0, iterations
+
+
+def _remove_imperfection(grid, bump, D, m, modes, tol, max_iter, max_cuts: int = 8):
+    """Newton at full load while the imperfection ``bump`` is scaled from 1 to 0, keeping to
+    stable states (steps doubled after a success, halved after a failure or a stable-to-unstable
+    step). Returns ``(D, m, ev, iterations)``, ``(None, None, None, iterations)`` if it cannot
+    reach 0 on a stable branch."""
+    t, dt, iterations, cuts = 1.0, 1.0, 0, 0
+    while cuts <= max_cuts:
+        t_new = max(0.0, t - dt)
+        g = grid if t_new == 0.0 else _with_imperfection(grid, t_new * bump)
+        ok, D_new, m_new, ev, it, _ = newton(g, 1.0, D, m, tol, max_iter)
+        iterations += it
+        if ok and modes(D_new, m_new, ev) == 0:
+            if t_new == 0.0:
+                return D_new, m_new, ev, iterations
+            t, D, m, dt = t_new, D_new, m_new, 2.0 * dt
+        else:
+            dt, cuts = 0.5 * dt, cuts + 1
+    return None, None, None, iterations
+
+
+def _continuation(grid, frame, modes, load_steps, tol, max_iter, max_halvings, max_load_steps,
+                  cuts: int = _STABILITY_CUTS):
     """Load continuation from the unloaded rod to the full loads (see :func:`solve_statics`).
 
     Returns ``(D, m, ev, unstable_modes, iterations, accepted_steps, lost_stability)``.
@@ -227,7 +364,7 @@ def _continuation(grid, frame, modes, load_steps, tol, max_iter, max_halvings, m
     history: list[tuple[float, np.ndarray, np.ndarray]] = [(0.0, D, m)]
     ev, unstable, lost = None, 0, False
     dlam = 1.0 / load_steps
-    dlam_min = dlam / 2**_STABILITY_CUTS
+    dlam_min = dlam / 2**cuts
     halvings = attempts = accepted = iterations = 0
     while lam < 1.0:
         attempts += 1
@@ -260,14 +397,8 @@ def _continuation(grid, frame, modes, load_steps, tol, max_iter, max_halvings, m
                 if halvings > max_halvings
                 else f"{max_load_steps} load increments attempted"
             )
-            raise StaticsError(
-                f"loaded statics did not converge: equilibrium found up to load factor "
-                f"{lam:.6g} of the full loads; at load factor {lam_new:.6g} Newton reached "
-                f"residual {best:.3e} > tol {tol:.1e} after {it} iterations ({why}). "
-                f"Try more load_steps or n_steps, or check the loads (buckling?)",
-                load_factor=lam,
-                residual=best,
-            )
+            raise StaticsError(failure_message(grid, lam, lam_new, best, it, why, tol),
+                               load_factor=lam, residual=best)
         dlam *= 0.5
 
     D, m = history[-1][1], history[-1][2]
@@ -292,7 +423,8 @@ def _predict(history, lam_new: float):
 
 
 def _assemble(
-    grid, origin, D, m, ev: Evaluation, iterations: int, accepted: int, unstable: int | None
+    grid, origin, D, m, ev: Evaluation, iterations: int, accepted: int, unstable: int | None,
+    *, left: bool = False, note: str = "",
 ) -> StaticsResult:
     n_world = grid.n_nodes
     mb = np.einsum("kji,kj->ki", D, m)
@@ -324,6 +456,8 @@ def _assemble(
         load_steps=accepted,
         inextensible=not grid.extensible,
         unstable_modes=unstable,
+        left_unstable_branch=left,
+        note=note,
     )
 
 
