@@ -107,9 +107,11 @@ def tune_worker() -> None:
     process group; the parent decides and terminates them) and die with their parent
     (``PR_SET_PDEATHSIG``), so a killed run leaves no idle workers behind."""
     import ctypes
+    import os
     import re
     import signal
 
+    os.environ["TWIN_THREADS"] = "1"  # the pool shares the cores: no kernel threads on top
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the CLI's handler a fork inherits
 

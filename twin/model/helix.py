@@ -19,9 +19,13 @@ and, with the SE(3) left Jacobian of ``Z (w, zeta_hat e3)``,
                + d Z^4 (W W E + E W W - 3 W E W) dw + e Z^5 (W E W W + W W E W) dw)
 
 (``E = [e3]_x``; ``d, e`` the left-Jacobian coefficients). :func:`helix` evaluates all of it for
-any batch in a handful of array operations; tests/reference.py holds the slow obvious version
-(6x6 blocks at every ``Z``) it is checked against. :func:`helix_tip` is the scalar fast path of
-one activation's tip (a controller's inner loop).
+any batch: the strains, ``W``, ``W^2`` and the coefficients as numpy arrays, the centerline and
+frames from them entry by entry in C (twin/model/_kernels.c, ``helix_assemble``: numpy's
+operations in numpy's order, so the shapes are bit for bit those of the array formula, which
+tests/reference.py keeps as ``helix_numpy``; recorded runs replay bitwise), the derivatives as
+numpy arrays. tests/reference.py also holds the slow obvious version (6x6 blocks at every
+``Z``) it is checked against. :func:`helix_tip` is the scalar fast path of one activation's tip
+(a controller's inner loop).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from functools import lru_cache
 import numpy as np
 
 from twin.lie import SERIES_MATRIX, SERIES_POWERS
+from twin.model.magnus import _kernels  # the compiled kernels (imported there, or a build hint)
 from twin.model.strains import (
     check_physical,
     gamma_constants,
@@ -40,15 +45,18 @@ from twin.model.strains import (
 )
 from twin.spec.arm import Arm
 
-_E3 = np.array([0.0, 0.0, 1.0])
 _SERIES_BELOW = 1.0  # t^2 below which the five coefficients come from their series
+#: Activations x output points per slice of a batch: the temporaries of a 1e5-activation
+#: batch would otherwise spill from the cache and run several times slower (measured).
+CHUNK_ELEMENTS = 1 << 13
 
 
 def _coefficients(t2: np.ndarray, count: int) -> np.ndarray:
     """``a, b, c, d, e`` (the first ``count``) of ``t^2 (...)``: closed forms, and the series
     (one matrix product) where ``t^2 < 1``."""
     small = t2 < _SERIES_BELOW
-    ts2 = np.where(small, 1.0, t2)
+    any_small = bool(small.any())
+    ts2 = np.where(small, 1.0, t2) if any_small else t2
     t = np.sqrt(ts2)
     st, ct = np.sin(t), np.cos(t)
     out = np.empty((count,) + t2.shape)
@@ -59,9 +67,11 @@ def _coefficients(t2: np.ndarray, count: int) -> np.ndarray:
     if count > 3:
         out[3] = (0.5 - omc) / ts2
         out[4] = (2 * t - 3 * st + t * ct) / (2 * ts2 * ts2 * t)
-    if small.any():
-        s2 = t2[small]
-        out[:, small] = SERIES_MATRIX[:count] @ (s2[None, :] ** SERIES_POWERS)
+    if any_small:  # a, b, c by one product whatever count is: the same bits with d, e or not
+        powers = t2[small][None, :] ** SERIES_POWERS
+        out[:3, small] = SERIES_MATRIX[:3] @ powers
+        if count > 3:
+            out[3:count, small] = SERIES_MATRIX[3:count] @ powers
     return out
 
 
@@ -87,21 +97,54 @@ def _cross_e3(v):
     return out
 
 
-def helix(constants, x, Z, *, jac: bool = False, frames: bool = True):
+def helix(constants, x, Z, *, jac: bool = False, frames: bool = True,
+          slice_rows: int | None = None):
     """The closed-form shape for inputs ``x (..., n)`` at ``Z (nZ,)``.
 
     ``constants = (U0 (3, n), dzeta (n,), k)`` (:func:`~twin.model.strains.gamma_constants`
     for activations, :func:`coefficient_constants` for coefficients). Returns ``r (..., nZ, 3)``,
     the frames ``D (..., nZ, 3, 3)`` (columns ``d1 d2 d3``; ``frames=False``: only
     ``d3 (..., nZ, 3)``), ``zeta_hat (...)`` and, with ``jac``, ``dr`` and ``dtheta``
-    ``(..., nZ, 3, n)`` (else None). No checks: the solvers' inner loop.
+    ``(..., nZ, 3, n)`` (else None). ``slice_rows`` evaluates the batch in slices of that
+    many activations, written into the outputs (:func:`rows_per_slice`: the temporaries stay in
+    cache; numpy's matrix products may round a row differently in another slice, so a caller
+    keeps its slicing). The values are the same with and without ``jac``, bit for bit. No
+    checks: the solvers' inner loop.
     """
     U0, dzeta, k = constants
     x = np.asarray(x, dtype=float)
-    Z = np.asarray(Z, dtype=float)
+    Z = np.ascontiguousarray(Z, dtype=float)
     batch, n = x.shape[:-1], x.shape[-1]
     x = x.reshape(-1, n)
+    B, nZ = x.shape[0], len(Z)
+    out = (np.empty((B, nZ, 3)), np.empty((B, nZ, 3, 3) if frames else (B, nZ, 3)),
+           np.empty(B), np.empty((B, nZ, 3, n)) if jac else None,
+           np.empty((B, nZ, 3, n)) if jac else None)
+    rot = (np.ascontiguousarray(np.cos(k * Z)), np.ascontiguousarray(np.sin(k * Z)))
+    chunk = max(1, B if slice_rows is None else int(slice_rows))
+    for s in range(0, B, chunk):
+        sl = slice(s, s + chunk)
+        _slice(U0, dzeta, k, x[sl], Z, rot, jac, [None if o is None else o[sl] for o in out])
+    shape = batch + (nZ,)
+    r, D, z, dr, dtheta = out
+    return (r.reshape(shape + (3,)), D.reshape(shape + D.shape[2:]), z.reshape(batch),
+            None if dr is None else dr.reshape(shape + (3, n)),
+            None if dtheta is None else dtheta.reshape(shape + (3, n)))
+
+
+def rows_per_slice(nZ: int) -> int:
+    """Activations per slice of a large batch at ``nZ`` points (:data:`CHUNK_ELEMENTS`)."""
+    return max(1, CHUNK_ELEMENTS // max(1, nZ))
+
+
+def _slice(U0, dzeta, k, x, Z, rot, jac, out):
+    """One slice of :func:`helix`, written into ``out = [r, D, z, dr, dtheta]``. The strains,
+    ``W``, ``W^2`` and the coefficients are numpy as they always were; the centerline and the
+    frames are assembled from them entry by entry in C (``_kernels.helix_assemble``: the same
+    operations as numpy's array expressions, so the same bits, without their temporaries)."""
+    r, D, zo = out[0], out[1], out[2]
     z = 1.0 + x @ dzeta  # (B,)
+    zo[...] = z
     u0 = x @ U0.T  # (B, 3)
     w = z[:, None] * u0
     w[:, 2] += k
@@ -109,27 +152,28 @@ def helix(constants, x, Z, *, jac: bool = False, frames: bool = True):
     W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
     W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
     WW = W @ W
-    t2 = (Z * Z) * np.sum(w * w, axis=-1)[:, None]  # (B, nZ)
-    co = _coefficients(t2, 5 if jac else 3)
-    a, b, c = co[0], co[1], co[2]
-    We3, WWe3 = W[:, None, :, 2], WW[:, None, :, 2]  # (B, 1, 3)
-    Je3 = (b * Z)[..., None] * We3 + (c * Z * Z)[..., None] * WWe3
-    Je3[..., 2] += 1.0
-    r = (z[:, None] * Z)[..., None] * Je3  # (B, nZ, 3)
-    if frames:
-        RE = ((a * Z)[..., None, None] * W[:, None] + (b * Z * Z)[..., None, None] * WW[:, None])
-        RE[..., [0, 1, 2], [0, 1, 2]] += 1.0
-        ck, sk = np.cos(k * Z)[:, None], np.sin(k * Z)[:, None]  # D = R_E R_e3(-k Z)
-        D = np.stack([RE[..., 0] * ck - RE[..., 1] * sk, RE[..., 0] * sk + RE[..., 1] * ck,
-                      RE[..., 2]], axis=-1)
+    w2 = w * w  # |w|^2 summed in numpy's order for a short axis, as np.sum did
+    t2 = (Z * Z) * ((w2[:, 0] + w2[:, 1]) + w2[:, 2])[:, None]  # (B, nZ)
+    trig = not jac and not np.any(t2 < _SERIES_BELOW)
+    if trig:  # _coefficients' closed forms, their divisions done in C (the same operations)
+        co = np.empty((4,) + t2.shape)
+        co[0] = t2
+        np.sqrt(t2, out=co[1])
+        np.sin(co[1], out=co[2])
+        np.cos(co[1], out=co[3])
     else:
-        D = (a * Z)[..., None] * We3 + (b * Z * Z)[..., None] * WWe3
-        D[..., 2] += 1.0
-    out_shape = batch + (len(Z),)
-    if not jac:
-        return (r.reshape(out_shape + (3,)), D.reshape(out_shape + D.shape[2:]),
-                z.reshape(batch), None, None)
-    d, e = co[3], co[4]
+        co = _coefficients(t2, 5 if jac else 3)
+    Je3 = np.empty(r.shape) if jac else None
+    # r = zeta Z J(Z w) e3, J e3 = e3 + b Z W e3 + c Z^2 W^2 e3, exp(Z W) = I + a Z W + b Z^2 W^2
+    _kernels.helix_assemble(z, W, WW, co, Z, rot[0], rot[1], r, D, Je3, trig)
+    if jac:
+        _derivatives(U0, dzeta, z, u0, W, co, Z, Je3, r, out[3], out[4])
+
+
+def _derivatives(U0, dzeta, z, u0, W, co, Z, Je3, r, dr_out, dtheta_out):
+    """``dr`` and ``dtheta`` of one slice (module docstring), written into the outputs."""
+    n = len(dzeta)
+    b, c, d, e = co[1], co[2], co[3], co[4]
     dw = z[:, None, None] * U0 + u0[:, :, None] * dzeta  # (B, 3, n)
     A1 = W @ dw
     A2 = W @ A1
@@ -160,8 +204,8 @@ def helix(constants, x, Z, *, jac: bool = False, frames: bool = True):
     dr[..., 0, :] += dtheta[..., 1, :] * r[..., 2, None] - dtheta[..., 2, :] * r[..., 1, None]
     dr[..., 1, :] += dtheta[..., 2, :] * r[..., 0, None] - dtheta[..., 0, :] * r[..., 2, None]
     dr[..., 2, :] += dtheta[..., 0, :] * r[..., 1, None] - dtheta[..., 1, :] * r[..., 0, None]
-    return (r.reshape(out_shape + (3,)), D.reshape(out_shape + D.shape[2:]), z.reshape(batch),
-            dr.reshape(out_shape + (3, n)), dtheta.reshape(out_shape + (3, n)))
+    dr_out[...] = dr
+    dtheta_out[...] = dtheta
 
 
 def helix_tip(arm: Arm, gamma) -> np.ndarray:
@@ -190,4 +234,5 @@ def helix_tip(arm: Arm, gamma) -> np.ndarray:
                      s * (1.0 - c * (x0 * x0 + x1 * x1))])
 
 
-__all__ = ["coefficient_constants", "helix", "helix_tip"]
+__all__ = ["CHUNK_ELEMENTS", "coefficient_constants", "helix", "helix_tip",
+           "rows_per_slice"]

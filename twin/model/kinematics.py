@@ -8,7 +8,8 @@ Two evaluators, chosen automatically (``method="auto"``):
 * ``closed``: every ring shares one helix rate (:mod:`twin.model.helix`): a helix in closed form,
   exact at any ``Z``;
 * ``magnus``: rings with different helix rates, and every tapered arm
-  (:mod:`twin.model.magnus`): the sixth-order Magnus integrator.
+  (:mod:`twin.model.magnus`): the sixth-order Magnus integrator (compiled; large batches run
+  on all cores, ``TWIN_THREADS`` to limit them, with results independent of the count).
 
 :func:`intrinsic_shape` evaluates the shape, :func:`shape_jacobian` the shape and its exact
 derivatives with respect to the activations (the same evaluator with its tangent map, so the
@@ -22,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.model.helix import coefficient_constants, helix, helix_tip
-from twin.model.magnus import magnus
+from twin.model.helix import coefficient_constants, helix, helix_tip, rows_per_slice
+from twin.model.magnus import magnus, map_rows
 from twin.model.strains import (
     as_coefficients,
     bound_grid,
@@ -38,9 +39,6 @@ from twin.model.strains import (
 )
 from twin.spec.arm import Arm
 
-#: Activations per closed-form call: the temporaries of a 1e5-activation batch would otherwise
-#: spill from the cache and run several times slower (measured).
-_HELIX_CHUNK_ELEMENTS = 1 << 13
 METHODS = ("auto", "closed", "magnus")
 
 
@@ -97,22 +95,6 @@ def _method(field, method: str) -> str:
     return method
 
 
-def _helix_chunked(constants, x, Z, jac: bool):
-    """:func:`~twin.model.helix.helix` over cache-sized slices of a flattened batch."""
-    batch, n = x.shape[:-1], x.shape[-1]
-    x = x.reshape(-1, n)
-    chunk = max(1, _HELIX_CHUNK_ELEMENTS // len(Z))
-    parts = [helix(constants, x[s:s + chunk], Z, jac=jac) for s in range(0, len(x), chunk)]
-    out = []
-    for i in (0, 1, 3, 4):
-        if parts[0][i] is None:
-            out.append(None)
-            continue
-        a = np.concatenate([p[i] for p in parts]) if len(parts) > 1 else parts[0][i]
-        out.append(a.reshape(batch + a.shape[1:]))
-    return out
-
-
 def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, jac: bool):
     """``(Shape, dr, dtheta)`` of :func:`intrinsic_shape` / :func:`shape_jacobian`."""
     Z = _grid(arm, Z)
@@ -130,7 +112,7 @@ def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, j
             x, constants = np.asarray(gamma, dtype=float), gamma_constants(arm)
         else:  # derivatives (jac) are always with respect to gamma
             x, constants = coef.reshape(coef.shape[:-2] + (-1,)), coefficient_constants(arm)
-        r, D, dr, dtheta = _helix_chunked(constants, x, Z, jac)
+        r, D, _, dr, dtheta = helix(constants, x, Z, jac=jac, slice_rows=rows_per_slice(len(Z)))
     else:
         batch = coef.shape[:-2]
         flat = coef.reshape((-1,) + coef.shape[-2:])
@@ -140,6 +122,11 @@ def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, j
         if jac:
             dtheta = eta_w.reshape(batch + eta_w.shape[1:])
             dr = eta_v.reshape(dtheta.shape) + np.cross(dtheta, r[..., :, None], axis=-2)
+        # the strains of a large batch in slices on the kernels' threads (row-wise numpy)
+        parts = map_rows(lambda sl: u_hat(field, flat[sl], Z), len(flat))
+        u = (parts[0] if len(parts) == 1 else np.concatenate(parts)).reshape(
+            batch + (len(Z), 3))
+        return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u), dr, dtheta
     return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u_hat(field, coef, Z)), dr, dtheta
 
 

@@ -1,6 +1,7 @@
 """The sixth-order Magnus integrator of the intrinsic shape (docs/physics.md Sec. 4, paper
 Eq. 1), with its exact tangent map: one integrator for the forward model and for the solvers'
-Jacobians.
+Jacobians, compiled (twin/model/_kernels.c; this module prepares its inputs and splits large
+batches across threads).
 
 The pose ``g = [[D, r], [0, 1]]`` obeys ``g' = g xi(Z)`` on SE(3) with the body twist
 ``xi = (zeta_hat u_hat, zeta_hat e3)``. Each step of length ``h`` is ``exp(Omega)`` with the
@@ -12,157 +13,110 @@ reversed because ``g' = g xi`` is right-invariant)::
     Omega = a1 + a3/12 + [-20 a1 - a3 + c1, a2 + c2] / 240
 
 so centerline and frames share one high-order step and the frames stay exactly orthonormal
-(quaternions). Steps: every output interval is split into the same number ``m`` of equal steps
-of at most ``max_step`` (default :data:`STEP_ROTATION` radians of body rotation per step, from
-:func:`~twin.model.strains.rotation_rate_bound`), so one array holds them all; a tapered arm's
-profile nodes are output points too (the radii's second derivative may jump there), which keeps
-the order six. The steps of an interval are multiplied pairwise (``log2 m`` array operations),
-the intervals by a doubling scan (``log2`` of their number).
+(quaternions). ``exp(Omega)`` is a unit quaternion ``(cos(t/2), sin(t/2)/t w)`` and the
+translation ``v + b w x v + c w x (w x v)`` (``t = |w|``); up to ``t = 1`` rad per step (a
+default step rotates by at most ~0.15) its coefficients are truncated Taylor series whose
+omitted terms are below half an ulp (the proof is in twin/model/_kernels_core.h), above it
+the closed forms. Steps: every output interval is split into the same number ``m`` of equal
+steps of at most ``max_step`` (default :data:`STEP_ROTATION` radians of body rotation per
+step, from :func:`~twin.model.strains.rotation_rate_bound` of the whole batch), composed in
+order; a tapered arm's profile nodes are output points too (the radii's second derivative may
+jump there), which keeps the order six.
 
-Tangent map (``directions``): the strains are affine in the coefficients, so along a direction
-``dc`` (e.g. a unit activation) ``dxi = (dzeta u_hat + zeta_hat du, dzeta e3)`` exactly;
-``dOmega`` is the product-rule derivative of the exponent, each step's spatial variation is
-``dS S^-1 = J_l(Omega) dOmega`` (SE(3) left Jacobian), a product ``A B`` varies by
-``eta_A + Ad_A eta_B`` (within an interval, along the pairwise products), and the pose at the
-``K``-th output point by ``sum_(k <= K) Ad_(P_(k-1)) eta_k`` (``P_k`` the poses the values
-already hold). The tangent never feeds back into the values, so the shape returned with
-derivatives is the shape returned without them, bit for bit, and the derivatives are those of
-this discrete map (finite differences of :func:`magnus` agree to rounding). The
-observed order is checked in tests/model/test_kinematics.py.
+The strains are affine in the coefficients, so the kernel receives them as per-node bases
+(:func:`_plan`): ``u_hat = U c`` and ``zeta_hat = 1 + z . c`` at every Gauss node, computed
+once per grid by :mod:`twin.model.strains` (a solver's evaluations share one grid).
+
+Tangent map (``directions``): along a direction ``dc`` (e.g. a unit activation)
+``dxi = (dzeta u_hat + zeta_hat du, dzeta e3)`` exactly; ``dOmega`` is the product-rule
+derivative of the exponent, each step's spatial variation is ``dS S^-1 = J_l(Omega) dOmega``
+(SE(3) left Jacobian) and the pose after ``K`` steps varies by
+``eta_K = sum_(k <= K) Ad_(P_(k-1)) eta_k`` (``P_k`` the poses the values already hold). The
+tangent never feeds back into the values, so the shape returned with derivatives is the
+shape returned without them, bit for bit, and the derivatives are those of this discrete map
+(finite differences of :func:`magnus` agree to rounding). Every activation is its own
+sequence of IEEE operations (built without fused multiply-adds), so the results do not depend
+on the batch's split across threads either. The observed order is checked in
+tests/model/test_kinematics.py, the kernel against the slow numpy reference in tests/.
 """
 
 from __future__ import annotations
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 
 import numpy as np
 
-from twin.lie import cross, jl_coefficients, quat_rotate, quat_to_matrix, se3_compose, se3_exp_quat
-from twin.model.strains import (
-    StrainField,
-    rotation_rate_bound,
-    u_hat,
-    zeta_hat,
-    zeta_hat_slope,
-)
+from twin.model.strains import StrainField, rotation_rate_bound, u_hat, zeta_hat_slope
+
+try:
+    from twin.model import _kernels
+except ImportError as exc:  # pragma: no cover - a source tree without its build
+    raise ImportError(
+        "twin's compiled kernels (twin/model/_kernels.c) are not built: install twin with "
+        "`pip install -e .` (needs a C compiler)") from exc
 
 #: Gauss nodes of one step (fractions of the step).
 GAUSS = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
 #: Default body rotation per step (rad): global error ~3e-10 L on the paper's arms.
 STEP_ROTATION = 0.15
-#: Gauss nodes per chunk of the batch: temporaries stay in cache (measured best).
-CHUNK_ELEMENTS = 1 << 15
-_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+#: Rows x steps x (1 + directions) below which a batch runs on the calling thread alone.
+PARALLEL_WORK = 1 << 16
+#: Tasks per thread of a parallel batch (balances threads that other jobs slow down).
+TASKS_PER_THREAD = 4
+#: Rows per slice when row-wise numpy work of a large batch is split (:func:`map_rows`): a
+#: fixed size, so the slices and hence the results do not depend on the thread count.
+ROW_SLICE = 1 << 15
+#: Kernel variant: 0 the fastest the CPU has, 1 the portable build (tests compare them).
+_VARIANT = 0
+_executors: dict[int, ThreadPoolExecutor] = {}
+_lock = threading.Lock()
 
 
-def _bracket(p, q):
-    """Lie bracket for the right-invariant form ``g' = g xi``: ``[q, p]`` of component-first
-    se(3) twists ``(6, ...)`` (rotation first)."""
-    return np.concatenate([cross(q[:3], p[:3], axis=0),
-                           cross(q[:3], p[3:], axis=0) - cross(p[:3], q[3:], axis=0)])
+def default_threads() -> int:
+    """Threads a large batch is split across: ``TWIN_THREADS`` if set (a positive integer),
+    else the cores this process may run on."""
+    env = os.environ.get("TWIN_THREADS", "").strip()
+    if env.isdigit():
+        return max(1, int(env))
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
 
 
-def _parts(xi, h):
-    """``a1, a2, a3`` of twists at the three Gauss nodes ``xi (6, ..., 3)``."""
-    A1, A2, A3 = xi[..., 0], xi[..., 1], xi[..., 2]
-    return h * A2, (np.sqrt(15) / 3) * h * (A3 - A1), (10 / 3) * h * (A3 - 2 * A2 + A1)
+def _executor(threads: int) -> ThreadPoolExecutor:
+    with _lock:
+        ex = _executors.get(threads)
+        if ex is None:
+            ex = _executors[threads] = ThreadPoolExecutor(threads, "twin-magnus")
+        return ex
 
 
-def _exponent(xi, h, dxi=None):
-    """``Omega (6, ...)`` and, with ``dxi (6, n, ..., 3)``, its derivatives ``(6, n, ...)``."""
-    a1, a2, a3 = _parts(xi, h)
-    c1 = _bracket(a1, a2)
-    c2 = -_bracket(a1, 2 * a3 + c1) / 60
-    p, q = -20 * a1 - a3 + c1, a2 + c2
-    omega = a1 + a3 / 12 + _bracket(p, q) / 240
-    if dxi is None:
-        return omega, None
-    b1, b2, b3 = _parts(dxi, h)
-    A1, A2, A3, C1 = (x[:, None] for x in (a1, a2, a3, c1))  # broadcast over the directions
-    dc1 = _bracket(b1, A2) + _bracket(A1, b2)
-    dc2 = -(_bracket(b1, 2 * A3 + C1) + _bracket(A1, 2 * b3 + dc1)) / 60
-    domega = b1 + b3 / 12 + (_bracket(-20 * b1 - b3 + dc1, q[:, None])
-                             + _bracket(p[:, None], b2 + dc2)) / 240
-    return omega, domega
+def _forget_executors() -> None:  # a forked child has none of its parent's threads
+    _executors.clear()
 
 
-def _left_jacobian(omega, d):
-    """``J_l(Omega) dOmega`` for component-first twists ``omega (6, ...)``, ``d (6, n, ...)``:
-    ``(J dw, J dv + Q dw)`` with ``J = I + b W + c W^2`` and Barfoot & Furgale's ``Q``, written
-    as nested cross products (``W x = w x x``, ``V x = v x x``)."""
-    w, v = omega[:3, None], omega[3:, None]
-    dw, dv = d[:3], d[3:]
-    _, b, c, dd, e = jl_coefficients(np.sum(omega[:3] * omega[:3], axis=0))
-    b, c, dd, e = (x[None] for x in (b, c, dd, e))
-
-    def W(x):
-        return cross(w, x, axis=0)
-
-    def V(x):
-        return cross(v, x, axis=0)
-
-    def J(x):
-        Wx = W(x)
-        return x + b * Wx + c * W(Wx)
-
-    Wd = W(dw)
-    WWd = W(Wd)
-    VWd = V(Wd)
-    WVd = W(V(dw))
-    WVWd = W(VWd)
-    Q = (0.5 * V(dw) + c * (WVd + VWd + WVWd) + dd * (W(WVd) + V(WWd) - 3 * WVWd)
-         + e * (W(V(WWd)) + W(WVWd)))
-    return np.concatenate([J(dw), J(dv) + Q])
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_executors)
 
 
-def _compose(a, b):
-    """``(q, p, eta)`` of the product ``A B`` (``eta`` None without directions)."""
-    qa, pa, ea = a
-    qb, pb, eb = b
-    q, p = se3_compose(qa, pa, qb, pb)
-    return q, p, None if ea is None else ea + _adjoint(qa, pa, eb)
+def map_rows(fn, rows: int, threads: int | None = None) -> list:
+    """``[fn(slice) for slice in slices of ROW_SLICE rows of range(rows)]``, in order; on the
+    thread pool when there is more than one slice (numpy releases the GIL in its loops)."""
+    slices = [slice(s, min(rows, s + ROW_SLICE)) for s in range(0, rows, ROW_SLICE)]
+    threads = 1 if len(slices) < 2 else default_threads() if threads is None else threads
+    if threads <= 1:
+        return [fn(sl) for sl in slices] if slices else [fn(slice(0, 0))]
+    return list(_executor(int(threads)).map(fn, slices))
 
 
-def _identity_like(q, p, eta):
-    qi = np.zeros(q.shape[:-1] + (1,))
-    qi[0] = 1.0
-    pi = np.zeros(p.shape[:-1] + (1,))
-    ei = None if eta is None else np.zeros(eta.shape[:-1] + (1,))
-    return qi, pi, ei
-
-
-def _take(x, sl):
-    return None if x is None else x[..., sl]
-
-
-def _pairwise(q, p, eta):
-    """Multiply the ``m`` steps along the last axis pairwise, in order: ``log2 m`` passes."""
-    while q.shape[-1] > 1:
-        if q.shape[-1] % 2:  # an identity step keeps the pairs aligned
-            qi, pi, ei = _identity_like(q, p, eta)
-            q, p = np.concatenate([q, qi], -1), np.concatenate([p, pi], -1)
-            eta = None if eta is None else np.concatenate([eta, ei], -1)
-        q, p, eta = _compose((q[..., 0::2], p[..., 0::2], _take(eta, slice(0, None, 2))),
-                             (q[..., 1::2], p[..., 1::2], _take(eta, slice(1, None, 2))))
-    return q[..., 0], p[..., 0], None if eta is None else eta[..., 0]
-
-
-def _prefix(q, p):
-    """Inclusive prefix products along the last axis by doubling (Hillis-Steele)."""
-    d, n = 1, q.shape[-1]
-    while d < n:
-        q2, p2 = se3_compose(q[..., :-d], p[..., :-d], q[..., d:], p[..., d:])
-        q = np.concatenate([q[..., :d], q2], -1)
-        p = np.concatenate([p[..., :d], p2], -1)
-        d *= 2
-    return q, p
-
-
-def _adjoint(q, p, eta):
-    """``Ad_(q, p) eta`` for component-first poses ``q (4, ...)``, ``p (3, ...)`` and twists
-    ``eta (6, n, ...)``: ``(R w, p x R w + R v)``."""
-    Rw = quat_rotate(q[:, None], eta[:3])
-    return np.concatenate([Rw, cross(p[:, None], Rw, axis=0) + quat_rotate(q[:, None], eta[3:])])
+def batch_rate_bound(field: StrainField, coef: np.ndarray, threads: int | None = None) -> float:
+    """:func:`~twin.model.strains.rotation_rate_bound` of a batch ``coef (B, M, 3)``, as the
+    maximum over slices of rows (the same number: a maximum of maxima)."""
+    return max(map_rows(lambda sl: rotation_rate_bound(field, coef[sl]), len(coef), threads))
 
 
 def step_grid(field: StrainField, Z: np.ndarray, h_max: float):
@@ -177,87 +131,105 @@ def step_grid(field: StrainField, Z: np.ndarray, h_max: float):
     return grid, keep, m
 
 
+@lru_cache(maxsize=16)
+def _plan(field: StrainField, grid_bytes: bytes, m: int):
+    """The kernel's per-grid inputs: step lengths ``h (S,)``, the Gauss nodes ``zg (S, 3)``,
+    ``u_hat`` of the unit coefficients at them ``ub (S, 3, 3, K)`` and ``zeta_hat - 1`` of
+    them ``zs (S, 3, K)`` (``S = n_int m`` steps, ``K = 3 M`` coefficients)."""
+    grid = np.frombuffer(grid_bytes, dtype=float)
+    dz = np.diff(grid)
+    nodes = grid[:-1, None] + dz[:, None] * (np.arange(m)[None, :] / m)  # (n_int, m)
+    h = np.broadcast_to((dz / m)[:, None], nodes.shape)
+    zg = (nodes[..., None] + h[..., None] * GAUSS).reshape(-1, 3)
+    K = 3 * len(field.arm.rings)
+    unit = np.eye(K).reshape(K, -1, 3)
+    ub = np.moveaxis(u_hat(field, unit, zg.reshape(-1)), 0, -1)  # (S 3, 3, K)
+    zs = zeta_hat_slope(field, unit, zg.reshape(-1)).T  # (S 3, K)
+    out = tuple(np.ascontiguousarray(a) for a in (
+        h.reshape(-1), zg, ub.reshape(-1, 3, 3, K), zs.reshape(-1, 3, K)))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=16)
+def _direction_plan(field: StrainField, grid_bytes: bytes, m: int, dir_bytes: bytes):
+    """``du (S, 3, 3, n)`` and ``dzeta (S, 3, n)`` at the Gauss nodes along the directions
+    (flattened ``(n, K)``): the strains are affine, so these do not depend on the
+    coefficients."""
+    _, _, ub, zs = _plan(field, grid_bytes, m)
+    d = np.frombuffer(dir_bytes, dtype=float).reshape(-1, ub.shape[-1])
+    du = np.ascontiguousarray(ub @ d.T)  # (S, 3, 3, n)
+    dz = np.ascontiguousarray(zs @ d.T)  # (S, 3, n)
+    for a in (du, dz):
+        a.setflags(write=False)
+    return du, dz
+
+
 def magnus(field: StrainField, coef: np.ndarray, Z, *, max_step: float | None = None,
-           directions: np.ndarray | None = None):
+           directions: np.ndarray | None = None, threads: int | None = None):
     """Centerline ``r (B, nZ, 3)`` and frames ``D (B, nZ, 3, 3)`` (columns ``d1 d2 d3``) of
     coefficients ``coef (B, M, 3)`` at sorted ``Z (nZ,)``; with ``directions (n, M, 3)`` also the
     spatial tangents ``eta_w``, ``eta_v (B, nZ, 3, n)`` along them (``dr = eta_v + eta_w x r``,
     ``d d_i = eta_w x d_i``). ``max_step`` bounds the step (default :data:`STEP_ROTATION` over
-    :func:`~twin.model.strains.rotation_rate_bound` of the whole batch). No checks."""
+    :func:`~twin.model.strains.rotation_rate_bound` of the whole batch). Large batches are
+    split across ``threads`` (default :func:`default_threads`); the results do not depend on
+    it. No checks."""
     Z = np.asarray(Z, dtype=float)
-    h_max = max_step if max_step is not None else STEP_ROTATION / rotation_rate_bound(field, coef)
-    grid, keep, m = step_grid(field, Z, h_max)
-    dz = np.diff(grid)
-    nodes = grid[:-1, None] + dz[:, None] * (np.arange(m)[None, :] / m)  # (n_int, m)
-    h = np.broadcast_to((dz / m)[:, None], nodes.shape)
-    zg = (nodes[..., None] + h[..., None] * GAUSS).reshape(-1)  # (n_int * m * 3,)
-    per = zg.size * (1 if directions is None else 1 + len(directions))
-    chunk = max(1, CHUNK_ELEMENTS // max(1, per))
-    basis = _node_basis(field, zg.tobytes())
-    dirs = None
-    if directions is not None:  # u_hat is linear, zeta_hat affine in the coefficients
-        M3 = basis.shape[0]
-        du = (directions.reshape(-1, M3) @ basis.reshape(M3, -1)).reshape(-1, zg.size, 3)
-        dzeta = zeta_hat_slope(field, directions, zg)  # (n, nodes)
-        dirs = (du, dzeta)
-    out = [_chunk(field, coef[s:s + chunk], zg, h, basis, dirs)
-           for s in range(0, coef.shape[0], chunk)]
-    q = np.concatenate([o[0] for o in out], axis=1)[..., keep]  # (4, B, nZ)
-    p = np.concatenate([o[1] for o in out], axis=1)[..., keep]
-    r = np.moveaxis(p, 0, -1)
-    D = quat_to_matrix(q)
+    coef = np.ascontiguousarray(coef, dtype=float)
+    B, K = coef.shape[0], coef.shape[-2] * 3
+    if max_step is None:
+        h_max = STEP_ROTATION / batch_rate_bound(field, coef, threads)
+    else:
+        h_max = max_step
+    key, m, rec, h, ub, zs = _setup(field, Z.tobytes(), float(h_max))
+    nZ = len(Z)
+    r = np.empty((B, nZ, 3))
+    D = np.empty((B, nZ, 3, 3))
     if directions is None:
-        return r, D, None, None
-    eta = np.concatenate([o[2] for o in out], axis=2)[..., keep]  # (6, n, B, nZ)
-    eta = np.moveaxis(eta, (0, 1), (-2, -1))  # (B, nZ, 6, n)
-    return r, D, eta[..., :3, :], eta[..., 3:, :]
+        n, du, dz, ew, ev = 0, None, None, None, None
+    else:
+        d = np.ascontiguousarray(directions, dtype=float).reshape(-1, K)
+        n = d.shape[0]
+        du, dz = _direction_plan(field, key, m, d.tobytes())
+        ew, ev = np.empty((B, nZ, 3, n)), np.empty((B, nZ, 3, n))
+    args = (coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n)
+    _run(args, B, B * len(h) * (1 + n), threads)
+    return r, D, ew, ev
 
 
-@lru_cache(maxsize=8)
-def _node_basis(field: StrainField, zg_bytes: bytes) -> np.ndarray:
-    """``u_hat`` of the unit coefficients at the Gauss nodes ``(3 M, nodes, 3)``: a solver's
-    evaluations all share one grid, so this is computed once per grid."""
-    M = len(field.arm.rings)
-    out = u_hat(field, np.eye(3 * M).reshape(-1, M, 3), np.frombuffer(zg_bytes, dtype=float))
-    out.setflags(write=False)
-    return out
+@lru_cache(maxsize=64)
+def _setup(field: StrainField, Z_bytes: bytes, h_max: float):
+    """:func:`step_grid` and :func:`_plan` of outputs ``Z`` and a step bound (a solver asks for
+    the same ones at every evaluation): ``(grid bytes, m, rec, h, ub, zs)`` with ``rec`` the
+    number of steps before each output."""
+    grid, keep, m = step_grid(field, np.frombuffer(Z_bytes, dtype=float), h_max)
+    key = grid.tobytes()
+    rec = np.ascontiguousarray(keep * m, dtype=np.int64)
+    rec.setflags(write=False)
+    h, _, ub, zs = _plan(field, key, m)
+    return key, m, rec, h, ub, zs
 
 
-def _chunk(field, coef, zg, h, basis, dirs):
-    """Poses ``(q (4, B, n_int+1), p (3, B, n_int+1))`` at the grid points (the clamp first) and
-    the tangents ``(6, n, B, n_int+1)`` for one chunk of the batch."""
-    B = coef.shape[0]
-    n_int, m = h.shape
-    # u_hat is linear in the coefficients: one matrix product gives it at every Gauss node
-    u = coef.reshape(B, -1) @ np.moveaxis(basis, -1, 1).reshape(basis.shape[0], -1)
-    u = u.reshape(B, 3, n_int, m, 3).swapaxes(0, 1)  # (3, B, n_int, m, 3 Gauss nodes)
-    zs = zeta_hat(field, coef, zg)
-    # a uniform arm's zeta_hat is one number per activation: keep it that way (no copies)
-    zs = zs[:, :1, None, None] if field.uniform else zs.reshape(B, n_int, m, 3)
-    xi = np.concatenate([u * zs, np.zeros_like(u)])
-    xi[5] = zs
-    dxi = None
-    if dirs is not None:  # dxi = (dzeta u + zeta du, dzeta e3) along each direction
-        du, dzeta = dirs
-        shape = (du.shape[0], n_int, m, 3)
-        dz_ = dzeta.reshape(shape)[:, None]  # (n, 1, n_int, m, 3)
-        du_ = np.moveaxis(du.reshape(shape + (3,)), -1, 0)[:, :, None]  # (3, n, 1, ...)
-        dw = dz_ * u[:, None] + zs * du_  # (3, n, B, n_int, m, 3)
-        dv = np.zeros_like(dw)
-        dv[2] = dz_
-        dxi = np.concatenate([dw, dv])
-    omega, domega = _exponent(xi, h, dxi)  # (6, B, n_int, m), (6, n, B, n_int, m)
-    q, p = se3_exp_quat(omega)
-    eta = None if domega is None else _left_jacobian(omega, domega)
-    q, p, eta = _pairwise(q, p, eta)  # each interval's transform, (4|3|6 n, B, n_int)
-    qi, pi, ei = _identity_like(q, p, eta)  # the clamp
-    q, p = _prefix(q, p)
-    q, p = np.concatenate([qi, q], -1), np.concatenate([pi, p], -1)  # the poses at the grid
-    if eta is None:
-        return q, p, None
-    # eta(P_K) = sum_(k <= K) Ad_(P_(k-1)) eta_k: each interval's variation moved to the world
-    moved = _adjoint(q[..., :-1], p[..., :-1], eta)
-    return q, p, np.concatenate([ei, np.cumsum(moved, axis=-1)], -1)
+def _run(args, B: int, work: int, threads: int | None) -> None:
+    """The kernel on rows ``[0, B)``: on this thread, or in contiguous slices of whole lane
+    blocks on a pool of ``threads`` threads (the kernel releases the GIL)."""
+    if work < PARALLEL_WORK or B <= _kernels.LANES:
+        _kernels.magnus(*args, 0, B, _VARIANT)
+        return
+    threads = default_threads() if threads is None else max(1, int(threads))
+    if threads == 1:
+        _kernels.magnus(*args, 0, B, _VARIANT)
+        return
+    lanes = _kernels.LANES
+    blocks = -(-B // lanes)
+    per = max(1, -(-blocks // (threads * TASKS_PER_THREAD))) * lanes
+    ex = _executor(threads)
+    futures = [ex.submit(_kernels.magnus, *args, s, min(B, s + per), _VARIANT)
+               for s in range(0, B, per)]
+    for f in futures:
+        f.result()
 
 
-__all__ = ["GAUSS", "STEP_ROTATION", "magnus", "step_grid"]
+__all__ = ["GAUSS", "STEP_ROTATION", "batch_rate_bound", "default_threads", "magnus",
+           "map_rows", "step_grid"]

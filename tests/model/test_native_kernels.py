@@ -1,0 +1,234 @@
+"""The compiled kernels (twin/model/_kernels.c): the Magnus integrator and its tangent map
+against the slow numpy reference (tests/reference.py) on random arms, tapered ones included,
+against central differences of itself and against a tight ODE solve; its determinism (values
+with and without derivatives, thread count, instruction set, batch composition); the series of
+its exponential against mpmath; the closed-form helix's compiled assembly (bit for bit the
+numpy formula)."""
+
+import multiprocessing
+import os
+
+import mpmath as mp
+import numpy as np
+import pytest
+
+import twin.model.magnus as magnus_module
+from tests.conftest import ARMS
+from tests.model.test_taper import linear_arm, table_arm
+from tests.reference import helix_numpy, magnus_numpy, shape_ivp
+from twin.model import _kernels
+from twin.model.activation import fourier_coefficients
+from twin.model.helix import coefficient_constants, helix
+from twin.model.kinematics import intrinsic_shape
+from twin.model.magnus import PARALLEL_WORK, STEP_ROTATION, magnus
+from twin.model.strains import gamma_constants, rotation_rate_bound, strain_field, unit_coefficients
+from twin.spec.arm import load_arm
+
+RNG = np.random.default_rng(2024)
+
+
+def arm_named(name):
+    if name == "taper":
+        return linear_arm(beta=0.1)
+    if name == "table":
+        return table_arm()
+    return load_arm(ARMS / f"{name}.toml")
+
+
+def random_coefficients(arm, B, lo=-3.0):
+    return fourier_coefficients(arm, RNG.uniform(lo, 0.0, (B, arm.n_gamma)))
+
+
+@pytest.mark.parametrize("name", ["fig3c", "trunk", "taper", "table"])
+def test_kernel_matches_the_numpy_reference(name):
+    """Values and tangents of the same discrete map, to rounding: random coefficients (not
+    only activations), outputs inside the arm, duplicated and at 0, with the default step and a
+    coarse one (steps of about 0.8 rad, where the exponential leaves its series)."""
+    arm = arm_named(name)
+    field = strain_field(arm)
+    L = arm.length
+    coef = np.concatenate([random_coefficients(arm, 9), RNG.uniform(-0.3, 0.3, (4, 2, 3))])
+    Z = np.array([0.0, 0.1 * L, 0.37 * L, 0.37 * L, 0.8 * L, L])
+    dirs = np.concatenate([unit_coefficients(arm), RNG.normal(size=(2, 2, 3))])
+    coarse = 0.8 / rotation_rate_bound(field, coef)
+    for max_step in (None, coarse):
+        got = magnus(field, coef, Z, max_step=max_step, directions=dirs)
+        ref = magnus_numpy(field, coef, Z, max_step=max_step, directions=dirs)
+        r, D, ew, ev = got
+        assert np.max(np.abs(r - ref[0])) < 1e-13 * L
+        assert np.max(np.abs(D - ref[1])) < 1e-13
+        assert np.max(np.abs(ew - ref[2])) < 1e-12
+        assert np.max(np.abs(ev - ref[3])) < 1e-12 * L
+        assert np.all(r[:, 0] == 0) and np.all(D[:, 0] == np.eye(3))
+        assert np.array_equal(r[:, 2], r[:, 3]) and np.all(ew[:, 0] == 0)
+
+
+@pytest.mark.parametrize("name", ["fig3c", "table"])
+def test_tangent_is_the_derivative_of_the_kernel(name):
+    """Fourth-order central differences of the kernel's own values along random directions
+    (the step held fixed, so the map is smooth); their error, ~eps^4 |f^(5)| + 1e-16/eps,
+    is ~1e-10 at eps = 1e-4 (measured; 3e-8 at eps = 1e-3, so it is the differences')."""
+    arm = arm_named(name)
+    field = strain_field(arm)
+    coef = random_coefficients(arm, 3)
+    Z = np.linspace(0, arm.length, 5)
+    h = STEP_ROTATION / rotation_rate_bound(field, coef)
+    dirs = RNG.normal(size=(3, 2, 3))
+    r, D, ew, ev = magnus(field, coef, Z, max_step=h, directions=dirs)
+    dr = ev + np.cross(ew, r[..., :, None], axis=-2)
+    eps = 1e-4
+    for j, d in enumerate(dirs):
+        f = [magnus(field, coef + k * eps * d, Z, max_step=h)[:2] for k in (-2, -1, 1, 2)]
+        num_r, num_D = ((f[0][i] - 8 * f[1][i] + 8 * f[2][i] - f[3][i]) / (12 * eps)
+                        for i in (0, 1))
+        assert np.max(np.abs(num_r - dr[..., j])) < 2e-9 * arm.length
+        for i in range(3):  # d(d_i) = eta_w x d_i
+            assert np.max(np.abs(num_D[..., :, i] - np.cross(ew[..., j], D[..., :, i]))) < 2e-9
+
+
+@pytest.mark.parametrize("name", ["fig3c", "trunk", "table"])
+def test_default_step_is_within_1e9_of_a_tight_ode_solve(name):
+    arm = arm_named(name)
+    Z = np.linspace(0, arm.length, 5)
+    for gamma in RNG.uniform(-3, 0, (2, arm.n_gamma)):
+        r_ref, D_ref = shape_ivp(arm, gamma, Z)
+        shape = intrinsic_shape(arm, gamma, Z)
+        assert np.max(np.abs(shape.r - r_ref)) <= 1e-9 * arm.length
+        assert np.max(np.abs(shape.D - D_ref)) <= 1e-9
+
+
+@pytest.mark.parametrize("B", [1, 3, 40])
+def test_values_are_bitwise_the_same_with_and_without_derivatives(B):
+    for name in ("fig3c", "table"):
+        arm = arm_named(name)
+        field = strain_field(arm)
+        coef = random_coefficients(arm, B)
+        Z = np.linspace(0, arm.length, 6)
+        r0, D0, _, _ = magnus(field, coef, Z)
+        r1, D1, _, _ = magnus(field, coef, Z, directions=unit_coefficients(arm))
+        assert np.array_equal(r0, r1) and np.array_equal(D0, D1)
+
+
+def test_results_do_not_depend_on_threads_isa_or_the_rest_of_the_batch(monkeypatch):
+    arm = arm_named("fig3c")
+    field = strain_field(arm)
+    coef = random_coefficients(arm, 1000)
+    Z = np.array([0.5 * arm.length, arm.length])
+    h = STEP_ROTATION / rotation_rate_bound(field, coef)
+    assert 1000 * 2 * arm.length / h > PARALLEL_WORK  # large enough to be split
+    base = magnus(field, coef, Z, max_step=h, threads=1)
+    for threads in (2, 3):
+        assert all(np.array_equal(a, b) for a, b in zip(
+            base[:2], magnus(field, coef, Z, max_step=h, threads=threads)[:2], strict=True))
+    monkeypatch.setattr(magnus_module, "_VARIANT", 1)  # the portable build
+    generic = magnus(field, coef, Z, max_step=h, threads=2)
+    assert np.array_equal(base[0], generic[0]) and np.array_equal(base[1], generic[1])
+    monkeypatch.setattr(magnus_module, "_VARIANT", 0)
+    for i in (0, 31, 32, 999):  # alone, and at the edges of the kernel's blocks of lanes
+        one = magnus(field, coef[i:i + 1], Z, max_step=h)
+        assert np.array_equal(one[0][0], base[0][i]) and np.array_equal(one[1][0], base[1][i])
+    dirs = unit_coefficients(arm)
+    t1 = magnus(field, coef[:300], Z, max_step=h, directions=dirs, threads=1)
+    t2 = magnus(field, coef[:300], Z, max_step=h, directions=dirs, threads=2)
+    assert all(np.array_equal(a, b) for a, b in zip(t1, t2, strict=True))
+
+
+def _child(queue):
+    arm = arm_named("fig3c")
+    coef = random_coefficients(arm, 2000)
+    queue.put(float(magnus(strain_field(arm), coef, [arm.length], threads=2)[0][0, 0, 2]))
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_gets_its_own_threads():
+    """A child forked after the parent used its pool (a process pool's workers) must not wait
+    on the parent's threads, which it does not have."""
+    arm = arm_named("fig3c")
+    magnus(strain_field(arm), random_coefficients(arm, 2000), [arm.length], threads=2)
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_child, args=(queue,))
+    proc.start()
+    proc.join(timeout=60)
+    alive = proc.is_alive()
+    if alive:
+        proc.kill()
+    assert not alive and proc.exitcode == 0 and np.isfinite(queue.get(timeout=5))
+
+
+def _exact(x):
+    t = mp.sqrt(x)
+    if x == 0:
+        return [mp.mpf(1), mp.mpf(0.5), mp.mpf(0.5), mp.mpf(1) / 6, mp.mpf(1) / 24,
+                mp.mpf(1) / 120]
+    s, c = mp.sin(t), mp.cos(t)
+    return [mp.cos(t / 2), mp.sin(t / 2) / t, (1 - c) / x, (t - s) / (x * t),
+            (x / 2 + c - 1) / x**2, (2 * t - 3 * s + t * c) / (2 * x**2 * t)]
+
+
+@pytest.mark.parametrize("x", [0.0, 1e-12, 1e-6, 1e-3, 0.0225, 0.1, 0.5, 0.9, 1.0])
+def test_series_of_the_exponential_are_exact_to_rounding(x):
+    """Below one radian per step the kernel's exponential uses truncated series (no trig):
+    the omitted terms are below half an ulp, so only Horner's rounding remains (60-digit
+    references)."""
+    mp.mp.dps = 60
+    got = _kernels.exp_coefficients(x)
+    for g, e in zip(got, _exact(mp.mpf(x)), strict=True):
+        assert abs(g - float(e)) <= 4e-16 * abs(float(e)), (x, g, float(e))
+
+
+@pytest.mark.parametrize("x", [1.0000001, 2.0, 10.0, 100.0])
+def test_closed_forms_of_the_exponential_above_the_series(x):
+    mp.mp.dps = 60
+    got = _kernels.exp_coefficients(x)
+    for g, e in zip(got, _exact(mp.mpf(x)), strict=True):
+        assert abs(g - float(e)) <= 1e-12 * abs(float(e)) + 1e-16, (x, g, float(e))
+
+
+def test_kernel_checks_its_buffers():
+    arm = arm_named("fig3c")
+    field = strain_field(arm)
+    coef = random_coefficients(arm, 2)
+    r, D, _, _ = magnus(field, coef, [arm.length])
+    key, m, rec, h, ub, zs = magnus_module._setup(field, np.array([arm.length]).tobytes(),
+                                                  1.0)
+    args = [coef, ub, zs, h, rec, r, D, None, None, None, None, 6, 0]
+    with pytest.raises(ValueError, match="rows out of range"):
+        _kernels.magnus(*args, 0, 3, 0)
+    bad = list(args)
+    bad[5] = np.empty((2, 2, 3))
+    with pytest.raises(ValueError, match="r: expected 6"):
+        _kernels.magnus(*bad, 0, 2, 0)
+    bad = list(args)
+    bad[0] = coef.astype(np.float32)
+    with pytest.raises(ValueError, match="coef"):
+        _kernels.magnus(*bad, 0, 2, 0)
+    bad = list(args)
+    bad[4] = rec[::-1].copy() if len(rec) > 1 else np.array([len(h) + 1], dtype=np.int64)
+    with pytest.raises(ValueError, match="rec"):
+        _kernels.magnus(*bad, 0, 2, 0)
+
+
+@pytest.mark.parametrize("name", ["fig2a", "fig2b", "fig2d"])
+def test_helix_assembly_is_the_numpy_formula_bit_for_bit(name):
+    """The closed form's compiled assembly performs numpy's operations in numpy's order, so the
+    shapes are the ones the numpy formula gave (recordings made with it replay bitwise), in one
+    call and through intrinsic_shape's slices of a large batch."""
+    arm = arm_named(name)
+    for Z in (np.linspace(0, arm.length, 7), np.array([0.3, 1.0]) * arm.length):
+        # with Z = 0 some rotations take the series; at the two points (fig2b, fig2d) none do
+        for constants, x in ((gamma_constants(arm), RNG.uniform(-6, 0, (50, arm.n_gamma))),
+                             (coefficient_constants(arm), RNG.uniform(-2, 2, (20, 3)))):
+            x[0] = 0.0
+            x[1] = 1e-6 * x[1]  # rotations in the series regime
+            for frames in (True, False):
+                r, D, z, _, _ = helix(constants, x, Z, frames=frames)
+                r0, D0 = helix_numpy(constants, x, Z, frames=frames)
+                assert np.array_equal(r, r0) and np.array_equal(D, D0)
+                assert np.array_equal(z, 1.0 + x @ constants[1])
+            jac = helix(constants, x, Z, jac=True)
+            assert np.array_equal(jac[0], r) and np.array_equal(jac[1][..., 2], D)
+        g = RNG.uniform(-6, 0, (3000, arm.n_gamma))  # slices of 8192 // len(Z) activations
+        shape = intrinsic_shape(arm, g, Z)
+        r0, D0 = helix_numpy(gamma_constants(arm), g, Z)
+        assert np.array_equal(shape.r, r0) and np.array_equal(shape.D, D0)

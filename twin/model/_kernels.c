@@ -1,0 +1,335 @@
+/* twin.model._kernels: the compiled sixth-order Magnus integrator of the intrinsic shape, its
+ * exact tangent map (twin/model/magnus.py states the scheme; this is its one implementation),
+ * and the entry-by-entry assembly of the closed-form helix (helix_assemble below), for the
+ * CPython C API and the buffer protocol only (no numpy headers).
+ *
+ *   magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n, row0, row1, variant)
+ *
+ * computes rows [row0, row1) of a batch of Fourier coefficients coef (B, K) with the GIL
+ * released, so several threads can run disjoint row ranges of one batch at once. Inputs (all
+ * C-contiguous float64 except rec):
+ *   ub (S, 3, 3, K)  u_hat of the unit coefficients at the 3 Gauss nodes of each of S steps
+ *   zs (S, 3, K)     zeta_hat - 1 of the unit coefficients at the nodes (zeta = 1 + zs . c)
+ *   h  (S,)          step lengths
+ *   rec (nout,)      int64, non-decreasing: output k is the pose after rec[k] steps
+ *   du (S, 3, 3, n), dz (S, 3, n): the same along the n tangent directions (or None)
+ * Outputs: r (B, nout, 3), D (B, nout, 3, 3), and with du: ew, ev (B, nout, 3, n), the
+ * spatial tangents eta_w, eta_v. variant 0 picks the fastest instruction set the CPU has,
+ * 1 the portable build (the results are bitwise the same: tests/model/test_native_kernels.py).
+ *
+ * Work layout: WL activations ("lanes") advance in lockstep through the steps, every
+ * per-lane quantity stored lane-contiguous, so the compiler vectorises each step across the
+ * lanes; the tangent loops over the directions (vectorised across them). The per-step work is
+ * straight-line code: no trig below a rotation of 1 rad per step (series, _kernels_core.h).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define WL 32 /* lanes per block */
+#define RESTRICT __restrict
+
+#if defined(__GNUC__) && !defined(__clang__)
+#define IVDEP _Pragma("GCC ivdep") /* the directions of a step are independent */
+#else
+#define IVDEP
+#endif
+
+typedef struct {
+    Py_ssize_t K, S, nout, n;
+    const double *ub, *zs, *h, *du, *dz;
+    const int64_t *rec;
+} plan_t;
+
+typedef void (*rows_fn)(const plan_t *, const double *, Py_ssize_t, Py_ssize_t, double *,
+                        double *, double *, double *, double *);
+
+#define SFX(name) name##_generic
+#include "_kernels_core.h"
+#undef SFX
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+/* The same code for AVX2 (chosen at run time when the CPU has it): vectors of 4 lanes. */
+#define HAVE_AVX2 1
+#pragma GCC push_options
+#pragma GCC target("avx2")
+#define SFX(name) name##_avx2
+#include "_kernels_core.h"
+#undef SFX
+#pragma GCC pop_options
+#endif
+
+static rows_fn best_rows = magnus_rows_generic;
+static const char *best_name = "generic";
+
+/* ---------------------------------------------------------------------------------------- */
+/* buffers */
+
+static int get_buffer(PyObject *obj, Py_buffer *view, int writable, int integer,
+                      Py_ssize_t count, const char *name)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0)
+        return -1;
+    const char *f = view->format ? view->format : "B";
+    if (*f == '<' || *f == '=' || *f == '@')
+        f++;
+    int ok = view->itemsize == 8 && f[1] == '\0'
+             && (integer ? (f[0] == 'q' || f[0] == 'l') : f[0] == 'd');
+    if (!ok || view->len != count * 8) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd contiguous %s, got %zd bytes of '%s'",
+                     name, count, integer ? "int64" : "float64", view->len, view->format);
+        PyBuffer_Release(view);
+        view->obj = NULL;
+        return -1;
+    }
+    return 0;
+}
+
+#define NBUF 11
+
+static PyObject *py_magnus(PyObject *self, PyObject *args)
+{
+    PyObject *o[NBUF];
+    Py_ssize_t K, n, row0, row1;
+    int variant;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOnnnni", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5],
+                          &o[6], &o[7], &o[8], &o[9], &o[10], &K, &n, &row0, &row1, &variant))
+        return NULL;
+    const int tan = o[7] != Py_None;
+    Py_buffer v[NBUF];
+    memset(v, 0, sizeof v);
+    PyObject *result = NULL;
+    double *work = NULL;
+    Py_ssize_t sizes[NBUF];
+    /* the sizes follow from coef, h and rec: B = len(coef) / K, S = len(h), nout = len(rec) */
+    Py_ssize_t B, S, nout;
+    {
+        Py_buffer t;
+        if (K < 1 || n < 0) {
+            PyErr_SetString(PyExc_ValueError, "K >= 1 and n >= 0 required");
+            return NULL;
+        }
+        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        B = t.len / 8 / K;
+        PyBuffer_Release(&t);
+        if (PyObject_GetBuffer(o[3], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        S = t.len / 8;
+        PyBuffer_Release(&t);
+        if (PyObject_GetBuffer(o[4], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        nout = t.len / 8;
+        PyBuffer_Release(&t);
+    }
+    const Py_ssize_t want[NBUF] = {B * K, S * 9 * K, S * 3 * K, S, nout, B * nout * 3,
+                                   B * nout * 9, S * 9 * n, S * 3 * n, B * nout * 3 * n,
+                                   B * nout * 3 * n};
+    static const char *names[NBUF] = {"coef", "ub", "zs", "h", "rec", "r", "D", "du", "dz",
+                                      "ew", "ev"};
+    memcpy(sizes, want, sizeof sizes);
+    for (int i = 0; i < NBUF; i++) {
+        if (i >= 7 && !tan)
+            continue;
+        if (get_buffer(o[i], &v[i], i == 5 || i == 6 || i >= 9, i == 4, sizes[i], names[i]) < 0)
+            goto done;
+    }
+    if (row0 < 0 || row1 > B || row0 > row1) {
+        PyErr_SetString(PyExc_ValueError, "rows out of range");
+        goto done;
+    }
+    const int64_t *rec = (const int64_t *)v[4].buf;
+    for (Py_ssize_t k = 0; k < nout; k++)
+        if (rec[k] < 0 || rec[k] > S || (k && rec[k] < rec[k - 1])) {
+            PyErr_SetString(PyExc_ValueError, "rec must be non-decreasing steps in [0, S]");
+            goto done;
+        }
+    plan_t P = {K, S, nout, tan ? n : 0, v[1].buf, v[2].buf, v[3].buf,
+                tan ? v[7].buf : NULL, tan ? v[8].buf : NULL, rec};
+    work = malloc((size_t)(K * WL + 6 * (tan ? n : 0) * WL + 1) * sizeof(double));
+    if (!work) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    rows_fn fn = variant == 1 ? magnus_rows_generic : best_rows;
+    Py_BEGIN_ALLOW_THREADS
+    fn(&P, v[0].buf, row0, row1, v[5].buf, v[6].buf, tan ? v[9].buf : NULL,
+       tan ? v[10].buf : NULL, work);
+    Py_END_ALLOW_THREADS
+    result = Py_NewRef(Py_None);
+done:
+    free(work);
+    for (int i = 0; i < NBUF; i++)
+        if (v[i].obj)
+            PyBuffer_Release(&v[i]);
+    return result;
+}
+
+/* helix_assemble(z, W, WW, co, Z, ck, sk, r, D, Je3, trig): the closed-form helix's centerline
+ * and frames from numpy's parts (twin/model/helix.py, _slice): zeta z (B,), W = [w]_x and W^2
+ * (B, 3, 3), the Rodrigues coefficients co (>= 3, B, nZ) (trig = 1: t^2, t, sin t, cos t,
+ * (4, B, nZ), none of t^2 below 1, and the closed forms here) and cos, sin (k Z) (nZ,). Writes
+ * r (B, nZ, 3), D (B, nZ, 3, 3), or d3 (B, nZ, 3) when D has that size, and (if not None)
+ * J(Z w) e3 (B, nZ, 3). Every entry is the same sequence of IEEE operations numpy's array
+ * expressions of the formula perform (products, sums, in their order), so the values are
+ * those numpy computed, bit for bit, without its temporaries. */
+static void helix_assemble(Py_ssize_t B, Py_ssize_t nZ, int frames, int trig, const double *z,
+                           const double *W, const double *WW, const double *co,
+                           const double *Z, const double *ck, const double *sk, double *r,
+                           double *D, double *Je3)
+{
+    const Py_ssize_t N = B * nZ;
+    for (Py_ssize_t i = 0; i < B; i++) {
+        const double *Wi = W + 9 * i, *Vi = WW + 9 * i;
+        for (Py_ssize_t m = 0; m < nZ; m++) {
+            const Py_ssize_t o = i * nZ + m;
+            double ao, bo, c_;
+            if (trig) { /* co = (t^2, t, sin t, cos t): helix._coefficients' closed forms */
+                const double t2 = co[o], t = co[N + o], st = co[2 * N + o], ct = co[3 * N + o];
+                ao = st / t;
+                bo = (1.0 - ct) / t2;
+                c_ = (t - st) / (t2 * t);
+            } else { /* co = (a, b, c, ...) */
+                ao = co[o];
+                bo = co[N + o];
+                c_ = co[2 * N + o];
+            }
+            const double Zm = Z[m], bZ = bo * Zm, cZZ = c_ * Zm * Zm, zZ = z[i] * Zm;
+            const double aZ = ao * Zm, bZZ = bo * Zm * Zm;
+            double j[3], re[3][3];
+            for (int l = 0; l < 3; l++)
+                j[l] = bZ * Wi[3 * l + 2] + cZZ * Vi[3 * l + 2];
+            j[2] += 1.0;
+            for (int l = 0; l < 3; l++) {
+                r[3 * o + l] = zZ * j[l];
+                if (Je3)
+                    Je3[3 * o + l] = j[l];
+            }
+            for (int l = 0; l < 3; l++)
+                for (int q = 0; q < 3; q++)
+                    re[l][q] = aZ * Wi[3 * l + q] + bZZ * Vi[3 * l + q];
+            for (int l = 0; l < 3; l++)
+                re[l][l] += 1.0;
+            if (!frames) {
+                for (int l = 0; l < 3; l++)
+                    D[3 * o + l] = re[l][2];
+                continue;
+            }
+            for (int l = 0; l < 3; l++) {
+                D[9 * o + 3 * l] = re[l][0] * ck[m] - re[l][1] * sk[m];
+                D[9 * o + 3 * l + 1] = re[l][0] * sk[m] + re[l][1] * ck[m];
+                D[9 * o + 3 * l + 2] = re[l][2];
+            }
+        }
+    }
+}
+
+static PyObject *py_helix_assemble(PyObject *self, PyObject *args)
+{
+    PyObject *o[10];
+    int trig;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOp", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
+                          &o[7], &o[8], &o[9], &trig))
+        return NULL;
+    Py_buffer v[10];
+    memset(v, 0, sizeof v);
+    PyObject *result = NULL;
+    Py_ssize_t B, nZ, ncoef, nD;
+    {
+        Py_buffer t;
+        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        B = t.len / 8;
+        PyBuffer_Release(&t);
+        if (PyObject_GetBuffer(o[4], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        nZ = t.len / 8;
+        PyBuffer_Release(&t);
+        if (PyObject_GetBuffer(o[3], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        ncoef = B * nZ != 0 ? t.len / 8 / (B * nZ) : 3;
+        PyBuffer_Release(&t);
+        if (PyObject_GetBuffer(o[8], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        nD = t.len / 8;
+        PyBuffer_Release(&t);
+    }
+    const int frames = nD == 9 * B * nZ;
+    const Py_ssize_t want[10] = {B, 9 * B, 9 * B, ncoef * B * nZ, nZ, nZ, nZ, 3 * B * nZ,
+                                 (frames ? 9 : 3) * B * nZ, 3 * B * nZ};
+    static const char *names[10] = {"z", "W", "WW", "co", "Z", "ck", "sk", "r", "D", "Je3"};
+    for (int i = 0; i < 10; i++) {
+        if (i == 9 && o[i] == Py_None)
+            continue;
+        if (get_buffer(o[i], &v[i], i >= 7, 0, want[i], names[i]) < 0)
+            goto done;
+    }
+    if (ncoef < (trig ? 4 : 3)) {
+        PyErr_SetString(PyExc_ValueError, "co: a, b, c (trig: t^2, t, sin t, cos t) required");
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    helix_assemble(B, nZ, frames, trig, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf, v[5].buf,
+                   v[6].buf, v[7].buf, v[8].buf, v[9].obj ? v[9].buf : NULL);
+    Py_END_ALLOW_THREADS
+    result = Py_NewRef(Py_None);
+done:
+    for (int i = 0; i < 10; i++)
+        if (v[i].obj)
+            PyBuffer_Release(&v[i]);
+    return result;
+}
+
+/* The exponential's coefficients (ch, s, b, c, d, e) of t^2 as the kernel evaluates them (for
+ * the accuracy test against mpmath). */
+static PyObject *py_exp_coefficients(PyObject *self, PyObject *arg)
+{
+    double x = PyFloat_AsDouble(arg), co[6];
+    if (x == -1.0 && PyErr_Occurred())
+        return NULL;
+    if (x < 0) {
+        PyErr_SetString(PyExc_ValueError, "t^2 >= 0 required");
+        return NULL;
+    }
+    coefficients_generic(x, co);
+    return Py_BuildValue("(dddddd)", co[0], co[1], co[2], co[3], co[4], co[5]);
+}
+
+static PyMethodDef methods[] = {
+    {"magnus", py_magnus, METH_VARARGS, "Rows of the Magnus kernel (module docstring)."},
+    {"helix_assemble", py_helix_assemble, METH_VARARGS,
+     "The closed-form helix from its numpy parts (see helix_assemble)."},
+    {"exp_coefficients", py_exp_coefficients, METH_O,
+     "(cos(t/2), sin(t/2)/t, b, c, d, e) of t^2 as the kernel evaluates them."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_kernels",
+    "twin's compiled kernels: the sixth-order Magnus integrator and its tangent map.", -1,
+    methods,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void)
+{
+#ifdef HAVE_AVX2
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx2")) {
+        best_rows = magnus_rows_avx2;
+        best_name = "avx2";
+    }
+#endif
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL)
+        return NULL;
+    if (PyModule_AddStringConstant(m, "ISA", best_name) < 0
+        || PyModule_AddIntConstant(m, "LANES", WL) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}
