@@ -155,7 +155,7 @@ def _model_error(problem: Problem, goal) -> float | None:
 
 def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
           model_error: float | None, contacts: int, loaded: bool,
-          diagnosis: str = "") -> tuple[str, str]:
+          diagnosis: str = "", planned_under_load: bool = False) -> tuple[str, str]:
     """``(verdict, cause)`` of a played path: the first cause in :data:`VERDICTS` that applies
     (module docstring). Errors are fractions of ``L``."""
     def e(x):
@@ -175,6 +175,12 @@ def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_
                                f"error {e(model_error)})")
     if contacts:
         return "blocked_by_contact", f"{miss}; {contacts} contact(s) hold the arm off the goal"
+    if loaded and planned_under_load:
+        return "missed_under_load", (f"goal NOT met under load: twin error {e(twin_error)}, "
+                                     f"tolerance {tolerance:g} L, although the loaded statics "
+                                     f"plan reaches it ({e(model_error)}): the twin settles on "
+                                     "another equilibrium (a heavy arm past buckling, or its "
+                                     "discretisation; docs/twin.md)")
     if loaded:
         return "missed_under_load", (f"goal NOT met under load: twin error {e(twin_error)}, "
                                      f"tolerance {tolerance:g} L (the plan's model: "
@@ -260,7 +266,7 @@ def validate(
         verdict, cause = judge(settled=res.settled, twin_error=tip_error, tolerance=tol,
                                path_at_goal=path.at_goal, model_error=model_error,
                                contacts=last.contacts.count, loaded=loaded,
-                               diagnosis=getattr(last, "diagnosis", ""))
+                               diagnosis=last.diagnosis, planned_under_load=under_loads)
         goal_met = verdict == "met"
         out = ValidateResult(waypoints=tuple(waypoints), goal_met=goal_met, tip_error=tip_error,
                              terms=tuple(terms), settled=res.settled,
