@@ -157,7 +157,9 @@ def test_specs_round_trip_through_metadata(arms):
     assert params_from_dict(json.loads(json.dumps(params_to_dict(p)))) == p
     # format 1 (twin 0.1) kept the loads flat in the twin parameters: still readable
     flat = params_to_dict(p)
-    flat.update(flat.pop("loads"), mass_per_length=None)
+    loads = flat.pop("loads")
+    assert loads.pop("fluid_density") == 0.0  # format 1 had no fluids
+    flat.update(loads, mass_per_length=None)
     assert params_from_dict(json.loads(json.dumps(flat))) == p
 
 

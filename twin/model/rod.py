@@ -24,7 +24,7 @@ from twin.model.strains import (
     zeta_hat_slope,
 )
 from twin.spec.arm import Arm
-from twin.spec.loads import Loads, density_of
+from twin.spec.loads import Loads, density_of, net_density
 
 
 def weight_per_length(arm: Arm, loads: Loads, Z=0.0):
@@ -34,12 +34,13 @@ def weight_per_length(arm: Arm, loads: Loads, Z=0.0):
 
 def rod_fields(arm: Arm, gamma, loads: Loads, *, check: bool = True) -> RodFields:
     """:class:`~twin.model.statics.RodFields` of the arm at activation ``gamma (n_gamma,)``
-    under ``loads`` (their density sets the weight). ``check``: reject ``zeta_hat <= 0``
+    under ``loads`` (their density, less a surrounding fluid's, sets the weight: buoyancy).
+    ``check``: reject ``zeta_hat <= 0``
     anywhere along the arm (:class:`~twin.model.strains.NonPhysicalActivation`)."""
     g = check_activation(arm, gamma)
     field = strain_field(arm)
     coef = fourier_coefficients(arm, g)
-    rho = density_of(arm, loads)
+    rho = net_density(arm, loads)
     if check:
         Zc = np.union1d(np.linspace(0.0, arm.length, 65), arm.knots) if not field.uniform \
             else np.zeros(1)
@@ -91,9 +92,10 @@ def gravity_number(arm: Arm, loads: Loads) -> float:
     """``G = rho |g| A L^3 / (E I)`` with the section at the clamp (``A(0)``, ``K1(0)``): how
     strongly the arm's own weight bends it (docs/physics.md Sec. 8; Greenhill's upright column
     buckles at ``G = 7.84``). For a tapered arm it is the number of the uniform arm with the
-    clamp's section."""
+    clamp's section. In a fluid ``rho`` is the net density ``rho - fluid_density``
+    (buoyancy), so a neutrally buoyant arm has ``G = 0``."""
     sec = section(arm)
-    mu = density_of(arm, loads) * sec.area
+    mu = net_density(arm, loads) * sec.area
     return mu * float(np.linalg.norm(loads.gravity)) * arm.length**3 / float(sec.K[1])
 
 

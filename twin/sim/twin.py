@@ -46,6 +46,7 @@ from twin.sim.errors import TwinUnstable, capture_mujoco_warnings
 from twin.sim.params import TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
+from twin.spec.loads import density_of
 
 _BAD_WARNINGS = {
     mujoco.mjtWarning.mjWARN_BADQACC: "MuJoCo detected a bad acceleration (mjWARN_BADQACC) and "
@@ -293,9 +294,23 @@ class Twin:
         d.ctrl[:] = g
         if self._has_act:
             d.act[self._act_adr] = g
-        d.xfrc_applied[self._layout.tip, :3] = self._tip_force
+        d.xfrc_applied[self._layout.chain, :3] = self._buoyancy()
+        d.xfrc_applied[self._layout.tip, :3] += self._tip_force
         d.xfrc_applied[self._layout.tip, 3:] = self._tip_moment
         mujoco.mj_forward(m, d)
+
+    def _buoyancy(self) -> np.ndarray:
+        """Buoyancy of each arm body ``(N + 1, 3)``: ``-fluid_density / rho`` times its arm mass
+        times gravity, applied at its centre of mass (the centroid of a uniform segment; the
+        tip mass displaces nothing), so the weight per length is ``(rho - fluid_density) A g``
+        as in the statics (docs/physics.md Sec. 8)."""
+        loads = self.params.loads
+        if loads.fluid_density == 0.0:
+            return np.zeros((self.n_segments + 1, 3))
+        mass = np.array(self.model.body_mass[self._layout.chain])
+        mass[-1] -= loads.tip_mass
+        ratio = loads.fluid_density / density_of(self.arm, loads)
+        return -ratio * mass[:, None] * np.asarray(loads.gravity)[None, :]
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps, updating the rest configuration from the activations before each

@@ -42,6 +42,10 @@ class Loads:
         tip_mass: point mass at ``Z = L``; adds ``tip_mass * gravity`` to the tip force.
         tip_force: dead force at ``Z = L``.
         tip_moment: dead moment at ``Z = L``.
+        fluid_density: density of a surrounding fluid (0: none, in air to the model's
+            accuracy): buoyancy makes the weight per length ``(rho - fluid_density) A(Z) g``
+            (:func:`net_density`), in the statics and in the twin alike. The tip mass is a
+            point mass and displaces nothing.
     """
 
     gravity: Vec3 = _ZERO
@@ -49,6 +53,7 @@ class Loads:
     tip_mass: float = 0.0
     tip_force: Vec3 = _ZERO
     tip_moment: Vec3 = _ZERO
+    fluid_density: float = 0.0
 
     def __post_init__(self):
         for name in ("gravity", "tip_force", "tip_moment"):
@@ -60,6 +65,10 @@ class Loads:
         if not (math.isfinite(self.tip_mass) and self.tip_mass >= 0):
             raise SpecError("loads.tip_mass", f"got {self.tip_mass!r}, expected tip_mass >= 0")
         object.__setattr__(self, "tip_mass", float(self.tip_mass))
+        if not (math.isfinite(self.fluid_density) and self.fluid_density >= 0):
+            raise SpecError("loads.fluid_density",
+                            f"got {self.fluid_density!r}, expected fluid_density >= 0")
+        object.__setattr__(self, "fluid_density", float(self.fluid_density))
 
     @property
     def tip_load(self) -> np.ndarray:
@@ -75,7 +84,8 @@ class Loads:
         """Every load times ``factor`` (the masses stay; gravity scales): load continuation."""
         return Loads(gravity=tuple(factor * g for g in self.gravity), density=self.density,
                      tip_mass=self.tip_mass, tip_force=tuple(factor * f for f in self.tip_force),
-                     tip_moment=tuple(factor * m for m in self.tip_moment))
+                     tip_moment=tuple(factor * m for m in self.tip_moment),
+                     fluid_density=self.fluid_density)
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -95,4 +105,10 @@ def density_of(arm: Arm, loads: Loads) -> float:
     return 1.0
 
 
-__all__ = ["Loads", "density_of"]
+def net_density(arm: Arm, loads: Loads) -> float:
+    """``rho - fluid_density``: the density the weight acts with once buoyancy is counted
+    (negative: the arm floats up). The mass, for the twin's dynamics, is ``rho`` itself."""
+    return density_of(arm, loads) - loads.fluid_density
+
+
+__all__ = ["Loads", "density_of", "net_density"]
