@@ -26,6 +26,7 @@ SI_ARMS = ("si_one_ring", "si_two_ring", "si_octopus_taper")
 #: parsed; update both together).
 DOC_GRAVITY_NUMBERS = {
     "si_one_ring_air": 8.48,
+    "si_one_ring_water": 0.644,  # buoyancy: (1080 - 998) / 1080 of the weight in air
     "si_two_ring_air": 4.91,
     "si_octopus_air": 36.0,
 }
