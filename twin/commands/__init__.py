@@ -111,9 +111,12 @@ def record_options(args: argparse.Namespace):
     return RecordOptions(path=args.record, every=args.record_every)
 
 
-def at_least(value: int | None, option: str, minimum: int) -> None:
-    """A :class:`~twin.errors.UsageError` unless ``value`` is ``None`` or ``>= minimum``."""
-    from twin.errors import UsageError
 
-    if value is not None and value < minimum:
-        raise UsageError(f"{option}: got {value}, expected >= {minimum}")
+def check_gamma_bounds(args: argparse.Namespace) -> None:
+    """``--gamma-min < --gamma-max`` (``forward``, ``reach``, ``compare-arms``), before any
+    work; each is checked alone by its argparse type."""
+    if not args.gamma_min < args.gamma_max:
+        from twin.errors import UsageError
+
+        raise UsageError(f"--gamma-min {args.gamma_min:g} must be below --gamma-max "
+                         f"{args.gamma_max:g}")

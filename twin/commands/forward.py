@@ -6,7 +6,13 @@ import argparse
 
 import numpy as np
 
-from twin.commands import CommandResult, add_option, command_parser, parse_floats
+from twin.commands import (
+    CommandResult,
+    add_option,
+    check_gamma_bounds,
+    command_parser,
+    parse_floats,
+)
 from twin.commands._args import integer, number
 from twin.commands._work import check_memory, check_size
 from twin.errors import UsageError
@@ -76,9 +82,7 @@ def run(args: argparse.Namespace) -> CommandResult:
             f"--gamma: got {gamma.size} values, arm {arm.name!r} has {arm.n_gamma} sectors "
             f"({' + '.join(str(r.sectors.count) for r in arm.rings)}, rings innermost first)"
         )
-    if not args.gamma_min < args.gamma_max:
-        raise UsageError(f"--gamma-min {args.gamma_min:g} must be below --gamma-max "
-                         f"{args.gamma_max:g}")
+    check_gamma_bounds(args)
     if args.view is not None and len(args.view) != 2:
         raise UsageError(f"--view: expected ELEV,AZIM, got {args.view}")
     check_bounds(gamma, args.gamma_min, args.gamma_max,

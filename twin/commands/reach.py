@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.commands import CommandResult, add_option, command_parser
+from twin.commands import CommandResult, add_option, check_gamma_bounds, command_parser
 from twin.commands._args import input_file, integer, number, output_dir
 from twin.commands._work import Progress, check_size
 from twin.errors import UsageError
@@ -75,9 +75,7 @@ def register(sub) -> None:
 
 def check_box(args, arm) -> None:
     """The box options that need the arm or each other, before any work."""
-    if not args.gamma_min < args.gamma_max:
-        raise UsageError(f"--gamma-min {args.gamma_min:g} must be below --gamma-max "
-                         f"{args.gamma_max:g}")
+    check_gamma_bounds(args)
     color = getattr(args, "color_by", "zeta_hat")
     if color != "zeta_hat":
         j = color.removeprefix("gamma_")

@@ -148,9 +148,8 @@ def _model_error(problem: Problem, goal) -> float | None:
     deviation of the goal solve (intrinsic, or on the loaded statics with ``under_loads``),
     the measure of :func:`~twin.control.objectives.term_errors`."""
     L = problem.arm.length
-    pos = [d / L for t, d in zip(problem.plan.terms, goal.deviations, strict=True)
-           if t.kind != "direction"]
-    return max(pos) if pos else None
+    return goal_error([{"error": d / L} for t, d in zip(problem.plan.terms, goal.deviations,
+                                                         strict=True) if t.kind != "direction"])
 
 
 def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
