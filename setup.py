@@ -33,7 +33,7 @@ setup(
         Extension(
             "twin.model._kernels",
             sources=["twin/model/_kernels.c"],
-            depends=["twin/model/_kernels_core.h"],
+            depends=["twin/model/_kernels_core.h", "twin/model/_statics_core.h"],
         )
     ],
     cmdclass={"build_ext": BuildExt},

@@ -30,8 +30,9 @@ import numpy as np
 from twin.model.activation import fourier_coefficients
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import rod_fields
-from twin.model.statics import StaticsError, solve_statics
-from twin.model.strains import bound_grid, strain_field, zeta_hat
+from twin.model.statics import solve_statics_batch
+from twin.model.statics.grid import fine_abscissae
+from twin.model.strains import bound_grid, strain_field, u_hat, zeta_hat
 from twin.spec.arm import Arm
 from twin.spec.loads import Loads
 from twin.spec.scenario import Constraints
@@ -242,20 +243,18 @@ def _eval_chunk(arm: Arm, gamma: np.ndarray, loads: Loads | None):
 
 
 def _loaded_tips(arm: Arm, gamma: np.ndarray, loads: Loads):
-    n = gamma.shape[0]
-    tip = np.full((n, 3), np.nan)
-    dirs = np.full((n, 3), np.nan)
-    conv = np.zeros(n, dtype=bool)
-    for i, g in enumerate(gamma):
-        try:
-            res = solve_statics(rod_fields(arm, g, loads, check=False), loads,
-                                inextensible=arm.inextensible, n_steps=LOADED_STATICS_STEPS)
-        except StaticsError:
-            continue
-        tip[i] = res.r[-1]
-        dirs[i] = res.D[-1][:, 2]
-        conv[i] = True
-    return tip, dirs, conv
+    # One batch of compiled solves (solve_statics of each sample, on the kernel's threads):
+    # the strains of the whole chunk at once, failures reported per sample.
+    if gamma.shape[0] == 0:
+        return np.empty((0, 3)), np.empty((0, 3)), np.zeros(0, dtype=bool)
+    field = strain_field(arm)
+    Zf = fine_abscissae(arm.length, LOADED_STATICS_STEPS)
+    coef = fourier_coefficients(arm, gamma)
+    res = solve_statics_batch(
+        rod_fields(arm, gamma[0], loads, check=False), loads, zeta_hat(field, coef, Zf),
+        u_hat(field, coef, Zf), lambda i: rod_fields(arm, gamma[i], loads, check=False),
+        inextensible=arm.inextensible, n_steps=LOADED_STATICS_STEPS)
+    return res.tip, res.tip_direction, res.converged
 
 
 def reach_cloud(

@@ -51,6 +51,8 @@ typedef void (*rows_fn)(const plan_t *, const double *, Py_ssize_t, Py_ssize_t, 
 #include "_kernels_core.h"
 #undef SFX
 
+#include "_statics_core.h"
+
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 /* The same code for AVX2 (chosen at run time when the CPU has it): vectors of 4 lanes. */
 #define HAVE_AVX2 1
@@ -299,12 +301,334 @@ static PyObject *py_exp_coefficients(PyObject *self, PyObject *arg)
     return Py_BuildValue("(dddddd)", co[0], co[1], co[2], co[3], co[4], co[5]);
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* the loaded statics (_statics_core.h; twin/model/statics/solve.py prepares the inputs)
+ *
+ *   params = (n, h, m_ref, L, m_tip (3 floats), extensible)
+ *   opts = (load_steps, tol, max_iter, max_halvings, max_load_steps, cuts, conservative)
+ *
+ *   statics_newton(stage, params, lam, tol, max_iter, D, m, T, c, dr, de)
+ *       -> (ok, iterations, best, residual, merit, tip): Newton from (D, m), which are
+ *          overwritten with the final state; T (n, 6, 6), c (n, 6), dr (n, 3), de (n,) out.
+ *   statics_modes(T, D, m, K (n+1, 3), L, X or None, forward or None) -> (count, neutral):
+ *       the scaled Jacobi frames X (n+1, 6, 3) and the counted crossings (n, 3) int64 out.
+ *   statics_continuation(stage, params, frame, opts, D, m, T, c, dr, de)
+ *       -> (status, unstable, neutral, iterations, accepted, lost, lam, lam_new, best,
+ *           last_it, residual, merit, tip)
+ *   statics_batch(stage (B, n, 3, ST_W), params, frame, opts, origin, tip_r (B, 3),
+ *                 tip_d3 (B, 3), info (B, 5) int64, row0, row1)
+ *       rows [row0, row1) of a batch of grids, GIL released; info per solve: status,
+ *       unstable modes, iterations, accepted load steps, lost stability. */
+
+static int parse_params(PyObject *p, st_grid *g)
+{
+    Py_ssize_t n;
+    double mt[3];
+    int ext;
+    if (!PyArg_ParseTuple(p, "nddd(ddd)p", &n, &g->h, &g->m_ref, &g->L, &mt[0], &mt[1], &mt[2],
+                          &ext))
+        return -1;
+    if (n < 1 || !(g->h > 0) || !(g->m_ref > 0) || !(g->L > 0)) {
+        PyErr_SetString(PyExc_ValueError, "statics: n >= 1, h, m_ref, L > 0 required");
+        return -1;
+    }
+    g->n = n;
+    memcpy(g->m_tip, mt, sizeof mt);
+    g->extensible = ext;
+    g->stage = NULL;
+    return 0;
+}
+
+static int parse_opts(PyObject *p, st_opts *o)
+{
+    if (!PyArg_ParseTuple(p, "idiiiip", &o->load_steps, &o->tol, &o->max_iter, &o->max_halvings,
+                          &o->max_load_steps, &o->cuts, &o->conservative))
+        return -1;
+    if (o->load_steps < 1 || o->max_iter < 0 || o->cuts < 0 || o->cuts > 60
+        || !(o->tol > 0)) {
+        PyErr_SetString(PyExc_ValueError, "statics: invalid continuation options");
+        return -1;
+    }
+    return 0;
+}
+
+#define NST 8
+
+static void release_all(Py_buffer *v, int count)
+{
+    for (int i = 0; i < count; i++)
+        if (v[i].obj)
+            PyBuffer_Release(&v[i]);
+}
+
+static PyObject *py_statics_newton(PyObject *self, PyObject *args)
+{
+    PyObject *o[NST], *par;
+    double lam, tol;
+    int max_iter;
+    if (!PyArg_ParseTuple(args, "OOddiOOOOOO", &o[0], &par, &lam, &tol, &max_iter, &o[1],
+                          &o[2], &o[3], &o[4], &o[5], &o[6]))
+        return NULL;
+    st_grid g;
+    if (parse_params(par, &g) < 0)
+        return NULL;
+    if (max_iter < 0) {
+        PyErr_SetString(PyExc_ValueError, "max_iter >= 0 required");
+        return NULL;
+    }
+    const Py_ssize_t n = g.n;
+    const Py_ssize_t want[7] = {n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3, n * 36, n * 6, n * 3, n};
+    static const char *names[7] = {"stage", "D", "m", "T", "c", "dr", "de"};
+    Py_buffer v[7];
+    memset(v, 0, sizeof v);
+    for (int i = 0; i < 7; i++)
+        if (get_buffer(o[i], &v[i], i >= 1, 0, want[i], names[i]) < 0) {
+            release_all(v, 7);
+            return NULL;
+        }
+    g.stage = v[0].buf;
+    st_ws w;
+    if (st_ws_alloc(&w, n) < 0) {
+        release_all(v, 7);
+        return PyErr_NoMemory();
+    }
+    int cur = 0;
+    st_newton_out r;
+    Py_BEGIN_ALLOW_THREADS
+    memcpy(w.s[0].D, v[1].buf, (size_t)want[1] * sizeof(double));
+    memcpy(w.s[0].m, v[2].buf, (size_t)want[2] * sizeof(double));
+    r = st_newton(&g, &w, &cur, lam, tol, max_iter);
+    const st_state *s = &w.s[cur];
+    memcpy(v[1].buf, s->D, (size_t)want[1] * sizeof(double));
+    memcpy(v[2].buf, s->m, (size_t)want[2] * sizeof(double));
+    if (isfinite(s->merit))
+        memcpy(v[3].buf, w.T, (size_t)want[3] * sizeof(double));
+    else
+        for (Py_ssize_t i = 0; i < want[3]; i++)
+            ((double *)v[3].buf)[i] = NAN;
+    memcpy(v[4].buf, s->c, (size_t)want[4] * sizeof(double));
+    memcpy(v[5].buf, s->dr, (size_t)want[5] * sizeof(double));
+    memcpy(v[6].buf, s->de, (size_t)want[6] * sizeof(double));
+    Py_END_ALLOW_THREADS
+    const st_state *s = &w.s[cur];
+    PyObject *res = Py_BuildValue("(Oidd d(ddd))", r.ok ? Py_True : Py_False, r.it, r.best,
+                                  s->residual, s->merit, s->tip[0], s->tip[1], s->tip[2]);
+    st_ws_free(&w);
+    release_all(v, 7);
+    return res;
+}
+
+static PyObject *py_statics_modes(PyObject *self, PyObject *args)
+{
+    PyObject *o[6];
+    double L;
+    if (!PyArg_ParseTuple(args, "OOOOdOO", &o[0], &o[1], &o[2], &o[3], &L, &o[4], &o[5]))
+        return NULL;
+    Py_ssize_t n;
+    {
+        Py_buffer t;
+        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        n = t.len / 8 / 36;
+        PyBuffer_Release(&t);
+    }
+    if (n < 1 || !(L > 0)) {
+        PyErr_SetString(PyExc_ValueError, "statics_modes: n >= 1 intervals and L > 0 required");
+        return NULL;
+    }
+    const Py_ssize_t want[5] = {n * 36, (n + 1) * 9, (n + 1) * 3, (n + 1) * 3, (n + 1) * 18};
+    static const char *names[5] = {"T", "D", "m", "K", "X"};
+    Py_buffer v[6];
+    memset(v, 0, sizeof v);
+    for (int i = 0; i < 5; i++) {
+        if (i == 4 && o[4] == Py_None)
+            continue;
+        if (get_buffer(o[i], &v[i], i == 4, 0, want[i], names[i]) < 0) {
+            release_all(v, 6);
+            return NULL;
+        }
+    }
+    if (o[5] != Py_None && get_buffer(o[5], &v[5], 1, 1, n * 3, "forward") < 0) {
+        release_all(v, 6);
+        return NULL;
+    }
+    const double *K = v[3].buf;
+    for (Py_ssize_t i = 0; i < want[3]; i++)
+        if (!(K[i] > 0) || !isfinite(K[i])) {
+            release_all(v, 6);
+            PyErr_SetString(PyExc_ValueError, "statics_modes: K must be positive and finite");
+            return NULL;
+        }
+    st_ws w;
+    if (st_ws_alloc(&w, n) < 0) {
+        release_all(v, 6);
+        return PyErr_NoMemory();
+    }
+    int count, neutral = 0;
+    Py_BEGIN_ALLOW_THREADS
+    count = st_modes(n, L, &w, v[0].buf, v[1].buf, v[2].buf, K, &neutral);
+    if (count >= 0 && v[4].obj)
+        memcpy(v[4].buf, w.Y, (size_t)want[4] * sizeof(double));
+    if (count >= 0 && v[5].obj)
+        for (Py_ssize_t i = 0; i < 3 * n; i++)
+            ((int64_t *)v[5].buf)[i] = w.forward[i];
+    Py_END_ALLOW_THREADS
+    st_ws_free(&w);
+    release_all(v, 6);
+    if (count < 0) {
+        PyErr_SetString(PyExc_ArithmeticError,
+                        "statics_modes: a transfer matrix or a Jacobi frame is singular");
+        return NULL;
+    }
+    return Py_BuildValue("(ii)", count, neutral);
+}
+
+static int check_frame(PyObject *obj, double *F)
+{
+    Py_buffer b;
+    if (get_buffer(obj, &b, 0, 0, 9, "frame") < 0)
+        return -1;
+    memcpy(F, b.buf, 9 * sizeof(double));
+    PyBuffer_Release(&b);
+    return 0;
+}
+
+static PyObject *py_statics_continuation(PyObject *self, PyObject *args)
+{
+    PyObject *o[7], *par, *fr, *op;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOO", &o[0], &par, &fr, &op, &o[1], &o[2], &o[3], &o[4],
+                          &o[5], &o[6]))
+        return NULL;
+    st_grid g;
+    st_opts opt;
+    double F[9];
+    if (parse_params(par, &g) < 0 || parse_opts(op, &opt) < 0 || check_frame(fr, F) < 0)
+        return NULL;
+    const Py_ssize_t n = g.n;
+    const Py_ssize_t want[7] = {n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3, n * 36, n * 6, n * 3, n};
+    static const char *names[7] = {"stage", "D", "m", "T", "c", "dr", "de"};
+    Py_buffer v[7];
+    memset(v, 0, sizeof v);
+    for (int i = 0; i < 7; i++)
+        if (get_buffer(o[i], &v[i], i >= 1, 0, want[i], names[i]) < 0) {
+            release_all(v, 7);
+            return NULL;
+        }
+    g.stage = v[0].buf;
+    st_ws w;
+    if (st_ws_alloc(&w, n) < 0) {
+        release_all(v, 7);
+        return PyErr_NoMemory();
+    }
+    st_cont_out r;
+    Py_BEGIN_ALLOW_THREADS
+    r = st_continuation(&g, &w, F, &opt);
+    if (r.status == ST_OK) {
+        const st_state *s = &w.acc;
+        memcpy(v[1].buf, s->D, (size_t)want[1] * sizeof(double));
+        memcpy(v[2].buf, s->m, (size_t)want[2] * sizeof(double));
+        memcpy(v[3].buf, w.Tacc, (size_t)want[3] * sizeof(double));
+        memcpy(v[4].buf, s->c, (size_t)want[4] * sizeof(double));
+        memcpy(v[5].buf, s->dr, (size_t)want[5] * sizeof(double));
+        memcpy(v[6].buf, s->de, (size_t)want[6] * sizeof(double));
+    }
+    Py_END_ALLOW_THREADS
+    const st_state *s = &w.acc;
+    PyObject *res = Py_BuildValue("(iiiiiidddidd(ddd))", r.status, r.unstable, r.neutral,
+                                  r.iterations, r.accepted, r.lost, r.lam, r.lam_new, r.best,
+                                  r.last_it, s->residual, s->merit, s->tip[0], s->tip[1],
+                                  s->tip[2]);
+    st_ws_free(&w);
+    release_all(v, 7);
+    return res;
+}
+
+static PyObject *py_statics_batch(PyObject *self, PyObject *args)
+{
+    PyObject *o[4], *par, *fr, *op, *org;
+    Py_ssize_t row0, row1;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOnn", &o[0], &par, &fr, &op, &org, &o[1], &o[2], &o[3],
+                          &row0, &row1))
+        return NULL;
+    st_grid g;
+    st_opts opt;
+    double F[9], origin[3];
+    if (parse_params(par, &g) < 0 || parse_opts(op, &opt) < 0 || check_frame(fr, F) < 0)
+        return NULL;
+    if (!PyArg_ParseTuple(org, "ddd", &origin[0], &origin[1], &origin[2]))
+        return NULL;
+    const Py_ssize_t n = g.n;
+    Py_ssize_t B;
+    {
+        Py_buffer t;
+        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        B = t.len / 8 / (n * 3 * ST_W);
+        PyBuffer_Release(&t);
+    }
+    const Py_ssize_t want[4] = {B * n * 3 * ST_W, B * 3, B * 3, B * 5};
+    static const char *names[4] = {"stage", "tip_r", "tip_d3", "info"};
+    Py_buffer v[4];
+    memset(v, 0, sizeof v);
+    for (int i = 0; i < 4; i++)
+        if (get_buffer(o[i], &v[i], i >= 1, i == 3, want[i], names[i]) < 0) {
+            release_all(v, 4);
+            return NULL;
+        }
+    if (row0 < 0 || row1 > B || row0 > row1) {
+        release_all(v, 4);
+        PyErr_SetString(PyExc_ValueError, "rows out of range");
+        return NULL;
+    }
+    st_ws w;
+    if (st_ws_alloc(&w, n) < 0) {
+        release_all(v, 4);
+        return PyErr_NoMemory();
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t b = row0; b < row1; b++) {
+        g.stage = (const double *)v[0].buf + b * n * 3 * ST_W;
+        const st_cont_out r = st_continuation(&g, &w, F, &opt);
+        double *tr = (double *)v[1].buf + 3 * b, *td = (double *)v[2].buf + 3 * b;
+        int64_t *info = (int64_t *)v[3].buf + 5 * b;
+        info[0] = r.status;
+        info[1] = r.unstable;
+        info[2] = r.iterations;
+        info[3] = r.accepted;
+        info[4] = r.lost;
+        if (r.status != ST_OK) {
+            for (int i = 0; i < 3; i++)
+                tr[i] = td[i] = NAN;
+            continue;
+        }
+        double acc[3] = {origin[0], origin[1], origin[2]};
+        for (Py_ssize_t k = 0; k < n; k++)
+            for (int i = 0; i < 3; i++)
+                acc[i] = acc[i] + w.acc.dr[3 * k + i];
+        const double *Dn = w.acc.D + 9 * n;
+        for (int i = 0; i < 3; i++) {
+            tr[i] = acc[i];
+            td[i] = Dn[3 * i + 2];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    st_ws_free(&w);
+    release_all(v, 4);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"magnus", py_magnus, METH_VARARGS, "Rows of the Magnus kernel (module docstring)."},
     {"helix_assemble", py_helix_assemble, METH_VARARGS,
      "The closed-form helix from its numpy parts (see helix_assemble)."},
     {"exp_coefficients", py_exp_coefficients, METH_O,
      "(cos(t/2), sin(t/2)/t, b, c, d, e) of t^2 as the kernel evaluates them."},
+    {"statics_newton", py_statics_newton, METH_VARARGS, "Newton on one loaded statics grid."},
+    {"statics_modes", py_statics_modes, METH_VARARGS, "The Jacobi conjugate-point count."},
+    {"statics_continuation", py_statics_continuation, METH_VARARGS,
+     "The load continuation of one loaded statics solve."},
+    {"statics_batch", py_statics_batch, METH_VARARGS,
+     "Load continuations of rows of a batch of grids (GIL released)."},
     {NULL, NULL, 0, NULL},
 };
 

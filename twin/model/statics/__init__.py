@@ -68,7 +68,13 @@ tangent).
 
 from twin.model.statics.grid import FieldFn, RodFields
 from twin.model.statics.sensitivity import Perturbation, Sensitivity, statics_sensitivity
-from twin.model.statics.solve import StaticsError, StaticsResult, solve_statics
+from twin.model.statics.solve import (
+    BatchResult,
+    StaticsError,
+    StaticsResult,
+    solve_statics,
+    solve_statics_batch,
+)
 
-__all__ = ["FieldFn", "Perturbation", "RodFields", "Sensitivity", "StaticsError",
-           "StaticsResult", "solve_statics", "statics_sensitivity"]
+__all__ = ["BatchResult", "FieldFn", "Perturbation", "RodFields", "Sensitivity", "StaticsError",
+           "StaticsResult", "solve_statics", "solve_statics_batch", "statics_sensitivity"]

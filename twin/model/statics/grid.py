@@ -1,16 +1,22 @@
-"""The loaded rod on the RKMK4 grid: fields at the stage abscissae, one step of the
-Runge-Kutta-Munthe-Kaas method on SO(3) x R^3 and its interval transfer matrices
-(docs/physics.md Sec. 8; the method is described in :mod:`twin.model.statics`)."""
+"""The loaded rod on the RKMK4 grid: fields at the stage abscissae and one step of the
+Runge-Kutta-Munthe-Kaas method on SO(3) x R^3 in numpy (docs/physics.md Sec. 8; the method is
+described in :mod:`twin.model.statics`).
+
+The solver itself (the residual, the interval transfer matrices, Newton, the load continuation
+and the Jacobi test) is compiled: twin/model/_statics_core.h, on the grid packed by
+:func:`pack_stages`. :func:`rkmk_step` here is the same map in numpy for complex arguments:
+the complex-step derivatives of :mod:`.sensitivity` (tests/reference.py keeps the former numpy
+solver the kernel is tested against)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
 
-from twin.lie import cross, exp_so3, hat, prefix_products
+from twin.lie import cross, exp_so3
 from twin.model.strains import NonPhysicalActivation
 from twin.spec.loads import Loads
 
@@ -96,6 +102,25 @@ class Grid:
     m_tip: np.ndarray
     m_ref: float  # moment scale max(K1, K2, K3) / L for residuals
     extensible: bool
+    packed: np.ndarray  # (n, 3, 11) the stages as the compiled kernel reads them (pack_stages)
+
+    @property
+    def params(self) -> tuple:
+        """The grid's scalars as the compiled kernel takes them (twin/model/_kernels.c)."""
+        return (len(self.Z) - 1, self.h, self.m_ref, float(self.Z[-1]),
+                tuple(float(v) for v in self.m_tip), self.extensible)
+
+
+def pack_stages(st: Stages) -> np.ndarray:
+    """``(n, 3, 11)`` C-contiguous: per interval and stage ``zeta_hat, u_hat (3), 1/K1..1/K3,
+    1/K0, n (3)``, the layout of twin/model/_statics_core.h."""
+    out = np.concatenate([st.zh[..., None], st.uh, st.ik, st.ik0[..., None], st.nw], axis=-1)
+    return np.ascontiguousarray(np.swapaxes(out, 0, 1))
+
+
+def with_stages(grid: Grid, stages: Stages) -> Grid:
+    """The grid with other stage fields (e.g. an imperfect ``u_hat``)."""
+    return replace(grid, stages=stages, packed=pack_stages(stages))
 
 
 def fine_abscissae(L: float, n_steps: int) -> np.ndarray:
@@ -148,6 +173,7 @@ def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool
         m_tip=np.array(loads.tip_moment, dtype=float),
         m_ref=float(np.max(K[:, 1:])) / L,
         extensible=not inextensible,
+        packed=pack_stages(stages),
     )
 
 
@@ -210,62 +236,3 @@ def rkmk_step(D, m, st: Stages, lam, h: float, extensible: bool):
     dr = (h / 6.0) * (rp1 + 2.0 * (rp2 + rp3) + rp4)
     de = (h / 6.0) * (e1 + 2.0 * (e2 + e3) + e4)
     return D_new, m_new, dr, de, D2, m2
-
-
-def intrinsic(grid: Grid, base_frame: np.ndarray):
-    """Unloaded RKMK4 solution. With ``m = 0`` the body rate ``zeta_hat u_hat`` does not depend
-    on ``D``, so the RKMK4 increments are known up front and the frames are a prefix product of
-    per-interval rotations (no loop along ``Z``). Same discrete map as :func:`rkmk_step`."""
-    st, h = grid.stages, grid.h
-    w = st.zh[..., None] * st.uh  # (3, n, 3) body rates at the stage abscissae
-    k1 = h * w[0]
-    k2 = h * dexpinv(0.5 * k1, w[1])
-    k3 = h * dexpinv(0.5 * k2, w[1])
-    k4 = h * dexpinv(k3, w[2])
-    steps = exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
-    # D_{k+1} = D_k E_k  ->  D_k^T = E_{k-1}^T ... E_0^T D_0^T (a left-accumulated product).
-    ST = prefix_products(np.swapaxes(steps, -1, -2), left=True)
-    D = np.empty((len(steps) + 1, 3, 3))
-    D[0] = base_frame
-    D[1:] = base_frame[None] @ np.swapaxes(ST, -1, -2)
-    return D, np.zeros((len(D), 3))
-
-
-def transfer_approx(D, m, st: Stages, lam, h: float, extensible: bool) -> np.ndarray:
-    """Interval transfer matrices ``exp(h A)`` of the variational equations, ``A`` at the
-    midpoint state ``(D, m)`` (the RKMK4 second stage); Taylor series to ``(hA)^3``.
-
-    They differ from the exact Jacobians of the RKMK4 map by ``O(h^3)`` per interval, so the
-    condensed shooting Jacobian is ``O(h^2)``-accurate and Newton converges linearly with a
-    contraction factor ``O(h^2)`` (~1e-3 at 200 steps), at a sixth of the cost of the exact
-    complex-step Jacobian. Right perturbations ``D exp([xi]_x)``, ``m + mu`` give::
-
-        xi' = -omega x xi + zeta_hat K^-1 (D^T mu + m_b x xi),    omega = zeta_hat u
-        mu' = n x ((zeta I + zeta_hat/K0 d3 n^T) (-D [e3]_x xi))
-    """
-    zh, ik, ik0, nw = st.zh[1], st.ik[1], st.ik0[1], st.nw[1] * lam
-    mb = np.einsum("...ji,...j->...i", D, m)
-    omega = zh[..., None] * (st.uh[1] + mb * ik)
-    d1, d2, d3 = D[..., 0], D[..., 1], D[..., 2]
-    n = len(D)
-    A = np.zeros((n, 6, 6))
-    zk = (zh[:, None] * ik)[:, :, None]
-    A[:, :3, :3] = zk * hat(mb) - hat(omega)
-    A[:, :3, 3:] = zk * np.swapaxes(D, -1, -2)
-    # Columns of -D [e3]_x are (-d2, d1, 0): how d3 moves under body rotations about d1, d2.
-    B = np.zeros((n, 3, 3))
-    if extensible:
-        tension = np.einsum("ki,ki->k", nw, d3)
-        zeta = zh * (1.0 + tension * ik0)
-        c = (zh * ik0)[:, None]
-        B[:, :, 0] = -zeta[:, None] * d2 - (c * np.einsum("ki,ki->k", nw, d2)[:, None]) * d3
-        B[:, :, 1] = zeta[:, None] * d1 + (c * np.einsum("ki,ki->k", nw, d1)[:, None]) * d3
-    else:
-        B[:, :, 0] = -zh[:, None] * d2
-        B[:, :, 1] = zh[:, None] * d1
-    A[:, 3:, :3] = hat(nw) @ B
-    hA = h * A
-    hA2 = hA @ hA
-    T = hA + 0.5 * hA2 + hA2 @ hA / 6.0
-    T[:, np.arange(6), np.arange(6)] += 1.0
-    return T

@@ -4,24 +4,25 @@ system, Newton with backtracking, load continuation that follows the stable bran
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from twin.errors import ModelError
-from twin.lie import exp_so3, log_so3, prefix_products
+from twin.lie import prefix_products
+from twin.model._kernels import statics_continuation, statics_newton
 from twin.model.statics.grid import (
     Grid,
     RodFields,
     build_grid,
-    intrinsic,
     node_stiffness,
-    rkmk_step,
-    transfer_approx,
     vec3,
+    with_stages,
 )
 from twin.model.statics.report import failure_message
+from twin.model.strains import NonPhysicalActivation
 from twin.model.statics.stability import unstable_mode_shape, unstable_modes
 from twin.spec.loads import Loads
 
@@ -250,13 +251,13 @@ def _solve(grid, origin, frame, loads, load_steps, tol, max_iter, max_halvings, 
             if not unstable:
                 return _assemble(grid, origin, D, m, ev, iterations, 1, unstable, note=note)
 
-    D, m, ev, unstable, it, accepted, lost = _continuation(grid, frame, modes, *cont)
+    D, m, ev, unstable, it, accepted, lost = _continuation(grid, frame, conservative, *cont)
     iterations += it
     if lost:
         # Stability was lost along the load path. With load steps that are large compared to
         # the sharp turn of a near-bifurcating (nearly symmetric) rod, Newton lands on the
         # unstable branch; finer steps follow the stable one. Keep the retry if it is stable.
-        retry = _continuation(grid, frame, modes, 16 * load_steps, *cont[1:])
+        retry = _continuation(grid, frame, conservative, 16 * load_steps, *cont[1:])
         iterations += retry[4]
         if retry[3] == 0:
             D, m, ev, unstable, _, accepted, _ = retry
@@ -287,7 +288,7 @@ def _solve(grid, origin, frame, loads, load_steps, tol, max_iter, max_halvings, 
 def _with_imperfection(grid: Grid, du: np.ndarray) -> Grid:
     """The grid with intrinsic curvature ``u_hat + du`` (``du`` ``(n, 3)``, per interval)."""
     st = grid.stages
-    return replace(grid, stages=st._replace(uh=st.uh + du[None]))
+    return with_stages(grid, st._replace(uh=st.uh + du[None]))
 
 
 def _stable_neighbour(grid, frame, modes, D, m, ev, cont):
@@ -319,7 +320,7 @@ def _stable_neighbour(grid, frame, modes, D, m, ev, cont):
             bump = sign * eps * du
             try:
                 Db, mbk, _, unstable, it, accepted, _ = _continuation(
-                    _with_imperfection(grid, bump), frame, modes, *cont[:-1],
+                    _with_imperfection(grid, bump), frame, True, *cont[:-1],
                     _IMPERFECT_BUDGET * cont[-1], _IMPERFECT_CUTS)
             except StaticsError:
                 continue
@@ -353,73 +354,38 @@ def _remove_imperfection(grid, bump, D, m, modes, tol, max_iter, max_cuts: int =
     return None, None, None, iterations
 
 
-def _continuation(grid, frame, modes, load_steps, tol, max_iter, max_halvings, max_load_steps,
-                  cuts: int = _STABILITY_CUTS):
-    """Load continuation from the unloaded rod to the full loads (see :func:`solve_statics`).
+# Why a continuation gave up (twin/model/_statics_core.h, ST_HALVINGS ...).
+_WHY = {1: "increment halved {halvings} times", 2: "{attempts} load increments attempted",
+        3: "a transfer matrix became singular"}
+
+
+def _continuation(grid, frame, conservative, load_steps, tol, max_iter, max_halvings,
+                  max_load_steps, cuts: int = _STABILITY_CUTS):
+    """Load continuation from the unloaded rod to the full loads (see :func:`solve_statics`),
+    compiled (twin/model/_statics_core.h, ``st_continuation``): secant predictor on
+    ``SO(3) x R^3`` from the last two accepted states (from the unloaded state the start is that
+    state itself: the first Newton step is then the tangent predictor), Newton, the increment
+    halved on failure and doubled after easy steps (``<= 4`` iterations); with
+    ``conservative`` every converged state gets the Jacobi test and a step from a stable to an
+    unstable state is halved down to ``2^-cuts`` of the first increment.
 
     Returns ``(D, m, ev, unstable_modes, iterations, accepted_steps, lost_stability)``.
     """
-    D, m = intrinsic(grid, frame)
-    lam = 0.0
-    history: list[tuple[float, np.ndarray, np.ndarray]] = [(0.0, D, m)]
-    ev, unstable, lost = None, 0, False
-    dlam = 1.0 / load_steps
-    dlam_min = dlam / 2**cuts
-    halvings = attempts = accepted = iterations = 0
-    while lam < 1.0:
-        attempts += 1
-        lam_new = min(1.0, lam + dlam)
-        D_pred, m_pred = _predict(history, lam_new)
-        ok, D_new, m_new, ev_new, it, best = newton(grid, lam_new, D_pred, m_pred, tol, max_iter)
-        iterations += it
-        if ok:
-            unstable_new = modes(D_new, m_new, ev_new)
-            if unstable_new and unstable == 0:
-                if dlam > dlam_min:
-                    # From a stable state the step reached an unstable one: it jumped to
-                    # another branch or crossed a stability limit. Smaller increments follow
-                    # the stable branch; if they keep failing, the limit is real (a perfect
-                    # column past its buckling load, a limit point) and the step is accepted.
-                    dlam *= 0.5
-                    continue
-                lost = True
-            lam, ev, unstable = lam_new, ev_new, unstable_new
-            history = [*history[-1:], (lam, D_new, m_new)]
-            accepted += 1
-            halvings = 0
-            if it <= 4:  # easy step: let the increment grow again
-                dlam = min(2.0 * dlam, 1.0)
-            continue
-        halvings += 1
-        if halvings > max_halvings or attempts >= max_load_steps:
-            why = (
-                f"increment halved {max_halvings} times"
-                if halvings > max_halvings
-                else f"{max_load_steps} load increments attempted"
-            )
-            raise StaticsError(failure_message(grid, lam, lam_new, best, it, why, tol),
-                               load_factor=lam, residual=best)
-        dlam *= 0.5
-
-    D, m = history[-1][1], history[-1][2]
-    if ev is None:  # zero loads: the intrinsic shape is the solution
-        ev = evaluate(grid, 1.0, D, m)
-        unstable = modes(D, m, ev)
-    return D, m, ev, unstable, iterations, accepted, lost
-
-
-def _predict(history, lam_new: float):
-    """Warm start for the next load factor: secant extrapolation on SO(3) x R^3 from the last
-    two accepted states. From the unloaded state the start is the unloaded state itself: the
-    first Newton step from there is then the tangent (Euler) predictor, which beat a
-    frozen-shape moment guess in trials."""
-    lam_b, D_b, m_b = history[-1]
-    if len(history) < 2:
-        return D_b, m_b
-    lam_a, D_a, m_a = history[-2]
-    s = (lam_new - lam_b) / (lam_b - lam_a)
-    rel = log_so3(np.swapaxes(D_a, -1, -2) @ D_b)
-    return D_b @ exp_so3(s * rel), m_b + s * (m_b - m_a)
+    n = len(grid.Z) - 1
+    D, m = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3))
+    T, c, dr, de = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3)), np.empty(n)
+    opts = (int(load_steps), float(tol), int(max_iter), int(max_halvings), int(max_load_steps),
+            int(cuts), bool(conservative))
+    (status, unstable, _, iterations, accepted, lost, lam, lam_new, best, last_it, residual,
+     merit, tip) = statics_continuation(grid.packed, grid.params,
+                                        np.ascontiguousarray(frame, dtype=float), opts,
+                                        D, m, T, c, dr, de)
+    if status:
+        why = _WHY[status].format(halvings=max_halvings, attempts=max_load_steps)
+        raise StaticsError(failure_message(grid, lam, lam_new, best, last_it, why, tol),
+                           load_factor=lam, residual=best)
+    ev = Evaluation(T, c, np.array(tip), dr, de, residual, merit)
+    return D, m, ev, (unstable if conservative else None), iterations, accepted, bool(lost)
 
 
 def _assemble(
@@ -473,24 +439,29 @@ class Evaluation(NamedTuple):
     merit: float  # scaled squared 2-norm
 
 
+def newton(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, tol: float, max_iter: int):
+    """Newton with backtracking on the multiple-shooting residual at load factor ``lam``
+    (compiled: twin/model/_statics_core.h, ``st_newton``). The correction is the condensed
+    system (:func:`condense`) with the approximate transfer matrices (Eq. 8.10); a full step
+    is tried first, then up to 5 halvings on the squared residual; it gives up at
+    ``max_iter`` iterations, when 4 iterations gain less than 10x (outside the basin: the
+    caller cuts the load increment), or on a non-finite state.
+
+    Returns ``(ok, D, m, ev, iterations, best_residual)``.
+    """
+    n = len(grid.Z) - 1
+    D = np.array(D, dtype=float, order="C")
+    m = np.array(m, dtype=float, order="C")
+    T, c, dr, de = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3)), np.empty(n)
+    ok, it, best, residual, merit, tip = statics_newton(
+        grid.packed, grid.params, float(lam), float(tol), int(max_iter), D, m, T, c, dr, de)
+    return ok, D, m, Evaluation(T, c, np.array(tip), dr, de, residual, merit), it, best
+
+
 def evaluate(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray) -> Evaluation:
-    D_end, m_end, dr, de, D2, m2 = rkmk_step(D[:-1], m[:-1], grid.stages, lam, grid.h,
-                                             grid.extensible)
-    c = np.concatenate([log_so3(np.swapaxes(D[1:], -1, -2) @ D_end), m_end - m[1:]], axis=-1)
-    tip = lam * grid.m_tip - m[-1]
-    scaled_c = c.copy()
-    scaled_c[:, 3:] /= grid.m_ref
-    scaled_tip = tip / grid.m_ref
-    # Defects of all intervals add up along the rod, so their sum (not their maximum) bounds
-    # the distance to the exact discrete solution: an L1 norm over the grid.
-    residual = float(max(np.max(np.sum(np.abs(scaled_c), axis=0)), np.max(np.abs(scaled_tip))))
-    merit = float(np.sum(scaled_c**2) + np.sum(scaled_tip**2))
-    if not np.isfinite(merit):
-        residual = merit = np.inf
-        T = np.full((len(c), 6, 6), np.nan)
-    else:
-        T = transfer_approx(D2, m2, grid.stages, lam, grid.h, grid.extensible)
-    return Evaluation(T, c, tip, dr, de, residual, merit)
+    """The residual, defects and transfer matrices at the given node values (Newton without
+    an iteration)."""
+    return newton(grid, lam, D, m, np.finfo(float).tiny, 0)[3]
 
 
 def condense(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray:
@@ -522,43 +493,107 @@ def condense(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray
     return x
 
 
-def newton(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, tol: float, max_iter: int):
-    """Newton with backtracking on the multiple-shooting residual at load factor ``lam``.
-
-    Returns ``(ok, D, m, ev, iterations, best_residual)``.
-    """
-    ev = evaluate(grid, lam, D, m)
-    history = [ev.residual]
-    for it in range(max_iter + 1):
-        if ev.residual <= tol:
-            return True, D, m, ev, it, ev.residual
-        # Healthy iterations contract by >= 100x (O(h^2) Jacobian error); no 10x gain over 4
-        # iterations means the start is outside the basin: give up so the caller cuts the load
-        # increment instead of wasting iterations.
-        stalled = it >= 4 and history[-1] > 0.1 * history[-5]
-        if it == max_iter or stalled or not np.isfinite(ev.merit):
-            break
-        try:
-            x = condense(ev.T, ev.c[:, :, None], ev.tip[:, None])[:, :, 0]
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(x)):
-            break
-        alpha = 1.0
-        # Backtracking on the squared residual; a full step is the rule near the solution.
-        for _ in range(6):
-            D_try = D @ exp_so3(alpha * x[:, :3])
-            m_try = m + alpha * x[:, 3:]
-            ev_try = evaluate(grid, lam, D_try, m_try)
-            if ev_try.merit < ev.merit:
-                break
-            alpha *= 0.5
-        else:
-            break
-        D, m, ev = D_try, m_try, ev_try
-        history.append(ev.residual)
-    return False, D, m, ev, it, min(history)
-
-
 def _positions(base_position: np.ndarray, dr: np.ndarray) -> np.ndarray:
     return np.concatenate([base_position[None], base_position[None] + np.cumsum(dr, axis=0)])
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Tips of many independent loaded equilibria (:func:`solve_statics_batch`).
+
+    Attributes:
+        tip: ``(B, 3)`` ``r(L)``; ``nan`` where the solve failed.
+        tip_direction: ``(B, 3)`` ``d3(L)``; ``nan`` where the solve failed.
+        converged: ``(B,)`` whether an equilibrium was found (``False``: the solve raised
+            :class:`StaticsError`, reported here per solve instead).
+        unstable_modes: ``(B,)`` Jacobi count of the returned equilibrium (-1: not judged, a
+            tip moment; or failed).
+        full_solver: ``(B,)`` the solves that lost stability along the load path (or ended
+            unstable) and were redone by :func:`solve_statics` (its finer retry, the stable
+            neighbour).
+        iterations: ``(B,)`` Newton iterations.
+    """
+
+    tip: np.ndarray
+    tip_direction: np.ndarray
+    converged: np.ndarray
+    unstable_modes: np.ndarray
+    full_solver: np.ndarray
+    iterations: np.ndarray
+
+
+def solve_statics_batch(template: RodFields, loads: Loads, zeta_hat: np.ndarray,
+                        u_hat: np.ndarray, fields_of: Callable[[int], RodFields], *,
+                        inextensible: bool = False, n_steps: int = 200,
+                        threads: int | None = None) -> BatchResult:
+    """:func:`solve_statics` (clamp at the origin, identity frame, default options) of ``B``
+    rods that differ only in their intrinsic strains, under the same loads: e.g. the
+    activations of a loaded reachability cloud.
+
+    Args:
+        template: the rods' stiffness and weight (its strains are not used).
+        zeta_hat: ``(B, 2 n_steps + 1)``, u_hat: ``(B, 2 n_steps + 1, 3)``: rod ``b``'s
+            strains at :func:`~twin.model.statics.grid.fine_abscissae` (nodes and midpoints).
+        fields_of: ``b -> RodFields`` of rod ``b`` (the same strains as callables), for the
+            few solves handed to :func:`solve_statics`.
+
+    The load continuations run compiled, in parallel on ``threads`` threads (default
+    :func:`twin.model.magnus.default_threads`, the GIL released), each solve on its own
+    workspace; a solve's result does not depend on the batch or the thread count, and is
+    :func:`solve_statics`'s on the same fields: the solves that lose stability on the way
+    (the rare ones that need its finer retry or the stable neighbour) are handed to
+    :func:`solve_statics` itself. Non-convergence is reported per solve (``converged``),
+    never as a value.
+    """
+    from twin.model._kernels import statics_batch
+    from twin.model.magnus import _executor, default_threads
+
+    if int(n_steps) != n_steps or n_steps < 1:
+        raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
+    n = int(n_steps)
+    zh = np.asarray(zeta_hat, dtype=float)
+    uh = np.asarray(u_hat, dtype=float)
+    B = zh.shape[0]
+    if zh.shape != (B, 2 * n + 1) or uh.shape != (B, 2 * n + 1, 3):
+        raise ValueError(f"zeta_hat, u_hat must have shapes (B, {2 * n + 1}) and "
+                         f"(B, {2 * n + 1}, 3), got {zh.shape}, {uh.shape}")
+    if not (np.all(np.isfinite(zh)) and np.all(np.isfinite(uh))):
+        raise ValueError("zeta_hat and u_hat must be finite")
+    if B and not np.all(zh > 0):
+        raise NonPhysicalActivation(
+            f"zeta_hat = {float(np.min(zh)):.6g} <= 0 on the statics grid: the arm would "
+            "contract to zero length (docs/physics.md Sec. 3)")
+    grid = build_grid(template, loads, n, inextensible)
+    tip, d3 = np.full((B, 3), np.nan), np.full((B, 3), np.nan)
+    info = np.zeros((B, 5), dtype=np.int64)
+    # the rods' grids: the template's with the strains of each (stage_view per rod)
+    idx = 2 * np.arange(n)[:, None] + np.arange(3)[None, :]
+    packed = np.repeat(grid.packed[None], B, axis=0)
+    packed[..., 0] = zh[:, idx]
+    packed[..., 1:4] = uh[:, idx]
+    opts = (1, 1e-10, 20, 10, 64, _STABILITY_CUTS, not np.any(loads.tip_moment))
+    args = (packed, grid.params, np.eye(3), opts, (0.0, 0.0, 0.0), tip, d3, info)
+    threads = default_threads() if threads is None else max(1, int(threads))
+    if threads == 1 or B < 2:
+        statics_batch(*args, 0, B)
+    else:
+        per = -(-B // (4 * threads))
+        ex = _executor(threads)
+        for f in [ex.submit(statics_batch, *args, s, min(B, s + per)) for s in range(0, B, per)]:
+            f.result()
+    status, unstable, iterations, _, lost = (np.ascontiguousarray(c) for c in info.T)
+    converged = status == 0
+    full = converged & ((lost != 0) | (unstable > 0))
+    unstable[~converged] = -1
+    for i in np.flatnonzero(full):
+        try:
+            res = solve_statics(fields_of(int(i)), loads, inextensible=inextensible, n_steps=n)
+        except StaticsError:
+            converged[i] = False
+            tip[i] = d3[i] = np.nan
+            unstable[i] = -1
+            continue
+        tip[i], d3[i] = res.r[-1], res.D[-1][:, 2]
+        unstable[i] = -1 if res.unstable_modes is None else res.unstable_modes
+        iterations[i] = res.iterations
+    return BatchResult(tip, d3, converged, unstable, full, iterations)

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from twin.lie import hat, prefix_products
+from twin.model._kernels import statics_modes
 
 # A conjugate point closer to the clamp than _NEUTRAL h^2 / L is a neutral (zero) mode, not an
 # unstable one: the equilibrium belongs to a continuous family, e.g. a buckled round column,
@@ -29,20 +29,9 @@ def jacobi_frames(T: np.ndarray, D: np.ndarray, m: np.ndarray) -> np.ndarray:
     tip by the inverse interval transfer matrices, then mapped to ``q = xi``,
     ``p = D^T mu + [m_b]_x xi / 2``. Only in these coordinates is the Jacobi system Hamiltonian,
     so that the frames are Lagrangian (``X^T J X = 0``) and ``W`` in :func:`unstable_modes` is
-    unitary.
+    unitary. (The unscaled frames of :func:`conjugate_points`.)
     """
-    n = len(T)
-    Tinv = np.linalg.inv(T)
-    V = prefix_products(Tinv[::-1], left=True)[::-1]  # V_k = Tinv_k Tinv_{k+1} ... Tinv_{n-1}
-    Y = np.empty((n + 1, 6, 3))
-    Y[:n] = V[:, :, :3]
-    Y[n] = 0.0
-    Y[n, :3] = np.eye(3)
-    mb = np.einsum("kji,kj->ki", D, m)
-    X = np.empty_like(Y)
-    X[:, :3] = Y[:, :3]
-    X[:, 3:] = 0.5 * hat(mb) @ Y[:, :3] + np.swapaxes(D, -1, -2) @ Y[:, 3:]
-    return X
+    return conjugate_points(T, D, m).frames
 
 
 class Conjugate(NamedTuple):
@@ -70,35 +59,23 @@ def conjugate_points(T: np.ndarray, D: np.ndarray, m: np.ndarray,
     0 unstable modes at 200 intervals, 2 at 400; in these coordinates 2 from 50 to 400).
     """
     n = len(T)
-    X = jacobi_frames(T, D, m)
-    if stiffness is not None:
-        root = np.sqrt(np.asarray(stiffness, dtype=float))[:, :, None]
-        X[:, :3] *= root
-        X[:, 3:] *= float(length) / root
-    Q = np.linalg.qr(X)[0]
-    U = Q[:, :3] + 1j * Q[:, 3:]
-    phase = np.sort(np.angle(np.linalg.eigvals(U @ np.swapaxes(U, -1, -2))), axis=-1)
-    old, new = phase[1:], phase[:-1]  # walking from the tip (node k+1) to the clamp (node k)
-    # Match eigenvalues of neighbouring nodes: they move little per step and keep their cyclic
-    # order, so the best of the 3 cyclic shifts (least total angular motion) pairs them.
-    best_cost = np.full(n, np.inf)
-    move = np.zeros_like(old)
-    for shift in range(3):
-        d = np.angle(np.exp(1j * (np.roll(new, shift, axis=-1) - old)))
-        cost = np.abs(d).sum(axis=-1)
-        better = cost < best_cost
-        best_cost = np.where(better, cost, best_cost)
-        move = np.where(better[:, None], d, move)
-    end = old + move
-    forward = end > np.pi
-    backward = end <= -np.pi
-    # A crossing in the last interval that ends (at the clamp) barely past -1 is a neutral mode:
-    # the conjugate point lies (end - pi) / |move| of an interval from the clamp.
-    at_clamp = forward[0] & (end[0] - np.pi < (_NEUTRAL / n) * np.abs(move[0]))
-    forward[0] &= ~at_clamp
-    count = int(np.sum(forward)) - int(np.sum(backward))
-    nodes = np.nonzero(forward)[0]
-    return Conjugate(max(count, 0), int(np.sum(at_clamp)), nodes, X)
+    T = np.ascontiguousarray(T, dtype=float)
+    D = np.ascontiguousarray(D, dtype=float)
+    m = np.ascontiguousarray(m, dtype=float)
+    if stiffness is None:  # raw units: the scaling by 1 is exact
+        K, length = np.ones((n + 1, 3)), 1.0
+    else:
+        K = np.ascontiguousarray(np.broadcast_to(stiffness, (n + 1, 3)), dtype=float)
+    X = np.empty((n + 1, 6, 3))
+    forward = np.empty((n, 3), dtype=np.int64)
+    # Compiled (twin/model/_statics_core.h, st_modes): frames propagated from the tip by
+    # T_k^-1, orthonormalised, U = Q_q + i Q_p, the phases of the eigenvalues of W = U U^T
+    # node by node, matched between neighbouring nodes by the best of the 3 cyclic shifts
+    # (least total angular motion), crossings of -1 counted; a forward crossing in the last
+    # interval that ends within _NEUTRAL / n of the interval past -1 is neutral (the clamp;
+    # ST_NEUTRAL in the kernel).
+    count, neutral = statics_modes(T, D, m, K, float(length), X, forward)
+    return Conjugate(count, neutral, np.nonzero(forward)[0], X)
 
 
 def unstable_modes(T: np.ndarray, D: np.ndarray, m: np.ndarray,
