@@ -42,6 +42,7 @@ from twin.model.magnus import GAUSS, STEP_ROTATION, step_grid
 from twin.model.statics.grid import Grid, Stages, dexpinv, rkmk_step
 from twin.model.statics.report import failure_message
 from twin.model.statics.solve import Evaluation, StaticsError, condense
+from twin.model.statics.stability import Conjugate
 from twin.model.strains import (
     intrinsic_strains,
     rotation_rate_bound,
@@ -339,7 +340,6 @@ def _helix_slice(U0, dzeta, k, x, Z, frames):
     return r, D
 
 
-__all__ = ["helix_blocks", "helix_numpy", "magnus_numpy", "shape_ivp"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -430,7 +430,8 @@ def statics_evaluate_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray)
     return Evaluation(T, c, tip, dr, de, residual, merit)
 
 
-def statics_newton_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, tol: float, max_iter: int):
+def statics_newton_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, tol: float,
+                         max_iter: int):
     """Newton with backtracking on the multiple-shooting residual at load factor ``lam``.
 
     Returns ``(ok, D, m, ev, iterations, best_residual)``.
@@ -468,7 +469,8 @@ def statics_newton_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, t
     return False, D, m, ev, it, min(history)
 
 
-def statics_continuation_numpy(grid, frame, modes, load_steps, tol, max_iter, max_halvings, max_load_steps,
+def statics_continuation_numpy(grid, frame, modes, load_steps, tol, max_iter, max_halvings,
+                               max_load_steps,
                   cuts: int = 5):
     """Load continuation from the unloaded rod to the full loads (see :func:`solve_statics`).
 
@@ -485,7 +487,8 @@ def statics_continuation_numpy(grid, frame, modes, load_steps, tol, max_iter, ma
         attempts += 1
         lam_new = min(1.0, lam + dlam)
         D_pred, m_pred = _statics_predict_numpy(history, lam_new)
-        ok, D_new, m_new, ev_new, it, best = statics_newton_numpy(grid, lam_new, D_pred, m_pred, tol, max_iter)
+        ok, D_new, m_new, ev_new, it, best = statics_newton_numpy(grid, lam_new, D_pred, m_pred,
+                                                                  tol, max_iter)
         iterations += it
         if ok:
             unstable_new = modes(D_new, m_new, ev_new)
@@ -561,7 +564,8 @@ def statics_jacobi_frames_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray) -> 
 
 
 def statics_conjugate_points_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray,
-                                   stiffness: np.ndarray | None = None, length: float = 1.0) -> Conjugate:
+                                   stiffness: np.ndarray | None = None,
+                                   length: float = 1.0) -> Conjugate:
     """The Jacobi conjugate-point test (docs/physics.md Sec. 8.5); see :func:`unstable_modes`.
 
     ``stiffness`` ``(n+1, 3)``: ``K1, K2, K3`` at the nodes, ``length``: ``L``. With them the
@@ -605,3 +609,9 @@ def statics_conjugate_points_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray,
     count = int(np.sum(forward)) - int(np.sum(backward))
     nodes = np.nonzero(forward)[0]
     return Conjugate(max(count, 0), int(np.sum(at_clamp)), nodes, X)
+
+
+__all__ = ["helix_blocks", "helix_numpy", "magnus_numpy", "shape_ivp",
+           "statics_conjugate_points_numpy",
+           "statics_continuation_numpy", "statics_evaluate_numpy", "statics_intrinsic_numpy",
+           "statics_jacobi_frames_numpy", "statics_newton_numpy", "statics_transfer_approx_numpy"]

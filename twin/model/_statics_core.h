@@ -126,12 +126,21 @@ static inline void st_cross(const double *a, const double *b, double *o)
     o[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-/* exp([x]_x) by Rodrigues (twin.lie.exp_so3, real branch). */
+/* exp([x]_x) = c I + a [x]_x + b x x^T by Rodrigues (twin.lie.exp_so3): a = sin t / t,
+ * b = (1 - cos t) / t^2, c = cos t. Below t = 1/4 (every step of a sane grid) by their
+ * Taylor series in t^2, alternating with decreasing terms: the first omitted terms, t^16/17!
+ * and t^16/18! relative to a and b, are below 1e-24, far below an ulp. */
 static inline void st_exp(const double *x, double *R)
 {
     const double t2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
     double a, b, c;
-    if (t2 != 0.0) {
+    if (t2 < 0.0625) {
+        a = 1.0 + t2 * (-1.0 / 6 + t2 * (1.0 / 120 + t2 * (-1.0 / 5040 + t2 * (1.0 / 362880
+            + t2 * (-1.0 / 39916800 + t2 * (1.0 / 6227020800.0 + t2 * (-1.0 / 1307674368000.0)))))));
+        b = 0.5 + t2 * (-1.0 / 24 + t2 * (1.0 / 720 + t2 * (-1.0 / 40320 + t2 * (1.0 / 3628800
+            + t2 * (-1.0 / 479001600 + t2 * (1.0 / 87178291200.0 + t2 * (-1.0 / 20922789888000.0)))))));
+        c = 1.0 - b * t2;
+    } else if (t2 != 0.0) {
         const double t = sqrt(t2);
         c = cos(t);
         a = sin(t) / t;
@@ -568,11 +577,12 @@ static inline st_cplx c_div(st_cplx a, st_cplx b)
     const double d = b.re * b.re + b.im * b.im;
     return c_mk((a.re * b.re + a.im * b.im) / d, (a.im * b.re - a.re * b.im) / d);
 }
-static inline double c_abs(st_cplx a) { return hypot(a.re, a.im); }
+static inline double c_abs(st_cplx a) { return sqrt(a.re * a.re + a.im * a.im); }
 static inline st_cplx c_polar(double r, double t) { return c_mk(r * cos(t), r * sin(t)); }
-static inline st_cplx c_sqrt(st_cplx a)
+static inline st_cplx c_sqrt(st_cplx a) /* principal root */
 {
-    return c_polar(sqrt(c_abs(a)), 0.5 * atan2(a.im, a.re));
+    const double r = c_abs(a), re = sqrt(0.5 * (r + a.re)), im = sqrt(0.5 * fmax(r - a.re, 0.0));
+    return c_mk(re, a.im < 0 ? -im : im);
 }
 static inline st_cplx c_cbrt(st_cplx a)
 {
@@ -622,7 +632,13 @@ static void st_eig3(const st_cplx *W, st_cplx *lam)
     }
 }
 
-static inline double st_wrap(double d) { return atan2(sin(d), cos(d)); }
+/* d wrapped to [-pi, pi] (numpy's angle(exp(1j d)) up to rounding at the ends) */
+static inline double st_wrap(double d)
+{
+    if (d > ST_PI || d < -ST_PI)
+        d -= 2.0 * ST_PI * floor((d + ST_PI) / (2.0 * ST_PI));
+    return d;
+}
 
 /* The Jacobi test on the accepted state (D, m) with transfer matrices T. Writes the scaled
  * frames (n+1, 6, 3) into w->Y and the counted crossings into w->forward (n, 3). Returns the

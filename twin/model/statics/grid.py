@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -68,7 +69,7 @@ def eval_field(fn: FieldFn, Z: np.ndarray, tail: tuple[int, ...], name: str) -> 
     if np.iscomplexobj(value):
         raise ValueError(f"RodFields.{name} returned complex values")
     try:
-        value = np.broadcast_to(value.astype(float), (len(Z), *tail)).copy()
+        value = np.broadcast_to(value.astype(float, copy=False), (len(Z), *tail))
     except ValueError:
         raise ValueError(
             f"RodFields.{name} must map Z of shape ({len(Z)},) to shape "
@@ -157,24 +158,38 @@ def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool
     W_fine = np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
     n_fine = loads.tip_load[None, :] + W_fine[:, None] * np.asarray(loads.gravity)[None, :]
 
-    stages = Stages(
-        zh=stage_view(zh),
-        uh=stage_view(uh),
-        ik=stage_view(1.0 / K[:, 1:]),
-        ik0=stage_view(1.0 / K[:, 0]),
-        nw=stage_view(n_fine),
-    )
+    # The fields at nodes and midpoints side by side, then per interval (start, mid, end): the
+    # kernel's layout (pack_stages); the Stages are views of it.
+    fine_all = np.empty((len(fine), 11))
+    fine_all[:, 0] = zh
+    fine_all[:, 1:4] = uh
+    fine_all[:, 4:7] = 1.0 / K[:, 1:]
+    fine_all[:, 7] = 1.0 / K[:, 0]
+    fine_all[:, 8:] = n_fine
+    packed = fine_all[_stage_index(n_steps)]
     return Grid(
         Z=fine[::2].copy(),
         h=L / n_steps,
-        stages=stages,
+        stages=stages_of(packed),
         n_nodes=n_fine[::2].copy(),
         W_fine=W_fine,
         m_tip=np.array(loads.tip_moment, dtype=float),
         m_ref=float(np.max(K[:, 1:])) / L,
         extensible=not inextensible,
-        packed=pack_stages(stages),
+        packed=packed,
     )
+
+
+@lru_cache(maxsize=16)
+def _stage_index(n_steps: int) -> np.ndarray:
+    """``(n, 3)`` fine-grid indices of (start, mid, end) of every interval."""
+    return 2 * np.arange(n_steps)[:, None] + np.arange(3)[None, :]
+
+
+def stages_of(packed: np.ndarray) -> Stages:
+    """The :class:`Stages` as views of the kernel's ``(n, 3, 11)`` layout."""
+    p = np.swapaxes(packed, 0, 1)
+    return Stages(zh=p[..., 0], uh=p[..., 1:4], ik=p[..., 4:7], ik0=p[..., 7], nw=p[..., 8:])
 
 
 def node_stiffness(grid: Grid) -> np.ndarray:

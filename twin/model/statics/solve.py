@@ -22,8 +22,8 @@ from twin.model.statics.grid import (
     with_stages,
 )
 from twin.model.statics.report import failure_message
-from twin.model.strains import NonPhysicalActivation
 from twin.model.statics.stability import unstable_mode_shape, unstable_modes
+from twin.model.strains import NonPhysicalActivation
 from twin.spec.loads import Loads
 
 # A load increment that leads from a stable to an unstable state is halved until it is 2^-5 of
@@ -132,7 +132,9 @@ class StaticsResult:
 
 
 def _check_frame(base_frame) -> np.ndarray:
-    F = np.array(np.eye(3) if base_frame is None else base_frame, dtype=float)
+    if base_frame is None:
+        return np.eye(3)
+    F = np.array(base_frame, dtype=float)
     if F.shape != (3, 3) or not np.all(np.isfinite(F)):
         raise ValueError("base_frame must be a finite 3x3 matrix")
     if np.max(np.abs(F.T @ F - np.eye(3))) > 1e-9 or np.linalg.det(F) < 0:
@@ -229,10 +231,10 @@ def _solve(grid, origin, frame, loads, load_steps, tol, max_iter, max_halvings, 
     # The Jacobi stability test needs conservative loads; a dead tip couple is not.
     conservative = check_stability and not np.any(loads.tip_moment)
 
-    K, L = node_stiffness(grid), float(grid.Z[-1])
-
     def modes(D, m, ev):
-        return unstable_modes(ev.T, D, m, K, L) if conservative else None
+        if not conservative:
+            return None
+        return unstable_modes(ev.T, D, m, node_stiffness(grid), float(grid.Z[-1]))
 
     cont = (load_steps, tol, max_iter, max_halvings, max_load_steps)
     note = "" if conservative or not check_stability else (
@@ -395,12 +397,10 @@ def _assemble(
     n_world = grid.n_nodes
     mb = np.einsum("kji,kj->ki", D, m)
     # Node values of the fields: interval starts plus the end of the last interval.
-    ik = np.concatenate([grid.stages.ik[0], grid.stages.ik[2][-1:]])
-    zh = np.concatenate([grid.stages.zh[0], grid.stages.zh[2][-1:]])
-    uh = np.concatenate([grid.stages.uh[0], grid.stages.uh[2][-1:]])
+    nodes = np.concatenate([grid.packed[:, 0], grid.packed[-1:, 2]])
+    zh, uh, ik, ik0 = nodes[:, 0], nodes[:, 1:4], nodes[:, 4:7], nodes[:, 7]
     u = uh + mb * ik
     if grid.extensible:
-        ik0 = np.concatenate([grid.stages.ik0[0], grid.stages.ik0[2][-1:]])
         zeta = zh * (1.0 + np.einsum("ki,ki->k", n_world, D[:, :, 2]) * ik0)
     else:
         zeta = zh.copy()
