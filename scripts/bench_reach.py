@@ -66,13 +66,16 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--loaded", type=int, default=0, metavar="N",
                    help="also time N loaded samples (fig2b, gravity number 1, n_steps 100)")
+    p.add_argument("--loaded-only", action="store_true",
+                   help="only the loaded cloud (with --loaded N)")
     args = p.parse_args()
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"numpy {np.__version__}", flush=True)
     t = time.perf_counter()
-    bench("fig2b", args.samples, args.workers, None)
-    n2 = args.two_ring_samples or args.samples
-    bench("fig3c", n2, args.workers, args.samples)
+    if not args.loaded_only:
+        bench("fig2b", args.samples, args.workers, None)
+        n2 = args.two_ring_samples or args.samples
+        bench("fig3c", n2, args.workers, args.samples)
     if args.loaded:
         arm = load_arm(ARMS / "fig2b.toml")
         sec = section(arm)

@@ -1,6 +1,9 @@
 """Time the loaded statics solver (twin/model/statics.py, docs/physics.md Sec. 8).
 
-Usage: python scripts/bench_statics.py [--repeat N]
+Usage: python scripts/bench_statics.py [--repeat N] [--reference]
+
+``--reference`` also times the solver core (load continuation, Newton, Jacobi test) of the
+compiled kernel against the numpy solver it replaced (tests/reference.py) on the same grids.
 
 The arm: L = 10, R0 = 0.4, E = 1, nu = 1/2 (the paper's Sec. 7 arm), a curled intrinsic shape
 (|u_hat| ~ 0.2, quasi-periodic like two rings of different pitch), gravity transverse to the
@@ -51,6 +54,8 @@ def timed(fn, repeat):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=30)
+    parser.add_argument("--reference", action="store_true",
+                        help="also time the numpy reference solver core (tests/reference.py)")
     args = parser.parse_args()
     fields = arm()
     unit = A * L**3 / I_  # the gravity number rho g A L^3 / (E I) at |g| = 1, rho = E = 1
@@ -91,6 +96,33 @@ def main() -> None:
     best, med, _ = timed(lambda: statics_sensitivity(fields, loads(5.0), base, perts), args.repeat)
     label = "statics_sensitivity, 6 perturbations (G = 5.0, n = 200)"
     print(f"{label:58s} {best:8.2f} {med:8.2f}")
+    if args.reference:
+        reference(fields, loads(5.0), args.repeat)
+
+
+def reference(fields, loads, repeat) -> None:
+    """The load continuation with its Jacobi tests, kernel vs the numpy reference."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.reference import statics_conjugate_points_numpy, statics_continuation_numpy
+    from twin.model.statics.grid import build_grid, node_stiffness
+    from twin.model.statics.solve import _continuation
+
+    print(f"\n{'solver core, G = 5.0':34s} {'kernel ms':>10s} {'numpy ms':>10s} {'ratio':>7s}")
+    for n_steps in (100, 200, 400):
+        grid = build_grid(fields, loads, n_steps, False)
+        K, L_ = node_stiffness(grid), float(grid.Z[-1])
+
+        def modes(D, m, ev, K=K, L_=L_):
+            return statics_conjugate_points_numpy(ev.T, D, m, K, L_).count
+
+        new = timed(lambda grid=grid: _continuation(grid, np.eye(3), True, 1, 1e-10, 20, 10, 64),
+                    repeat)[0]
+        old = timed(lambda grid=grid, modes=modes: statics_continuation_numpy(
+            grid, np.eye(3), modes, 1, 1e-10, 20, 10, 64), repeat)[0]
+        print(f"{'n_steps = ' + str(n_steps):34s} {new:10.3f} {old:10.3f} {old / new:7.1f}")
 
 
 if __name__ == "__main__":

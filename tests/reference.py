@@ -18,6 +18,7 @@ by the scripts in scripts/). Nothing here is fast or clever on purpose.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -37,9 +38,11 @@ from twin.lie import (
     se3_compose,
     se3_exp_quat,
     se3_left_jacobian,
+    vee,
 )
 from twin.model.magnus import GAUSS, STEP_ROTATION, step_grid
-from twin.model.statics.grid import Grid, Stages, dexpinv, rkmk_step
+from twin.model.statics import Perturbation, RodFields, Sensitivity, StaticsResult
+from twin.model.statics.grid import Grid, Stages, build_grid, eval_field, fine_abscissae
 from twin.model.statics.report import failure_message
 from twin.model.statics.solve import Evaluation, StaticsError, condense
 from twin.model.statics.stability import Conjugate
@@ -52,6 +55,7 @@ from twin.model.strains import (
     zeta_hat,
     zeta_hat_slope,
 )
+from twin.spec.loads import Loads
 
 _E3 = np.array([0.0, 0.0, 1.0])
 #: Gauss nodes per chunk of :func:`magnus_numpy`'s batch: temporaries stay in cache.
@@ -358,9 +362,9 @@ def statics_intrinsic_numpy(grid: Grid, base_frame: np.ndarray):
     st, h = grid.stages, grid.h
     w = st.zh[..., None] * st.uh  # (3, n, 3) body rates at the stage abscissae
     k1 = h * w[0]
-    k2 = h * dexpinv(0.5 * k1, w[1])
-    k3 = h * dexpinv(0.5 * k2, w[1])
-    k4 = h * dexpinv(k3, w[2])
+    k2 = h * statics_dexpinv_numpy(0.5 * k1, w[1])
+    k3 = h * statics_dexpinv_numpy(0.5 * k2, w[1])
+    k4 = h * statics_dexpinv_numpy(k3, w[2])
     steps = exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
     # D_{k+1} = D_k E_k  ->  D_k^T = E_{k-1}^T ... E_0^T D_0^T (a left-accumulated product).
     ST = prefix_products(np.swapaxes(steps, -1, -2), left=True)
@@ -411,7 +415,7 @@ def statics_transfer_approx_numpy(D, m, st: Stages, lam, h: float, extensible: b
 
 
 def statics_evaluate_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray) -> Evaluation:
-    D_end, m_end, dr, de, D2, m2 = rkmk_step(D[:-1], m[:-1], grid.stages, lam, grid.h,
+    D_end, m_end, dr, de, D2, m2 = statics_rkmk_step_numpy(D[:-1], m[:-1], grid.stages, lam, grid.h,
                                              grid.extensible)
     c = np.concatenate([log_so3(np.swapaxes(D[1:], -1, -2) @ D_end), m_end - m[1:]], axis=-1)
     tip = lam * grid.m_tip - m[-1]
@@ -611,7 +615,183 @@ def statics_conjugate_points_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray,
     return Conjugate(max(count, 0), int(np.sum(at_clamp)), nodes, X)
 
 
+# the RKMK4 map in numpy (real or complex: the complex step of statics_sensitivity_numpy)
+
+def statics_stage_view_numpy(fine: np.ndarray) -> np.ndarray:
+    """(2n+1, ...) values at nodes/midpoints -> (3, n, ...) (start, mid, end) per interval."""
+    return np.stack([fine[0:-1:2], fine[1::2], fine[2::2]])
+
+
+def statics_dexpinv_numpy(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Inverse right-trivialised dexp, truncated after the terms RKMK4 needs.
+
+    For ``D = D0 exp([Theta]_x)`` with ``D' = D [w]_x``: ``Theta' = w + Theta x w / 2 +
+    Theta x (Theta x w) / 12 + O(|Theta|^4 |w|)``; the next term (Bernoulli ``B4``) enters the
+    local error at ``O(h^5)``, consistent with 4th order.
+    """
+    xw = cross(x, w)
+    return w + 0.5 * xw + cross(x, xw) / 12.0
+
+
+def statics_rhs_numpy(D, m, zh, uh, ik, ik0, nw, extensible):
+    """Right-hand side at one stage: body rate ``zeta_hat u``, ``r'``, ``m'``, energy density."""
+    mb = np.einsum("...ji,...j->...i", D, m)  # D^T m: body components of the moment
+    omega = zh[..., None] * (uh + mb * ik)
+    d3 = D[..., :, 2]
+    psi2 = np.einsum("...i,...i->...", mb * ik, mb)  # sum m_b^2 / K_i
+    if extensible:
+        tension = np.einsum("...i,...i->...", nw, d3)
+        zeta = zh * (1.0 + tension * ik0)
+        psi2 = psi2 + tension * tension * ik0
+    else:
+        zeta = zh
+    rp = zeta[..., None] * d3
+    mp = cross(nw, rp)  # m' = -r' x n
+    return omega, rp, mp, 0.5 * zh * psi2
+
+
+def statics_rkmk_step_numpy(D, m, st: Stages, lam, h: float, extensible: bool):
+    """One RKMK4 step on every interval at once.
+
+    ``D`` (..., n, 3, 3), ``m`` (..., n, 3) at the interval starts; stage fields from ``st``
+    (broadcast against the leading axes). Returns the end-of-interval ``D``, ``m``, the RK4
+    increments of ``r`` and of the elastic energy, and the second-stage (midpoint) state.
+    """
+    nw = st.nw * lam
+    s0 = (st.zh[0], st.uh[0], st.ik[0], st.ik0[0], nw[0], extensible)
+    s1 = (st.zh[1], st.uh[1], st.ik[1], st.ik0[1], nw[1], extensible)
+    s2 = (st.zh[2], st.uh[2], st.ik[2], st.ik0[2], nw[2], extensible)
+    w1, rp1, mp1, e1 = statics_rhs_numpy(D, m, *s0)
+    k1 = h * w1
+    D2, m2 = D @ exp_so3(0.5 * k1), m + (0.5 * h) * mp1
+    w2, rp2, mp2, e2 = statics_rhs_numpy(D2, m2, *s1)
+    k2 = h * statics_dexpinv_numpy(0.5 * k1, w2)
+    w3, rp3, mp3, e3 = statics_rhs_numpy(D @ exp_so3(0.5 * k2), m + (0.5 * h) * mp2, *s1)
+    k3 = h * statics_dexpinv_numpy(0.5 * k2, w3)
+    w4, rp4, mp4, e4 = statics_rhs_numpy(D @ exp_so3(k3), m + h * mp3, *s2)
+    k4 = h * statics_dexpinv_numpy(k3, w4)
+    D_new = D @ exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
+    m_new = m + (h / 6.0) * (mp1 + 2.0 * (mp2 + mp3) + mp4)
+    dr = (h / 6.0) * (rp1 + 2.0 * (rp2 + rp3) + rp4)
+    de = (h / 6.0) * (e1 + 2.0 * (e2 + e3) + e4)
+    return D_new, m_new, dr, de, D2, m2
+
+
+# Complex-step size: the derivative is Im(f(x + i h v)) / h with no subtractive cancellation, so h
+# can be tiny; 1e-20 keeps O(h^2) terms (1e-40) far below double precision while staying far
+# above underflow for any physical scale of D (order 1) and m.
+_CS = 1e-20
+# Skew matrices of e1, e2, e3: the generators of right perturbations D exp([xi]_x).
+_GENERATORS = np.array(
+    [
+        [[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
+        [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
+        [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+    ]
+)
+
+
+def statics_perturbed_batch_numpy(D: np.ndarray, m: np.ndarray):
+    """Inputs for the complex step in the 6 node directions: right rotations, then moments."""
+    n = len(D)
+    DB = np.empty((6, n, 3, 3), dtype=complex)
+    DB[:3] = D[None] + (1j * _CS) * (D[None] @ _GENERATORS[:, None])
+    DB[3:] = D[None]
+    mB = np.empty((6, n, 3), dtype=complex)
+    mB[:] = m[None]
+    mB[3:] += (1j * _CS) * np.eye(3)[:, None, :]
+    return DB, mB
+
+
+def statics_sensitivity_numpy(
+    fields: RodFields,
+    loads: Loads,
+    result: StaticsResult,
+    perturbations: Sequence[Perturbation],
+) -> Sensitivity:
+    """Exact tangent of the discrete equilibrium along the given perturbations.
+
+    Linearising the multiple-shooting equations ``F(x, p) = 0`` at the converged ``x`` gives
+    ``dF/dx dx = -dF/dp dp``: the same condensed system as a Newton step, with the derivative
+    of the RKMK4 map along each perturbation (complex step) as right-hand side. The cost is about
+    one Newton iteration for all perturbations together.
+
+    Args:
+        fields, loads: exactly those that produced ``result``.
+        result: a converged :class:`StaticsResult` (its grid, clamp and ``inextensible`` flag
+            are reused).
+        perturbations: directions ``Perturbation(zeta_hat=..., u_hat=..., gravity=...,
+            tip_force=..., tip_moment=...)``.
+
+    Returns:
+        :class:`Sensitivity` with a leading axis over ``perturbations``.
+    """
+    perturbations = list(perturbations)
+    p = len(perturbations)
+    n_steps = result.n_steps
+    grid = build_grid(fields, loads, n_steps, result.inextensible)
+    if p == 0:
+        empty = np.zeros((0, n_steps + 1, 3))
+        return Sensitivity(
+            empty, empty.copy(), empty.copy(), empty.copy(), np.zeros((0, 3)), np.zeros((0, 3))
+        )
+    D, m = result.D, result.m
+    fine = fine_abscissae(fields.length, n_steps)
+    B = 6 + p
+    st = grid.stages
+    zh = np.empty((3, B, n_steps), dtype=complex)
+    uh = np.empty((3, B, n_steps, 3), dtype=complex)
+    nw = np.empty((3, B, n_steps, 3), dtype=complex)
+    zh[:] = st.zh[:, None]
+    uh[:] = st.uh[:, None]
+    nw[:] = st.nw[:, None]
+    dn_nodes = np.empty((p, n_steps + 1, 3))
+    dm_tip = np.empty((3, p))
+    for j, pert in enumerate(perturbations):
+        if pert.zeta_hat is not None:
+            dz = eval_field(pert.zeta_hat, fine, (), "zeta_hat (perturbation)")
+            zh[:, 6 + j] += (1j * _CS) * statics_stage_view_numpy(dz)
+        if pert.u_hat is not None:
+            du = eval_field(pert.u_hat, fine, (3,), "u_hat (perturbation)")
+            uh[:, 6 + j] += (1j * _CS) * statics_stage_view_numpy(du)
+        # n(Z) = tip_force + tip_mass g + g W(Z) is linear in the loads.
+        dn_fine = (pert.tip_force + loads.tip_mass * pert.gravity)[None] + (
+            grid.W_fine[:, None] * pert.gravity[None]
+        )
+        nw[:, 6 + j] += (1j * _CS) * statics_stage_view_numpy(dn_fine)
+        dn_nodes[j] = dn_fine[::2]
+        dm_tip[:, j] = pert.tip_moment
+    stages = Stages(zh=zh, uh=uh, ik=st.ik, ik0=st.ik0, nw=nw)
+
+    DB = np.empty((B, n_steps, 3, 3), dtype=complex)
+    mB = np.empty((B, n_steps, 3), dtype=complex)
+    DB[:6], mB[:6] = statics_perturbed_batch_numpy(D[:-1], m[:-1])
+    DB[6:] = D[None, :-1]
+    mB[6:] = m[None, :-1]
+    Dn, mn, dr = statics_rkmk_step_numpy(DB, mB, stages, 1.0, grid.h, grid.extensible)[:3]
+    D_end = Dn[0].real
+    eta = vee(np.swapaxes(D_end, -1, -2)[None] @ Dn.imag) / _CS  # (B, n, 3)
+    J = np.concatenate([eta, mn.imag / _CS], axis=-1).transpose(1, 2, 0)  # (n, 6, B)
+    Rj = (dr.imag / _CS).transpose(1, 2, 0)  # (n, 3, B)
+
+    x = condense(J[:, :, :6], J[:, :, 6:], dm_tip)  # (n+1, 6, p)
+    dr_steps = Rj[:, :, :6] @ x[:-1] + Rj[:, :, 6:]  # (n, 3, p)
+    d_r = np.concatenate([np.zeros((1, 3, p)), np.cumsum(dr_steps, axis=0)]).transpose(2, 0, 1)
+    xi = x[:, :3].transpose(2, 0, 1)  # body right-perturbations, (p, n+1, 3)
+    rotation = np.einsum("kij,pkj->pki", D, xi)
+    d_m = x[:, 3:].transpose(2, 0, 1)
+    return Sensitivity(
+        r=d_r,
+        rotation=rotation,
+        n=dn_nodes,
+        m=d_m,
+        base_force=dn_nodes[:, 0].copy(),
+        base_moment=d_m[:, 0].copy(),
+    )
+
+
 __all__ = ["helix_blocks", "helix_numpy", "magnus_numpy", "shape_ivp",
            "statics_conjugate_points_numpy",
            "statics_continuation_numpy", "statics_evaluate_numpy", "statics_intrinsic_numpy",
-           "statics_jacobi_frames_numpy", "statics_newton_numpy", "statics_transfer_approx_numpy"]
+           "statics_jacobi_frames_numpy", "statics_newton_numpy", "statics_rkmk_step_numpy",
+           "statics_sensitivity_numpy", "statics_transfer_approx_numpy"]

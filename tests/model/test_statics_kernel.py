@@ -161,3 +161,25 @@ def test_batch_reports_failures_and_hands_unstable_ones_to_the_full_solver():
     assert out.full_solver[0] and res.left_unstable_branch
     assert out.converged[0] and out.unstable_modes[0] == 0
     assert np.array_equal(out.tip[0], res.r[-1])
+
+
+@pytest.mark.parametrize("name", ["fig3c", "si_octopus_taper"])
+def test_tangent_matches_the_complex_step(name):
+    """The compiled forward-mode tangent of the RKMK4 map gives the complex-step numpy
+    sensitivities (both exact derivatives of the same discrete map: round-off apart), along
+    every activation and a load perturbation, extensible tapered arms included."""
+    from tests.reference import statics_sensitivity_numpy
+    from twin.model.rod import activation_perturbations
+    from twin.model.statics import Perturbation, statics_sensitivity
+
+    arm, gamma, loads = _setup(name, 11, G=3.0)
+    fields = rod_fields(arm, gamma, loads)
+    res = solve_statics(fields, loads, n_steps=80, inextensible=arm.inextensible)
+    perts = [*activation_perturbations(arm), Perturbation(gravity=(0.1, 0.0, 0.2),
+                                                          tip_force=(0.0, 0.3, 0.0))]
+    a = statics_sensitivity(fields, loads, res, perts)
+    b = statics_sensitivity_numpy(fields, loads, res, perts)
+    for key in ("r", "rotation", "m"):
+        x, y = getattr(a, key), getattr(b, key)
+        assert np.max(np.abs(x - y)) <= 1e-10 * max(1.0, np.max(np.abs(y))), key
+    assert np.array_equal(a.n, b.n)

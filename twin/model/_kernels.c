@@ -317,6 +317,9 @@ static PyObject *py_exp_coefficients(PyObject *self, PyObject *arg)
  *           last_it, residual, merit, tip)
  *   statics_batch(stage (B, n, 3, ST_W), params, frame, opts, origin, tip_r (B, 3),
  *                 tip_d3 (B, 3), info (B, 5) int64, row0, row1)
+ *   statics_tangents(stage, dstage (P, n, 3, ST_W), params, lam, D, m, J (n, 6, 6 + P),
+ *                    R (n, 3, 6 + P)): the exact derivatives of the RKMK4 map of every
+ *       interval along the node directions and the P stage perturbations (st_tangents)
  *       rows [row0, row1) of a batch of grids, GIL released; info per solve: status,
  *       unstable modes, iterations, accepted load steps, lost stability. */
 
@@ -617,6 +620,44 @@ static PyObject *py_statics_batch(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+static PyObject *py_statics_tangents(PyObject *self, PyObject *args)
+{
+    PyObject *o[6], *par;
+    double lam;
+    if (!PyArg_ParseTuple(args, "OOOdOOOO", &o[0], &o[1], &par, &lam, &o[2], &o[3], &o[4],
+                          &o[5]))
+        return NULL;
+    st_grid g;
+    if (parse_params(par, &g) < 0)
+        return NULL;
+    const Py_ssize_t n = g.n;
+    Py_ssize_t P;
+    {
+        Py_buffer t;
+        if (PyObject_GetBuffer(o[1], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        P = t.len / 8 / (n * 3 * ST_W);
+        PyBuffer_Release(&t);
+    }
+    const Py_ssize_t nb = 6 + P;
+    const Py_ssize_t want[6] = {n * 3 * ST_W, P * n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3,
+                                n * 6 * nb, n * 3 * nb};
+    static const char *names[6] = {"stage", "dstage", "D", "m", "J", "R"};
+    Py_buffer v[6];
+    memset(v, 0, sizeof v);
+    for (int i = 0; i < 6; i++)
+        if (get_buffer(o[i], &v[i], i >= 4, 0, want[i], names[i]) < 0) {
+            release_all(v, 6);
+            return NULL;
+        }
+    g.stage = v[0].buf;
+    Py_BEGIN_ALLOW_THREADS
+    st_tangents(&g, lam, v[2].buf, v[3].buf, v[1].buf, P, v[4].buf, v[5].buf);
+    Py_END_ALLOW_THREADS
+    release_all(v, 6);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"magnus", py_magnus, METH_VARARGS, "Rows of the Magnus kernel (module docstring)."},
     {"helix_assemble", py_helix_assemble, METH_VARARGS,
@@ -627,6 +668,8 @@ static PyMethodDef methods[] = {
     {"statics_modes", py_statics_modes, METH_VARARGS, "The Jacobi conjugate-point count."},
     {"statics_continuation", py_statics_continuation, METH_VARARGS,
      "The load continuation of one loaded statics solve."},
+    {"statics_tangents", py_statics_tangents, METH_VARARGS,
+     "The exact interval Jacobians of the RKMK4 map (sensitivities)."},
     {"statics_batch", py_statics_batch, METH_VARARGS,
      "Load continuations of rows of a batch of grids (GIL released)."},
     {NULL, NULL, 0, NULL},

@@ -911,3 +911,220 @@ static st_cont_out st_continuation(const st_grid *g, st_ws *w, const double *F,
     out.lam = 1.0;
     return out;
 }
+
+/* ---------------------------------------------------------------------------------------- */
+/* the tangent of the RKMK4 map (sensitivity.py; Sec. 8.6): the exact derivative of st_step
+ * along a direction (dD, dm, d stage fields), forward mode, every primal operation followed
+ * by its derivative (what the complex step of the numpy map computed, without its O(h^2)
+ * term and its complex arithmetic). Only zeta_hat, u_hat and n_w vary (not the stiffness). */
+
+static inline void st_cross_t(const double *a, const double *da, const double *b,
+                              const double *db, double *o, double *d)
+{
+    double t1[3], t2[3];
+    st_cross(a, b, o);
+    st_cross(da, b, t1);
+    st_cross(a, db, t2);
+    for (int i = 0; i < 3; i++)
+        d[i] = t1[i] + t2[i];
+}
+
+static inline void st_exp_t(const double *x, const double *dx, double *R, double *dR)
+{
+    const double t2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+    const double dt2 = 2.0 * (x[0] * dx[0] + x[1] * dx[1] + x[2] * dx[2]);
+    double a, b, c, da, db, dc;
+    if (t2 < 0.0625) {
+        a = 1.0 + t2 * (-1.0 / 6 + t2 * (1.0 / 120 + t2 * (-1.0 / 5040 + t2 * (1.0 / 362880
+            + t2 * (-1.0 / 39916800 + t2 * (1.0 / 6227020800.0 + t2 * (-1.0 / 1307674368000.0)))))));
+        b = 0.5 + t2 * (-1.0 / 24 + t2 * (1.0 / 720 + t2 * (-1.0 / 40320 + t2 * (1.0 / 3628800
+            + t2 * (-1.0 / 479001600 + t2 * (1.0 / 87178291200.0 + t2 * (-1.0 / 20922789888000.0)))))));
+        const double ap = -1.0 / 6 + t2 * (2.0 / 120 + t2 * (-3.0 / 5040 + t2 * (4.0 / 362880
+            + t2 * (-5.0 / 39916800 + t2 * (6.0 / 6227020800.0 + t2 * (-7.0 / 1307674368000.0))))));
+        const double bp = -1.0 / 24 + t2 * (2.0 / 720 + t2 * (-3.0 / 40320 + t2 * (4.0 / 3628800
+            + t2 * (-5.0 / 479001600 + t2 * (6.0 / 87178291200.0 + t2 * (-7.0 / 20922789888000.0))))));
+        c = 1.0 - b * t2;
+        da = ap * dt2;
+        db = bp * dt2;
+        dc = -(db * t2 + b * dt2);
+    } else {
+        const double t = sqrt(t2);
+        c = cos(t);
+        a = sin(t) / t;
+        b = (1.0 - c) / t2;
+        da = (c - a) / (2.0 * t2) * dt2;
+        db = (0.5 * a - b) / t2 * dt2;
+        dc = -0.5 * a * dt2;
+    }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            R[3 * i + j] = (b * x[i]) * x[j];
+            dR[3 * i + j] = db * x[i] * x[j] + b * (dx[i] * x[j] + x[i] * dx[j]);
+        }
+    const double ax[3] = {a * x[0], a * x[1], a * x[2]};
+    const double dax[3] = {da * x[0] + a * dx[0], da * x[1] + a * dx[1], da * x[2] + a * dx[2]};
+    R[1] -= ax[2]; dR[1] -= dax[2];
+    R[3] += ax[2]; dR[3] += dax[2];
+    R[2] += ax[1]; dR[2] += dax[1];
+    R[6] -= ax[1]; dR[6] -= dax[1];
+    R[5] -= ax[0]; dR[5] -= dax[0];
+    R[7] += ax[0]; dR[7] += dax[0];
+    for (int i = 0; i < 9; i += 4) {
+        R[i] += c;
+        dR[i] += dc;
+    }
+}
+
+static inline void st_rotate_t(const double *D, const double *dD, const double *x,
+                               const double *dx, double *out, double *dout)
+{
+    double E[9], dE[9], t[9];
+    st_exp_t(x, dx, E, dE);
+    st_mul33(D, E, out);
+    st_mul33(dD, E, dout);
+    st_mul33(D, dE, t);
+    for (int i = 0; i < 9; i++)
+        dout[i] += t[i];
+}
+
+static inline void st_dexpinv_t(const double *x, const double *dx, const double *w,
+                                const double *dw, double *o, double *d)
+{
+    double xw[3], dxw[3], xxw[3], dxxw[3];
+    st_cross_t(x, dx, w, dw, xw, dxw);
+    st_cross_t(x, dx, xw, dxw, xxw, dxxw);
+    for (int i = 0; i < 3; i++) {
+        o[i] = w[i] + 0.5 * xw[i] + xxw[i] / 12.0;
+        d[i] = dw[i] + 0.5 * dxw[i] + dxxw[i] / 12.0;
+    }
+}
+
+/* st_rhs and its derivative; s, ds: the stage's fields and their derivative. */
+static inline void st_rhs_t(const double *D, const double *dD, const double *m,
+                            const double *dm, const double *s, const double *ds, double lam,
+                            int ext, double *om, double *dom, double *rp, double *drp,
+                            double *mp, double *dmp)
+{
+    double mb[3], dmb[3], nw[3], dnw[3];
+    const double d3[3] = {D[2], D[5], D[8]}, dd3[3] = {dD[2], dD[5], dD[8]};
+    for (int i = 0; i < 3; i++) {
+        mb[i] = D[i] * m[0] + D[3 + i] * m[1] + D[6 + i] * m[2];
+        dmb[i] = dD[i] * m[0] + dD[3 + i] * m[1] + dD[6 + i] * m[2]
+                 + D[i] * dm[0] + D[3 + i] * dm[1] + D[6 + i] * dm[2];
+        nw[i] = s[ST_NW + i] * lam;
+        dnw[i] = ds[ST_NW + i] * lam;
+    }
+    const double zh = s[ST_ZH], dzh = ds[ST_ZH];
+    for (int i = 0; i < 3; i++) {
+        om[i] = zh * (s[ST_UH + i] + mb[i] * s[ST_IK + i]);
+        dom[i] = dzh * (s[ST_UH + i] + mb[i] * s[ST_IK + i])
+                 + zh * (ds[ST_UH + i] + dmb[i] * s[ST_IK + i]);
+    }
+    double zeta = zh, dzeta = dzh;
+    if (ext) {
+        const double t = nw[0] * d3[0] + nw[1] * d3[1] + nw[2] * d3[2];
+        const double dt = dnw[0] * d3[0] + dnw[1] * d3[1] + dnw[2] * d3[2]
+                          + nw[0] * dd3[0] + nw[1] * dd3[1] + nw[2] * dd3[2];
+        zeta = zh * (1.0 + t * s[ST_IK0]);
+        dzeta = dzh * (1.0 + t * s[ST_IK0]) + zh * (dt * s[ST_IK0]);
+    }
+    for (int i = 0; i < 3; i++) {
+        rp[i] = zeta * d3[i];
+        drp[i] = dzeta * d3[i] + zeta * dd3[i];
+    }
+    st_cross_t(nw, dnw, rp, drp, mp, dmp);
+}
+
+/* Derivative of st_step of interval k along (dD, dm, dst = d stage (3, ST_W)): the end
+ * frame De, its derivative dDe, dme and d(dr). */
+static void st_step_t(const st_grid *g, Py_ssize_t k, double lam, const double *D,
+                      const double *dD, const double *m, const double *dm, const double *dst,
+                      double *De, double *dDe, double *dme, double *ddr)
+{
+    const double *s0 = g->stage + k * 3 * ST_W, *s1 = s0 + ST_W, *s2 = s1 + ST_W;
+    const double *q0 = dst, *q1 = dst + ST_W, *q2 = dst + 2 * ST_W;
+    const double h = g->h;
+    const int e = g->extensible;
+    double w[3], dw[3], rp[4][3], drp[4][3], mp[4][3], dmp[4][3];
+    double k1[3], dk1[3], k2[3], dk2[3], k3[3], dk3[3], k4[3], dk4[3], x[3], dx[3];
+    double Ds[9], dDs[9], ms[3], dms[3];
+    st_rhs_t(D, dD, m, dm, s0, q0, lam, e, w, dw, rp[0], drp[0], mp[0], dmp[0]);
+    for (int i = 0; i < 3; i++) {
+        k1[i] = h * w[i];
+        dk1[i] = h * dw[i];
+        x[i] = 0.5 * k1[i];
+        dx[i] = 0.5 * dk1[i];
+        ms[i] = m[i] + (0.5 * h) * mp[0][i];
+        dms[i] = dm[i] + (0.5 * h) * dmp[0][i];
+    }
+    st_rotate_t(D, dD, x, dx, Ds, dDs);
+    st_rhs_t(Ds, dDs, ms, dms, s1, q1, lam, e, w, dw, rp[1], drp[1], mp[1], dmp[1]);
+    st_dexpinv_t(x, dx, w, dw, k2, dk2);
+    for (int i = 0; i < 3; i++) {
+        k2[i] *= h;
+        dk2[i] *= h;
+        x[i] = 0.5 * k2[i];
+        dx[i] = 0.5 * dk2[i];
+        ms[i] = m[i] + (0.5 * h) * mp[1][i];
+        dms[i] = dm[i] + (0.5 * h) * dmp[1][i];
+    }
+    st_rotate_t(D, dD, x, dx, Ds, dDs);
+    st_rhs_t(Ds, dDs, ms, dms, s1, q1, lam, e, w, dw, rp[2], drp[2], mp[2], dmp[2]);
+    st_dexpinv_t(x, dx, w, dw, k3, dk3);
+    for (int i = 0; i < 3; i++) {
+        k3[i] *= h;
+        dk3[i] *= h;
+        ms[i] = m[i] + h * mp[2][i];
+        dms[i] = dm[i] + h * dmp[2][i];
+    }
+    st_rotate_t(D, dD, k3, dk3, Ds, dDs);
+    st_rhs_t(Ds, dDs, ms, dms, s2, q2, lam, e, w, dw, rp[3], drp[3], mp[3], dmp[3]);
+    st_dexpinv_t(k3, dk3, w, dw, k4, dk4);
+    for (int i = 0; i < 3; i++) {
+        k4[i] *= h;
+        dk4[i] *= h;
+        x[i] = (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) / 6.0;
+        dx[i] = (dk1[i] + 2.0 * (dk2[i] + dk3[i]) + dk4[i]) / 6.0;
+        dme[i] = dm[i] + (h / 6.0) * (dmp[0][i] + 2.0 * (dmp[1][i] + dmp[2][i]) + dmp[3][i]);
+        ddr[i] = (h / 6.0) * (drp[0][i] + 2.0 * (drp[1][i] + drp[2][i]) + drp[3][i]);
+    }
+    st_rotate_t(D, dD, x, dx, De, dDe);
+}
+
+/* The interval Jacobians of the map at the nodes (D, m) (n+1 nodes, only the first n used):
+ * J (n, 6, 6 + P) (columns: right rotations about e1..e3, moments e1..e3, then the P stage
+ * perturbations dstage (P, n, 3, ST_W)), in the rows (eta, dm_end), eta = vee(De^T dDe);
+ * R (n, 3, 6 + P) the derivative of the r increment. */
+static void st_tangents(const st_grid *g, double lam, const double *D, const double *m,
+                        const double *dstage, Py_ssize_t P, double *J, double *R)
+{
+    static const double zero_stage[3 * ST_W] = {0};
+    const Py_ssize_t n = g->n, nb = 6 + P;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const double *Dk = D + 9 * k, *mk = m + 3 * k;
+        for (Py_ssize_t b = 0; b < nb; b++) {
+            double dD[9] = {0}, dm[3] = {0}, De[9], dDe[9], dme[3], ddr[3], S[9];
+            const double *dst = zero_stage;
+            if (b < 3) { /* D [e_b]_x */
+                const int i1 = (int)(b + 1) % 3, i2 = (int)(b + 2) % 3;
+                for (int r = 0; r < 3; r++) { /* e_b x e_i1 = e_i2, e_b x e_i2 = -e_i1 */
+                    dD[3 * r + i1] = Dk[3 * r + i2];
+                    dD[3 * r + i2] = -Dk[3 * r + i1];
+                }
+            } else if (b < 6) {
+                dm[b - 3] = 1.0;
+            } else {
+                dst = dstage + ((b - 6) * n + k) * 3 * ST_W;
+            }
+            st_step_t(g, k, lam, Dk, dD, mk, dm, dst, De, dDe, dme, ddr);
+            st_mul33t(De, dDe, S);
+            const double eta[3] = {0.5 * (S[7] - S[5]), 0.5 * (S[2] - S[6]),
+                                   0.5 * (S[3] - S[1])};
+            for (int i = 0; i < 3; i++) {
+                J[(k * 6 + i) * nb + b] = eta[i];
+                J[(k * 6 + 3 + i) * nb + b] = dme[i];
+                R[(k * 3 + i) * nb + b] = ddr[i];
+            }
+        }
+    }
+}

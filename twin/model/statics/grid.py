@@ -1,12 +1,11 @@
-"""The loaded rod on the RKMK4 grid: fields at the stage abscissae and one step of the
-Runge-Kutta-Munthe-Kaas method on SO(3) x R^3 in numpy (docs/physics.md Sec. 8; the method is
+"""The loaded rod on the RKMK4 grid: the fields at the stage abscissae (start, midpoint, end of
+every interval), in the layout of the compiled solver (docs/physics.md Sec. 8; the method is
 described in :mod:`twin.model.statics`).
 
-The solver itself (the residual, the interval transfer matrices, Newton, the load continuation
-and the Jacobi test) is compiled: twin/model/_statics_core.h, on the grid packed by
-:func:`pack_stages`. :func:`rkmk_step` here is the same map in numpy for complex arguments:
-the complex-step derivatives of :mod:`.sensitivity` (tests/reference.py keeps the former numpy
-solver the kernel is tested against)."""
+The RKMK4 step, its transfer matrices and exact tangent, Newton, the load continuation and the
+Jacobi test are compiled: twin/model/_statics_core.h, one implementation, on the grid packed
+by :func:`pack_stages`. tests/reference.py keeps the numpy solver (and the complex-step
+tangent) it replaced and is tested against."""
 
 from __future__ import annotations
 
@@ -17,7 +16,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from twin.lie import cross, exp_so3
 from twin.model.strains import NonPhysicalActivation
 from twin.spec.loads import Loads
 
@@ -128,11 +126,6 @@ def fine_abscissae(L: float, n_steps: int) -> np.ndarray:
     return np.linspace(0.0, L, 2 * n_steps + 1)
 
 
-def stage_view(fine: np.ndarray) -> np.ndarray:
-    """(2n+1, ...) values at nodes/midpoints -> (3, n, ...) (start, mid, end) per interval."""
-    return np.stack([fine[0:-1:2], fine[1::2], fine[2::2]])
-
-
 def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool) -> Grid:
     L = float(fields.length)
     fine = fine_abscissae(L, n_steps)
@@ -166,7 +159,7 @@ def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool
     fine_all[:, 4:7] = 1.0 / K[:, 1:]
     fine_all[:, 7] = 1.0 / K[:, 0]
     fine_all[:, 8:] = n_fine
-    packed = fine_all[_stage_index(n_steps)]
+    packed = fine_all[stage_index(n_steps)]
     return Grid(
         Z=fine[::2].copy(),
         h=L / n_steps,
@@ -181,7 +174,7 @@ def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool
 
 
 @lru_cache(maxsize=16)
-def _stage_index(n_steps: int) -> np.ndarray:
+def stage_index(n_steps: int) -> np.ndarray:
     """``(n, 3)`` fine-grid indices of (start, mid, end) of every interval."""
     return 2 * np.arange(n_steps)[:, None] + np.arange(3)[None, :]
 
@@ -196,58 +189,3 @@ def node_stiffness(grid: Grid) -> np.ndarray:
     """``(n+1, 3)`` ``K1, K2, K3`` at the nodes (interval starts and the last end)."""
     ik = grid.stages.ik
     return 1.0 / np.concatenate([ik[0], ik[2][-1:]])
-
-
-def dexpinv(x: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Inverse right-trivialised dexp, truncated after the terms RKMK4 needs.
-
-    For ``D = D0 exp([Theta]_x)`` with ``D' = D [w]_x``: ``Theta' = w + Theta x w / 2 +
-    Theta x (Theta x w) / 12 + O(|Theta|^4 |w|)``; the next term (Bernoulli ``B4``) enters the
-    local error at ``O(h^5)``, consistent with 4th order.
-    """
-    xw = cross(x, w)
-    return w + 0.5 * xw + cross(x, xw) / 12.0
-
-
-def rhs(D, m, zh, uh, ik, ik0, nw, extensible):
-    """Right-hand side at one stage: body rate ``zeta_hat u``, ``r'``, ``m'``, energy density."""
-    mb = np.einsum("...ji,...j->...i", D, m)  # D^T m: body components of the moment
-    omega = zh[..., None] * (uh + mb * ik)
-    d3 = D[..., :, 2]
-    psi2 = np.einsum("...i,...i->...", mb * ik, mb)  # sum m_b^2 / K_i
-    if extensible:
-        tension = np.einsum("...i,...i->...", nw, d3)
-        zeta = zh * (1.0 + tension * ik0)
-        psi2 = psi2 + tension * tension * ik0
-    else:
-        zeta = zh
-    rp = zeta[..., None] * d3
-    mp = cross(nw, rp)  # m' = -r' x n
-    return omega, rp, mp, 0.5 * zh * psi2
-
-
-def rkmk_step(D, m, st: Stages, lam, h: float, extensible: bool):
-    """One RKMK4 step on every interval at once.
-
-    ``D`` (..., n, 3, 3), ``m`` (..., n, 3) at the interval starts; stage fields from ``st``
-    (broadcast against the leading axes). Returns the end-of-interval ``D``, ``m``, the RK4
-    increments of ``r`` and of the elastic energy, and the second-stage (midpoint) state.
-    """
-    nw = st.nw * lam
-    s0 = (st.zh[0], st.uh[0], st.ik[0], st.ik0[0], nw[0], extensible)
-    s1 = (st.zh[1], st.uh[1], st.ik[1], st.ik0[1], nw[1], extensible)
-    s2 = (st.zh[2], st.uh[2], st.ik[2], st.ik0[2], nw[2], extensible)
-    w1, rp1, mp1, e1 = rhs(D, m, *s0)
-    k1 = h * w1
-    D2, m2 = D @ exp_so3(0.5 * k1), m + (0.5 * h) * mp1
-    w2, rp2, mp2, e2 = rhs(D2, m2, *s1)
-    k2 = h * dexpinv(0.5 * k1, w2)
-    w3, rp3, mp3, e3 = rhs(D @ exp_so3(0.5 * k2), m + (0.5 * h) * mp2, *s1)
-    k3 = h * dexpinv(0.5 * k2, w3)
-    w4, rp4, mp4, e4 = rhs(D @ exp_so3(k3), m + h * mp3, *s2)
-    k4 = h * dexpinv(k3, w4)
-    D_new = D @ exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
-    m_new = m + (h / 6.0) * (mp1 + 2.0 * (mp2 + mp3) + mp4)
-    dr = (h / 6.0) * (rp1 + 2.0 * (rp2 + rp3) + rp4)
-    de = (h / 6.0) * (e1 + 2.0 * (e2 + e3) + e4)
-    return D_new, m_new, dr, de, D2, m2

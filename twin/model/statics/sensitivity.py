@@ -1,6 +1,7 @@
 """Exact tangent of the discrete equilibrium along perturbations of the strains and the loads
-(docs/physics.md Sec. 8): the linearised multiple-shooting system with complex-step derivatives
-of the RKMK4 map as right-hand sides."""
+(docs/physics.md Sec. 8): the linearised multiple-shooting system with the exact derivatives
+of the RKMK4 map (compiled, forward mode) as right-hand sides. tests/reference.py keeps the
+complex-step numpy version (``statics_sensitivity_numpy``) they are tested against."""
 
 from __future__ import annotations
 
@@ -9,33 +10,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.lie import vee
+from twin.model._kernels import statics_tangents
 from twin.model.statics.grid import (
     FieldFn,
     RodFields,
-    Stages,
     build_grid,
     eval_field,
     fine_abscissae,
-    rkmk_step,
-    stage_view,
+    stage_index,
     vec3,
 )
 from twin.model.statics.solve import StaticsResult, condense
 from twin.spec.loads import Loads
-
-# Complex-step size: the derivative is Im(f(x + i h v)) / h with no subtractive cancellation, so h
-# can be tiny; 1e-20 keeps O(h^2) terms (1e-40) far below double precision while staying far
-# above underflow for any physical scale of D (order 1) and m.
-_CS = 1e-20
-# Skew matrices of e1, e2, e3: the generators of right perturbations D exp([xi]_x).
-_GENERATORS = np.array(
-    [
-        [[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
-        [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
-        [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
-    ]
-)
 
 
 @dataclass(frozen=True)
@@ -80,18 +66,6 @@ class Sensitivity:
     base_moment: np.ndarray
 
 
-def perturbed_batch(D: np.ndarray, m: np.ndarray):
-    """Inputs for the complex step in the 6 node directions: right rotations, then moments."""
-    n = len(D)
-    DB = np.empty((6, n, 3, 3), dtype=complex)
-    DB[:3] = D[None] + (1j * _CS) * (D[None] @ _GENERATORS[:, None])
-    DB[3:] = D[None]
-    mB = np.empty((6, n, 3), dtype=complex)
-    mB[:] = m[None]
-    mB[3:] += (1j * _CS) * np.eye(3)[:, None, :]
-    return DB, mB
-
-
 def statics_sensitivity(
     fields: RodFields,
     loads: Loads,
@@ -126,42 +100,31 @@ def statics_sensitivity(
         )
     D, m = result.D, result.m
     fine = fine_abscissae(fields.length, n_steps)
-    B = 6 + p
-    st = grid.stages
-    zh = np.empty((3, B, n_steps), dtype=complex)
-    uh = np.empty((3, B, n_steps, 3), dtype=complex)
-    nw = np.empty((3, B, n_steps, 3), dtype=complex)
-    zh[:] = st.zh[:, None]
-    uh[:] = st.uh[:, None]
-    nw[:] = st.nw[:, None]
+    # The perturbations of the stage fields, in the kernel's layout (grid.pack_stages): only
+    # zeta_hat, u_hat and n(Z) vary.
+    fine_d = np.zeros((p, len(fine), 11))
     dn_nodes = np.empty((p, n_steps + 1, 3))
     dm_tip = np.empty((3, p))
     for j, pert in enumerate(perturbations):
         if pert.zeta_hat is not None:
-            dz = eval_field(pert.zeta_hat, fine, (), "zeta_hat (perturbation)")
-            zh[:, 6 + j] += (1j * _CS) * stage_view(dz)
+            fine_d[j, :, 0] = eval_field(pert.zeta_hat, fine, (), "zeta_hat (perturbation)")
         if pert.u_hat is not None:
-            du = eval_field(pert.u_hat, fine, (3,), "u_hat (perturbation)")
-            uh[:, 6 + j] += (1j * _CS) * stage_view(du)
+            fine_d[j, :, 1:4] = eval_field(pert.u_hat, fine, (3,), "u_hat (perturbation)")
         # n(Z) = tip_force + tip_mass g + g W(Z) is linear in the loads.
         dn_fine = (pert.tip_force + loads.tip_mass * pert.gravity)[None] + (
             grid.W_fine[:, None] * pert.gravity[None]
         )
-        nw[:, 6 + j] += (1j * _CS) * stage_view(dn_fine)
+        fine_d[j, :, 8:] = dn_fine
         dn_nodes[j] = dn_fine[::2]
         dm_tip[:, j] = pert.tip_moment
-    stages = Stages(zh=zh, uh=uh, ik=st.ik, ik0=st.ik0, nw=nw)
-
-    DB = np.empty((B, n_steps, 3, 3), dtype=complex)
-    mB = np.empty((B, n_steps, 3), dtype=complex)
-    DB[:6], mB[:6] = perturbed_batch(D[:-1], m[:-1])
-    DB[6:] = D[None, :-1]
-    mB[6:] = m[None, :-1]
-    Dn, mn, dr = rkmk_step(DB, mB, stages, 1.0, grid.h, grid.extensible)[:3]
-    D_end = Dn[0].real
-    eta = vee(np.swapaxes(D_end, -1, -2)[None] @ Dn.imag) / _CS  # (B, n, 3)
-    J = np.concatenate([eta, mn.imag / _CS], axis=-1).transpose(1, 2, 0)  # (n, 6, B)
-    Rj = (dr.imag / _CS).transpose(1, 2, 0)  # (n, 3, B)
+    dstage = np.ascontiguousarray(fine_d[:, stage_index(n_steps)])
+    # The exact interval Jacobians of the RKMK4 map along the 6 node directions (right
+    # rotations, moments) and the p perturbations, by forward-mode differentiation of the
+    # compiled step (twin/model/_statics_core.h, st_tangents).
+    J = np.empty((n_steps, 6, 6 + p))
+    Rj = np.empty((n_steps, 3, 6 + p))
+    statics_tangents(grid.packed, dstage, grid.params, 1.0, np.ascontiguousarray(D),
+                     np.ascontiguousarray(m), J, Rj)
 
     x = condense(J[:, :, :6], J[:, :, 6:], dm_tip)  # (n+1, 6, p)
     dr_steps = Rj[:, :, :6] @ x[:-1] + Rj[:, :, 6:]  # (n, 3, p)
