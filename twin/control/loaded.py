@@ -45,6 +45,7 @@ from twin.control.solver import SolveResult, extension_report, solve
 from twin.model.kinematics import contraction_ratio, intrinsic_shape
 from twin.model.rod import activation_perturbations, rod_fields
 from twin.model.statics import StaticsError, StaticsResult, solve_statics, statics_sensitivity
+from twin.model.statics.sensitivity import perturbation_stages
 from twin.model.strains import NonPhysicalActivation
 from twin.spec.loads import Loads
 from twin.spec.scenario import Scenario
@@ -168,6 +169,7 @@ class LoadedProblem:
         self._i0, self._w = i0, np.clip(x - i0, 0.0, 1.0)  # r(Zs) = (1-w) r[i0] + w r[i0+1]
         self.perturbations = activation_perturbations(self.arm)
         self.warm_starts: dict[float, StaticsResult] = {}
+        self._perturbation_stages: dict[float, tuple] = {}
         self.nfev = 0
         self.njev = 0
 
@@ -234,8 +236,14 @@ class LoadedProblem:
         if jac:
             self.njev += 1
             fields = rod_fields(self.arm, gamma, self.loads, check=False)
-            sens = statics_sensitivity(fields, self.loads.scaled(load_factor), st,
-                                       self.perturbations)
+            loads = self.loads.scaled(load_factor)
+            # the perturbations on the grid do not depend on gamma: once per load factor
+            key = float(load_factor)
+            if key not in self._perturbation_stages:
+                self._perturbation_stages[key] = perturbation_stages(
+                    fields, loads, self.n_steps, self.perturbations)
+            sens = statics_sensitivity(fields, loads, st, self.perturbations,
+                                       stages=self._perturbation_stages[key])
         kin = self._kinematics(gamma, st, sens)
         J, dJ, dev = objective_value(p.terms, kin, grad=jac)
         g, dg = constraint_values(p.cons, kin, jac=jac)

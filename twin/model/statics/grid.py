@@ -126,6 +126,20 @@ def fine_abscissae(L: float, n_steps: int) -> np.ndarray:
     return np.linspace(0.0, L, 2 * n_steps + 1)
 
 
+def weight_integral(fields: RodFields, n_steps: int) -> np.ndarray:
+    """``integral_Z^L weight`` ``(2n+1,)`` at every node and midpoint: Gauss-Legendre on each
+    half-interval (exact for quintic weight profiles), then a reverse cumulative sum."""
+    fine = fine_abscissae(float(fields.length), n_steps)
+    half = 0.5 * (fine[1] - fine[0])
+    centres = 0.5 * (fine[:-1] + fine[1:])
+    pts = (centres[:, None] + half * _GL_X[None, :]).ravel()
+    w_pts = eval_field(fields.weight, pts, (), "weight").reshape(-1, 3)
+    if np.any(w_pts < 0):
+        raise ValueError("RodFields.weight must be >= 0 on [0, L]")
+    pieces = half * (w_pts @ _GL_W)
+    return np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
+
+
 def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool) -> Grid:
     L = float(fields.length)
     fine = fine_abscissae(L, n_steps)
@@ -139,16 +153,7 @@ def build_grid(fields: RodFields, loads: Loads, n_steps: int, inextensible: bool
     if np.any(K <= 0):
         raise ValueError("RodFields.stiffness K0..K3 must be > 0 on [0, L]")
 
-    # integral_Z^L weight at every node and midpoint: Gauss-Legendre on each half-interval
-    # (exact for quintic weight profiles), then a reverse cumulative sum.
-    half = 0.5 * (fine[1] - fine[0])
-    centres = 0.5 * (fine[:-1] + fine[1:])
-    pts = (centres[:, None] + half * _GL_X[None, :]).ravel()
-    w_pts = eval_field(fields.weight, pts, (), "weight").reshape(-1, 3)
-    if np.any(w_pts < 0):
-        raise ValueError("RodFields.weight must be >= 0 on [0, L]")
-    pieces = half * (w_pts @ _GL_W)
-    W_fine = np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
+    W_fine = weight_integral(fields, n_steps)
     n_fine = loads.tip_load[None, :] + W_fine[:, None] * np.asarray(loads.gravity)[None, :]
 
     # The fields at nodes and midpoints side by side, then per interval (start, mid, end): the

@@ -19,6 +19,7 @@ from twin.model.statics.grid import (
     fine_abscissae,
     stage_index,
     vec3,
+    weight_integral,
 )
 from twin.model.statics.solve import StaticsResult, condense
 from twin.spec.loads import Loads
@@ -66,18 +67,51 @@ class Sensitivity:
     base_moment: np.ndarray
 
 
+def perturbation_stages(fields: RodFields, loads: Loads, n_steps: int,
+                        perturbations: Sequence[Perturbation]):
+    """The perturbations on the grid, ``(dstage (p, n, 3, 11), dn_nodes (p, n+1, 3),
+    dm_tip (3, p))``: the derivatives of the stage fields in the kernel's layout
+    (:func:`~twin.model.statics.grid.pack_stages`; only ``zeta_hat``, ``u_hat`` and ``n(Z)``
+    vary), of the internal force at the nodes and of the tip moment. They depend on the
+    perturbations, the loads and the weight, not on the strains: a caller that differentiates
+    many equilibria along the same directions (an inverse solver) computes them once and
+    passes them to :func:`statics_sensitivity`."""
+    perturbations = list(perturbations)
+    p = len(perturbations)
+    fine = fine_abscissae(fields.length, n_steps)
+    W_fine = weight_integral(fields, n_steps)
+    fine_d = np.zeros((p, len(fine), 11))
+    dn_nodes = np.empty((p, n_steps + 1, 3))
+    dm_tip = np.empty((3, p))
+    for j, pert in enumerate(perturbations):
+        if pert.zeta_hat is not None:
+            fine_d[j, :, 0] = eval_field(pert.zeta_hat, fine, (), "zeta_hat (perturbation)")
+        if pert.u_hat is not None:
+            fine_d[j, :, 1:4] = eval_field(pert.u_hat, fine, (3,), "u_hat (perturbation)")
+        # n(Z) = tip_force + tip_mass g + g W(Z) is linear in the loads.
+        dn_fine = (pert.tip_force + loads.tip_mass * pert.gravity)[None] + (
+            W_fine[:, None] * pert.gravity[None]
+        )
+        fine_d[j, :, 8:] = dn_fine
+        dn_nodes[j] = dn_fine[::2]
+        dm_tip[:, j] = pert.tip_moment
+    return np.ascontiguousarray(fine_d[:, stage_index(n_steps)]), dn_nodes, dm_tip
+
+
 def statics_sensitivity(
     fields: RodFields,
     loads: Loads,
     result: StaticsResult,
     perturbations: Sequence[Perturbation],
+    *,
+    stages: tuple | None = None,
 ) -> Sensitivity:
     """Exact tangent of the discrete equilibrium along the given perturbations.
 
     Linearising the multiple-shooting equations ``F(x, p) = 0`` at the converged ``x`` gives
-    ``dF/dx dx = -dF/dp dp``: the same condensed system as a Newton step, with the derivative
-    of the RKMK4 map along each perturbation (complex step) as right-hand side. The cost is about
-    one Newton iteration for all perturbations together.
+    ``dF/dx dx = -dF/dp dp``: the same condensed system as a Newton step, with the exact
+    derivative of the RKMK4 map along each perturbation (compiled, forward mode) as
+    right-hand side. The cost is about one Newton iteration for all perturbations together.
 
     Args:
         fields, loads: exactly those that produced ``result``.
@@ -85,6 +119,8 @@ def statics_sensitivity(
             are reused).
         perturbations: directions ``Perturbation(zeta_hat=..., u_hat=..., gravity=...,
             tip_force=..., tip_moment=...)``.
+        stages: :func:`perturbation_stages` of the same perturbations, loads and grid, if the
+            caller has them (else computed here).
 
     Returns:
         :class:`Sensitivity` with a leading axis over ``perturbations``.
@@ -99,25 +135,11 @@ def statics_sensitivity(
             empty, empty.copy(), empty.copy(), empty.copy(), np.zeros((0, 3)), np.zeros((0, 3))
         )
     D, m = result.D, result.m
-    fine = fine_abscissae(fields.length, n_steps)
-    # The perturbations of the stage fields, in the kernel's layout (grid.pack_stages): only
-    # zeta_hat, u_hat and n(Z) vary.
-    fine_d = np.zeros((p, len(fine), 11))
-    dn_nodes = np.empty((p, n_steps + 1, 3))
-    dm_tip = np.empty((3, p))
-    for j, pert in enumerate(perturbations):
-        if pert.zeta_hat is not None:
-            fine_d[j, :, 0] = eval_field(pert.zeta_hat, fine, (), "zeta_hat (perturbation)")
-        if pert.u_hat is not None:
-            fine_d[j, :, 1:4] = eval_field(pert.u_hat, fine, (3,), "u_hat (perturbation)")
-        # n(Z) = tip_force + tip_mass g + g W(Z) is linear in the loads.
-        dn_fine = (pert.tip_force + loads.tip_mass * pert.gravity)[None] + (
-            grid.W_fine[:, None] * pert.gravity[None]
-        )
-        fine_d[j, :, 8:] = dn_fine
-        dn_nodes[j] = dn_fine[::2]
-        dm_tip[:, j] = pert.tip_moment
-    dstage = np.ascontiguousarray(fine_d[:, stage_index(n_steps)])
+    if stages is None:
+        stages = perturbation_stages(fields, loads, n_steps, perturbations)
+    dstage, dn_nodes, dm_tip = stages
+    if dstage.shape != (p, n_steps, 3, 11):
+        raise ValueError(f"stages: expected {p} perturbations on {n_steps} intervals")
     # The exact interval Jacobians of the RKMK4 map along the 6 node directions (right
     # rotations, moments) and the p perturbations, by forward-mode differentiation of the
     # compiled step (twin/model/_statics_core.h, st_tangents).
