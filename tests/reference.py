@@ -44,7 +44,7 @@ from twin.model.magnus import GAUSS, STEP_ROTATION, step_grid
 from twin.model.statics import Perturbation, RodFields, Sensitivity, StaticsResult
 from twin.model.statics.grid import Grid, Stages, build_grid, eval_field, fine_abscissae
 from twin.model.statics.report import failure_message
-from twin.model.statics.solve import Evaluation, StaticsError, condense
+from twin.model.statics.solve import Evaluation, StaticsError
 from twin.model.statics.stability import Conjugate
 from twin.model.strains import (
     intrinsic_strains,
@@ -452,7 +452,7 @@ def statics_newton_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, t
         if it == max_iter or stalled or not np.isfinite(ev.merit):
             break
         try:
-            x = condense(ev.T, ev.c[:, :, None], ev.tip[:, None])[:, :, 0]
+            x = statics_condense_numpy(ev.T, ev.c[:, :, None], ev.tip[:, None])[:, :, 0]
         except np.linalg.LinAlgError:
             break
         if not np.all(np.isfinite(x)):
@@ -774,7 +774,7 @@ def statics_sensitivity_numpy(
     J = np.concatenate([eta, mn.imag / _CS], axis=-1).transpose(1, 2, 0)  # (n, 6, B)
     Rj = (dr.imag / _CS).transpose(1, 2, 0)  # (n, 3, B)
 
-    x = condense(J[:, :, :6], J[:, :, 6:], dm_tip)  # (n+1, 6, p)
+    x = statics_condense_numpy(J[:, :, :6], J[:, :, 6:], dm_tip)  # (n+1, 6, p)
     dr_steps = Rj[:, :, :6] @ x[:-1] + Rj[:, :, 6:]  # (n, 3, p)
     d_r = np.concatenate([np.zeros((1, 3, p)), np.cumsum(dr_steps, axis=0)]).transpose(2, 0, 1)
     xi = x[:, :3].transpose(2, 0, 1)  # body right-perturbations, (p, n+1, 3)
@@ -790,8 +790,37 @@ def statics_sensitivity_numpy(
     )
 
 
+def statics_condense_numpy(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray:
+    """Solve the linearised multiple-shooting system for ``q`` right-hand sides.
+
+    Node corrections ``x_k = (xi_k, mu_k)`` obey ``x_{k+1} = T_k x_k + c_k`` with ``xi_0 = 0``
+    (clamped frame) and ``mu_n = tip_target`` (tip moment). Prefix products of the augmented
+    ``(6+q)``-square maps give every ``x_k`` as an affine function of the 3 shooting unknowns
+    ``mu_0``; their 3x3 block is the single-shooting Jacobian ``d m(L) / d m(0)``.
+
+    Args:
+        T: ``(n, 6, 6)``; c: ``(n, 6, q)``; tip_target: ``(3, q)``.
+
+    Returns:
+        ``(n+1, 6, q)`` corrections.
+    """
+    n, q = len(T), c.shape[-1]
+    M = np.zeros((n, 6 + q, 6 + q))
+    M[:, :6, :6] = T
+    M[:, :6, 6:] = c
+    M[:, 6:, 6:] = np.eye(q)
+    S = prefix_products(M, left=True)[:, :6, 3:]  # columns for mu_0 and the affine parts
+    G = S[-1, 3:, :3]
+    mu0 = np.linalg.solve(G, tip_target - S[-1, 3:, 3:])  # (3, q)
+    x = np.empty((n + 1, 6, q))
+    x[0, :3] = 0.0
+    x[0, 3:] = mu0
+    x[1:] = S[:, :, :3] @ mu0 + S[:, :, 3:]
+    return x
+
+
 __all__ = ["helix_blocks", "helix_numpy", "magnus_numpy", "shape_ivp",
-           "statics_conjugate_points_numpy",
+           "statics_condense_numpy", "statics_conjugate_points_numpy",
            "statics_continuation_numpy", "statics_evaluate_numpy", "statics_intrinsic_numpy",
            "statics_jacobi_frames_numpy", "statics_newton_numpy", "statics_rkmk_step_numpy",
            "statics_sensitivity_numpy", "statics_transfer_approx_numpy"]

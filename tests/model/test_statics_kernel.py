@@ -183,3 +183,20 @@ def test_tangent_matches_the_complex_step(name):
         x, y = getattr(a, key), getattr(b, key)
         assert np.max(np.abs(x - y)) <= 1e-10 * max(1.0, np.max(np.abs(y))), key
     assert np.array_equal(a.n, b.n)
+
+
+def test_condense_matches_numpy_and_solves_the_recursion():
+    """The compiled condensation against the numpy prefix products, and the defining
+    equations: x_(k+1) = T_k x_k + c_k, xi_0 = 0, mu_n = tip (to round-off)."""
+    from tests.reference import statics_condense_numpy
+    from twin.model.statics.solve import condense
+
+    rng = np.random.default_rng(2)
+    n, q = 40, 4
+    T = np.eye(6)[None] + 0.05 * rng.normal(size=(n, 6, 6))
+    c = rng.normal(size=(n, 6, q))
+    tip = rng.normal(size=(3, q))
+    x = condense(T, c, tip)
+    assert np.allclose(x, statics_condense_numpy(T, c, tip), rtol=1e-9, atol=1e-11)
+    assert np.max(np.abs(x[1:] - (T @ x[:-1] + c))) <= 1e-10 * np.max(np.abs(x))
+    assert np.all(x[0, :3] == 0.0) and np.allclose(x[-1, 3:], tip, rtol=0, atol=1e-10)

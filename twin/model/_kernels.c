@@ -317,6 +317,8 @@ static PyObject *py_exp_coefficients(PyObject *self, PyObject *arg)
  *           last_it, residual, merit, tip)
  *   statics_batch(stage (B, n, 3, ST_W), params, frame, opts, origin, tip_r (B, 3),
  *                 tip_d3 (B, 3), info (B, 5) int64, row0, row1)
+ *   statics_condense(T (n, 6, 6), c (n, 6, q), tip (3, q), x (n+1, 6, q) out, q): the
+ *       condensed linear system (st_condense_q); ArithmeticError when it is singular
  *   statics_tangents(stage, dstage (P, n, 3, ST_W), params, lam, D, m, J (n, 6, 6 + P),
  *                    R (n, 3, 6 + P)): the exact derivatives of the RKMK4 map of every
  *       interval along the node directions and the P stage perturbations (st_tangents)
@@ -658,6 +660,52 @@ static PyObject *py_statics_tangents(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+static PyObject *py_statics_condense(PyObject *self, PyObject *args)
+{
+    PyObject *o[4];
+    int q;
+    if (!PyArg_ParseTuple(args, "OOOOi", &o[0], &o[1], &o[2], &o[3], &q))
+        return NULL;
+    if (q < 1 || q > 16) {
+        PyErr_SetString(PyExc_ValueError, "statics_condense: 1 <= q <= 16 right-hand sides");
+        return NULL;
+    }
+    Py_ssize_t n;
+    {
+        Py_buffer t;
+        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        n = t.len / 8 / 36;
+        PyBuffer_Release(&t);
+    }
+    const Py_ssize_t want[4] = {n * 36, n * 6 * q, 3 * q, (n + 1) * 6 * q};
+    static const char *names[4] = {"T", "c", "tip", "x"};
+    Py_buffer v[4];
+    memset(v, 0, sizeof v);
+    for (int i = 0; i < 4; i++)
+        if (get_buffer(o[i], &v[i], i == 3, 0, want[i], names[i]) < 0) {
+            release_all(v, 4);
+            return NULL;
+        }
+    double *P = malloc((size_t)(n > 0 ? n : 1) * 6 * (3 + q) * sizeof(double));
+    if (!P) {
+        release_all(v, 4);
+        return PyErr_NoMemory();
+    }
+    int rc;
+    Py_BEGIN_ALLOW_THREADS
+    rc = st_condense_q(n, q, v[0].buf, v[1].buf, v[2].buf, P, v[3].buf);
+    Py_END_ALLOW_THREADS
+    free(P);
+    release_all(v, 4);
+    if (rc < 0) {
+        PyErr_SetString(PyExc_ArithmeticError,
+                        "statics_condense: the shooting Jacobian is singular (or not finite)");
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"magnus", py_magnus, METH_VARARGS, "Rows of the Magnus kernel (module docstring)."},
     {"helix_assemble", py_helix_assemble, METH_VARARGS,
@@ -668,6 +716,8 @@ static PyMethodDef methods[] = {
     {"statics_modes", py_statics_modes, METH_VARARGS, "The Jacobi conjugate-point count."},
     {"statics_continuation", py_statics_continuation, METH_VARARGS,
      "The load continuation of one loaded statics solve."},
+    {"statics_condense", py_statics_condense, METH_VARARGS,
+     "The condensed multiple-shooting system for q right-hand sides."},
     {"statics_tangents", py_statics_tangents, METH_VARARGS,
      "The exact interval Jacobians of the RKMK4 map (sensitivities)."},
     {"statics_batch", py_statics_batch, METH_VARARGS,

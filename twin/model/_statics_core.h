@@ -436,51 +436,62 @@ static int st_gauss(double *A, double *b, int r, int q)
     return 0;
 }
 
-/* The condensed Newton correction x (n+1, 6) of x_(k+1) = T_k x_k + c_k, xi_0 = 0,
- * mu_n = tip (solve.py's condense for one right-hand side). 0 ok, -1 singular / not finite. */
-static int st_condense(const st_ws *w, const double *T, const st_state *s)
+/* The condensed linear multiple-shooting system (solve.py's condense): corrections
+ * x (n+1, 6, q) with x_(k+1) = T_k x_k + c_k (c (n, 6, q)), xi_0 = 0 (clamped frame) and
+ * mu_n = tip (3, q). Every x_k is affine in the 3 shooting unknowns mu_0: x_(k+1) =
+ * P_k (mu_0, 1), P (n, 6, 3 + q) by the recursion P_k = T_k P_(k-1) + (0 | c_k); the block of
+ * mu_0 in P_(n-1) is the single-shooting Jacobian d m(L) / d m(0). 0 ok, -1 singular or not
+ * finite. */
+static int st_condense_q(Py_ssize_t n, int q, const double *T, const double *c,
+                         const double *tip, double *P, double *x)
 {
-    const Py_ssize_t n = w->n;
-    double *P = w->P, prev[24];
-    /* x_0 = (0, mu_0): P_(-1) = [[0, 0], [I, 0]] (6 x 4) */
+    const int w = 3 + q;
+    double prev[6 * 3 + 6 * 16], G[9], mu[3 * 16];
+    if (q < 1 || q > 16)
+        return -1;
+    /* x_0 = (0, mu_0): P_(-1) = [[0, 0], [I, 0]] */
     memset(prev, 0, sizeof prev);
-    prev[4 * 3 + 0] = prev[4 * 4 + 1] = prev[4 * 5 + 2] = 1.0;
+    prev[w * 3 + 0] = prev[w * 4 + 1] = prev[w * 5 + 2] = 1.0;
     for (Py_ssize_t k = 0; k < n; k++) {
-        const double *Tk = T + 36 * k, *ck = s->c + 6 * k;
-        double *Pk = P + 24 * k;
+        const double *Tk = T + 36 * k, *ck = c + 6 * q * k;
+        double *Pk = P + 6 * w * k;
         for (int i = 0; i < 6; i++)
-            for (int j = 0; j < 4; j++) {
+            for (int j = 0; j < w; j++) {
                 double t = 0.0;
                 for (int l = 0; l < 6; l++)
-                    t += Tk[6 * i + l] * prev[4 * l + j];
-                Pk[4 * i + j] = j == 3 ? t + ck[i] : t;
+                    t += Tk[6 * i + l] * prev[w * l + j];
+                Pk[w * i + j] = j >= 3 ? t + ck[q * i + j - 3] : t;
             }
-        memcpy(prev, Pk, sizeof prev);
+        memcpy(prev, Pk, 6 * w * sizeof(double));
     }
-    double G[9], mu[3];
     for (int i = 0; i < 3; i++) {
         for (int j = 0; j < 3; j++)
-            G[3 * i + j] = prev[4 * (3 + i) + j];
-        mu[i] = s->tip[i] - prev[4 * (3 + i) + 3];
+            G[3 * i + j] = prev[w * (3 + i) + j];
+        for (int j = 0; j < q; j++)
+            mu[q * i + j] = tip[q * i + j] - prev[w * (3 + i) + 3 + j];
     }
-    if (st_gauss(G, mu, 3, 1) < 0)
+    if (st_gauss(G, mu, 3, q) < 0)
         return -1;
-    double *x = w->x;
-    x[0] = x[1] = x[2] = 0.0;
-    x[3] = mu[0];
-    x[4] = mu[1];
-    x[5] = mu[2];
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < q; j++)
+            x[q * i + j] = i < 3 ? 0.0 : mu[q * (i - 3) + j];
     for (Py_ssize_t k = 0; k < n; k++) {
-        const double *Pk = P + 24 * k;
-        for (int i = 0; i < 6; i++) {
-            const double v = Pk[4 * i] * mu[0] + Pk[4 * i + 1] * mu[1] + Pk[4 * i + 2] * mu[2]
-                             + Pk[4 * i + 3];
-            if (!isfinite(v))
-                return -1;
-            x[6 * (k + 1) + i] = v;
-        }
+        const double *Pk = P + 6 * w * k;
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < q; j++) {
+                const double v = Pk[w * i] * mu[j] + Pk[w * i + 1] * mu[q + j]
+                                 + Pk[w * i + 2] * mu[2 * q + j] + Pk[w * i + 3 + j];
+                if (!isfinite(v))
+                    return -1;
+                x[6 * q * (k + 1) + q * i + j] = v;
+            }
     }
     return 0;
+}
+
+static int st_condense(const st_ws *w, const double *T, const st_state *s)
+{
+    return st_condense_q(w->n, 1, T, s->c, s->tip, w->P, w->x);
 }
 
 /* ---------------------------------------------------------------------------------------- */

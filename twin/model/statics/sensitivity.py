@@ -116,7 +116,7 @@ def statics_sensitivity(
     Args:
         fields, loads: exactly those that produced ``result``.
         result: a converged :class:`StaticsResult` (its grid, clamp and ``inextensible`` flag
-            are reused).
+            are reused: the grid is that of ``fields`` and ``loads``).
         perturbations: directions ``Perturbation(zeta_hat=..., u_hat=..., gravity=...,
             tip_force=..., tip_moment=...)``.
         stages: :func:`perturbation_stages` of the same perturbations, loads and grid, if the
@@ -128,7 +128,9 @@ def statics_sensitivity(
     perturbations = list(perturbations)
     p = len(perturbations)
     n_steps = result.n_steps
-    grid = build_grid(fields, loads, n_steps, result.inextensible)
+    grid = result.grid
+    if grid is None or grid.extensible == result.inextensible:
+        grid = build_grid(fields, loads, n_steps, result.inextensible)
     if p == 0:
         empty = np.zeros((0, n_steps + 1, 3))
         return Sensitivity(

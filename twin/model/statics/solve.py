@@ -5,14 +5,13 @@ system, Newton with backtracking, load continuation that follows the stable bran
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
 from twin.errors import ModelError
-from twin.lie import prefix_products
-from twin.model._kernels import statics_continuation, statics_newton
+from twin.model._kernels import statics_condense, statics_continuation, statics_newton
 from twin.model.statics.grid import (
     Grid,
     RodFields,
@@ -118,6 +117,9 @@ class StaticsResult:
     unstable_modes: int | None
     left_unstable_branch: bool = False
     note: str = ""
+    #: the grid (fields, loads, layout) the equilibrium was solved on, for
+    #: :func:`~twin.model.statics.statics_sensitivity` (not part of the result's value)
+    grid: Grid | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_steps(self) -> int:
@@ -424,6 +426,7 @@ def _assemble(
         unstable_modes=unstable,
         left_unstable_branch=left,
         note=note,
+        grid=grid,
     )
 
 
@@ -468,28 +471,27 @@ def condense(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray
     """Solve the linearised multiple-shooting system for ``q`` right-hand sides.
 
     Node corrections ``x_k = (xi_k, mu_k)`` obey ``x_{k+1} = T_k x_k + c_k`` with ``xi_0 = 0``
-    (clamped frame) and ``mu_n = tip_target`` (tip moment). Prefix products of the augmented
-    ``(6+q)``-square maps give every ``x_k`` as an affine function of the 3 shooting unknowns
-    ``mu_0``; their 3x3 block is the single-shooting Jacobian ``d m(L) / d m(0)``.
+    (clamped frame) and ``mu_n = tip_target`` (tip moment). Every ``x_k`` is an affine function
+    of the 3 shooting unknowns ``mu_0`` (a recursion along the grid, compiled:
+    twin/model/_statics_core.h, ``st_condense_q``); its 3x3 block at the tip is the
+    single-shooting Jacobian ``d m(L) / d m(0)``.
 
     Args:
         T: ``(n, 6, 6)``; c: ``(n, 6, q)``; tip_target: ``(3, q)``.
 
     Returns:
         ``(n+1, 6, q)`` corrections.
+
+    Raises:
+        np.linalg.LinAlgError: the shooting Jacobian is singular (or the system not finite).
     """
     n, q = len(T), c.shape[-1]
-    M = np.zeros((n, 6 + q, 6 + q))
-    M[:, :6, :6] = T
-    M[:, :6, 6:] = c
-    M[:, 6:, 6:] = np.eye(q)
-    S = prefix_products(M, left=True)[:, :6, 3:]  # columns for mu_0 and the affine parts
-    G = S[-1, 3:, :3]
-    mu0 = np.linalg.solve(G, tip_target - S[-1, 3:, 3:])  # (3, q)
     x = np.empty((n + 1, 6, q))
-    x[0, :3] = 0.0
-    x[0, 3:] = mu0
-    x[1:] = S[:, :, :3] @ mu0 + S[:, :, 3:]
+    try:
+        statics_condense(np.ascontiguousarray(T, dtype=float), np.ascontiguousarray(c, dtype=float),
+                         np.ascontiguousarray(tip_target, dtype=float), x, int(q))
+    except ArithmeticError as exc:
+        raise np.linalg.LinAlgError(str(exc)) from None
     return x
 
 
