@@ -46,6 +46,7 @@ to the Kirchhoff rod at second order in ``dZ`` (measured in docs/twin.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -158,14 +159,11 @@ def rest_configuration(
     body_pos[1:, 2] = lengths
     slide_axes = hinge_axes[:, 2].copy()
 
-    local = section(arm, Zs)  # constant along a uniform arm
+    K_nodes, radii, area_scale, polar_scale = _sections(arm, N)
     cell = zh_nodes * dZ
     cell[0] *= 0.5
     cell[-1] *= 0.5
-    stiffness = local.K[0::2] / cell[:, None]
-    radii = local.outer[1::2]
-    area_scale = local.area[1::2] / local.area[0]
-    polar_scale = local.polar[1::2] / local.polar[0]
+    stiffness = K_nodes / cell[:, None]
     return RestConfig(
         Z=shape.Z[0::2], nodes=nodes, frames=frames, tip_frame=tip_frame, lengths=lengths,
         body_pos=body_pos, body_quat=body_quat, hinge_axes=hinge_axes, slide_axes=slide_axes,
@@ -176,6 +174,19 @@ def rest_configuration(
 
 #: Joint representations: the springs of one node of the chain (docs/twin.md, "Representation").
 REPRESENTATIONS = ("ball_twist", "ball", "hinges")
+
+
+@lru_cache(maxsize=32)
+def _sections(arm: Arm, N: int) -> tuple[np.ndarray, ...]:
+    """The section along the chain (it does not depend on the activation: computed once per
+    arm and ``N``): ``K`` at the nodes, and at the segment midpoints the outer radius and the
+    area and polar moment over those at ``Z = 0``. Read-only arrays."""
+    local = section(arm, np.linspace(0.0, arm.length, 2 * N + 1))  # constant if uniform
+    out = (local.K[0::2], local.outer[1::2], local.area[1::2] / local.area[0],
+           local.polar[1::2] / local.polar[0])
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 def choose_representation(K: np.ndarray, representation: str = "auto") -> str:

@@ -63,18 +63,13 @@ The package splits along its concerns: :mod:`.grid` (the arm as fields on the RK
 step and its transfer matrices), :mod:`.solve` (multiple shooting, Newton, load continuation,
 the stable neighbour), :mod:`.stability` (the Jacobi conjugate-point test and the unstable
 mode), :mod:`.report` (load number, failure messages), :mod:`.sensitivity` (the exact
-tangent).
+tangent), :mod:`.batch` (many solves at once, compiled and threaded).
 """
 
+from twin.model.statics.batch import BatchResult, solve_statics_batch
 from twin.model.statics.grid import FieldFn, RodFields
 from twin.model.statics.sensitivity import Perturbation, Sensitivity, statics_sensitivity
-from twin.model.statics.solve import (
-    BatchResult,
-    StaticsError,
-    StaticsResult,
-    solve_statics,
-    solve_statics_batch,
-)
+from twin.model.statics.solve import StaticsError, StaticsResult, solve_statics
 
 __all__ = ["BatchResult", "FieldFn", "Perturbation", "RodFields", "Sensitivity", "StaticsError",
            "StaticsResult", "solve_statics", "solve_statics_batch", "statics_sensitivity"]
