@@ -2,9 +2,9 @@
 neither MuJoCo nor MCAP, and modules and functions stay small enough to read whole.
 
 The order is the pipeline (README "Layout"): errors and lie (the kit every stage uses) -> spec
--> model -> control -> sim -> record -> loop -> analysis -> viz -> commands -> cli. Imports are
-read with ``ast`` from the source, function-level imports included, so a lazy import cannot
-hide a backward edge.
+-> model -> control -> sim -> record -> loop -> batch -> analysis -> viz -> commands -> cli.
+Imports are read with ``ast`` from the source, function-level imports included, so a lazy
+import cannot hide a backward edge.
 """
 
 from __future__ import annotations
@@ -15,14 +15,15 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "twin"
-ORDER = ["errors", "lie", "spec", "model", "control", "sim", "record", "loop", "analysis",
-         "viz", "commands", "cli", "__main__"]
+ORDER = ["errors", "lie", "spec", "model", "control", "sim", "record", "loop", "batch",
+         "analysis", "viz", "commands", "cli", "__main__"]
 #: The top-level package re-exports the cheap stages only.
 TOP_LEVEL_REACHES = "model"
 #: Third-party packages a stage must not need: the physics and the planner are pure numpy/scipy.
 FORBIDDEN = {"spec": ("mujoco", "mcap", "matplotlib"), "model": ("mujoco", "mcap", "matplotlib"),
              "control": ("mujoco", "mcap", "matplotlib"), "sim": ("mcap", "matplotlib"),
-             "record": ("matplotlib",), "loop": ("matplotlib",), "analysis": ("matplotlib",)}
+             "record": ("matplotlib",), "loop": ("matplotlib",), "analysis": ("matplotlib",),
+             "batch": ("matplotlib",)}
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # lines of code, docstring, comments and blank lines aside
 

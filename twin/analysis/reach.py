@@ -20,13 +20,13 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from concurrent.futures import Executor, ProcessPoolExecutor
-from contextlib import contextmanager
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from twin.batch import ChunkStore, process_pool, run_chunks, tune_worker
 from twin.model.activation import fourier_coefficients
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import rod_fields
@@ -92,76 +92,6 @@ class Cloud:
     @property
     def count(self) -> int:
         return int(self.tip.shape[0])
-
-
-# ---------------------------------------------------------------------------------------------
-# process pools
-
-
-def tune_worker() -> None:
-    """Initializer for worker processes that share the cores (no dependency, Linux/glibc; a
-    no-op elsewhere): one BLAS thread per process (OpenBLAS via ctypes), and glibc's malloc
-    keeps large freed blocks instead of returning them to the OS, so the multi-megabyte
-    temporaries of each chunk do not page-fault afresh (measured: a spawned worker spent ~40%
-    of its time in the kernel without this). Workers ignore SIGINT (Ctrl-C reaches the whole
-    process group; the parent decides and terminates them) and die with their parent
-    (``PR_SET_PDEATHSIG``), so a killed run leaves no idle workers behind."""
-    import ctypes
-    import os
-    import re
-    import signal
-
-    os.environ["TWIN_THREADS"] = "1"  # the pool shares the cores: no kernel threads on top
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the CLI's handler a fork inherits
-
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(-3, 1 << 30)  # M_MMAP_THRESHOLD: serve blocks < 1 GiB from the heap
-        libc.mallopt(-1, 1 << 31)  # M_TRIM_THRESHOLD: keep up to 2 GiB of free heap
-        libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG: SIGTERM when the parent dies
-    except (OSError, AttributeError):
-        pass
-    try:
-        with open("/proc/self/maps") as f:
-            libs = sorted(set(re.findall(r"\S*openblas\S*\.so\S*", f.read())))
-    except OSError:
-        return
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
-            fn = getattr(lib, name, None)
-            if fn is not None:
-                fn(1)
-                break
-
-
-@contextmanager
-def process_pool(workers: int):
-    """A ``ProcessPoolExecutor`` of ``workers`` processes initialised by :func:`tune_worker`
-    (default start method), as a context manager. The cloud does not depend on the executor.
-
-    On an exception, Ctrl-C or SIGTERM (a ``KeyboardInterrupt`` in the CLI) the queued chunks
-    are cancelled and the workers terminated at once: ``ProcessPoolExecutor.shutdown`` alone
-    would wait for every queued chunk (minutes for a loaded cloud)."""
-    ex = ProcessPoolExecutor(int(workers), initializer=tune_worker)
-    try:
-        yield ex
-    except BaseException:
-        # the pool's own processes: terminate() is public from Python 3.14 on only
-        procs = list(getattr(ex, "_processes", {}).values())
-        ex.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            proc.terminate()
-        for proc in procs:
-            proc.join(timeout=2.0)
-        raise
-    else:
-        ex.shutdown(wait=True)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -263,7 +193,7 @@ def reach_cloud(
     gamma_max: float = PAPER_GAMMA_MAX, method: str = "sobol", seed: int = 0,
     chunk: int | None = None, executor: Executor | None = None,
     progress: Progress | None = None, loads: Loads | None = None,
-    gamma: np.ndarray | None = None,
+    gamma: np.ndarray | None = None, store: ChunkStore | None = None,
 ) -> Cloud:
     """Reachability cloud of ``n`` sampled activations (see the module docstring).
 
@@ -276,6 +206,8 @@ def reach_cloud(
         loads: evaluate the loaded equilibrium under these loads (one statics solve per
             sample) instead of the intrinsic shape.
         gamma: evaluate these activations ``(n, n_gamma)`` instead of sampling.
+        store: a :class:`twin.batch.ChunkStore`: chunks already there are read back, new
+            ones written (resume a long cloud).
     """
     t0 = time.perf_counter()
     if gamma is None:
@@ -291,18 +223,8 @@ def reach_cloud(
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     starts = range(0, total, chunk)
     pieces = [gamma[s:s + chunk] for s in starts]
-    if executor is None:
-        results_iter = (_eval_chunk(arm, p, loads) for p in pieces)
-    else:
-        futures = [executor.submit(_eval_chunk, arm, p, loads) for p in pieces]
-        results_iter = (f.result() for f in futures)
-    results = []
-    done = 0
-    for p, r in zip(pieces, results_iter, strict=True):
-        results.append(r)
-        done += p.shape[0]
-        if progress is not None:
-            progress(done, total)
+    results = run_chunks(_eval_chunk, [(arm, p, loads) for p in pieces], executor=executor,
+                         progress=progress, sizes=[p.shape[0] for p in pieces], store=store)
     keep = np.concatenate([r[0] for r in results])
     rejected = sum(r[4] for r in results)
     tip = np.concatenate([r[1] for r in results]).reshape(-1, 3)

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from twin.commands import CommandResult, command_parser
 from twin.commands._args import input_file
-from twin.commands.reach import add_box_options, check_box, compute_cloud
+from twin.commands._batch import batch_executor
+from twin.commands.reach import add_box_options, batch_workers, check_box, compute_cloud
 from twin.errors import UsageError
 from twin.spec.arm import load_arm
 
@@ -63,12 +64,14 @@ def run(args: argparse.Namespace) -> CommandResult:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, clouds = [], []
-    for arm in arms:
-        cloud, workers = compute_cloud(args, arm, label="compare-arms")
-        npz = save_cloud(cloud, out / f"{arm.name}_reach.npz")
-        m = workspace_metrics(cloud, arm, voxel=args.voxel)
-        rows.append({**m, "cloud": str(npz), "time_s": cloud.time_s, "workers": workers})
-        clouds.append(cloud)
+    with batch_executor(args, batch_workers(args, None)) as ex:  # one pool or cluster for all
+        for arm in arms:
+            cloud, workers = compute_cloud(args, arm, label="compare-arms", executor=ex)
+            npz = save_cloud(cloud, out / f"{arm.name}_reach.npz")
+            m = workspace_metrics(cloud, arm, voxel=args.voxel)
+            rows.append({**m, "cloud": str(npz), "time_s": cloud.time_s, "workers": workers,
+                         "scheduler": args.scheduler})
+            clouds.append(cloud)
     plot = plot_clouds(clouds, out / f"{args.name}.png")
     voxels = sorted({r["voxel"] for r in rows})
     text = (f"{args.samples:,} {args.method} samples per arm, gamma in "

@@ -10,6 +10,7 @@ import numpy as np
 
 from twin.commands import CommandResult, add_option, check_gamma_bounds, command_parser
 from twin.commands._args import input_file, integer, number, output_dir
+from twin.commands._batch import add_batch_options, batch_executor, chunk_store
 from twin.commands._work import Progress, check_size
 from twin.errors import UsageError
 from twin.spec.arm import load_arm
@@ -49,6 +50,7 @@ def add_box_options(p: argparse.ArgumentParser, samples: int | None) -> None:
                    help="voxel edge of the volume estimate (default L/50)")
     p.add_argument("--out", type=output_dir, default="reach_out", metavar="DIR",
                    help="output directory (default ./reach_out)")
+    add_batch_options(p)
     add_option(p, "--quiet")
     add_option(p, "--allow-long")
 
@@ -99,22 +101,32 @@ def _estimate(arm, samples: int, workers: int, loads) -> float:
     return (time.perf_counter() - t0) / probe * samples / workers
 
 
-def compute_cloud(args, arm, loads=None, label="reach"):
-    """Shared by ``reach`` and ``compare-arms``: the cloud for the box options in ``args``,
-    after the size check (estimate from a timed probe)."""
-    from twin.analysis.reach import process_pool, reach_cloud
+def batch_workers(args, loads) -> int:
+    """Workers of the run: ``N`` of ``--scheduler local:N``, else ``--workers`` (default 1; 2
+    under loads). A remote cluster's size is its own: the estimate assumes ``--workers``."""
+    sched = getattr(args, "scheduler", None)
+    if sched is not None and sched.startswith("local:"):
+        return int(sched.removeprefix("local:"))
+    return args.workers if args.workers is not None else (2 if loads is not None else 1)
 
-    workers = args.workers if args.workers is not None else (2 if loads is not None else 1)
+
+def compute_cloud(args, arm, loads=None, label="reach", executor=None):
+    """Shared by ``reach`` and ``compare-arms``: the cloud for the box options in ``args``,
+    after the size check (estimate from a timed probe), on ``executor`` (default: the one
+    of ``--workers`` / ``--scheduler``, opened here)."""
+    from twin.analysis.reach import reach_cloud
+
+    workers = batch_workers(args, loads)
     samples = args.samples or (DEFAULT_SAMPLES_LOADED if loads is not None else DEFAULT_SAMPLES)
     check_size(label, _estimate(arm, samples, workers, loads), f"{samples:,} samples of "
                f"{arm.name}" + (" under loads" if loads is not None else ""),
                "lower --samples", allow=args.allow_long, quiet=args.quiet)
     kw = dict(gamma_min=args.gamma_min, gamma_max=args.gamma_max, method=args.method,
-              seed=args.seed, chunk=args.chunk, loads=loads,
+              seed=args.seed, chunk=args.chunk, loads=loads, store=chunk_store(args),
               progress=Progress(label, arm.name, "samples", args.quiet))
-    if workers == 1:
-        return reach_cloud(arm, samples, **kw), workers
-    with process_pool(workers) as ex:
+    if executor is not None:
+        return reach_cloud(arm, samples, executor=executor, **kw), workers
+    with batch_executor(args, workers) as ex:
         return reach_cloud(arm, samples, executor=ex, **kw), workers
 
 
@@ -144,7 +156,7 @@ def run(args: argparse.Namespace) -> CommandResult:
     npz = save_cloud(cloud, out / f"{stem}.npz", csv=csv)
     metrics = workspace_metrics(cloud, arm, voxel=args.voxel)
     data = {"cloud": str(npz), "csv": str(csv) if csv else None, "count": cloud.count,
-            "time_s": cloud.time_s, "workers": workers,
+            "time_s": cloud.time_s, "workers": workers, "scheduler": args.scheduler,
             "samples_per_s": cloud.requested / cloud.time_s if cloud.time_s > 0 else None,
             "method": cloud.method, "seed": cloud.seed, "gamma_min": cloud.gamma_min,
             "gamma_max": cloud.gamma_max, "under_loads": args.under_loads, **metrics}

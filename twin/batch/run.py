@@ -1,0 +1,354 @@
+"""One execution layer for batch work: deterministic chunks on any executor, retried, resumable.
+
+Every batch job of twin (reach clouds, compare-arms, design sweeps, Monte Carlo validation) is a
+list of *chunks*, each the arguments of one pure, module-level function. :func:`run_chunks`
+evaluates them
+
+- in this process (``executor=None``), on a local process pool (:func:`process_pool`, the
+  default for several workers) or on a Dask cluster (:func:`open_executor` with a scheduler
+  address or ``local:N``), and returns the results **in chunk order** whatever ran them, so a
+  result never depends on the executor or the number of workers;
+- retrying a chunk whose worker died (``BrokenProcessPool`` from a local pool, which is rebuilt;
+  Dask's ``KilledWorker`` once its own rescheduling gives up) up to ``retries`` times;
+- reporting ``progress(done, total)`` as chunks complete (``sizes`` weights them, e.g. samples);
+- skipping chunks already written to a :class:`ChunkStore` directory (resume): a chunk's file is
+  named by a hash of the function and its arguments (:func:`fingerprint`), so a restarted run
+  recomputes only what is missing, and a changed task never reads a stale chunk.
+
+A chunk function returns a tuple of numpy arrays (scalars allowed): what a ``.npz`` holds.
+Ctrl-C (``KeyboardInterrupt``) cancels the queued chunks; the executor's context manager
+terminates the workers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import UsageError
+
+Progress = Callable[[int, int], None]  # (done, total), weighted by the chunk sizes
+
+#: Worker deaths survived per chunk before the run fails.
+DEFAULT_RETRIES = 3
+#: The one line that says how to get Dask.
+CLUSTER_HINT = 'pip install -e ".[cluster]"'
+
+
+# ---------------------------------------------------------------------------------------------
+# local process pools
+
+
+def tune_worker() -> None:
+    """Initializer for worker processes that share the cores (no dependency, Linux/glibc; a
+    no-op elsewhere): one BLAS thread per process (OpenBLAS via ctypes), and glibc's malloc
+    keeps large freed blocks instead of returning them to the OS, so the multi-megabyte
+    temporaries of each chunk do not page-fault afresh (measured: a spawned worker spent ~40%
+    of its time in the kernel without this). Workers ignore SIGINT (Ctrl-C reaches the whole
+    process group; the parent decides and terminates them) and die with their parent
+    (``PR_SET_PDEATHSIG``), so a killed run leaves no idle workers behind."""
+    import ctypes
+    import re
+    import signal
+
+    os.environ["TWIN_THREADS"] = "1"  # the pool shares the cores: no kernel threads on top
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the CLI's handler a fork inherits
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 1 << 30)  # M_MMAP_THRESHOLD: serve blocks < 1 GiB from the heap
+        libc.mallopt(-1, 1 << 31)  # M_TRIM_THRESHOLD: keep up to 2 GiB of free heap
+        libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG: SIGTERM when the parent dies
+    except (OSError, AttributeError):
+        pass
+    try:
+        with open("/proc/self/maps") as f:
+            libs = sorted(set(re.findall(r"\S*openblas\S*\.so\S*", f.read())))
+    except OSError:
+        return
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn(1)
+                break
+
+
+class LocalPool(Executor):
+    """A ``ProcessPoolExecutor`` of ``workers`` processes (initialised by :func:`tune_worker`)
+    that rebuilds itself when a worker died: the chunks of the broken pool fail with
+    ``BrokenProcessPool`` and :func:`run_chunks` resubmits them to the new one."""
+
+    def __init__(self, workers: int):
+        self.workers = int(workers)
+        self._pool = self._new()
+        self.rebuilds = 0
+
+    def _new(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(self.workers, initializer=tune_worker)
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        try:
+            return self._pool.submit(fn, *args, **kwargs)
+        except BrokenProcessPool:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new()
+            self.rebuilds += 1
+            return self._pool.submit(fn, *args, **kwargs)
+
+    def pids(self) -> list[int]:
+        """The current worker processes (for tests that kill one)."""
+        return [p.pid for p in getattr(self._pool, "_processes", {}).values()]
+
+    def terminate(self) -> None:
+        """Cancel the queued chunks and terminate the workers at once."""
+        procs = list(getattr(self._pool, "_processes", {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(timeout=2.0)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
+@contextmanager
+def process_pool(workers: int):
+    """A :class:`LocalPool` of ``workers`` processes as a context manager.
+
+    On an exception, Ctrl-C or SIGTERM (a ``KeyboardInterrupt`` in the CLI) the queued chunks
+    are cancelled and the workers terminated at once: ``ProcessPoolExecutor.shutdown`` alone
+    would wait for every queued chunk (minutes for a loaded cloud)."""
+    ex = LocalPool(workers)
+    try:
+        yield ex
+    except BaseException:
+        ex.terminate()
+        raise
+    else:
+        ex.shutdown(wait=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Dask
+
+
+def import_distributed():
+    """``dask.distributed``, or a one-line :class:`UsageError` saying how to install it."""
+    try:
+        import distributed
+    except ImportError:
+        raise UsageError(f"--scheduler needs dask.distributed, which is not installed: "
+                         f"{CLUSTER_HINT}") from None
+    return distributed
+
+
+def parse_scheduler(text: str) -> str:
+    """``local:N`` (N >= 1) or a scheduler address (``tcp://host:port``, ``host:port``, a
+    ``scheduler.json`` file); raises ``ValueError`` naming the expected forms."""
+    text = text.strip()
+    if text.startswith("local:"):
+        n = text.removeprefix("local:")
+        if not (n.isdigit() and int(n) >= 1):
+            raise ValueError(f"got {text!r}, expected local:N with N >= 1 workers")
+        return f"local:{int(n)}"
+    if not text or any(c.isspace() for c in text):
+        raise ValueError(f"got {text!r}, expected a scheduler address (tcp://HOST:PORT) or "
+                         "local:N")
+    return text
+
+
+def _client(distributed, scheduler: str):
+    """``(client, cluster or None)`` for a parsed scheduler string."""
+    if scheduler.startswith("local:"):
+        import logging
+
+        cluster = distributed.LocalCluster(
+            n_workers=int(scheduler.removeprefix("local:")), threads_per_worker=1,
+            processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+            env={"TWIN_THREADS": "1"})
+        return distributed.Client(cluster), cluster
+    kw = {"scheduler_file": scheduler} if scheduler.endswith(".json") else {"address": scheduler}
+    try:
+        return distributed.Client(timeout="10s", **kw), None
+    except (OSError, TimeoutError, ValueError) as e:
+        raise UsageError(f"--scheduler {scheduler}: cannot connect ({e})") from None
+
+
+@contextmanager
+def open_executor(scheduler: str | None = None, workers: int = 1):
+    """The executor of a batch run, as a context manager: ``None`` (this process) for one
+    worker and no scheduler; a :func:`process_pool` of ``workers``; or, with ``scheduler``
+    (an address or ``local:N``), a Dask ``Client.get_executor()`` (a ``local:N`` cluster is
+    started here and closed on leaving, also on Ctrl-C). Dask is imported only then."""
+    if scheduler is None:
+        if workers <= 1:
+            yield None
+            return
+        with process_pool(workers) as ex:
+            yield ex
+        return
+    distributed = import_distributed()
+    client, cluster = _client(distributed, parse_scheduler(scheduler))
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# resume: chunks on disk
+
+
+def fingerprint(obj, h=None) -> str:
+    """A stable hash of a task definition: arrays by dtype, shape and bytes, dataclasses by
+    their fields (not their caches), containers element by element, other values by
+    ``repr`` (exact for floats)."""
+    top = h is None
+    h = h or hashlib.sha256()
+    if isinstance(obj, np.ndarray):
+        a = np.ascontiguousarray(obj)
+        h.update(f"nd{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        h.update(type(obj).__qualname__.encode())
+        for f in dataclasses.fields(obj):
+            h.update(f.name.encode())
+            fingerprint(getattr(obj, f.name), h)
+    elif isinstance(obj, list | tuple):
+        h.update(f"{type(obj).__name__}{len(obj)}(".encode())
+        for x in obj:
+            fingerprint(x, h)
+        h.update(b")")
+    elif isinstance(obj, dict):
+        h.update(f"dict{len(obj)}(".encode())
+        for k in sorted(obj, key=repr):
+            fingerprint(k, h)
+            fingerprint(obj[k], h)
+        h.update(b")")
+    else:
+        h.update(f"{type(obj).__name__}:{obj!r};".encode())
+    return h.hexdigest() if top else ""
+
+
+class ChunkStore:
+    """A directory of finished chunks, one ``<hash>.npz`` each (written atomically: a killed
+    run leaves no half chunk). ``hits`` counts chunks read back instead of computed."""
+
+    def __init__(self, directory: str | Path):
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.hits = 0
+
+    @staticmethod
+    def key(fn, args: tuple) -> str:
+        return fingerprint((f"{fn.__module__}.{fn.__qualname__}", args))[:32]
+
+    def path(self, key: str) -> Path:
+        return self.directory / f"{key}.npz"
+
+    def load(self, key: str) -> tuple | None:
+        p = self.path(key)
+        if not p.is_file():
+            return None
+        try:
+            with np.load(p, allow_pickle=False) as f:
+                out = tuple(f[f"r{i}"] for i in range(int(f["n"])))
+        except (OSError, ValueError, KeyError):
+            return None  # unreadable: compute it again
+        self.hits += 1
+        return out
+
+    def save(self, key: str, result: tuple) -> None:
+        tmp = self.directory / f".{key}.{os.getpid()}.tmp.npz"
+        np.savez(tmp, n=len(result), **{f"r{i}": np.asarray(r) for i, r in enumerate(result)})
+        os.replace(tmp, self.path(key))
+
+
+# ---------------------------------------------------------------------------------------------
+# running chunks
+
+
+def _retriable(exc: BaseException) -> bool:
+    """A worker died under the chunk (not the chunk's own error)."""
+    return isinstance(exc, BrokenProcessPool) or type(exc).__name__ == "KilledWorker"
+
+
+def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | None = None,
+               progress: Progress | None = None, sizes: Sequence[int] | None = None,
+               store: ChunkStore | None = None, retries: int = DEFAULT_RETRIES) -> list:
+    """``[fn(*args) for args in chunks]``, in chunk order, on ``executor`` (module docstring).
+
+    ``sizes`` weights each chunk in ``progress(done, total)`` (default 1 each); ``store``
+    reads finished chunks back and writes new ones; ``retries`` worker deaths are survived per
+    chunk. The chunk's own exceptions propagate (the queued chunks are cancelled)."""
+    sizes = list(sizes) if sizes is not None else [1] * len(chunks)
+    total, done = int(sum(sizes)), 0
+    results: list = [None] * len(chunks)
+    keys = [store.key(fn, args) for args in chunks] if store is not None else None
+    todo = []
+    for i in range(len(chunks)):
+        hit = store.load(keys[i]) if store is not None else None
+        if hit is None:
+            todo.append(i)
+        else:
+            results[i] = hit
+            done += sizes[i]
+    if progress is not None and done:
+        progress(done, total)
+
+    def finish(i, r):
+        nonlocal done
+        if store is not None:
+            store.save(keys[i], r)
+        results[i] = r
+        done += sizes[i]
+        if progress is not None:
+            progress(done, total)
+
+    if executor is None:
+        for i in todo:
+            finish(i, fn(*chunks[i]))
+        return results
+    pending = {executor.submit(fn, *chunks[i]): i for i in todo}
+    tries = dict.fromkeys(todo, 0)
+    try:
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in sorted(finished, key=pending.get):
+                i = pending.pop(fut)
+                exc = fut.exception()
+                if exc is None:
+                    finish(i, fut.result())
+                elif _retriable(exc) and tries[i] < retries:
+                    tries[i] += 1
+                    pending[executor.submit(fn, *chunks[i])] = i
+                else:
+                    raise exc
+    except BaseException:
+        for fut in pending:
+            fut.cancel()
+        raise
+    return results
+
+
+__all__ = ["CLUSTER_HINT", "ChunkStore", "DEFAULT_RETRIES", "LocalPool", "fingerprint",
+           "import_distributed", "open_executor", "parse_scheduler", "process_pool",
+           "run_chunks", "tune_worker"]
