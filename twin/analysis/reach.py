@@ -40,6 +40,7 @@ __all__ = [
     "Cloud",
     "reach_cloud",
     "sample_activations",
+    "sobol_unit",
     "nonphysical_mask",
     "workspace_metrics",
     "save_cloud",
@@ -98,6 +99,20 @@ class Cloud:
 # sampling
 
 
+def sobol_unit(d: int, n: int, seed: int) -> np.ndarray:
+    """``n`` scrambled Sobol points ``(n, d)`` in the unit cube (scipy.stats.qmc, scrambling
+    seeded by ``seed``): activation boxes here, design spaces in :mod:`twin.analysis.sweep`."""
+    from scipy.stats import qmc
+
+    try:
+        engine = qmc.Sobol(d, scramble=True, rng=np.random.default_rng(seed))
+    except TypeError:  # scipy < 1.15
+        engine = qmc.Sobol(d, scramble=True, seed=np.random.default_rng(seed))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "balance properties ... 2^m"
+        return engine.random(n)
+
+
 def sample_activations(
     arm: Arm, n: int, *, gamma_min: float = PAPER_GAMMA_MIN, gamma_max: float = PAPER_GAMMA_MAX,
     method: str = "sobol", seed: int = 0,
@@ -115,15 +130,7 @@ def sample_activations(
         raise ValueError(f"need finite gamma_min < gamma_max, got {gamma_min}, {gamma_max}")
     d = arm.n_gamma
     if method == "sobol":
-        from scipy.stats import qmc
-
-        try:
-            engine = qmc.Sobol(d, scramble=True, rng=np.random.default_rng(seed))
-        except TypeError:  # scipy < 1.15
-            engine = qmc.Sobol(d, scramble=True, seed=np.random.default_rng(seed))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "balance properties ... 2^m"
-            u = engine.random(n)
+        u = sobol_unit(d, n, seed)
     elif method == "uniform":
         u = np.random.default_rng(seed).random((n, d))
     else:
