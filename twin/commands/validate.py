@@ -15,6 +15,7 @@ from twin.commands import (
     command_parser,
     record_options,
 )
+from twin.commands._monte_carlo import add_monte_carlo_options, run_monte_carlo
 from twin.commands._work import check_size
 
 
@@ -35,6 +36,7 @@ def register(sub) -> None:
                    "waypoint on the loaded statics under the scenario's [loads] "
                    "(twin.control.loaded) before playing the path")
     add_record_flags(p)
+    add_monte_carlo_options(p)
 
 
 #: Settle steps per waypoint of a played path (measured 26-60 on the shipped scenarios), for
@@ -47,6 +49,8 @@ def run(args: argparse.Namespace) -> CommandResult:
     from twin.sim.cost import run_seconds
     from twin.spec.scenario import load_scenario
 
+    if args.monte_carlo is not None:
+        return run_monte_carlo(args)
     record = record_options(args)
     sc = load_scenario(args.scenario)
     n = args.segments or sc.twin.segments

@@ -188,6 +188,28 @@ class TwinSettings:
     settle_max_steps: int = field(default=20000, metadata=_toml("integer", ge=1))
 
 
+@dataclass(frozen=True)
+class MonteCarloSettings:
+    """``[monte_carlo]``: the perturbations of ``twin validate --monte-carlo K``
+    (twin.analysis.monte_carlo, docs/sweeps.md). Each sample draws, independently:"""
+
+    #: tip mass uniform in [lo, hi] (replaces [loads] tip_mass); None: the scenario's
+    payload: tuple[float, ...] | None = field(default=None, metadata=_toml("vector", size=2))
+    #: each ring's Young's modulus times exp(N(0, modulus_spread^2)) (relative spread)
+    modulus_spread: float = field(default=0.0, metadata=_toml("number", ge=0.0))
+    #: each commanded activation times 1 + N(0, gain_spread^2)
+    gain_spread: float = field(default=0.0, metadata=_toml("number", ge=0.0))
+    #: gravity tilted by two normal components of this standard deviation (degrees)
+    gravity_direction_spread: float = field(default=0.0, metadata=_toml("number", ge=0.0,
+                                                                          le=90.0))
+    #: seed of the draws (--seed overrides)
+    seed: int = field(default=0, metadata=_toml("integer", ge=0))
+    #: the plan is robust when the lower confidence bound of P(goal met) reaches this
+    required_probability: float = field(default=0.9, metadata=_toml("number", ge=0.0, le=1.0))
+    #: two-sided confidence of the binomial interval (Clopper-Pearson)
+    confidence: float = field(default=0.95, metadata=_toml("number", gt=0.0, lt=1.0))
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     arm: Arm
@@ -202,6 +224,7 @@ class Scenario:
     description: str = ""
     path: Path | None = None  # the file it was read from
     raw: dict[str, Any] = field(default_factory=dict)  # the parsed TOML, for recordings
+    monte_carlo: MonteCarloSettings = field(default_factory=MonteCarloSettings)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -234,11 +257,12 @@ def scenario_from_dict(
     path_settings = read_settings(t.table("path", {}), PathSettings)
     loads = _loads(t.table("loads", {}), arm)
     twin = read_settings(t.table("twin", {}), TwinSettings)
+    monte_carlo = _monte_carlo(t.table("monte_carlo", {}))
     t.reject_unknown()
     return Scenario(
         arm=arm, objective=objective, constraints=constraints, obstacles=obstacles, solver=solver,
         path_settings=path_settings, loads=loads, twin=twin, name=name, description=description,
-        path=path, raw=dict(doc),
+        path=path, raw=dict(doc), monte_carlo=monte_carlo,
     )
 
 
@@ -373,9 +397,18 @@ def _loads(t: Table, arm: Arm) -> Loads:
         raise t.error("density", e.detail) from None
 
 
+def _monte_carlo(t: Table) -> MonteCarloSettings:
+    mc = read_settings(t, MonteCarloSettings)
+    if mc.payload is not None and not 0.0 <= mc.payload[0] <= mc.payload[1]:
+        raise t.error("payload", f"got {list(mc.payload)}, expected [lo, hi] with "
+                      "0 <= lo <= hi")
+    return mc
+
+
 __all__ = [
     "METHODS", "ConfigurationTerm", "Constraints", "DirectionTerm", "EndpointTerm", "Loads",
     "Objective",
     "PathSettings", "Scenario", "SolverSettings", "Term", "TwinSettings", "ZETA_FLOOR",
+    "MonteCarloSettings",
     "load_scenario", "read_settings", "scenario_from_dict",
 ]

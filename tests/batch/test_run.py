@@ -1,0 +1,110 @@
+"""The execution layer: chunk order independent of the executor, a dead worker costs only a
+retry of its chunk, finished chunks are read back instead of recomputed."""
+
+import os
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin.analysis.reach import reach_cloud
+from twin.batch import ChunkStore, fingerprint, open_executor, process_pool, run_chunks
+from twin.batch.run import parse_scheduler
+from twin.spec.arm import load_arm
+
+ARMS = Path(__file__).resolve().parents[2] / "models" / "arms"
+
+
+def square_chunk(k, x):
+    """A chunk whose result identifies it: (k, x^2)."""
+    return (np.asarray(k), np.asarray(x, dtype=float) ** 2)
+
+
+def die_once(marker, k):
+    """Kill this worker process the first time any chunk runs (a worker dying under it)."""
+    if not os.path.exists(marker):
+        open(marker, "w").close()
+        os._exit(1)
+    return (np.asarray(k),)
+
+
+def test_order_is_chunk_order_on_a_pool():
+    chunks = [(k, np.arange(k + 1.0)) for k in range(12)]
+    seen = []
+    with process_pool(2) as ex:
+        out = run_chunks(square_chunk, chunks, executor=ex,
+                         progress=lambda d, t: seen.append((d, t)))
+    assert [int(r[0]) for r in out] == list(range(12))
+    for k, r in enumerate(out):
+        assert np.array_equal(r[1], np.arange(k + 1.0) ** 2)
+    # progress counts every chunk once, monotonically, up to the total
+    assert [d for d, _ in seen] == list(range(1, 13)) and {t for _, t in seen} == {12}
+
+
+def test_a_dead_local_worker_costs_a_retry(tmp_path):
+    marker = str(tmp_path / "died")
+    with process_pool(2) as ex:
+        out = run_chunks(die_once, [(marker, k) for k in range(6)], executor=ex)
+        assert ex.rebuilds >= 1  # the broken pool was replaced
+    assert os.path.exists(marker)
+    assert [int(r[0]) for r in out] == list(range(6))
+    # without retries the death is the run's error
+    os.remove(marker)
+    with process_pool(2) as ex, pytest.raises(BrokenProcessPool):
+        run_chunks(die_once, [(marker, k) for k in range(4)], executor=ex, retries=0)
+
+
+def test_the_store_skips_finished_chunks(tmp_path):
+    calls = []
+
+    def counted(k, x):
+        calls.append(k)
+        return square_chunk(k, x)
+
+    chunks = [(k, np.full(3, float(k))) for k in range(5)]
+    store = ChunkStore(tmp_path / "chunks")
+    def ctrl_c_after_two(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):  # interrupted after two chunks
+        run_chunks(counted, chunks, store=store, progress=ctrl_c_after_two)
+    assert calls == [0, 1] and len(list(store.directory.glob("*.npz"))) == 2
+    calls.clear()
+    out = run_chunks(counted, chunks, store=ChunkStore(tmp_path / "chunks"))
+    assert calls == [2, 3, 4]  # the two written chunks were read back, not recomputed
+    for k, r in enumerate(out):
+        assert int(r[0]) == k and np.array_equal(r[1], np.full(3, float(k)) ** 2)
+    # a changed task definition is a different chunk
+    assert ChunkStore.key(counted, (0, np.zeros(3))) != ChunkStore.key(counted, (0, np.ones(3)))
+
+
+def test_fingerprint_ignores_caches_not_values():
+    a = load_arm(ARMS / "fig3c.toml")  # a fresh arm: nothing cached yet
+    before = fingerprint(a)
+    _ = a.tapered  # a cached_property fills the instance dict
+    assert fingerprint(a) == before
+    assert fingerprint(load_arm(ARMS / "fig3b.toml")) != before
+
+
+def test_resumed_cloud_is_bit_identical(tmp_path, arms):
+    arm = arms["fig3c"]
+    ref = reach_cloud(arm, 3000, chunk=1000)
+    store = ChunkStore(tmp_path)
+    first = reach_cloud(arm, 3000, chunk=1000, store=store)
+    again = reach_cloud(arm, 3000, chunk=1000, store=store)
+    assert store.hits == 3
+    for c in (first, again):
+        assert np.array_equal(c.tip, ref.tip) and np.array_equal(c.zeta_hat, ref.zeta_hat)
+        assert c.rejected == ref.rejected and c.count == ref.count
+
+
+def test_scheduler_strings():
+    assert parse_scheduler("local:2") == "local:2"
+    assert parse_scheduler("tcp://10.0.0.1:8786") == "tcp://10.0.0.1:8786"
+    for bad in ("local:0", "local:x", "", "a b"):
+        with pytest.raises(ValueError):
+            parse_scheduler(bad)
+    with open_executor(None, 1) as ex:
+        assert ex is None  # one worker, no scheduler: this process

@@ -1,0 +1,223 @@
+"""Monte Carlo validation of a plan (``twin validate SCENARIO.toml --monte-carlo K``).
+
+The plan's activations (the scenario's goal solve: intrinsic, or on the loaded statics with
+``under_loads``) are checked on ``K`` perturbed arms and loads drawn from the scenario's
+``[monte_carlo]`` table (:class:`twin.spec.scenario.MonteCarloSettings`; docs/sweeps.md):
+payload (tip mass) uniform in a range, each ring's Young's modulus times a log-normal factor,
+each commanded activation times a gain factor (:func:`apply_gain_spread`), and gravity tilted
+by a random angle. Each sample solves the loaded statics of the perturbed arm under the
+perturbed loads at the perturbed activations (docs/physics.md Sec. 8, the evaluation of
+:class:`twin.control.loaded.LoadedProblem`) and measures the goal error over ``L`` (the one
+goal-error measure, Sec. 6); the goal is met when it is within ``[twin] tolerance``, the
+threshold of ``twin validate``. A sample whose statics find no equilibrium (or whose
+activations are non-physical) misses the goal.
+
+All draws are made up front from the seed and cut into chunks of :func:`twin.batch.run_chunks`,
+so the result is identical on any executor. The twin itself is not run per sample: the loaded
+statics are the fast path (milliseconds a sample); ``twin validate`` without ``--monte-carlo``
+plays the nominal plan on the twin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.batch import ChunkStore, run_chunks
+from twin.control.loaded import LoadedProblem, solve_loaded
+from twin.control.problem import Problem
+from twin.control.solver import solve
+from twin.lie import exp_so3
+from twin.loop.validate import _model_error  # the one goal error of a plan
+from twin.spec.scenario import MonteCarloSettings, Scenario
+
+#: Samples per chunk.
+CHUNK = 8
+#: Tip-error quantiles reported.
+QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+@dataclass(frozen=True)
+class Draws:
+    """The perturbations of ``K`` samples (world frame, the arm's units)."""
+
+    tip_mass: np.ndarray  # (K,)
+    young: np.ndarray  # (K, rings) factors on each ring's Young's modulus
+    gain: np.ndarray  # (K, n_gamma) factors on the commanded activations
+    gravity: np.ndarray  # (K, 3)
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """What :func:`monte_carlo` found; :meth:`to_dict` is the ``monte_carlo`` JSON object."""
+
+    scenario: str
+    samples: int
+    seed: int
+    gamma: np.ndarray  # the planned activations
+    planned_under_loads: bool
+    tolerance: float
+    settings: MonteCarloSettings
+    errors: np.ndarray  # (K,) goal error / L per sample (inf: no equilibrium)
+    nominal_error: float | None
+    time_s: float
+
+    @property
+    def met(self) -> int:
+        return int(np.sum(self.errors <= self.tolerance))
+
+    @property
+    def failed(self) -> int:
+        return int(np.sum(~np.isfinite(self.errors)))
+
+    @property
+    def probability(self) -> float:
+        return self.met / self.samples
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return clopper_pearson(self.met, self.samples, self.settings.confidence)
+
+    @property
+    def robust(self) -> bool:
+        """The lower confidence bound reaches ``required_probability``."""
+        return self.interval[0] >= self.settings.required_probability
+
+    def to_dict(self, draws: Draws | None = None) -> dict:
+        e = self.errors
+        fin = e[np.isfinite(e)]
+        worst = int(np.argmax(np.where(np.isfinite(e), e, np.inf)))
+        lo, hi = self.interval
+        q = {f"q{round(100 * p):02d}": (float(np.quantile(e, p)) if np.isfinite(
+            np.quantile(e, p)) else None) for p in QUANTILES}
+        d = {"samples": self.samples, "seed": self.seed, "met": self.met,
+             "probability": self.probability, "confidence": self.settings.confidence,
+             "ci_low": lo, "ci_high": hi,
+             "required_probability": self.settings.required_probability, "robust": self.robust,
+             "failed": self.failed, "tolerance": self.tolerance,
+             "nominal_error": self.nominal_error, "gamma": self.gamma.tolist(),
+             "planned_under_loads": self.planned_under_loads,
+             "tip_error": {**q, "mean": float(fin.mean()) if fin.size else None,
+                           "max": float(e.max()) if np.isfinite(e.max()) else None},
+             "worst": {"sample": worst, "tip_error": float(e[worst])
+                       if np.isfinite(e[worst]) else None},
+             "perturbations": dataclasses.asdict(self.settings), "time_s": self.time_s}
+        if draws is not None:
+            d["worst"].update(tip_mass=float(draws.tip_mass[worst]),
+                              young_factors=draws.young[worst].tolist(),
+                              gain_factors=draws.gain[worst].tolist(),
+                              gravity=draws.gravity[worst].tolist())
+        return d
+
+
+def clopper_pearson(k: int, n: int, confidence: float) -> tuple[float, float]:
+    """The exact two-sided binomial interval of ``k`` successes in ``n`` trials."""
+    from scipy.stats import beta
+
+    a = 1.0 - confidence
+    lo = 0.0 if k == 0 else float(beta.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
+
+
+def apply_gain_spread(gamma: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """The activations a sector actually gets from the commanded ``gamma``: each times its
+    gain factor (a multiplicative actuator error). The one place a per-sector gain acts on a
+    Monte Carlo sample (the arm spec has no gain of its own yet)."""
+    return np.asarray(gamma, dtype=float) * np.asarray(gain, dtype=float)
+
+
+def draw(sc: Scenario, samples: int, seed: int) -> Draws:
+    """The ``samples`` perturbations of ``sc``'s ``[monte_carlo]`` (module docstring)."""
+    mc = sc.monte_carlo
+    rng = np.random.default_rng(seed)
+    K, arm = int(samples), sc.arm
+    if mc.payload is None:
+        tip_mass = np.full(K, sc.loads.tip_mass)
+    else:
+        tip_mass = mc.payload[0] + (mc.payload[1] - mc.payload[0]) * rng.random(K)
+    young = np.exp(mc.modulus_spread * rng.standard_normal((K, len(arm.rings))))
+    gain = 1.0 + mc.gain_spread * rng.standard_normal((K, arm.n_gamma))
+    g = np.asarray(sc.loads.gravity, dtype=float)
+    tilt = math.radians(mc.gravity_direction_spread) * rng.standard_normal((K, 2))
+    gravity = np.tile(g, (K, 1))
+    norm = np.linalg.norm(g)
+    if norm > 0:
+        # two axes perpendicular to g: the tilt's rotation vector lies in their plane
+        e1 = np.cross(g / norm, [1.0, 0.0, 0.0] if abs(g[0]) < 0.9 * norm else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(g / norm, e1)
+        R = exp_so3(tilt[:, :1] * e1 + tilt[:, 1:] * e2)
+        gravity = np.einsum("kij,j->ki", R, g)
+    return Draws(tip_mass=tip_mass, young=young, gain=gain, gravity=gravity)
+
+
+def perturbed(sc: Scenario, young: np.ndarray, tip_mass: float, gravity: np.ndarray):
+    """``(problem, loads)`` of one sample: every ring's modulus scaled by its factor (the core
+    follows the innermost ring), the tip mass and gravity replaced."""
+    arm = sc.arm
+    rings = tuple(dataclasses.replace(r, young=r.young * float(f))
+                  for r, f in zip(arm.rings, young, strict=True))
+    core = None if arm.core_young is None else arm.core_young * float(young[0])
+    arm = dataclasses.replace(arm, rings=rings, core_young=core)
+    loads = dataclasses.replace(sc.loads, tip_mass=float(tip_mass),
+                                gravity=tuple(float(x) for x in gravity))
+    return Problem.from_scenario(dataclasses.replace(sc, arm=arm)), loads
+
+
+def sample_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
+                  gain: np.ndarray, gravity: np.ndarray) -> tuple[np.ndarray]:
+    """A chunk: the goal error / L of each sample (``inf`` where the statics found no
+    equilibrium or the perturbed activations are non-physical)."""
+    out = np.empty(tip_mass.shape[0])
+    for k in range(out.size):
+        problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k])
+        ev = LoadedProblem(problem, loads).evaluate(apply_gain_spread(gamma, gain[k]),
+                                                    jac=False)
+        err = _model_error(problem, ev) if ev.statics is not None else None
+        out[k] = np.inf if err is None or not np.isfinite(err) else err
+    return (out,)
+
+
+def plan(sc: Scenario, under_loads: bool) -> np.ndarray:
+    """The planned activations: the scenario's goal solve (on the loaded statics with
+    ``under_loads``), as ``twin validate`` plans them."""
+    goal = solve(Problem.from_scenario(sc))
+    if under_loads:
+        goal = solve_loaded(sc, intrinsic=goal)
+    return np.asarray(goal.gamma, dtype=float)
+
+
+def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
+                under_loads: bool = False, gamma: np.ndarray | None = None, executor=None,
+                store: ChunkStore | None = None, progress=None
+                ) -> tuple[MonteCarloResult, Draws]:
+    """Check the plan on ``samples`` perturbed arms (module docstring); ``seed`` overrides
+    ``[monte_carlo] seed``; ``gamma`` the plan (default :func:`plan`)."""
+    t0 = time.perf_counter()
+    seed = sc.monte_carlo.seed if seed is None else int(seed)
+    gamma = plan(sc, under_loads) if gamma is None else np.asarray(gamma, dtype=float)
+    d = draw(sc, samples, seed)
+    nominal = sample_errors(sc, gamma, np.array([sc.loads.tip_mass]),
+                            np.ones((1, len(sc.arm.rings))), np.ones((1, sc.arm.n_gamma)),
+                            np.array([sc.loads.gravity], dtype=float))[0][0]
+    sl = [slice(s, s + CHUNK) for s in range(0, int(samples), CHUNK)]
+    chunks = [(sc, gamma, d.tip_mass[s], d.young[s], d.gain[s], d.gravity[s]) for s in sl]
+    res = run_chunks(sample_errors, chunks, executor=executor, progress=progress,
+                     sizes=[c[2].shape[0] for c in chunks], store=store)
+    errors = np.concatenate([r[0] for r in res])
+    out = MonteCarloResult(
+        scenario=sc.name, samples=int(samples), seed=seed, gamma=gamma,
+        planned_under_loads=bool(under_loads), tolerance=float(sc.twin.tolerance),
+        settings=sc.monte_carlo, errors=errors,
+        nominal_error=float(nominal) if np.isfinite(nominal) else None,
+        time_s=time.perf_counter() - t0)
+    return out, d
+
+
+__all__ = ["CHUNK", "Draws", "MonteCarloResult", "QUANTILES", "apply_gain_spread",
+           "clopper_pearson", "draw", "monte_carlo", "perturbed", "plan", "sample_errors"]
