@@ -2,6 +2,8 @@
 retry of its chunk, finished chunks are read back instead of recomputed."""
 
 import os
+import subprocess
+import sys
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -108,3 +110,27 @@ def test_scheduler_strings():
             parse_scheduler(bad)
     with open_executor(None, 1) as ex:
         assert ex is None  # one worker, no scheduler: this process
+
+
+def _twin_without_dask(argv, tmp_path):
+    """``twin ARGV`` in a Python where ``import distributed`` fails (the [cluster] extra
+    absent); prints whether twin imported it."""
+    code = ("import sys; sys.modules['distributed'] = None\n"
+            "from twin.cli import main\n"
+            f"rc = main({argv!r})\n"
+            "print('IMPORTED' if sys.modules.get('distributed') else 'ABSENT')\n"
+            "sys.exit(rc)\n")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path)
+
+
+def test_twin_runs_without_dask(tmp_path):
+    arm = str(ARMS / "fig2b.toml")
+    ok = _twin_without_dask(["reach", arm, "--samples", "64", "--no-plot", "--quiet"],
+                            tmp_path)
+    assert ok.returncode == 0 and ok.stdout.strip().endswith("ABSENT"), ok.stderr
+    bad = _twin_without_dask(["reach", arm, "--samples", "64", "--scheduler", "local:2"],
+                             tmp_path)
+    assert bad.returncode == 2
+    err = bad.stderr.strip().splitlines()
+    assert len(err) == 1 and 'pip install -e ".[cluster]"' in err[0]
