@@ -90,3 +90,21 @@ def test_a_killed_worker_costs_only_a_retry(client, arms):
     while time.monotonic() - t0 < 20 and len(client.run(os.getpid)) < 2:
         time.sleep(0.2)
     assert victim not in client.run(os.getpid).values()
+
+
+def test_cli_scheduler_local(tmp_path, arms):
+    """``--scheduler local:2`` starts and closes its own cluster; the cloud is the local one."""
+    import json
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "twin", "reach", str(ROOT / "models" / "arms"
+                          / "fig3c.toml"), "--samples", "4000", "--chunk", "1000", "--no-plot",
+                          "--quiet", "--json", "--out", str(tmp_path), "--scheduler", "local:2"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out["scheduler"] == "local:2" and out["workers"] == 2
+    ref = reach_cloud(arms["fig3c"], 4000, chunk=1000)
+    with np.load(out["cloud"]) as a:
+        assert np.array_equal(a["tip"], ref.tip) and np.array_equal(a["gamma"], ref.gamma)

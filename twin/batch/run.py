@@ -22,6 +22,7 @@ terminates the workers.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import os
@@ -177,11 +178,21 @@ def _client(distributed, scheduler: str):
     """``(client, cluster or None)`` for a parsed scheduler string."""
     if scheduler.startswith("local:"):
         import logging
+        import signal
+        import threading
 
-        cluster = distributed.LocalCluster(
-            n_workers=int(scheduler.removeprefix("local:")), threads_per_worker=1,
-            processes=True, dashboard_address=None, silence_logs=logging.ERROR,
-            env={"TWIN_THREADS": "1"})
+        # the workers start with SIGINT ignored (kept across exec), as the local pool's: a
+        # Ctrl-C reaches the whole process group, and this process closes the cluster
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            cluster = distributed.LocalCluster(
+                n_workers=int(scheduler.removeprefix("local:")), threads_per_worker=1,
+                processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+                env={"TWIN_THREADS": "1"})
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
         return distributed.Client(cluster), cluster
     kw = {"scheduler_file": scheduler} if scheduler.endswith(".json") else {"address": scheduler}
     try:
@@ -205,12 +216,23 @@ def open_executor(scheduler: str | None = None, workers: int = 1):
         return
     distributed = import_distributed()
     client, cluster = _client(distributed, parse_scheduler(scheduler))
+    # a cluster started here is ours to stop: on Ctrl-C its workers are killed at once (a
+    # graceful close would wait for the running chunks)
+    pids = list(client.run(os.getpid).values()) if cluster is not None else []
     try:
         yield client.get_executor()
+    except BaseException:
+        import signal
+
+        for pid in pids:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with contextlib.suppress(Exception):
+            client.close(timeout=2)
+            if cluster is not None:
+                cluster.close(timeout=2)
 
 
 # ---------------------------------------------------------------------------------------------
