@@ -8,7 +8,7 @@ import argparse
 from twin.commands import CommandResult
 from twin.commands._args import integer
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
-from twin.commands._work import Progress
+from twin.commands._work import Progress, check_size
 
 
 def add_monte_carlo_options(p: argparse.ArgumentParser) -> None:
@@ -39,14 +39,25 @@ def _record(path: str, res, data: dict, text: str) -> str:
 
 
 def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
-    from twin.analysis.monte_carlo import monte_carlo
+    import time
+
+    import numpy as np
+
+    from twin.analysis.monte_carlo import monte_carlo, plan, sample_errors
     from twin.spec.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     workers = (int(args.scheduler.removeprefix("local:")) if args.scheduler
                and args.scheduler.startswith("local:") else args.workers)
+    gamma = plan(sc, args.under_loads)
+    t0 = time.perf_counter()  # one sample (the nominal one) for the estimate
+    sample_errors(sc, gamma, np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
+                  np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
+    check_size("validate", (time.perf_counter() - t0) * args.monte_carlo / workers,
+               f"--monte-carlo {args.monte_carlo:,} of {sc.name}", "lower --monte-carlo",
+               allow=args.allow_long, quiet=args.quiet)
     with batch_executor(args, args.workers) as ex:
-        res, draws = monte_carlo(sc, args.monte_carlo, seed=args.seed,
+        res, draws = monte_carlo(sc, args.monte_carlo, seed=args.seed, gamma=gamma,
                                  under_loads=args.under_loads, executor=ex,
                                  store=chunk_store(args),
                                  progress=Progress("validate", f"{sc.name} Monte Carlo",
