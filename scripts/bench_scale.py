@@ -22,6 +22,7 @@ import numpy as np
 
 from twin.analysis.reach import reach_cloud
 from twin.batch import process_pool
+from twin.batch.run import WORKER_ENV
 from twin.spec.arm import load_arm
 from twin.spec.scenario import load_scenario
 
@@ -66,7 +67,7 @@ def main() -> None:
         cluster = distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None,
                                            silence_logs=logging.ERROR,
-                                           env={"TWIN_THREADS": "1"})
+                                           env=WORKER_ENV)
         client = distributed.Client(cluster)
         try:
             for name, arm, n, loads, chunk in cases:
