@@ -42,6 +42,7 @@ from twin.control.constraints import FEASIBILITY_TOLERANCE, constraint_values, v
 from twin.control.objectives import objective_residuals, objective_value
 from twin.control.problem import Kinematics, Problem
 from twin.control.solver import SolveResult, extension_report, solve
+from twin.model.activation import model_input
 from twin.model.kinematics import contraction_ratio, intrinsic_shape
 from twin.model.rod import activation_perturbations, rod_fields
 from twin.model.statics import StaticsError, StaticsResult, solve_statics, statics_sensitivity
@@ -209,9 +210,9 @@ class LoadedProblem:
             wq = w[..., None]
             dr = (1 - wq) * R[i0] + wq * R[i0 + 1]
             dth = (1 - wq) * T[i0] + wq * T[i0 + 1]
-        g2 = gamma[None]
-        return Kinematics(gamma=g2, r=r[None], d3=d3[None], zeta_hat=1.0 + g2 @ p.dzeta,
-                          u_hat=(p.du @ gamma)[None], dzeta_hat=p.dzeta,
+        g2, x = gamma[None], model_input(self.arm, gamma)  # strains affine in x (gains in F)
+        return Kinematics(gamma=g2, r=r[None], d3=d3[None], zeta_hat=1.0 + x[None] @ p.dzeta,
+                          u_hat=(p.du @ x)[None], dzeta_hat=p.dzeta,
                           dr=None if dr is None else dr[None],
                           dtheta=None if dth is None else dth[None])
 
@@ -259,8 +260,9 @@ def loaded_report(lp: LoadedProblem, gamma: np.ndarray, st: StaticsResult) -> di
     the statics nodes, and certified by subtracting ``max zeta h / 2`` (loaded speed ``zeta``,
     1-Lipschitz distances)."""
     prob, c = lp.problem, lp.problem.constraints
-    u = lp.problem.plan.du @ gamma
-    zeta = 1.0 + gamma @ prob.plan.dzeta  # (nz,) on the plan's zeta grid Zz
+    x = model_input(prob.arm, gamma)  # the strains are affine in it (gains in F)
+    u = lp.problem.plan.du @ x
+    zeta = 1.0 + x @ prob.plan.dzeta  # (nz,) on the plan's zeta grid Zz
     out = {"u_hat_max": float(np.max(np.linalg.norm(u, axis=-1))), "u_max": c.u_max,
            **extension_report(prob.arm, zeta, prob.plan.Zz)}
     out.update({"zeta_min": prob.plan.cons.zeta_min, "zeta_max": c.zeta_max,

@@ -38,7 +38,7 @@ from twin.control.clearance import body_clearance
 from twin.control.objectives import goal_error
 from twin.control.problem import Problem
 from twin.control.solver import SolveResult, solve
-from twin.model.activation import fourier_coefficients
+from twin.model.activation import fourier_coefficients, model_input
 from twin.model.helix import helix
 from twin.model.kinematics import intrinsic_shape
 from twin.model.strains import gamma_constants, strain_field, u_hat_bound
@@ -134,7 +134,7 @@ def pose_clearance(problem: Problem, gamma: np.ndarray, *, samples: int = PATH_Z
         return inf, inf
     Z = np.linspace(0.0, arm.length, samples)
     if problem.plan.closed:
-        r, _, zeta, _, _ = helix(gamma_constants(arm), gamma, Z, frames=False)
+        r, _, zeta, _, _ = helix(gamma_constants(arm), model_input(arm, gamma), Z, frames=False)
     else:
         shape = intrinsic_shape(arm, gamma, Z, check=False)
         r, zeta = shape.r, shape.zeta_hat

@@ -44,7 +44,7 @@ from twin.control.objectives import (
     term_errors,
 )
 from twin.lie import cross
-from twin.model.activation import fourier_coefficients
+from twin.model.activation import fourier_coefficients, model_input
 from twin.model.helix import helix
 from twin.model.magnus import STEP_ROTATION, magnus
 from twin.model.strains import (
@@ -202,8 +202,9 @@ class Problem:
         """Shape data for ``gamma (B, n)``; with ``jac`` also its derivatives."""
         p = self.plan
         gamma = np.asarray(gamma, dtype=float)
+        x = model_input(self.arm, gamma)  # the strains are affine in it (gains in F)
         if p.closed:
-            r, d3, _, dr, dth = helix(gamma_constants(self.arm), gamma, p.Zs, jac=jac,
+            r, d3, _, dr, dth = helix(gamma_constants(self.arm), x, p.Zs, jac=jac,
                                       frames=False)
         else:  # values and derivatives of one and the same discrete Magnus map
             r, D, dth, eta_v = magnus(strain_field(self.arm),
@@ -212,8 +213,8 @@ class Problem:
                                       directions=unit_coefficients(self.arm) if jac else None)
             d3 = D[..., :, 2]
             dr = None if eta_v is None else eta_v + cross(dth, r[..., :, None], axis=-2)
-        return Kinematics(gamma=gamma, r=r, d3=d3, zeta_hat=1.0 + gamma @ p.dzeta,
-                          u_hat=np.einsum("jcn,bn->bjc", p.du, gamma), dzeta_hat=p.dzeta,
+        return Kinematics(gamma=gamma, r=r, d3=d3, zeta_hat=1.0 + x @ p.dzeta,
+                          u_hat=np.einsum("jcn,bn->bjc", p.du, x), dzeta_hat=p.dzeta,
                           dr=dr, dtheta=dth)
 
     def pose_kinematics(self, centerline: np.ndarray, tip_frame: np.ndarray) -> Kinematics:

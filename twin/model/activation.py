@@ -3,6 +3,20 @@
 Only ``a0, a1, b1`` of each ring's activation field ``gamma(theta)`` enter the strains, and they
 are linear in the sector activations, so the whole map is one matrix per arm.
 Coefficient arrays are batch-first: ``(..., M, 3)`` with the last axis ``(a0, a1, b1)``.
+
+The effective activation. Each sector of a real arm responds to its command with its own gain
+and offset (``[[arm.rings]] gain``, ``offset``): the fibers see ``gain * gamma + offset``. This
+module is the one place that map enters the model, as ``gain * (gamma + offset / gain)``:
+
+* :func:`fourier_matrix` carries the gains (so every Jacobian built from it, or from
+  :func:`twin.model.strains.unit_coefficients`, is already the derivative with respect to the
+  *commanded* gamma: the chain rule's factor ``gain``);
+* :func:`model_input` adds the shift ``offset / gain`` to the commanded gamma; every caller that
+  hands gamma to the model (:func:`fourier_coefficients`, and the closed-form helix in gamma
+  space) goes through it.
+
+With the defaults (gain 1, offset 0) both are skipped, so the outputs are unchanged bit for bit.
+Activation bounds (:func:`check_bounds`) apply to the commanded gamma.
 """
 
 from __future__ import annotations
@@ -29,12 +43,39 @@ def sector_fourier_matrix(sectors: Sectors) -> np.ndarray:
     )
 
 
+def sector_values(arm: Arm, name: str) -> np.ndarray:
+    """Every sector's ``gain`` or ``offset`` ``(n_gamma,)``, in the order of ``Gamma``."""
+    return np.array([v for ring in arm.rings for v in ring.per_sector(name)], dtype=float)
+
+
+@lru_cache(maxsize=256)
+def activation_shift(arm: Arm) -> np.ndarray | None:
+    """``offset / gain (n_gamma,)``, or None when every offset is 0 (the default)."""
+    offset = sector_values(arm, "offset")
+    if not np.any(offset):
+        return None
+    shift = offset / sector_values(arm, "gain")
+    shift.setflags(write=False)
+    return shift
+
+
+def model_input(arm: Arm, gamma):
+    """The commanded ``gamma (..., n_gamma)`` shifted by ``offset / gain`` (:func:`fourier_matrix`
+    applies the gains): ``gamma`` itself, untouched, when every offset is 0."""
+    shift = activation_shift(arm)
+    return gamma if shift is None else gamma + shift
+
+
 @lru_cache(maxsize=256)
 def fourier_matrix(arm: Arm) -> np.ndarray:
-    """``(M, 3, n_gamma)`` map from the control vector ``Gamma`` to every ring's coefficients."""
+    """``(M, 3, n_gamma)`` map from the control vector ``Gamma`` to every ring's coefficients,
+    each sector's column scaled by its ``gain`` (the derivative with respect to the command)."""
     F = np.zeros((len(arm.rings), 3, arm.n_gamma))
     for i, (ring, sl) in enumerate(zip(arm.rings, arm.ring_slices, strict=True)):
         F[i, :, sl] = sector_fourier_matrix(ring.sectors)
+    gain = sector_values(arm, "gain")
+    if np.any(gain != 1.0):
+        F *= gain
     F.setflags(write=False)
     return F
 
@@ -47,7 +88,7 @@ def fourier_coefficients(arm: Arm, gamma: np.ndarray) -> np.ndarray:
             f"gamma must have shape (..., {arm.n_gamma}) for arm {arm.name!r} "
             f"({' + '.join(str(r.sectors.count) for r in arm.rings)} sectors), got {gamma.shape}"
         )
-    return np.einsum("mcg,...g->...mc", fourier_matrix(arm), gamma)
+    return np.einsum("mcg,...g->...mc", fourier_matrix(arm), model_input(arm, gamma))
 
 
 def check_activation(arm: Arm, gamma) -> np.ndarray:

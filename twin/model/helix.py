@@ -36,6 +36,7 @@ from functools import lru_cache
 import numpy as np
 
 from twin.lie import SERIES_MATRIX, SERIES_POWERS
+from twin.model.activation import model_input
 from twin.model.magnus import _kernels  # the compiled kernels (imported there, or a build hint)
 from twin.model.strains import (
     check_physical,
@@ -214,7 +215,7 @@ def helix_tip(arm: Arm, gamma) -> np.ndarray:
     ``r(L) = zeta_hat L (e3 + b (x cross e3) + c x cross (x cross e3))``. Raises
     :class:`~twin.model.strains.NonPhysicalActivation` for ``zeta_hat <= 0``."""
     U0, dzeta, k = gamma_constants(arm)
-    gl = np.asarray(gamma, dtype=float).tolist()
+    gl = model_input(arm, np.asarray(gamma, dtype=float)).tolist()
     z = 1.0 + sum(d * v for d, v in zip(dzeta.tolist(), gl, strict=True))
     if not z > 0:
         check_physical(np.array(z))

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.model.activation import model_input
 from twin.model.helix import coefficient_constants, helix, helix_tip, rows_per_slice
 from twin.model.magnus import magnus, map_rows
 from twin.model.strains import (
@@ -109,7 +110,7 @@ def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, j
     dr = dtheta = None
     if _method(field, method) == "closed":
         if coefficients is None:
-            x, constants = np.asarray(gamma, dtype=float), gamma_constants(arm)
+            x, constants = model_input(arm, np.asarray(gamma, dtype=float)), gamma_constants(arm)
         else:  # derivatives (jac) are always with respect to gamma
             x, constants = coef.reshape(coef.shape[:-2] + (-1,)), coefficient_constants(arm)
         r, D, _, dr, dtheta = helix(constants, x, Z, jac=jac, slice_rows=rows_per_slice(len(Z)))

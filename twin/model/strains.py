@@ -35,7 +35,7 @@ import numpy as np
 
 from twin.errors import ModelError
 from twin.lie import polyval
-from twin.model.activation import fourier_coefficients, fourier_matrix
+from twin.model.activation import fourier_coefficients, fourier_matrix, model_input
 from twin.model.deltas import deltas, tapered_deltas
 from twin.model.section import section
 from twin.spec.arm import Arm
@@ -304,7 +304,8 @@ def box_rotation_rate_bound(field: StrainField, lower, upper, u_max: float | Non
     ``Gamma``, so its extremes are at the box's corners; ``|a1|``, ``|b1|``, ``|a0|`` are bounded
     by ``|F| max(|lower|, |upper|)``."""
     arm = field.arm
-    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    lower = model_input(arm, np.asarray(lower, dtype=float))  # the box the strains see
+    upper = model_input(arm, np.asarray(upper, dtype=float))
     F = fourier_matrix(arm)  # (M, 3, n)
     amax = np.abs(F) @ np.maximum(np.abs(lower), np.abs(upper))  # (M, 3)
     Z = bound_grid(field)

@@ -73,6 +73,15 @@ class Ring:
     outer_radius_tip: float | None = None  # R2 at Z = L (linear taper)
     profile: RadiusProfile | None = None  # tabulated R1(Z), R2(Z)
     fiber_angle_out_of_plane: float = 0.0  # beta~, radians
+    # per-sector actuator calibration: the model sees ``gain * gamma + offset`` (a number for
+    # every sector of the ring, or one per sector); see twin/model/activation.py
+    gain: float | tuple[float, ...] = 1.0
+    offset: float | tuple[float, ...] = 0.0
+
+    def per_sector(self, name: str) -> tuple[float, ...]:
+        """``gain`` or ``offset`` as one value per sector (``sectors.count``)."""
+        v = getattr(self, name)
+        return tuple(v) if isinstance(v, tuple) else (float(v),) * self.sectors.count
 
     @property
     def tapered(self) -> bool:
@@ -224,6 +233,7 @@ def _validate_arm(arm: Arm) -> None:
                 f"{p}.sectors.width",
                 f"got {s.width!r}, expected 0 < width <= 2 pi / count = {2 * math.pi / s.count!r}",
             )
+        _validate_activation_map(ring, p)
     if arm.tapered:
         _validate_radii_along(arm)
     if arm.density is not None and not (arm.density > 0):
@@ -234,6 +244,22 @@ def _validate_arm(arm: Arm) -> None:
         raise SpecError(
             "arm.core_poisson", f"got {arm.core_poisson!r}, expected -1 < core_poisson <= 0.5"
         )
+
+
+def _validate_activation_map(ring: Ring, p: str) -> None:
+    """Per-sector ``gain > 0`` and finite ``offset``: a number or one per sector."""
+    for name, positive in (("gain", True), ("offset", False)):
+        v = getattr(ring, name)
+        values = v if isinstance(v, tuple) else (v,)
+        if isinstance(v, tuple) and len(v) != ring.sectors.count:
+            raise SpecError(f"{p}.{name}", f"got {len(v)} values, expected a number or one per "
+                            f"sector ({ring.sectors.count})")
+        for x in values:
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x) \
+                    or (positive and not x > 0):
+                rng = "0 < gain (a dead or reversed sector is not modelled)" if positive \
+                    else "a finite offset"
+                raise SpecError(f"{p}.{name}", f"got {v!r}, expected {rng}")
 
 
 def _validate_taper(arm: Arm, ring: Ring, p: str) -> None:
@@ -365,9 +391,25 @@ def _ring_from(rt: Table) -> Ring:
         poisson=rt.number("poisson", _default(Ring, "poisson"), gt=-1.0, le=0.5),
         sectors=_sectors_from(rt.table("sectors", {})),
         name=rt.string("name", _default(Ring, "name")),
+        gain=_per_sector(rt, "gain", gt=0.0),
+        offset=_per_sector(rt, "offset"),
     )
     rt.reject_unknown()
     return ring
+
+
+def _per_sector(rt: Table, key: str, **bounds) -> float | tuple[float, ...]:
+    """A ring's per-sector value: one number for all sectors, or a list (checked against the
+    sector count by :func:`_validate_activation_map`)."""
+    raw = rt.raw(key, _default(Ring, key))
+    if isinstance(raw, list):
+        values = rt.vector(key)
+        for v in values:
+            if "gt" in bounds and not v > bounds["gt"]:
+                raise rt.error(key, f"got {raw!r}, expected {bounds['gt']} < {key} for every "
+                               "sector")
+        return values
+    return rt.number(key, _default(Ring, key), **bounds)
 
 
 def arm_from_dict(data: dict[str, Any], *, source: str | None = None) -> Arm:
