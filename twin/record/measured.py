@@ -1,0 +1,276 @@
+"""Measured runs from ROS 2 bags (MCAP, CDR) into :class:`twin.spec.measured.Measurements`.
+
+A mapping TOML says which topic is what (docs/formats.md "Measured experiments")::
+
+    [ros]
+    activation = "/arm/gamma"        # std_msgs/msg/Float64MultiArray: one message per sample
+    markers = "/mocap/markers"       # geometry_msgs/msg/PoseArray, one pose per marker ...
+    # points = ["/mocap/m1", ...]    # ... or one geometry_msgs/msg/PointStamped topic per marker
+    marker_names = ["m1", "m2"]
+    marker_Z = [0.1, 0.2]            # reference arc lengths, the arm's units
+    tip = "/mocap/tip"               # optional geometry_msgs/msg/PoseStamped: tip orientation
+    payload = "/arm/payload"         # optional std_msgs/msg/Float64MultiArray (one value)
+    units = "si"                     # optional, checked against the arm
+    gravity = [0.0, 0.0, -9.81]      # optional, in the arm's base frame
+
+Each activation message opens a sample; the last message of each measurement topic logged
+before the next activation message is that sample's measurement (the settled pose). The CDR is
+decoded by ``mcap_ros2`` (the ``[ros]`` extra), imported only here, when a bag is read.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import RecordingError, SpecError
+from twin.spec.arm import read_toml
+from twin.spec.fields import Table
+from twin.spec.measured import Measurements, read_measurements_csv
+
+#: ROS 2 message definitions (the concatenated form ``ros2 bag record`` stores), for writers.
+MSGDEFS = {
+    "std_msgs/msg/Float64MultiArray": """MultiArrayLayout layout
+float64[] data
+================================================================================
+MSG: std_msgs/MultiArrayLayout
+MultiArrayDimension[] dim
+uint32 data_offset
+================================================================================
+MSG: std_msgs/MultiArrayDimension
+string label
+uint32 size
+uint32 stride""",
+    "geometry_msgs/msg/PointStamped": """std_msgs/Header header
+geometry_msgs/Point point
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z""",
+    "geometry_msgs/msg/PoseArray": """std_msgs/Header header
+geometry_msgs/Pose[] poses
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Pose
+geometry_msgs/Point position
+geometry_msgs/Quaternion orientation
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w""",
+}
+MSGDEFS["geometry_msgs/msg/PoseStamped"] = MSGDEFS["geometry_msgs/msg/PoseArray"].replace(
+    "geometry_msgs/Pose[] poses", "geometry_msgs/Pose pose")
+
+
+def read_measurements(path: str | Path, mapping: str | Path | None = None) -> Measurements:
+    """A measured run from ``.csv`` or from an MCAP ROS 2 bag with its ``mapping`` TOML."""
+    path = Path(path)
+    if path.suffix.lower() == ".csv":
+        return read_measurements_csv(path)
+    if path.suffix.lower() != ".mcap":
+        raise SpecError("file", f"{path}: expected a .csv or .mcap measured run")
+    if mapping is None:
+        raise SpecError("mapping", f"{path} is an MCAP bag: give the mapping TOML that says "
+                        "which topic is what (--mapping)")
+    return read_ros2_bag(path, mapping)
+
+
+def _mapping(mapping: str | Path) -> dict:
+    doc = read_toml(Path(mapping))
+    t = Table(doc.get("ros", {}), "ros", str(mapping))
+    if "ros" not in doc:
+        raise t.error("ros", "missing [ros] table")
+    def opt(key):
+        return t.string(key) if t.has(key) else t.raw(key, None)
+
+    m = {"activation": t.string("activation"), "markers": opt("markers"),
+         "points": t.raw("points", None), "names": t.raw("marker_names", None),
+         "Z": t.vector("marker_Z"), "tip": opt("tip"),
+         "payload": opt("payload"), "units": opt("units"),
+         "gravity": t.vector("gravity", (0.0, 0.0, 0.0), size=3)}
+    t.reject_unknown()
+    if (m["markers"] is None) == (m["points"] is None):
+        raise t.error("markers", "give exactly one of markers (a PoseArray topic) or points "
+                      "(one PointStamped topic per marker)")
+    if m["points"] is not None and (not isinstance(m["points"], list) or
+                                    len(m["points"]) != len(m["Z"])):
+        raise t.error("points", f"expected one topic per marker_Z ({len(m['Z'])})")
+    names = m["names"] or [f"m{k}" for k in range(len(m["Z"]))]
+    if len(names) != len(m["Z"]):
+        raise t.error("marker_names", f"got {len(names)} names for {len(m['Z'])} markers")
+    m["names"] = tuple(str(x) for x in names)
+    return m
+
+
+def _decode(path: Path, topics: list[str]) -> dict[str, list]:
+    """``topic -> [(log_time_ns, message)]`` in log-time order, CDR decoded by mcap_ros2."""
+    try:
+        from mcap_ros2.decoder import DecoderFactory
+    except ImportError:
+        raise RecordingError("reading ROS 2 bags needs the [ros] extra: pip install "
+                             "'twin[ros]' (mcap-ros2-support)") from None
+    from mcap.reader import make_reader
+
+    out: dict[str, list] = {t: [] for t in topics}
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for _s, ch, msg, ros in reader.iter_decoded_messages(topics=topics,
+                                                                 log_time_order=True):
+                out[ch.topic].append((msg.log_time, ros))
+    except FileNotFoundError:
+        raise SpecError("file", f"no such file: {path}") from None
+    except Exception as e:  # the decoder's many error types, named in the message
+        raise RecordingError(f"{path}: cannot decode the ROS 2 bag ({type(e).__name__}: "
+                             f"{e})") from None
+    for t, msgs in out.items():
+        if not msgs:
+            raise RecordingError(f"{path}: topic {t!r} is missing or empty (the mapping names "
+                                 "it)")
+    return out
+
+
+def _last_before(msgs: list, start: int, stop: float):
+    """The last message logged in ``[start, stop)``, or None."""
+    best = None
+    for t, m in msgs:
+        if start <= t < stop:
+            best = m
+    return best
+
+
+def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
+    """A measured run from a ROS 2 bag in MCAP (module docstring for the rules)."""
+    path, m = Path(path), _mapping(mapping)
+    marker_topics = [m["markers"]] if m["markers"] else list(m["points"])
+    topics = [m["activation"], *marker_topics, *(x for x in (m["tip"], m["payload"]) if x)]
+    msgs = _decode(path, topics)
+    acts = msgs[m["activation"]]
+    K = len(m["Z"])
+    S = len(acts)
+    gamma, pos = [], np.full((S, K, 3), np.nan)
+    payload = np.zeros(S) if m["payload"] else None
+    tipq = np.full((S, 4), np.nan) if m["tip"] else None
+    for i, (t0, a) in enumerate(acts):
+        gamma.append([float(x) for x in a.data])
+        t1 = acts[i + 1][0] if i + 1 < S else np.inf
+        if m["markers"]:
+            pa = _last_before(msgs[m["markers"]], t0, t1)
+            if pa is not None:
+                if len(pa.poses) != K:
+                    raise RecordingError(f"{path}: {m['markers']} message {i} has "
+                                         f"{len(pa.poses)} poses, the mapping {K} markers")
+                pos[i] = [[p.position.x, p.position.y, p.position.z] for p in pa.poses]
+        else:
+            for k, topic in enumerate(m["points"]):
+                pt = _last_before(msgs[topic], t0, t1)
+                if pt is not None:
+                    pos[i, k] = (pt.point.x, pt.point.y, pt.point.z)
+        if m["payload"]:
+            pl = _last_before(msgs[m["payload"]], 0, t1)
+            payload[i] = float(pl.data[0]) if pl is not None else 0.0
+        if m["tip"]:
+            ps = _last_before(msgs[m["tip"]], t0, t1)
+            if ps is not None:
+                q = ps.pose.orientation
+                tipq[i] = (q.w, q.x, q.y, q.z)
+    if len({len(g) for g in gamma}) != 1:
+        raise RecordingError(f"{path}: activation messages of different lengths")
+    if not np.all(np.isfinite(pos[np.isfinite(pos)])) or not np.all(np.isfinite(gamma)):
+        raise RecordingError(f"{path}: non-finite activations")
+    return Measurements(gamma=np.array(gamma), markers=m["names"], Z=np.array(m["Z"]),
+                        positions=pos, payload=payload,
+                        t=np.array([t for t, _ in acts], dtype=float) * 1e-9,
+                        tip_orientation=tipq, gravity=m["gravity"], units=m["units"],
+                        source=str(path))
+
+
+def write_ros2_bag(data: Measurements, path: str | Path, *, period_ns: int = 100_000_000,
+                   points: bool = False) -> Path:
+    """Write ``data`` as a ROS 2 bag (mcap_ros2's writer): activations, then the markers
+    (one PoseArray, or a PointStamped topic per marker with ``points``) 1 ms later; the
+    mapping for it is :func:`ros2_mapping`. Unobserved markers in a PoseArray are NaN; as
+    points they are not published."""
+    from mcap.writer import CompressionType
+    from mcap_ros2.writer import Writer
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        sch = {k: w.register_msgdef(k, v) for k, v in MSGDEFS.items()}
+        for i in range(data.n_samples):
+            t = i * period_ns
+            hdr = {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": "mocap"}
+            w.write_message("/arm/gamma", sch["std_msgs/msg/Float64MultiArray"],
+                            {"layout": {"dim": [], "data_offset": 0},
+                             "data": [float(g) for g in data.gamma[i]]}, log_time=t,
+                            publish_time=t)
+            if data.payload is not None:
+                w.write_message("/arm/payload", sch["std_msgs/msg/Float64MultiArray"],
+                                {"layout": {"dim": [], "data_offset": 0},
+                                 "data": [float(data.payload[i])]}, log_time=t, publish_time=t)
+            xyz = [dict(zip("xyz", map(float, p), strict=True)) for p in data.positions[i]]
+            if points:
+                for k, p in enumerate(xyz):
+                    if data.observed[i, k]:
+                        w.write_message(f"/mocap/{data.markers[k]}",
+                                        sch["geometry_msgs/msg/PointStamped"],
+                                        {"header": hdr, "point": p}, log_time=t + 10**6,
+                                        publish_time=t + 10**6)
+            else:
+                poses = [{"position": p, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0,
+                                                         "w": 1.0}} for p in xyz]
+                w.write_message("/mocap/markers", sch["geometry_msgs/msg/PoseArray"],
+                                {"header": hdr, "poses": poses}, log_time=t + 10**6,
+                                publish_time=t + 10**6)
+        w.finish()
+    return path
+
+
+def ros2_mapping(data: Measurements, *, points: bool = False) -> str:
+    """The mapping TOML of a bag written by :func:`write_ros2_bag`."""
+    names = ", ".join(f'"{m}"' for m in data.markers)
+    lines = ["[ros]", 'activation = "/arm/gamma"']
+    if points:
+        topics = ", ".join(f'"/mocap/{m}"' for m in data.markers)
+        lines.append(f"points = [{topics}]")
+    else:
+        lines.append('markers = "/mocap/markers"')
+    lines += [f"marker_names = [{names}]",
+              f"marker_Z = [{', '.join(repr(float(z)) for z in data.Z)}]"]
+    if data.payload is not None:
+        lines.append('payload = "/arm/payload"')
+    if data.units is not None:
+        lines.append(f'units = "{data.units}"')
+    if any(data.gravity):
+        lines.append(f"gravity = [{', '.join(repr(float(g)) for g in data.gravity)}]")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["MSGDEFS", "read_measurements", "read_ros2_bag", "ros2_mapping", "write_ros2_bag"]

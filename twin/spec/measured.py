@@ -1,0 +1,280 @@
+"""Measured experiments on a physical arm: commanded activations and measured marker positions.
+
+The format users write to (docs/formats.md "Measured experiments"). A run is a list of samples;
+each has the commanded activation of every sector (rings innermost first, as ``Gamma``
+everywhere), optionally a payload (a tip mass) and a time stamp, and the observed positions of
+markers fixed on the arm at reference arc lengths ``Z``. Everything is in the arm's units. The
+CSV form has one row per marker observation::
+
+    # units = "si"                  (optional TOML header lines, see HEADER_KEYS)
+    # gravity = [0.0, 0.0, -9.81]
+    sample,gamma_0,gamma_1,gamma_2,marker,Z,x,y,z,payload,t
+    0,-0.5,0.0,0.0,m1,0.1,0.001,0.0,0.0999,0.0,0.0
+
+Readers for MCAP (twin's own JSON channels, ROS 2 bags) are in :mod:`twin.record.measured`;
+all of them build a :class:`Measurements`. This module is pure numpy: it is read by the
+calibration (:mod:`twin.control.calibrate`) and the replay (:mod:`twin.loop.measured`).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import SpecError
+from twin.spec.arm import Arm
+
+#: Header keys (``# key = value`` lines in TOML syntax before the column names).
+HEADER_KEYS = ("units", "gravity", "fluid_density", "density", "source")
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """A measured run: ``S`` samples of ``K`` markers (arrays are read-only).
+
+    ``gamma (S, n)`` commanded activations; ``markers`` the marker names and ``Z (K,)`` their
+    reference arc lengths; ``positions (S, K, 3)`` in the measurement frame, NaN where a marker
+    was not observed in a sample; ``payload (S,)`` tip masses or None (unloaded);
+    ``t (S,)`` time stamps or None; ``tip_orientation (S, 4)`` measured tip quaternions
+    ``(w, x, y, z)`` (NaN rows: not measured) or None; ``gravity`` the gravitational acceleration
+    in the arm's base frame (the arm starts along +z), zero for data taken without load or
+    with the arm hanging in a fluid of its own density; ``samples`` the sample ids.
+    """
+
+    gamma: np.ndarray
+    markers: tuple[str, ...]
+    Z: np.ndarray
+    positions: np.ndarray
+    payload: np.ndarray | None = None
+    t: np.ndarray | None = None
+    tip_orientation: np.ndarray | None = None
+    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fluid_density: float = 0.0
+    density: float | None = None
+    units: str | None = None
+    samples: tuple[int, ...] = ()
+    source: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ("gamma", "Z", "positions", "payload", "t", "tip_orientation"):
+            v = getattr(self, name)
+            if v is not None:
+                a = np.array(v, dtype=float)
+                a.setflags(write=False)
+                object.__setattr__(self, name, a)
+        if not self.samples:
+            object.__setattr__(self, "samples", tuple(range(len(self.gamma))))
+        S, K = len(self.gamma), len(self.markers)
+        if self.positions.shape != (S, K, 3) or self.Z.shape != (K,):
+            raise SpecError("measurements", f"positions {self.positions.shape} and Z "
+                            f"{self.Z.shape} do not match {S} samples of {K} markers")
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.gamma)
+
+    @property
+    def observed(self) -> np.ndarray:
+        """``(S, K)`` True where a marker was observed."""
+        return np.all(np.isfinite(self.positions), axis=-1)
+
+    @property
+    def loaded(self) -> bool:
+        """Whether any load acted: gravity on the arm or a payload."""
+        return bool(any(self.gravity)) or (self.payload is not None and bool(np.any(self.payload)))
+
+    def same_as(self, other: Measurements) -> bool:
+        """Equal content (NaN equal to NaN), the source aside."""
+        def eq(a, b):
+            if a is None or b is None:
+                return a is None and b is None
+            return a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=True))
+        return (self.markers == other.markers and self.samples == other.samples
+                and all(eq(getattr(self, n), getattr(other, n)) for n in
+                        ("gamma", "Z", "positions", "payload", "t", "tip_orientation"))
+                and self.gravity == other.gravity and self.units == other.units
+                and self.fluid_density == other.fluid_density and self.density == other.density)
+
+
+def check_against(data: Measurements, arm: Arm) -> None:
+    """The run fits the arm: one activation per sector, markers on the arm (``0 <= Z <= L``),
+    matching units, finite commands; else a :class:`SpecError` naming what is wrong."""
+    src = data.source or None
+    if data.gamma.shape[1] != arm.n_gamma:
+        raise SpecError("gamma", f"the data have {data.gamma.shape[1]} activations per sample, "
+                        f"arm {arm.name!r} has {arm.n_gamma} sectors", source=src)
+    bad = np.flatnonzero((data.Z < 0) | (data.Z > arm.length * (1 + 1e-12)))
+    if bad.size:
+        k = int(bad[0])
+        raise SpecError("Z", f"marker {data.markers[k]!r} at Z = {data.Z[k]!r} is beyond the "
+                        f"arm (expected 0 <= Z <= L = {arm.length!r})", source=src)
+    if data.units is not None and data.units != arm.units:
+        raise SpecError("units", f"the data are in {data.units!r}, arm {arm.name!r} in "
+                        f"{arm.units!r}: convert one of them", source=src)
+    if not data.observed.any():
+        raise SpecError("positions", "no marker was observed in any sample", source=src)
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV
+
+
+def _header(lines: list[str], path: str) -> dict:
+    try:
+        head = tomllib.loads("\n".join(s.lstrip("#").strip() for s in lines))
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError("header", f"the '# key = value' lines are not TOML: {e}",
+                        source=path) from None
+    for k in head:
+        if k not in HEADER_KEYS:
+            raise SpecError(f"header.{k}", f"unknown key (allowed: {', '.join(HEADER_KEYS)})",
+                            source=path)
+    g = head.get("gravity", [0.0, 0.0, 0.0])
+    if not (isinstance(g, list) and len(g) == 3 and all(
+            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+            for x in g)):
+        raise SpecError("header.gravity", f"got {g!r}, expected 3 finite numbers", source=path)
+    head["gravity"] = tuple(float(x) for x in g)
+    return head
+
+
+def _number(row: dict, col: str, line: int, path: str) -> float:
+    raw = row.get(col)
+    try:
+        v = float(raw)
+    except (TypeError, ValueError):
+        raise SpecError(f"row {line}, column {col}", f"got {raw!r}, expected a number",
+                        source=path) from None
+    if not math.isfinite(v):
+        raise SpecError(f"row {line}, column {col}", f"got {raw!r}, expected a finite number",
+                        source=path)
+    return v
+
+
+def read_measurements_csv(path: str | Path) -> Measurements:
+    """Read a measured run from CSV (module docstring); every error names the row (line number
+    in the file) and the column."""
+    path = Path(path)
+    src = str(path)
+    try:
+        text = path.read_text().splitlines()
+    except FileNotFoundError:
+        raise SpecError("file", f"no such file: {path}") from None
+    head_lines = [s for s in text if s.startswith("#")]
+    first = next((i for i, s in enumerate(text) if not s.startswith("#")), len(text))
+    head = _header(head_lines, src)
+    reader = csv.DictReader(text[first:])
+    cols = reader.fieldnames or []
+    n = sum(1 for c in cols if c.startswith("gamma_"))
+    need = ["sample", *(f"gamma_{j}" for j in range(n)), "marker", "Z", "x", "y", "z"]
+    missing = [c for c in need if c not in cols]
+    if n == 0 or missing:
+        raise SpecError("columns", f"missing {', '.join(missing or ['gamma_0'])} (expected "
+                        "sample, gamma_0..gamma_{n-1}, marker, Z, x, y, z[, payload][, t])",
+                        source=src)
+    extra = [c for c in cols if c not in need and c not in ("payload", "t")]
+    if extra:
+        raise SpecError("columns", f"unknown column {extra[0]!r}", source=src)
+    rows = _rows(reader, first, n, "payload" in cols, "t" in cols, src)
+    return _assemble(rows, head, src, "payload" in cols, "t" in cols)
+
+
+def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, src: str) -> list:
+    out = []
+    for i, row in enumerate(reader):
+        line = first + 2 + i  # 1-based, after the column names
+        if None in row or any(v is None for v in row.values()):
+            raise SpecError(f"row {line}", "wrong number of fields", source=src)
+        sample = _number(row, "sample", line, src)
+        if sample != int(sample):
+            raise SpecError(f"row {line}, column sample", f"got {row['sample']!r}, expected an "
+                            "integer", source=src)
+        marker = row["marker"].strip()
+        if not marker:
+            raise SpecError(f"row {line}, column marker", "empty marker name", source=src)
+        g = tuple(_number(row, f"gamma_{j}", line, src) for j in range(n))
+        pos = tuple(_number(row, c, line, src) for c in ("x", "y", "z"))
+        Z = _number(row, "Z", line, src)
+        p = _number(row, "payload", line, src) if has_payload else 0.0
+        if p < 0:
+            raise SpecError(f"row {line}, column payload", f"got {p!r}, expected >= 0", source=src)
+        t = _number(row, "t", line, src) if has_t else None
+        out.append((line, int(sample), g, marker, Z, pos, p, t))
+    if not out:
+        raise SpecError("rows", "no data rows", source=src)
+    return out
+
+
+def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool) -> Measurements:
+    samples: dict[int, tuple] = {}
+    markers: dict[str, float] = {}
+    seen: set = set()
+    for line, s, g, m, Z, _pos, p, t in rows:
+        if s in samples and samples[s] != (g, p, t):
+            raise SpecError(f"row {line}", f"sample {s}: activation, payload or t differ from "
+                            "its earlier rows", source=src)
+        samples.setdefault(s, (g, p, t))
+        if m in markers and markers[m] != Z:
+            raise SpecError(f"row {line}, column Z", f"marker {m!r} has Z = {Z!r} here and "
+                            f"{markers[m]!r} before: a marker's Z is fixed", source=src)
+        markers.setdefault(m, Z)
+        if (s, m) in seen:
+            raise SpecError(f"row {line}", f"marker {m!r} given twice in sample {s}", source=src)
+        seen.add((s, m))
+    ids, names = sorted(samples), list(markers)
+    si, mi = {s: i for i, s in enumerate(ids)}, {m: k for k, m in enumerate(names)}
+    pos = np.full((len(ids), len(names), 3), np.nan)
+    for _line, s, _g, m, _Z, xyz, _p, _t in rows:
+        pos[si[s], mi[m]] = xyz
+    return Measurements(
+        gamma=np.array([samples[s][0] for s in ids]), markers=tuple(names),
+        Z=np.array([markers[m] for m in names]), positions=pos,
+        payload=np.array([samples[s][1] for s in ids]) if has_payload else None,
+        t=np.array([samples[s][2] for s in ids]) if has_t else None,
+        gravity=head["gravity"], fluid_density=float(head.get("fluid_density", 0.0)),
+        density=None if "density" not in head else float(head["density"]),
+        units=head.get("units"), samples=tuple(ids), source=src)
+
+
+def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
+    """Write ``data`` as CSV (floats with ``repr``: it reads back bit for bit); unobserved
+    markers get no row."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    n = data.gamma.shape[1]
+    lines = []
+    if data.units is not None:
+        lines.append(f'# units = "{data.units}"')
+    if any(data.gravity):
+        lines.append(f"# gravity = [{', '.join(repr(float(g)) for g in data.gravity)}]")
+    if data.fluid_density:
+        lines.append(f"# fluid_density = {data.fluid_density!r}")
+    if data.density is not None:
+        lines.append(f"# density = {data.density!r}")
+    cols = ["sample", *(f"gamma_{j}" for j in range(n)), "marker", "Z", "x", "y", "z"]
+    cols += (["payload"] if data.payload is not None else []) + (["t"] if data.t is not None
+                                                                 else [])
+    lines.append(",".join(cols))
+    for i, s in enumerate(data.samples):
+        for k, m in enumerate(data.markers):
+            if not data.observed[i, k]:
+                continue
+            vals = [str(s), *(repr(float(g)) for g in data.gamma[i]), m, repr(float(data.Z[k])),
+                    *(repr(float(x)) for x in data.positions[i, k])]
+            if data.payload is not None:
+                vals.append(repr(float(data.payload[i])))
+            if data.t is not None:
+                vals.append(repr(float(data.t[i])))
+            lines.append(",".join(vals))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+__all__ = ["HEADER_KEYS", "Measurements", "check_against", "read_measurements_csv",
+           "write_measurements_csv"]
