@@ -1,0 +1,437 @@
+"""Calibration: the arm parameters that best explain a measured run (docs/calibration.md).
+
+Nonlinear least squares (``scipy.optimize.least_squares``, trust region reflective) of the
+measured marker positions against the model's: the loaded statics (docs/physics.md Sec. 8) when
+the run was loaded (gravity or a payload), the intrinsic shape (Secs. 3-4) when it was not,
+placed in the measurement frame by the arm's base pose ``p = R(phi) r(Z) + t``.
+
+The fit, in three passes:
+
+1. a robust fit (``soft_l1`` loss, scale ``f_scale`` = the marker noise, given or 1 % of ``L``)
+   from the nominal arm;
+2. outlier rejection: the noise ``sigma`` is estimated robustly (1.4826 x the median absolute
+   residual component), and an observation whose residual exceeds ``OUTLIER_SIGMAS sigma``
+   (the 0.999 quantile of a 3-D Gaussian's distance is 4.03 sigma) is dropped and reported; the
+   rejection is repeated on the refit until it stops changing;
+3. a plain least-squares fit on the inliers, whose Jacobian ``J`` gives the covariance
+   ``sigma^2 (J^T J)^-1`` with ``sigma^2 = SSR / (m - p)``.
+
+Identifiability is decided on ``J`` with its columns scaled to unit norm: a parameter with no
+effect (a zero column), or one with a large share of a direction whose singular value is below
+``RANK_TOLERANCE`` of the largest (rank deficiency), is not identifiable: it is held at its
+nominal value and reported without a standard error. Pairs of identified parameters with
+``|correlation| > CORRELATION_LIMIT`` are reported as ``correlated``.
+
+Derivatives: the spec's parameters change the arm (validated dataclasses), so ``J`` is by central
+differences (``3-point``) in scaled parameters of order one (relative step ``eps^(1/3)``,
+truncation ``O(h^2) ~ 1e-11``; the statics are solved to ``tol = 1e-12`` so their round-off
+adds ``1e-12 / 6e-6 ~ 2e-7`` relative, far below any standard error of interest).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from twin.errors import ControlError, ModelError
+from twin.lie import exp_so3
+from twin.model.kinematics import intrinsic_shape
+from twin.model.rod import rod_fields
+from twin.model.section import section
+from twin.model.statics import solve_statics
+from twin.spec.arm import Arm
+from twin.spec.loads import Loads
+from twin.spec.measured import Measurements, check_against
+
+FIT_GROUPS = ("young", "helix_angle", "gain", "offset", "density", "payload", "base_pose")
+OUTLIER_SIGMAS = 4.03
+RANK_TOLERANCE = 1e-6
+CORRELATION_LIMIT = 0.99
+#: statics grid and tolerance of a loaded fit (RKMK4, O(h^4): 50 steps put the discretisation
+#: error near 1e-7 L, far below marker noise)
+STATICS_STEPS, STATICS_TOL = 50, 1e-12
+
+
+class CalibrationError(ControlError):
+    """A calibration that cannot be set up as asked (a parameter name, a model the data need)."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One fitted quantity: its name (``gain[0][2]``), nominal value and scale (``value =
+    nominal + scale * (x - x0)`` with ``x`` of order one)."""
+
+    name: str
+    nominal: float
+    scale: float
+    lower: float = -np.inf
+    upper: float = np.inf
+
+
+def parameters(arm: Arm, data: Measurements, fit) -> tuple[Parameter, ...]:
+    """The parameters named by ``fit`` (groups of :data:`FIT_GROUPS` or single names such as
+    ``helix_angle[1]``), in a fixed order; a :class:`CalibrationError` names an unknown one."""
+    every = _all_parameters(arm, data)
+    chosen = []
+    for token in fit:
+        token = token.strip()
+        hits = [p for p in every if p.name == token or re.sub(r"\[.*", "", p.name) == token]
+        if token == "base_pose":
+            hits = [p for p in every if p.name.startswith("base_")]
+        if not hits:
+            names = ", ".join(FIT_GROUPS)
+            raise CalibrationError(f"--fit: unknown parameter {token!r} (groups: {names}; or "
+                                   "one of them indexed, e.g. helix_angle[0], gain[0][2])")
+        chosen += [p for p in hits if p not in chosen]
+    order = {p.name: i for i, p in enumerate(every)}
+    return tuple(sorted(chosen, key=lambda p: order[p.name]))
+
+
+def _all_parameters(arm: Arm, data: Measurements) -> list[Parameter]:
+    out, L = [], arm.length
+    for i, ring in enumerate(arm.rings):
+        out.append(Parameter(f"young[{i}]", ring.young, ring.young, 0.05 * ring.young))
+        out.append(Parameter(f"helix_angle[{i}]", ring.helix_angle, 1.0, -1.5, 1.5))
+    for i, ring in enumerate(arm.rings):
+        out += [Parameter(f"gain[{i}][{j}]", g, 1.0, 0.05) for j, g in
+                enumerate(ring.per_sector("gain"))]
+    for i, ring in enumerate(arm.rings):
+        out += [Parameter(f"offset[{i}][{j}]", o, 1.0) for j, o in
+                enumerate(ring.per_sector("offset"))]
+    rho = data.density if data.density is not None else arm.density
+    if rho is not None:
+        out.append(Parameter("density", rho, rho, 0.05 * rho))
+        m_ref = rho * section(arm).area * L  # the arm's mass: the scale of a payload
+        out.append(Parameter("payload", 0.0, m_ref))
+    out += [Parameter(f"base_rotation[{k}]", 0.0, 1.0, -math.pi, math.pi) for k in range(3)]
+    out += [Parameter(f"base_translation[{k}]", 0.0, L) for k in range(3)]
+    return out
+
+
+def apply(arm: Arm, params, values) -> tuple[Arm, dict]:
+    """The arm with ``values`` of ``params`` substituted, and the non-arm values (density,
+    payload, base pose) in a dict."""
+    rings = [dict(young=r.young, helix_angle=r.helix_angle, gain=list(r.per_sector("gain")),
+                  offset=list(r.per_sector("offset"))) for r in arm.rings]
+    extra = {"base_rotation": np.zeros(3), "base_translation": np.zeros(3)}
+    for p, v in zip(params, values, strict=True):
+        idx = [int(k) for k in re.findall(r"\[(\d+)\]", p.name)]
+        key = re.sub(r"\[.*", "", p.name)
+        if key in ("young", "helix_angle"):
+            rings[idx[0]][key] = float(v)
+        elif key in ("gain", "offset"):
+            rings[idx[0]][key][idx[1]] = float(v)
+        elif key.startswith("base_"):
+            extra[key][idx[0]] = float(v)
+        else:
+            extra[key] = float(v)
+    new = []
+    for r, old in zip(rings, arm.rings, strict=True):
+        kw = {k: r[k] for k in ("young", "helix_angle")}
+        for k in ("gain", "offset"):  # keep a scalar a scalar when every sector agrees
+            vals = tuple(r[k])
+            kw[k] = vals if vals != old.per_sector(k) or isinstance(getattr(old, k), tuple) \
+                else getattr(old, k)
+        new.append(dataclasses.replace(old, **kw))
+    out = dataclasses.replace(arm, rings=tuple(new))
+    if "density" in extra:
+        out = dataclasses.replace(out, density=extra["density"])
+    return out, extra
+
+
+# ---------------------------------------------------------------------------------------------
+# the model of the measurements
+
+
+def _hermite(st, Z: np.ndarray) -> np.ndarray:
+    """The loaded centreline at ``Z`` by cubic Hermite interpolation of the nodes with
+    ``r' = zeta d3`` (error ``O(h^4)``, below the statics' own)."""
+    Zn, r, dr = st.Z, st.r, st.zeta[:, None] * st.D[:, :, 2]
+    h = Zn[1] - Zn[0]
+    i = np.clip(((Z - Zn[0]) / h).astype(int), 0, len(Zn) - 2)
+    s = ((Z - Zn[i]) / h)[:, None]
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * r[i] + h10 * h * dr[i] + h01 * r[i + 1] + h11 * h * dr[i + 1]
+
+
+class MeasurementModel:
+    """Predicted marker positions ``(S, K, 3)`` in the measurement frame for parameter values;
+    the loaded statics keep warm starts per sample."""
+
+    def __init__(self, arm: Arm, data: Measurements, params, *, loaded: bool | None = None):
+        self.arm, self.data, self.params = arm, data, tuple(params)
+        self.loaded = data.loaded if loaded is None else loaded
+        if not self.loaded and any(p.name in ("density", "payload") for p in self.params):
+            raise CalibrationError("--fit density/payload: the data are unloaded (no gravity, "
+                                   "no payload), so the weight has no effect on them")
+        self.order = np.argsort(data.Z, kind="stable")
+        self._warm: dict[int, object] = {}
+
+    def predict(self, values, params=None) -> np.ndarray:
+        """Marker positions ``(S, K, 3)`` with ``values`` of ``params`` (default: all)."""
+        arm, extra = apply(self.arm, self.params if params is None else params, values)
+        d = self.data
+        Zs = d.Z[self.order]
+        if self.loaded:
+            r = np.stack([self._statics(arm, extra, i, Zs) for i in range(d.n_samples)])
+        else:
+            r = intrinsic_shape(arm, d.gamma, Zs).r
+        out = np.empty_like(r)
+        out[:, self.order] = r
+        R = exp_so3(extra["base_rotation"])
+        return out @ R.T + extra["base_translation"]
+
+    def _statics(self, arm: Arm, extra: dict, i: int, Zs: np.ndarray) -> np.ndarray:
+        d = self.data
+        tip = (0.0 if d.payload is None else float(d.payload[i])) + extra.get("payload", 0.0)
+        loads = Loads(gravity=d.gravity, density=arm.density if arm.density else d.density,
+                      tip_mass=max(tip, 0.0), fluid_density=d.fluid_density)
+        st = solve_statics(rod_fields(arm, d.gamma[i], loads), loads,
+                           inextensible=arm.inextensible, n_steps=STATICS_STEPS,
+                           load_steps=2, tol=STATICS_TOL, warm_start=self._warm.get(i),
+                           check_stability=False)
+        self._warm[i] = st
+        return _hermite(st, Zs)
+
+
+# ---------------------------------------------------------------------------------------------
+# the fit
+
+
+@dataclass(frozen=True)
+class Outlier:
+    sample: int
+    marker: str
+    residual: float  # distance between measured and predicted, the arm's length unit
+
+    def to_dict(self) -> dict:
+        return {"sample": self.sample, "marker": self.marker, "residual": self.residual}
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """``twin calibrate``: estimates (identified parameters fitted, the others at their
+    nominal values), standard errors (None where not identifiable), the calibrated arm."""
+
+    arm: Arm
+    names: tuple[str, ...]
+    nominal: tuple[float, ...]
+    estimates: tuple[float, ...]
+    std_errors: tuple[float | None, ...]
+    identifiable: tuple[bool, ...]
+    why_not: tuple[str, ...]
+    correlated: tuple[tuple[str, str, float], ...]
+    condition_number: float
+    residual_rms: float
+    sigma: float
+    outliers: tuple[Outlier, ...]
+    per_sample: tuple[float, ...]  # RMS distance per sample (inliers)
+    per_marker: tuple[float, ...]  # RMS distance per marker (inliers)
+    markers: tuple[str, ...]
+    samples: tuple[int, ...]
+    model: str  # "statics" or "intrinsic"
+    extra: dict  # base pose and payload estimates
+    nfev: int
+    out: str | None = None
+
+    def to_dict(self) -> dict:
+        def d(vals):
+            return dict(zip(self.names, vals, strict=True))
+        return {
+            "estimates": d(self.estimates), "std_errors": d(self.std_errors),
+            "identifiable": d(self.identifiable), "nominal": d(self.nominal),
+            "why_not_identifiable": {n: w for n, w in zip(self.names, self.why_not, strict=True)
+                                     if w},
+            "correlated": [{"a": a, "b": b, "correlation": c} for a, b, c in self.correlated],
+            "condition_number": self.condition_number, "residual_rms": self.residual_rms,
+            "sigma": self.sigma, "outliers": [o.to_dict() for o in self.outliers],
+            "residual_per_sample": dict(zip(map(str, self.samples), self.per_sample,
+                                            strict=True)),
+            "residual_per_marker": dict(zip(self.markers, self.per_marker, strict=True)),
+            "model": self.model, "nfev": self.nfev, "out": self.out,
+        }
+
+
+def _residuals(model: MeasurementModel, params, x, keep: np.ndarray) -> np.ndarray:
+    values = [p.nominal + p.scale * (xi - 1.0) for p, xi in zip(params, x, strict=True)]
+    try:
+        pred = model.predict(values, params)
+    except ModelError:  # no equilibrium, zeta_hat <= 0: a step too far (the solver backs off)
+        return np.full(3 * int(keep.sum()), 10.0 * model.arm.length)
+    return (pred - model.data.positions)[keep].reshape(-1)
+
+
+def _fit(model, params, keep, x0, loss, f_scale):
+    if not params:  # nothing to fit: the nominal arm
+        return SimpleNamespace(x=np.zeros(0), nfev=1)
+    lo = [1.0 + (p.lower - p.nominal) / p.scale for p in params]
+    hi = [1.0 + (p.upper - p.nominal) / p.scale for p in params]
+    x0 = np.clip(x0, np.nextafter(lo, np.inf), np.nextafter(hi, -np.inf))
+    return least_squares(lambda x: _residuals(model, params, x, keep), x0, jac="3-point",
+                         bounds=(lo, hi), loss=loss, f_scale=f_scale, x_scale=1.0,
+                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200 * (len(params) + 1))
+
+
+def identifiability(J: np.ndarray, names) -> tuple[np.ndarray, list[str]]:
+    """``(identifiable (p,), why)`` from ``J`` with unit-norm columns (module docstring)."""
+    p = J.shape[1]
+    ok, why = np.ones(p, bool), [""] * p
+    norms = np.linalg.norm(J, axis=0)
+    scale = max(float(norms.max(initial=0.0)), 1e-300)
+    for j in np.flatnonzero(norms <= RANK_TOLERANCE * scale):
+        ok[j], why[j] = False, "no effect on the measured positions"
+    while ok.sum() > 0:
+        idx = np.flatnonzero(ok)
+        Jn = J[:, idx] / norms[idx]
+        _, s, Vt = np.linalg.svd(Jn, full_matrices=False)
+        if s[-1] > RANK_TOLERANCE * s[0]:
+            break
+        v = np.abs(Vt[-1])
+        partners = [names[idx[k]] for k in np.flatnonzero(v > 0.1)]
+        for k in np.flatnonzero(v > 0.1):
+            ok[idx[k]] = False
+            why[idx[k]] = "not separable from " + ", ".join(
+                n for n in partners if n != names[idx[k]]) + " on these data"
+    return ok, why
+
+
+def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain"), *,
+              noise: float | None = None, loaded: bool | None = None) -> CalibrationResult:
+    """Fit the parameters named by ``fit`` to the measured run ``data`` (module docstring)."""
+    check_against(data, arm)
+    params = parameters(arm, data, fit)
+    model = MeasurementModel(arm, data, params, loaded=loaded)
+    keep = data.observed.copy()
+    x = np.ones(len(params))
+    # which parameters the data can tell apart, at the nominal arm (fixed ones held there)
+    J0 = _fit_jacobian(model, params, keep, x)
+    ok, why = identifiability(J0, [p.name for p in params])
+    free = [p for p, o in zip(params, ok, strict=True) if o]
+    f_scale = noise if noise else 0.01 * arm.length
+    res = _fit(model, free, keep, np.ones(len(free)), "soft_l1", f_scale)
+    nfev = res.nfev
+    for _ in range(5):  # reject, refit, until the inliers stop changing
+        dist = _distances(model, free, res.x)
+        sigma = 1.4826 * float(np.median(np.abs(
+            (model.predict(_values(free, res.x), free) - data.positions)[data.observed])))
+        new_keep = data.observed & ~(dist > OUTLIER_SIGMAS * max(sigma, 1e-300))
+        if np.array_equal(new_keep, keep) and _ > 0:
+            break
+        keep = new_keep
+        res = _fit(model, free, keep, res.x, "linear", f_scale)
+        nfev += res.nfev
+    return _report(arm, data, model, params, free, ok, why, res, keep, nfev)
+
+
+def _values(params, x):
+    return [p.nominal + p.scale * (xi - 1.0) for p, xi in zip(params, x, strict=True)]
+
+
+def _distances(model, params, x) -> np.ndarray:
+    """``(S, K)`` measured-to-predicted distances (NaN where not observed)."""
+    return np.linalg.norm(model.predict(_values(params, x), params) - model.data.positions,
+                          axis=-1)
+
+
+def _fit_jacobian(model, params, keep, x) -> np.ndarray:
+    """Central differences of the residuals in the scaled parameters (step as least_squares'
+    ``3-point``: ``eps^(1/3) max(1, |x|)``)."""
+    f0 = _residuals(model, params, x, keep)
+    J = np.empty((f0.size, len(params)))
+    for j in range(len(params)):
+        h = np.finfo(float).eps ** (1 / 3) * max(1.0, abs(x[j]))
+        e = np.zeros_like(x)
+        e[j] = h
+        J[:, j] = (_residuals(model, params, x + e, keep)
+                   - _residuals(model, params, x - e, keep)) / (2 * h)
+    return J
+
+
+def _report(arm, data, model, params, free, ok, why, res, keep, nfev) -> CalibrationResult:
+    """Standard errors, identifiability at the optimum, residuals, outliers (docstring)."""
+    x = np.asarray(res.x, dtype=float)
+    J = _fit_jacobian(model, free, keep, x)
+    ok2, why2 = identifiability(J, [p.name for p in free]) if free else (np.ones(0, bool), [])
+    f = _residuals(model, free, x, keep)
+    m, p = f.size, len(free)
+    sigma2 = float(f @ f) / max(m - p, 1)
+    se = np.full(p, np.nan)
+    corr = []
+    cond = math.inf
+    if ok2.any():
+        idx = np.flatnonzero(ok2)
+        Jk = J[:, idx]
+        norms = np.linalg.norm(Jk, axis=0)
+        sv = np.linalg.svd(Jk / norms, compute_uv=False)
+        cond = float(sv[0] / sv[-1])
+        cov = sigma2 * np.linalg.inv(Jk.T @ Jk)
+        se[idx] = np.sqrt(np.diag(cov))
+        c = cov / np.outer(se[idx], se[idx])
+        for a in range(len(idx)):
+            for b in range(a + 1, len(idx)):
+                if abs(c[a, b]) > CORRELATION_LIMIT:
+                    corr.append((free[idx[a]].name, free[idx[b]].name, float(c[a, b])))
+    fitted = dict(zip([q.name for q in free], _values(free, x), strict=True))
+    fse = {q.name: float(q.scale * se[k]) if ok2[k] else None for k, q in enumerate(free)}
+    fwhy = {q.name: why2[k] for k, q in enumerate(free) if not ok2[k]}
+    names = tuple(q.name for q in params)
+    est = tuple(float(fitted.get(n, q.nominal)) for n, q in zip(names, params, strict=True))
+    ident = tuple(bool(o) and fse.get(n) is not None for n, o in zip(names, ok, strict=True))
+    reasons = tuple(w or fwhy.get(n, "") for n, w in zip(names, why, strict=True))
+    cal, extra = apply(arm, params, est)
+    dist = _distances(model, free, x)
+    d2 = np.where(keep, dist, np.nan) ** 2
+    with np.errstate(invalid="ignore"):
+        per_s = np.sqrt(np.nanmean(d2, axis=1))
+        per_m = np.sqrt(np.nanmean(d2, axis=0))
+    out_idx = np.argwhere(data.observed & ~keep)
+    outliers = tuple(Outlier(int(data.samples[i]), data.markers[k], float(dist[i, k]))
+                     for i, k in out_idx)
+    return CalibrationResult(
+        arm=cal, names=names, nominal=tuple(q.nominal for q in params), estimates=est,
+        std_errors=tuple(fse.get(n) if i else None for n, i in zip(names, ident, strict=True)),
+        identifiable=ident, why_not=reasons, correlated=tuple(corr), condition_number=cond,
+        residual_rms=float(np.sqrt(np.nanmean(d2))), sigma=math.sqrt(sigma2),
+        outliers=outliers, per_sample=tuple(map(float, per_s)),
+        per_marker=tuple(map(float, per_m)), markers=data.markers, samples=data.samples,
+        model="statics" if model.loaded else "intrinsic",
+        extra={k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in extra.items()},
+        nfev=int(nfev))
+
+
+def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed: int = 0,
+                  outliers: float = 0.0, gravity=(0.0, 0.0, 0.0), payload=None,
+                  base_rotation=(0.0, 0.0, 0.0), base_translation=(0.0, 0.0, 0.0),
+                  units: str | None = None) -> Measurements:
+    """A measured run made by the model itself: ``arm`` (the "true" arm) at commands
+    ``gamma (S, n)``, markers at ``Z (K,)``, seen from a frame where the base has this pose,
+    Gaussian noise ``noise`` per component, and a fraction ``outliers`` of the observations
+    replaced by gross errors (a marker swapped or lost: uniform within ``L / 4``)."""
+    rng = np.random.default_rng(seed)
+    gamma = np.atleast_2d(np.asarray(gamma, dtype=float))
+    Z = np.asarray(Z, dtype=float)
+    names = tuple(markers or (f"m{k}" for k in range(len(Z))))
+    pay = None if payload is None else np.broadcast_to(np.asarray(payload, float),
+                                                        (len(gamma),)).copy()
+    base = Measurements(gamma=gamma, markers=names, Z=Z, positions=np.zeros((len(gamma),
+                        len(Z), 3)), payload=pay, gravity=tuple(map(float, gravity)),
+                        density=arm.density, units=units)
+    params = [p for p in _all_parameters(arm, base) if p.name.startswith("base_")]
+    model = MeasurementModel(arm, base, params)
+    pos = model.predict([*base_rotation, *base_translation], params)
+    pos = pos + noise * rng.standard_normal(pos.shape)
+    bad = rng.random(pos.shape[:2]) < outliers
+    pos[bad] += rng.uniform(-0.25, 0.25, (int(bad.sum()), 3)) * arm.length
+    return dataclasses.replace(base, positions=pos)
+
+
+__all__ = ["FIT_GROUPS", "CalibrationError", "CalibrationResult", "MeasurementModel",
+           "Outlier", "Parameter", "apply", "calibrate", "identifiability", "parameters",
+           "synthetic_run"]
