@@ -73,6 +73,7 @@ GOOD = "sample,gamma_0,gamma_1,gamma_2,marker,Z,x,y,z\n0,-1,0,0,m,5,0.1,0,4.9\n"
     (GOOD.replace("marker", "mark"), "columns: missing marker"),
     (GOOD + "1,-1,0\n", "row 3: wrong number of fields"),
     ("# units = 3 4\n" + GOOD, "header"),
+    ("# free comment\n# units = \"si\"\n" + GOOD.replace(",5,", ",x,"), "row 4, column Z"),
 ])
 def test_csv_errors_name_row_and_column(tmp_path, text, where):
     p = tmp_path / "bad.csv"

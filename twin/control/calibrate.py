@@ -84,6 +84,11 @@ def parameters(arm: Arm, data: Measurements, fit) -> tuple[Parameter, ...]:
         hits = [p for p in every if p.name == token or re.sub(r"\[.*", "", p.name) == token]
         if token == "base_pose":
             hits = [p for p in every if p.name.startswith("base_")]
+        if not hits and token in ("density", "payload"):
+            raise CalibrationError(
+                f"--fit {token}: " + ("the data are unloaded (no gravity, no payload), so the "
+                                      "weight has no effect on them" if not data.loaded else
+                                      "no density given (neither the arm's nor the data's)"))
         if not hits:
             names = ", ".join(FIT_GROUPS)
             raise CalibrationError(f"--fit: unknown parameter {token!r} (groups: {names}; or "

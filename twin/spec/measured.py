@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,8 +30,10 @@ import numpy as np
 from twin.errors import SpecError
 from twin.spec.arm import Arm
 
-#: Header keys (``# key = value`` lines in TOML syntax before the column names).
+#: Header keys (``# key = value`` lines in TOML syntax before the column names; other lines
+#: starting with ``#`` are comments).
 HEADER_KEYS = ("units", "gravity", "fluid_density", "density", "source")
+_KEY_LINE = re.compile(r"#\s*[A-Za-z_][A-Za-z0-9_]*\s*=")
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,7 +169,7 @@ def read_measurements_csv(path: str | Path) -> Measurements:
         text = path.read_text().splitlines()
     except FileNotFoundError:
         raise SpecError("file", f"no such file: {path}") from None
-    head_lines = [s for s in text if s.startswith("#")]
+    head_lines = [s for s in text if s.startswith("#") and _KEY_LINE.match(s)]  # else comments
     first = next((i for i, s in enumerate(text) if not s.startswith("#")), len(text))
     head = _header(head_lines, src)
     reader = csv.DictReader(text[first:])
