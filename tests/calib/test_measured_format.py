@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 
 from twin.errors import RecordingError, SpecError
-from twin.record.measured import read_measurements, ros2_mapping, write_ros2_bag
+from twin.record.measured import (
+    read_measurements,
+    ros2_mapping,
+    write_measured_mcap,
+    write_ros2_bag,
+)
 from twin.spec.arm import load_arm
 from twin.spec.measured import (
     Measurements,
@@ -49,6 +54,13 @@ def test_ros2_bag_reads_back_equal_to_the_csv(tmp_path, points):
     for name in ("gamma", "Z", "positions", "payload"):
         np.testing.assert_array_equal(getattr(ros, name), getattr(csv, name), err_msg=name)
     assert (ros.markers, ros.gravity, ros.units) == (csv.markers, csv.gravity, csv.units)
+
+
+def test_twin_mcap_channel_round_trip(tmp_path):
+    """twin's own /measured/sample channel reads back the very run, no mapping needed."""
+    d = run()
+    write_measured_mcap(d, tmp_path / "m.mcap")
+    assert read_measurements(tmp_path / "m.mcap").same_as(d)
 
 
 def test_ros2_bag_missing_topic_is_named(tmp_path):

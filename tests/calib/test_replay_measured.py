@@ -12,7 +12,8 @@ from mcap.reader import make_reader
 from twin.cli import main
 from twin.control.calibrate import synthetic_run
 from twin.loop.measured import SCENE_TOPIC, replay_measured
-from twin.record.schemas import validate
+from twin.record.measured import SAMPLE_TOPIC, read_measurements
+from twin.record.schemas import schema_for_topic, validate
 from twin.spec.arm import load_arm
 from twin.spec.measured import write_measurements_csv
 
@@ -35,10 +36,13 @@ def test_statics_exact_twin_converges_with_segments(tmp_path):
     assert e10 < 0.01 * arm.length and 3.0 < e10 / e20 < 5.0
     with open(tmp_path / "r.mcap", "rb") as f:
         msgs = [(ch.topic, json.loads(m.data)) for _, ch, m in make_reader(f).iter_messages()]
-    assert [t for t, _ in msgs] == [SCENE_TOPIC] * 3
-    for _, m in msgs:
-        validate(m, "foxglove.SceneUpdate")
-        assert len(m["entities"][0]["spheres"]) == 3 * 3  # measured, twin, statics markers
+    assert sorted(t for t, _ in msgs) == [SAMPLE_TOPIC] * 3 + [SCENE_TOPIC] * 3
+    for t, m in msgs:
+        validate(m, schema_for_topic(t))
+        if t == SCENE_TOPIC:
+            assert len(m["entities"][0]["spheres"]) == 3 * 3  # measured, twin, statics markers
+    # the recording is itself the measured run
+    assert read_measurements(tmp_path / "r.mcap").same_as(d)
 
 
 def test_cli_json_and_exit_code(tmp_path, capsys):

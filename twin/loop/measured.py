@@ -12,7 +12,9 @@ both placed in the measurement frame by the base pose, and compared with the mea
 the distance per sample and marker. On data the statics made, the statics error is zero to
 round-off and the twin's is its discretisation error (measured: about ``1/N^2``, 4x smaller
 per doubling of the segments).
-With ``record`` the run is written to MCAP: one ``foxglove.SceneUpdate`` per sample on
+With ``record`` the run is written to MCAP: the measurements on ``/measured/sample``
+(``twin.MeasuredSample``, so the file is itself a measured run), and one
+``foxglove.SceneUpdate`` per sample on
 ``/measured/scene`` (measured markers green, the twin's centreline and markers blue, the
 statics' orange) so Foxglove shows them together.
 """
@@ -28,6 +30,7 @@ import numpy as np
 from twin.control.calibrate import MeasurementModel, parameters
 from twin.lie import exp_so3
 from twin.record import foxglove
+from twin.record.measured import write_measured_mcap
 from twin.record.writer import Recorder
 from twin.sim import Twin, settle
 from twin.sim.params import TwinParams
@@ -125,6 +128,7 @@ def _record(path, arm, data, statics, twin_pos, twin_lines, pose_values) -> str:
         pose_values)
     d = 2 * arm.outer_radius
     with Recorder(path) as rec:
+        write_measured_mcap(data, recorder=rec)  # the measurements themselves, readable back
         rec.channel(SCENE_TOPIC, "foxglove.SceneUpdate")
         for i in range(data.n_samples):
             ns = int(round((data.t[i] - data.t[0]) * 1e9)) if data.t is not None else i * 10**9

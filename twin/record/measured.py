@@ -1,4 +1,8 @@
-"""Measured runs from ROS 2 bags (MCAP, CDR) into :class:`twin.spec.measured.Measurements`.
+"""Measured runs in MCAP: twin's own JSON channel, and ROS 2 bags (CDR).
+
+twin's own form is one ``twin.MeasuredSample`` message per sample on ``/measured/sample``
+(:func:`write_measured_mcap`, also written by ``twin replay-measured --record``); it needs no
+mapping. ROS 2 bags are read into :class:`twin.spec.measured.Measurements` as follows.
 
 A mapping TOML says which topic is what (docs/formats.md "Measured experiments")::
 
@@ -87,17 +91,95 @@ MSGDEFS["geometry_msgs/msg/PoseStamped"] = MSGDEFS["geometry_msgs/msg/PoseArray"
     "geometry_msgs/Pose[] poses", "geometry_msgs/Pose pose")
 
 
+SAMPLE_TOPIC = "/measured/sample"
+
+
 def read_measurements(path: str | Path, mapping: str | Path | None = None) -> Measurements:
-    """A measured run from ``.csv`` or from an MCAP ROS 2 bag with its ``mapping`` TOML."""
+    """A measured run from ``.csv``, from an MCAP file with twin's ``/measured/sample``
+    channel, or from an MCAP ROS 2 bag with its ``mapping`` TOML."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
         return read_measurements_csv(path)
     if path.suffix.lower() != ".mcap":
         raise SpecError("file", f"{path}: expected a .csv or .mcap measured run")
     if mapping is None:
-        raise SpecError("mapping", f"{path} is an MCAP bag: give the mapping TOML that says "
-                        "which topic is what (--mapping)")
+        own = read_measured_mcap(path)
+        if own is None:
+            raise SpecError("mapping", f"{path} has no {SAMPLE_TOPIC} channel: for a ROS 2 "
+                            "bag give the mapping TOML that says which topic is what "
+                            "(--mapping)")
+        return own
     return read_ros2_bag(path, mapping)
+
+
+def write_measured_mcap(data: Measurements, path: str | Path | None = None, *,
+                        recorder=None) -> None:
+    """``data`` as ``twin.MeasuredSample`` messages on :data:`SAMPLE_TOPIC` (log times: the
+    samples' ``t`` from the first, else one second apart), into a new file at ``path`` or an
+    open :class:`~twin.record.writer.Recorder`."""
+    from twin.record.writer import Recorder
+
+    if recorder is None:
+        with Recorder(path) as rec:
+            write_measured_mcap(data, recorder=rec)
+        return
+    recorder.channel(SAMPLE_TOPIC, "twin.MeasuredSample")
+    for i, s in enumerate(data.samples):
+        ns = int(round((data.t[i] - data.t[0]) * 1e9)) if data.t is not None else i * 10**9
+        msg = {"sample": int(s), "gamma": data.gamma[i].tolist(),
+               "gravity": [float(g) for g in data.gravity],
+               "markers": [{"name": m, "Z": float(data.Z[k]),
+                            **dict(zip("xyz", data.positions[i, k].tolist(), strict=True))}
+                           for k, m in enumerate(data.markers) if data.observed[i, k]]}
+        if data.payload is not None:
+            msg["payload"] = float(data.payload[i])
+        if data.t is not None:
+            msg["t"] = float(data.t[i])
+        if data.units is not None:
+            msg["units"] = data.units
+        if data.density is not None:
+            msg["density"] = float(data.density)
+        if data.fluid_density:
+            msg["fluid_density"] = float(data.fluid_density)
+        recorder.write(SAMPLE_TOPIC, msg, ns)
+
+
+def read_measured_mcap(path: str | Path) -> Measurements | None:
+    """The run on twin's :data:`SAMPLE_TOPIC` channel, or None if the file has none."""
+    import json
+
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            msgs = [json.loads(m.data) for _s, _c, m in
+                    make_reader(f).iter_messages(topics=[SAMPLE_TOPIC])]
+    except FileNotFoundError:
+        raise SpecError("file", f"no such file: {path}") from None
+    except Exception as e:  # the reader's many error types, named in the message
+        raise RecordingError(f"{path}: not a readable MCAP file ({type(e).__name__}: {e})") \
+            from None
+    if not msgs:
+        return None
+    names: dict[str, float] = {}
+    for m in msgs:
+        for mk in m["markers"]:
+            names.setdefault(mk["name"], mk["Z"])
+    idx = {n: k for k, n in enumerate(names)}
+    pos = np.full((len(msgs), len(names), 3), np.nan)
+    for i, m in enumerate(msgs):
+        for mk in m["markers"]:
+            pos[i, idx[mk["name"]]] = (mk["x"], mk["y"], mk["z"])
+    first = msgs[0]
+    return Measurements(
+        gamma=np.array([m["gamma"] for m in msgs], dtype=float), markers=tuple(names),
+        Z=np.array(list(names.values())), positions=pos,
+        payload=np.array([m["payload"] for m in msgs]) if "payload" in first else None,
+        t=np.array([m["t"] for m in msgs]) if "t" in first else None,
+        gravity=tuple(float(g) for g in first.get("gravity", (0.0, 0.0, 0.0))),
+        units=first.get("units"), density=first.get("density"),
+        fluid_density=float(first.get("fluid_density", 0.0)),
+        samples=tuple(int(m["sample"]) for m in msgs), source=str(path))
 
 
 def _mapping(mapping: str | Path) -> dict:
@@ -273,4 +355,5 @@ def ros2_mapping(data: Measurements, *, points: bool = False) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["MSGDEFS", "read_measurements", "read_ros2_bag", "ros2_mapping", "write_ros2_bag"]
+__all__ = ["MSGDEFS", "SAMPLE_TOPIC", "read_measured_mcap", "read_measurements", "read_ros2_bag",
+           "ros2_mapping", "write_measured_mcap", "write_ros2_bag"]

@@ -33,6 +33,8 @@ TOPIC_SCHEMAS: Mapping[str, str] = {
     "/twin/scene": "foxglove.SceneUpdate",
     "/tf": "foxglove.FrameTransforms",
     "/log": "foxglove.Log",
+    "/measured/sample": "twin.MeasuredSample",
+    "/measured/scene": "foxglove.SceneUpdate",
 }
 
 
