@@ -103,3 +103,17 @@ def test_loaded_run_identifies_the_modulus():
     assert r.model == "statics" and all(r.identifiable)
     assert np.all(np.abs(np.array(r.estimates) - truth) < 4 * np.array(r.std_errors))
     assert r.std_errors[0] < 0.02 * truth[0]  # a real measurement of E, not a shrug
+
+
+def test_an_unstated_payload_is_found():
+    """A 10 g mount at the tip that the data do not state: ``payload`` finds it (the arm
+    weighs 229 g; the bound keeps the total tip mass >= 0)."""
+    arm = load_arm(ARM)
+    G = np.random.default_rng(0).uniform(-0.5, 0.0, (5, 3))
+    grav = (-9.81, 0.0, 0.0)
+    d = synthetic_run(arm, G, np.linspace(0.1, 0.3, 3), noise=NOISE, seed=3, gravity=grav,
+                      payload=0.01)
+    d = type(d)(**{**d.__dict__, "payload": np.zeros(5)})
+    r = calibrate(arm, d, ["payload"], noise=NOISE)
+    assert r.identifiable == (True,)
+    assert abs(r.estimates[0] - 0.01) < 4 * r.std_errors[0] < 0.001

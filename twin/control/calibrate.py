@@ -113,7 +113,9 @@ def _all_parameters(arm: Arm, data: Measurements) -> list[Parameter]:
     if rho is not None:
         out.append(Parameter("density", rho, rho, 0.05 * rho))
         m_ref = rho * section(arm).area * L  # the arm's mass: the scale of a payload
-        out.append(Parameter("payload", 0.0, m_ref))
+        # an unknown tip mass added to every sample's (>= minus the smallest stated payload)
+        least = 0.0 if data.payload is None else float(np.min(data.payload))
+        out.append(Parameter("payload", 0.0, m_ref, -least))
     out += [Parameter(f"base_rotation[{k}]", 0.0, 1.0, -math.pi, math.pi) for k in range(3)]
     out += [Parameter(f"base_translation[{k}]", 0.0, L) for k in range(3)]
     return out
@@ -197,7 +199,7 @@ class MeasurementModel:
         d = self.data
         tip = (0.0 if d.payload is None else float(d.payload[i])) + extra.get("payload", 0.0)
         loads = Loads(gravity=d.gravity, density=arm.density if arm.density else d.density,
-                      tip_mass=max(tip, 0.0), fluid_density=d.fluid_density)
+                      tip_mass=tip, fluid_density=d.fluid_density)
         st = solve_statics(rod_fields(arm, d.gamma[i], loads), loads,
                            inextensible=arm.inextensible, n_steps=STATICS_STEPS,
                            load_steps=2, tol=STATICS_TOL, warm_start=self._warm.get(i),
@@ -347,15 +349,23 @@ def _distances(model, params, x) -> np.ndarray:
 
 def _fit_jacobian(model, params, keep, x) -> np.ndarray:
     """Central differences of the residuals in the scaled parameters (step as least_squares'
-    ``3-point``: ``eps^(1/3) max(1, |x|)``)."""
+    ``3-point``: ``eps^(1/3) max(1, |x|)``); second-order one-sided ones next to a bound."""
     f0 = _residuals(model, params, x, keep)
     J = np.empty((f0.size, len(params)))
-    for j in range(len(params)):
+    for j, p in enumerate(params):
         h = np.finfo(float).eps ** (1 / 3) * max(1.0, abs(x[j]))
         e = np.zeros_like(x)
         e[j] = h
-        J[:, j] = (_residuals(model, params, x + e, keep)
-                   - _residuals(model, params, x - e, keep)) / (2 * h)
+        lo, hi = 1.0 + (p.lower - p.nominal) / p.scale, 1.0 + (p.upper - p.nominal) / p.scale
+
+        def f(k, e=e):
+            return _residuals(model, params, x + k * e, keep)
+        if x[j] - h < lo:
+            J[:, j] = (-3 * f0 + 4 * f(1) - f(2)) / (2 * h)
+        elif x[j] + h > hi:
+            J[:, j] = (3 * f0 - 4 * f(-1) + f(-2)) / (2 * h)
+        else:
+            J[:, j] = (f(1) - f(-1)) / (2 * h)
     return J
 
 

@@ -22,7 +22,7 @@ import csv
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -62,7 +62,6 @@ class Measurements:
     units: str | None = None
     samples: tuple[int, ...] = ()
     source: str = ""
-    meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
         for name in ("gamma", "Z", "positions", "payload", "t", "tip_orientation"):
