@@ -106,3 +106,19 @@ def test_data_checked_against_the_arm(tmp_path):
     p.write_text(GOOD.replace("gamma_2,", "").replace("-1,0,0", "-1,0"))
     with pytest.raises(SpecError, match="2 activations per sample, arm 'fig2b' has 3"):
         check_against(read_measurements_csv(p), arm)
+
+
+def test_ros2_bag_bad_numbers_and_missing_extra(tmp_path, monkeypatch):
+    import sys
+
+    d = run(payload=False)
+    pos = d.positions.copy()
+    pos[1, 0, 1] = np.nan  # one coordinate lost: not a missing marker, a broken one
+    bad = Measurements(**{**d.__dict__, "positions": pos})
+    bag = write_ros2_bag(bad, tmp_path / "m.mcap")
+    (tmp_path / "map.toml").write_text(ros2_mapping(bad))
+    with pytest.raises(RecordingError, match="marker 'a' in sample 1 has a non-finite"):
+        read_measurements(bag, tmp_path / "map.toml")
+    monkeypatch.setitem(sys.modules, "mcap_ros2.decoder", None)  # the extra not installed
+    with pytest.raises(RecordingError, match=r"\[ros\] extra"):
+        read_measurements(bag, tmp_path / "map.toml")

@@ -13,6 +13,7 @@ import numpy as np
 
 from twin.commands import CommandResult, add_option, command_parser
 from twin.commands._args import input_file, number, output_file
+from twin.commands._work import Progress, check_size
 from twin.errors import UsageError
 
 
@@ -38,6 +39,8 @@ def register(sub) -> None:
     p.add_argument("--out", type=output_file(".toml"), default=None, metavar="CALIBRATED.toml",
                    help="write the calibrated arm (every command accepts it)")
     add_option(p, "--plot", help="measured vs predicted shapes, to PNG")
+    add_option(p, "--quiet")
+    add_option(p, "--allow-long")
 
 
 def _fit_list(args, data) -> list[str]:
@@ -99,6 +102,22 @@ def _plot(path, arm, data, res) -> str:
                                title=f"{arm.name}: residual RMS {res.residual_rms:.3g}"))
 
 
+def _estimate(arm, data, params) -> float:
+    """Seconds: one evaluation of every sample at the nominal arm (the second: warm-started
+    like those of the fit), timed, times the evaluations a fit of this size takes
+    (:func:`~twin.control.calibrate.evaluations_estimate`)."""
+    import time
+
+    from twin.control.calibrate import MeasurementModel, evaluations_estimate
+
+    model = MeasurementModel(arm, data, params)
+    nominal = [p.nominal for p in params]
+    model.predict(nominal)
+    t0 = time.perf_counter()
+    model.predict(nominal)
+    return (time.perf_counter() - t0) * evaluations_estimate(len(params))
+
+
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.control.calibrate import calibrate, parameters
     from twin.record.measured import read_measurements
@@ -110,8 +129,12 @@ def run(args: argparse.Namespace) -> CommandResult:
     data = read_measurements(args.data, args.mapping)
     check_against(data, arm)
     fit = _fit_list(args, data)
-    parameters(arm, data, fit)  # names checked before the work
-    res = calibrate(arm, data, fit, noise=args.noise)
+    params = parameters(arm, data, fit)  # names checked before the work
+    check_size("calibrate", _estimate(arm, data, params),
+               f"{data.n_samples} samples x {len(params)} parameters",
+               "fit fewer parameters or samples", allow=args.allow_long, quiet=args.quiet)
+    res = calibrate(arm, data, fit, noise=args.noise, progress=Progress(
+        "calibrate", "model evaluations (total estimated)", quiet=args.quiet))
     out = None
     if args.out:
         out = str(write_arm(res.arm, args.out))

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import argparse
 
-from twin.commands import CommandResult, command_parser, parse_floats
+from twin.commands import CommandResult, add_option, command_parser, parse_floats
 from twin.commands._args import input_file, integer, output_file
+from twin.commands._work import Progress
 from twin.errors import UsageError
 
 
@@ -33,6 +34,7 @@ def register(sub) -> None:
                         "translation (e.g. twin calibrate --fit base_pose's estimates)")
     p.add_argument("--record", type=output_file(".mcap"), default=None, metavar="OUT.mcap",
                    help="write measured, twin and statics shapes side by side for Foxglove")
+    add_option(p, "--quiet")
 
 
 def run(args: argparse.Namespace) -> CommandResult:
@@ -48,7 +50,8 @@ def run(args: argparse.Namespace) -> CommandResult:
     data = read_measurements(args.data, args.mapping)
     check_against(data, arm)
     res = replay_measured(arm, data, segments=args.segments, base_rotation=pose[:3],
-                          base_translation=pose[3:], record=args.record)
+                          base_translation=pose[3:], record=args.record,
+                          progress=Progress("replay-measured", "samples", quiet=args.quiet))
     d = res.to_dict()
     lines = [f"arm {arm.name}: {len(res.samples)} samples, {len(res.markers)} markers; error "
              f"RMS / max: {res.model} {d['statics_error_rms']:.4g} / "

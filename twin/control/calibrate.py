@@ -56,6 +56,8 @@ CORRELATION_LIMIT = 0.99
 #: statics grid and tolerance of a loaded fit (RKMK4, O(h^4): 50 steps put the discretisation
 #: error near 1e-7 L, far below marker noise)
 STATICS_STEPS, STATICS_TOL = 50, 1e-12
+#: model evaluations of a fit: about EVALS_FIXED + EVALS_PER_PARAM p (calibrate's estimate)
+EVALS_FIXED, EVALS_PER_PARAM = 80, 40
 
 
 class CalibrationError(ControlError):
@@ -180,11 +182,17 @@ class MeasurementModel:
                                    "no payload), so the weight has no effect on them")
         self.order = np.argsort(data.Z, kind="stable")
         self._warm: dict[int, object] = {}
+        self.evaluations = 0
+        self.progress = None  # progress(evaluations, estimated total), for the CLI
 
     def predict(self, values, params=None) -> np.ndarray:
         """Marker positions ``(S, K, 3)`` with ``values`` of ``params`` (default: all)."""
         arm, extra = apply(self.arm, self.params if params is None else params, values)
         d = self.data
+        self.evaluations += 1
+        if self.progress is not None:
+            total = evaluations_estimate(len(self.params))
+            self.progress(min(self.evaluations, total - 1), total)
         Zs = d.Z[self.order]
         if self.loaded:
             r = np.stack([self._statics(arm, extra, i, Zs) for i in range(d.n_samples)])
@@ -247,6 +255,7 @@ class CalibrationResult:
     extra: dict  # base pose and payload estimates
     nfev: int
     out: str | None = None
+    evaluations: int = 0  # model evaluations in all (each: every sample once)
 
     def to_dict(self) -> dict:
         def d(vals):
@@ -262,7 +271,8 @@ class CalibrationResult:
             "residual_per_sample": dict(zip(map(str, self.samples), self.per_sample,
                                             strict=True)),
             "residual_per_marker": dict(zip(self.markers, self.per_marker, strict=True)),
-            "model": self.model, "nfev": self.nfev, "out": self.out,
+            "model": self.model, "nfev": self.nfev, "evaluations": self.evaluations,
+            "out": self.out,
         }
 
 
@@ -309,12 +319,22 @@ def identifiability(J: np.ndarray, names) -> tuple[np.ndarray, list[str]]:
     return ok, why
 
 
+def evaluations_estimate(p: int) -> int:
+    """About how many model evaluations a fit of ``p`` parameters takes (``EVALS_PER_PARAM``
+    per parameter and ``EVALS_FIXED``; measured on the test fits: 40 to 105 for 1 parameter,
+    226 to 253 for 4, 450 to 492 for 10)."""
+    return EVALS_FIXED + EVALS_PER_PARAM * p
+
+
 def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain"), *,
-              noise: float | None = None, loaded: bool | None = None) -> CalibrationResult:
-    """Fit the parameters named by ``fit`` to the measured run ``data`` (module docstring)."""
+              noise: float | None = None, loaded: bool | None = None,
+              progress=None) -> CalibrationResult:
+    """Fit the parameters named by ``fit`` to the measured run ``data`` (module docstring);
+    ``progress(done, total)`` is called after each model evaluation (total: an estimate)."""
     check_against(data, arm)
     params = parameters(arm, data, fit)
     model = MeasurementModel(arm, data, params, loaded=loaded)
+    model.progress = progress
     keep = data.observed.copy()
     x = np.ones(len(params))
     # which parameters the data can tell apart, at the nominal arm (fixed ones held there)
@@ -334,7 +354,10 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
         keep = new_keep
         res = _fit(model, free, keep, res.x, "linear", f_scale)
         nfev += res.nfev
-    return _report(arm, data, model, params, free, ok, why, res, keep, nfev)
+    out = _report(arm, data, model, params, free, ok, why, res, keep, nfev)
+    if progress is not None:
+        progress(model.evaluations, model.evaluations)
+    return dataclasses.replace(out, evaluations=model.evaluations)
 
 
 def _values(params, x):

@@ -82,8 +82,9 @@ def _interp_nodes(nodes: np.ndarray, length: float, Z: np.ndarray) -> np.ndarray
 
 def replay_measured(arm: Arm, data: Measurements, *, segments: int = 40,
                     base_rotation=(0.0, 0.0, 0.0), base_translation=(0.0, 0.0, 0.0),
-                    record: str | None = None) -> MeasuredReplay:
-    """Play ``data``'s commands through the statics and the twin (module docstring)."""
+                    record: str | None = None, progress=None) -> MeasuredReplay:
+    """Play ``data``'s commands through the statics and the twin (module docstring);
+    ``progress(done, total)`` after each sample."""
     t0 = time.perf_counter()
     check_against(data, arm)
     pose = parameters(arm, data, ["base_pose"])
@@ -102,6 +103,8 @@ def replay_measured(arm: Arm, data: Measurements, *, segments: int = 40,
         twin_lines.append(nodes)
         twin_pos.append(_interp_nodes(nodes, arm.length, data.Z))
         settled.append(bool(res.settled))
+        if progress is not None:
+            progress(i + 1, data.n_samples)
     twin_pos = np.array(twin_pos)
 
     def err(p):

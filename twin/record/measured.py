@@ -283,8 +283,15 @@ def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
                 tipq[i] = (q.w, q.x, q.y, q.z)
     if len({len(g) for g in gamma}) != 1:
         raise RecordingError(f"{path}: activation messages of different lengths")
-    if not np.all(np.isfinite(pos[np.isfinite(pos)])) or not np.all(np.isfinite(gamma)):
-        raise RecordingError(f"{path}: non-finite activations")
+    bad = np.argwhere(~np.isfinite(np.array(gamma)))
+    if bad.size:
+        raise RecordingError(f"{path}: {m['activation']} message {bad[0][0]}: activation "
+                             f"{bad[0][1]} is not finite")
+    part = np.argwhere(np.isfinite(pos).any(-1) & ~np.isfinite(pos).all(-1))
+    if part.size:  # NaN in all three: not seen (as a PoseArray writes it); in some: broken
+        i, k = part[0]
+        raise RecordingError(f"{path}: marker {m['names'][k]!r} in sample {i} has a non-finite "
+                             "coordinate")
     return Measurements(gamma=np.array(gamma), markers=m["names"], Z=np.array(m["Z"]),
                         positions=pos, payload=payload,
                         t=np.array([t for t, _ in acts], dtype=float) * 1e-9,
