@@ -24,9 +24,11 @@ def register(sub) -> None:
              "payload, base pose) to a measured run",
         description="Nonlinear least squares of measured marker positions against the loaded "
         "statics (the intrinsic model when the run is unloaded), with outlier rejection, "
-        "standard errors and an identifiability check. DATA is a .csv or a ROS 2 bag (.mcap, "
-        "with --mapping); see docs/formats.md.")
-    p.add_argument("data", type=input_file, help="measured run: .csv, or .mcap with --mapping")
+        "standard errors and an identifiability check. DATA is a .csv or an .mcap (twin's own "
+        "channel, or a ROS 2 bag with --mapping); see docs/formats.md.")
+    p.add_argument("data", type=input_file,
+                   help="measured run: .csv, or .mcap (twin's /measured/sample channel, or a "
+                        "ROS 2 bag with --mapping)")
     p.add_argument("--mapping", type=input_file, default=None, metavar="MAP.toml",
                    help="which ROS 2 topic is what (for a .mcap bag)")
     p.add_argument("--fit", default=None, metavar="P,P,...",

@@ -24,7 +24,9 @@ def register(sub) -> None:
         description="Every sample's commanded activation and payload is settled in the twin "
         "and solved on the loaded statics (the intrinsic model if unloaded); the distances "
         "to the measured markers are reported per sample and marker.")
-    p.add_argument("data", type=input_file, help="measured run: .csv, or .mcap with --mapping")
+    p.add_argument("data", type=input_file,
+                   help="measured run: .csv, or .mcap (twin's /measured/sample channel, or a "
+                        "ROS 2 bag with --mapping)")
     p.add_argument("--mapping", type=input_file, default=None, metavar="MAP.toml",
                    help="which ROS 2 topic is what (for a .mcap bag)")
     p.add_argument("--segments", type=integer(2, 400), default=40, metavar="N",

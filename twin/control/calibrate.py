@@ -344,12 +344,12 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
     f_scale = noise if noise else 0.01 * arm.length
     res = _fit(model, free, keep, np.ones(len(free)), "soft_l1", f_scale)
     nfev = res.nfev
-    for _ in range(5):  # reject, refit, until the inliers stop changing
-        dist = _distances(model, free, res.x)
-        sigma = 1.4826 * float(np.median(np.abs(
-            (model.predict(_values(free, res.x), free) - data.positions)[data.observed])))
+    for it in range(5):  # reject, refit, until the inliers stop changing
+        resid = model.predict(_values(free, res.x), free) - data.positions
+        sigma = 1.4826 * float(np.median(np.abs(resid[data.observed])))  # robust: MAD
+        dist = np.linalg.norm(resid, axis=-1)
         new_keep = data.observed & ~(dist > OUTLIER_SIGMAS * max(sigma, 1e-300))
-        if np.array_equal(new_keep, keep) and _ > 0:
+        if it > 0 and np.array_equal(new_keep, keep):
             break
         keep = new_keep
         res = _fit(model, free, keep, res.x, "linear", f_scale)
