@@ -122,3 +122,20 @@ def test_ros2_bag_bad_numbers_and_missing_extra(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "mcap_ros2.decoder", None)  # the extra not installed
     with pytest.raises(RecordingError, match=r"\[ros\] extra"):
         read_measurements(bag, tmp_path / "map.toml")
+
+
+def test_gravity_sample_by_sample_round_trips(tmp_path):
+    """The base turned between samples: gravity per sample in the base frame, in CSV columns
+    gravity_x..z and on twin's channel."""
+    d = run()
+    g = np.array([[-1e-4, 0, 0], [0, -1e-4, 0], [0, 0, -1e-4], [-1e-4, 0, 0]])
+    d = Measurements(**{**d.__dict__, "gravity": (0.0, 0.0, 0.0), "sample_gravity": g})
+    assert d.gravity_of(1) == (0.0, -1e-4, 0.0) and d.loaded
+    back = read_measurements_csv(write_measurements_csv(d, tmp_path / "m.csv"))
+    assert back.same_as(d)
+    write_measured_mcap(d, tmp_path / "m.mcap")
+    assert read_measurements(tmp_path / "m.mcap").same_as(d)
+    p = tmp_path / "bad.csv"
+    p.write_text(GOOD.replace(",z\n", ",z,gravity_x\n").replace("4.9\n", "4.9,0\n"))
+    with pytest.raises(SpecError, match="all of gravity_x, gravity_y, gravity_z"):
+        read_measurements_csv(p)

@@ -56,3 +56,17 @@ def test_cli_json_and_exit_code(tmp_path, capsys):
     assert set(out["twin_error_per_marker"]) == {"m0", "m1"}
     code = main(["replay-measured", ARM, str(csv), "--base-pose=1,2"])
     assert code == 2 and "6 numbers" in capsys.readouterr().err
+
+
+def test_gravity_per_sample_reaches_statics_and_twin():
+    """The same command with the base turned: sample 1's gravity along -y is sample 0's along
+    -x rotated by 90 degrees about z, and so are the predictions (statics and twin)."""
+    arm = load_arm(ARM)
+    g = np.array([[-9.81, 0.0, 0.0], [0.0, -9.81, 0.0]])
+    G = np.zeros((2, 3))  # an axisymmetric command: the shape turns with gravity
+    d = synthetic_run(arm, G, [0.15, 0.3], gravity=g)
+    Rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(d.positions[1], d.positions[0] @ Rz.T, atol=1e-12)
+    assert np.linalg.norm(d.positions[0, 1, :2]) > 0.01  # it does sag
+    r = replay_measured(arm, d, segments=10)
+    assert np.max(r.statics_error) < 1e-12 and np.max(r.twin_error) < 0.01 * arm.length

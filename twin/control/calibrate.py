@@ -206,7 +206,7 @@ class MeasurementModel:
     def _statics(self, arm: Arm, extra: dict, i: int, Zs: np.ndarray) -> np.ndarray:
         d = self.data
         tip = (0.0 if d.payload is None else float(d.payload[i])) + extra.get("payload", 0.0)
-        loads = Loads(gravity=d.gravity, density=arm.density if arm.density else d.density,
+        loads = Loads(gravity=d.gravity_of(i), density=arm.density if arm.density else d.density,
                       tip_mass=tip, fluid_density=d.fluid_density)
         st = solve_statics(rod_fields(arm, d.gamma[i], loads), loads,
                            inextensible=arm.inextensible, n_steps=STATICS_STEPS,
@@ -449,7 +449,8 @@ def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed:
                   base_rotation=(0.0, 0.0, 0.0), base_translation=(0.0, 0.0, 0.0),
                   units: str | None = None) -> Measurements:
     """A measured run made by the model itself: ``arm`` (the "true" arm) at commands
-    ``gamma (S, n)``, markers at ``Z (K,)``, seen from a frame where the base has this pose,
+    ``gamma (S, n)``, markers at ``Z (K,)``, under ``gravity`` (3,) or per sample ``(S, 3)``,
+    seen from a frame where the base has this pose,
     Gaussian noise ``noise`` per component, and a fraction ``outliers`` of the observations
     replaced by gross errors (a marker swapped or lost: uniform within ``L / 4``)."""
     rng = np.random.default_rng(seed)
@@ -458,9 +459,12 @@ def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed:
     names = tuple(markers or (f"m{k}" for k in range(len(Z))))
     pay = None if payload is None else np.broadcast_to(np.asarray(payload, float),
                                                         (len(gamma),)).copy()
+    g = np.asarray(gravity, dtype=float)  # (3,) for the run, or (S, 3) sample by sample
     base = Measurements(gamma=gamma, markers=names, Z=Z, positions=np.zeros((len(gamma),
-                        len(Z), 3)), payload=pay, gravity=tuple(map(float, gravity)),
-                        density=arm.density, units=units)
+                        len(Z), 3)), payload=pay,
+                        gravity=tuple(map(float, g)) if g.ndim == 1 else (0.0, 0.0, 0.0),
+                        sample_gravity=g if g.ndim == 2 else None, density=arm.density,
+                        units=units)
     params = [p for p in _all_parameters(arm, base) if p.name.startswith("base_")]
     model = MeasurementModel(arm, base, params)
     pos = model.predict([*base_rotation, *base_translation], params)

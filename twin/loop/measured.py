@@ -90,15 +90,17 @@ def replay_measured(arm: Arm, data: Measurements, *, segments: int = 40,
     pose = parameters(arm, data, ["base_pose"])
     statics = MeasurementModel(arm, data, pose).predict([*base_rotation, *base_translation])
     R, t = exp_so3(np.asarray(base_rotation, dtype=float)), np.asarray(base_translation, float)
-    twins: dict[float, Twin] = {}
+    twins: dict[tuple, Twin] = {}  # one twin per load: payload and gravity
     twin_pos, twin_lines, settled = [], [], []
     for i in range(data.n_samples):
         m = 0.0 if data.payload is None else float(data.payload[i])
-        if m not in twins:
-            loads = Loads(gravity=data.gravity, density=arm.density or data.density,
+        key = (m, data.gravity_of(i))
+        if key not in twins:
+            loads = Loads(gravity=key[1], density=arm.density or data.density,
                           tip_mass=m, fluid_density=data.fluid_density)
-            twins[m] = Twin(arm, TwinParams(n_segments=segments, loads=loads), data.gamma[i])
-        res = settle(twins[m], data.gamma[i])
+            twins[key] = Twin(arm, TwinParams(n_segments=segments, loads=loads),
+                              data.gamma[i])
+        res = settle(twins[key], data.gamma[i])
         nodes = res.centerline @ R.T + t
         twin_lines.append(nodes)
         twin_pos.append(_interp_nodes(nodes, arm.length, data.Z))

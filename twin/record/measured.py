@@ -127,7 +127,7 @@ def write_measured_mcap(data: Measurements, path: str | Path | None = None, *,
     for i, s in enumerate(data.samples):
         ns = int(round((data.t[i] - data.t[0]) * 1e9)) if data.t is not None else i * 10**9
         msg = {"sample": int(s), "gamma": data.gamma[i].tolist(),
-               "gravity": [float(g) for g in data.gravity],
+               "gravity": [float(g) for g in data.gravity_of(i)],
                "markers": [{"name": m, "Z": float(data.Z[k]),
                             **dict(zip("xyz", data.positions[i, k].tolist(), strict=True))}
                            for k, m in enumerate(data.markers) if data.observed[i, k]]}
@@ -171,12 +171,15 @@ def read_measured_mcap(path: str | Path) -> Measurements | None:
         for mk in m["markers"]:
             pos[i, idx[mk["name"]]] = (mk["x"], mk["y"], mk["z"])
     first = msgs[0]
+    grav = np.array([m.get("gravity", (0.0, 0.0, 0.0)) for m in msgs], dtype=float)
+    same = bool(np.all(grav == grav[0]))  # one gravity for the run, else sample by sample
     return Measurements(
         gamma=np.array([m["gamma"] for m in msgs], dtype=float), markers=tuple(names),
         Z=np.array(list(names.values())), positions=pos,
         payload=np.array([m["payload"] for m in msgs]) if "payload" in first else None,
         t=np.array([m["t"] for m in msgs]) if "t" in first else None,
-        gravity=tuple(float(g) for g in first.get("gravity", (0.0, 0.0, 0.0))),
+        gravity=tuple(float(g) for g in grav[0]) if same else (0.0, 0.0, 0.0),
+        sample_gravity=None if same else grav,
         units=first.get("units"), density=first.get("density"),
         fluid_density=float(first.get("fluid_density", 0.0)),
         samples=tuple(int(m["sample"]) for m in msgs), source=str(path))

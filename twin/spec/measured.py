@@ -33,6 +33,8 @@ from twin.spec.arm import Arm
 #: Header keys (``# key = value`` lines in TOML syntax before the column names; other lines
 #: starting with ``#`` are comments).
 HEADER_KEYS = ("units", "gravity", "fluid_density", "density", "source")
+#: Optional CSV columns: gravity in the base frame per sample (overrides the header's).
+GRAVITY_COLUMNS = ("gravity_x", "gravity_y", "gravity_z")
 _KEY_LINE = re.compile(r"#\s*[A-Za-z_][A-Za-z0-9_]*\s*=")
 
 
@@ -46,7 +48,9 @@ class Measurements:
     ``t (S,)`` time stamps or None; ``tip_orientation (S, 4)`` measured tip quaternions
     ``(w, x, y, z)`` (NaN rows: not measured) or None; ``gravity`` the gravitational acceleration
     in the arm's base frame (the arm starts along +z), zero for data taken without load or
-    with the arm hanging in a fluid of its own density; ``samples`` the sample ids.
+    with the arm hanging in a fluid of its own density; ``sample_gravity (S, 3)`` or None:
+    gravity in the base frame sample by sample (the base, or the gravity, reoriented between
+    samples), which overrides ``gravity``; ``samples`` the sample ids.
     """
 
     gamma: np.ndarray
@@ -62,9 +66,11 @@ class Measurements:
     units: str | None = None
     samples: tuple[int, ...] = ()
     source: str = ""
+    sample_gravity: np.ndarray | None = None
 
     def __post_init__(self):
-        for name in ("gamma", "Z", "positions", "payload", "t", "tip_orientation"):
+        for name in ("gamma", "Z", "positions", "payload", "t", "tip_orientation",
+                     "sample_gravity"):
             v = getattr(self, name)
             if v is not None:
                 a = np.array(v, dtype=float)
@@ -89,7 +95,14 @@ class Measurements:
     @property
     def loaded(self) -> bool:
         """Whether any load acted: gravity on the arm or a payload."""
-        return bool(any(self.gravity)) or (self.payload is not None and bool(np.any(self.payload)))
+        g = self.sample_gravity if self.sample_gravity is not None else self.gravity
+        return bool(np.any(g)) or (self.payload is not None and bool(np.any(self.payload)))
+
+    def gravity_of(self, i: int) -> tuple[float, float, float]:
+        """Gravity in the base frame at sample ``i`` (``sample_gravity``, else ``gravity``)."""
+        if self.sample_gravity is None:
+            return self.gravity
+        return tuple(float(g) for g in self.sample_gravity[i])
 
     def same_as(self, other: Measurements) -> bool:
         """Equal content (NaN equal to NaN), the source aside."""
@@ -99,7 +112,8 @@ class Measurements:
             return a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=True))
         return (self.markers == other.markers and self.samples == other.samples
                 and all(eq(getattr(self, n), getattr(other, n)) for n in
-                        ("gamma", "Z", "positions", "payload", "t", "tip_orientation"))
+                        ("gamma", "Z", "positions", "payload", "t", "tip_orientation",
+                         "sample_gravity"))
                 and self.gravity == other.gravity and self.units == other.units
                 and self.fluid_density == other.fluid_density and self.density == other.density)
 
@@ -180,14 +194,19 @@ def read_measurements_csv(path: str | Path) -> Measurements:
         raise SpecError("columns", f"missing {', '.join(missing or ['gamma_0'])} (expected "
                         "sample, gamma_0..gamma_{n-1}, marker, Z, x, y, z[, payload][, t])",
                         source=src)
-    extra = [c for c in cols if c not in need and c not in ("payload", "t")]
+    extra = [c for c in cols if c not in need and c not in ("payload", "t", *GRAVITY_COLUMNS)]
     if extra:
         raise SpecError("columns", f"unknown column {extra[0]!r}", source=src)
-    rows = _rows(reader, first, n, "payload" in cols, "t" in cols, src)
-    return _assemble(rows, head, src, "payload" in cols, "t" in cols)
+    has_g = [c in cols for c in GRAVITY_COLUMNS]
+    if any(has_g) and not all(has_g):
+        raise SpecError("columns", "give all of gravity_x, gravity_y, gravity_z or none",
+                        source=src)
+    rows = _rows(reader, first, n, "payload" in cols, "t" in cols, all(has_g), src)
+    return _assemble(rows, head, src, "payload" in cols, "t" in cols, all(has_g))
 
 
-def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, src: str) -> list:
+def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, has_g: bool,
+          src: str) -> list:
     out = []
     for i, row in enumerate(reader):
         line = first + 2 + i  # 1-based, after the column names
@@ -207,20 +226,22 @@ def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, src: str) 
         if p < 0:
             raise SpecError(f"row {line}, column payload", f"got {p!r}, expected >= 0", source=src)
         t = _number(row, "t", line, src) if has_t else None
-        out.append((line, int(sample), g, marker, Z, pos, p, t))
+        grav = tuple(_number(row, c, line, src) for c in GRAVITY_COLUMNS) if has_g else None
+        out.append((line, int(sample), g, marker, Z, pos, p, (t, grav)))
     if not out:
         raise SpecError("rows", "no data rows", source=src)
     return out
 
 
-def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool) -> Measurements:
+def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool,
+              has_g: bool) -> Measurements:
     samples: dict[int, tuple] = {}
     markers: dict[str, float] = {}
     seen: set = set()
     for line, s, g, m, Z, _pos, p, t in rows:
         if s in samples and samples[s] != (g, p, t):
-            raise SpecError(f"row {line}", f"sample {s}: activation, payload or t differ from "
-                            "its earlier rows", source=src)
+            raise SpecError(f"row {line}", f"sample {s}: activation, payload, t or gravity "
+                            "differ from its earlier rows", source=src)
         samples.setdefault(s, (g, p, t))
         if m in markers and markers[m] != Z:
             raise SpecError(f"row {line}, column Z", f"marker {m!r} has Z = {Z!r} here and "
@@ -238,7 +259,8 @@ def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool) -> Mea
         gamma=np.array([samples[s][0] for s in ids]), markers=tuple(names),
         Z=np.array([markers[m] for m in names]), positions=pos,
         payload=np.array([samples[s][1] for s in ids]) if has_payload else None,
-        t=np.array([samples[s][2] for s in ids]) if has_t else None,
+        t=np.array([samples[s][2][0] for s in ids]) if has_t else None,
+        sample_gravity=np.array([samples[s][2][1] for s in ids]) if has_g else None,
         gravity=head["gravity"], fluid_density=float(head.get("fluid_density", 0.0)),
         density=None if "density" not in head else float(head["density"]),
         units=head.get("units"), samples=tuple(ids), source=src)
@@ -262,6 +284,7 @@ def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
     cols = ["sample", *(f"gamma_{j}" for j in range(n)), "marker", "Z", "x", "y", "z"]
     cols += (["payload"] if data.payload is not None else []) + (["t"] if data.t is not None
                                                                  else [])
+    cols += list(GRAVITY_COLUMNS) if data.sample_gravity is not None else []
     lines.append(",".join(cols))
     for i, s in enumerate(data.samples):
         for k, m in enumerate(data.markers):
@@ -273,10 +296,12 @@ def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
                 vals.append(repr(float(data.payload[i])))
             if data.t is not None:
                 vals.append(repr(float(data.t[i])))
+            if data.sample_gravity is not None:
+                vals += [repr(float(g)) for g in data.sample_gravity[i]]
             lines.append(",".join(vals))
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
-__all__ = ["HEADER_KEYS", "Measurements", "check_against", "read_measurements_csv",
-           "write_measurements_csv"]
+__all__ = ["GRAVITY_COLUMNS", "HEADER_KEYS", "Measurements", "check_against",
+           "read_measurements_csv", "write_measurements_csv"]
