@@ -114,3 +114,79 @@ def test_arm_toml_round_trips_every_shipped_arm(tmp_path):
     cal = dataclasses.replace(cal, name='cal "x"', density=1100.0)
     assert load_arm(write_arm(cal, tmp_path / "cal.toml")) == cal
     assert "gain = [1.1, 0.9, 1.0]" in arm_to_toml(cal)
+
+
+@pytest.mark.parametrize("name", ["fig2b", "fig3c"])  # closed form and Magnus planners
+def test_solver_kinematics_and_jacobians_with_gain_and_offset(name):
+    """The planner's kinematics (twin/control/problem.py) on a calibrated arm are the default
+    arm's at the effective activation, and its exact Jacobians match central differences in
+    the commanded gamma (the chain rule's gain is there, the offset drops out)."""
+    from twin.control.problem import Problem
+    from twin.spec.scenario import Constraints, EndpointTerm, Objective, SolverSettings
+
+    arm = load_arm(f"{ARMS}/{name}.toml")
+    n = arm.n_gamma
+    rng = np.random.default_rng(2)
+    gain, offset = rng.uniform(0.7, 1.4, n), rng.uniform(-0.3, 0.3, n)
+    cal = with_map(arm, split(arm, gain), split(arm, offset))
+
+    def problem(a):
+        return Problem(arm=a, objective=Objective(terms=(EndpointTerm(target=(3.0, 3.0, 3.0)),)),
+                       constraints=Constraints(gamma_min=(-8.0,) * n, gamma_max=(0.0,) * n,
+                                               u_max=2.2, u_max_at=5),
+                       obstacles=(), settings=SolverSettings())
+
+    g = rng.uniform(-1.5, 0.0, n)
+    kc = problem(cal).kinematics(g[None], jac=True)
+    kd = problem(arm).kinematics((gain * g + offset)[None], jac=False)
+    tol = 1e-11 * arm.length
+    np.testing.assert_allclose(kc.r, kd.r, rtol=0, atol=tol)
+    np.testing.assert_allclose(kc.zeta_hat, kd.zeta_hat, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(kc.u_hat, kd.u_hat, rtol=0, atol=1e-12)
+    eps = 1e-6  # central differences: truncation ~eps^2 |r'''| ~ 1e-11, round-off ~1e-10
+    fd = np.stack([(problem(cal).kinematics((g + eps * e)[None], jac=False).r
+                    - problem(cal).kinematics((g - eps * e)[None], jac=False).r) / (2 * eps)
+                   for e in np.eye(n)], axis=-1)
+    np.testing.assert_allclose(kc.dr, fd, rtol=0, atol=1e-7 * arm.length)
+
+
+def test_loaded_planner_jacobian_with_gain_and_offset():
+    """The load-aware planner's residual Jacobian (statics sensitivities through
+    activation_perturbations) on a calibrated arm matches central differences."""
+    from twin.control.loaded import LoadedProblem
+    from twin.control.problem import Problem
+    from twin.model.rod import loads_for_gravity_number
+    from twin.spec.scenario import load_scenario
+
+    sc = load_scenario("models/scenarios/fig2b.toml")
+    cal = with_map(sc.arm, [(1.2, 0.85, 1.1)], [(0.1, -0.15, 0.05)])
+    sc = dataclasses.replace(sc, arm=cal)
+    lp = LoadedProblem(Problem.from_scenario(sc), loads_for_gravity_number(cal, 2.0),
+                       min_steps=60)
+    g0 = np.array([-1.6, -0.4, -1.2])
+    ev = lp.evaluate(g0, jac=True)
+    h = 1e-4  # central differences: truncation ~1e-8, statics noise ~1e-10 L / h
+    for j in range(3):
+        e = np.eye(3)[j] * h
+        ep, em = lp.evaluate(g0 + e, jac=False), lp.evaluate(g0 - e, jac=False)
+        np.testing.assert_allclose(ev.de[:, j], (ep.e - em.e) / (2 * h), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(ev.dg[:, j], (ep.g - em.g) / (2 * h), rtol=1e-5, atol=1e-6)
+
+
+def test_twin_rest_update_sees_the_effective_activation():
+    """The MuJoCo twin's rest configuration (set at build and by every ctrl change) of a
+    calibrated arm is the default arm's at gain * gamma + offset."""
+    from twin.sim.rest import rest_configuration
+    from twin.sim.twin import Twin
+
+    arm = load_arm(f"{ARMS}/fig2b.toml")
+    gain, offset = np.array([1.2, 0.85, 1.1]), np.array([0.1, -0.15, 0.05])
+    cal = with_map(arm, [tuple(gain)], [tuple(offset)])
+    g = np.array([-1.0, -0.5, -2.0])
+    a, b = rest_configuration(cal, g, 12), rest_configuration(arm, gain * g + offset, 12)
+    for x, y in zip(dataclasses.astuple(a), dataclasses.astuple(b), strict=True):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+    tw, ref = Twin(cal, gamma=g), Twin(arm, gamma=gain * g + offset)
+    tw.forward()
+    ref.forward()
+    np.testing.assert_allclose(tw.node_positions(), ref.node_positions(), atol=1e-9)
