@@ -111,7 +111,7 @@ def _all_parameters(arm: Arm, data: Measurements) -> list[Parameter]:
     for i, ring in enumerate(arm.rings):
         out += [Parameter(f"offset[{i}][{j}]", o, 1.0) for j, o in
                 enumerate(ring.per_sector("offset"))]
-    rho = data.density if data.density is not None else arm.density
+    rho = arm.density if arm.density is not None else data.density  # the run's: a fallback
     if rho is not None:
         out.append(Parameter("density", rho, rho, 0.05 * rho))
         m_ref = rho * section(arm).area * L  # the arm's mass: the scale of a payload
