@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.analysis.monte_carlo import apply_gain_spread, clopper_pearson, draw, monte_carlo
+from twin.analysis.monte_carlo import clopper_pearson, draw, monte_carlo, perturbed
+from twin.control.loaded import LoadedProblem
 from twin.errors import SpecError
 from twin.spec.arm import read_toml
 from twin.spec.scenario import scenario_from_dict
@@ -50,9 +51,20 @@ def test_draws_follow_the_table():
     assert np.array_equal(draw(sc, 4000, 7).gain, d.gain)  # seeded
 
 
-def test_gain_spread_is_multiplicative():
-    assert np.array_equal(apply_gain_spread(PLAN, np.ones(3)), PLAN)
-    assert np.allclose(apply_gain_spread(PLAN, [2.0, 1.0, 0.5]), PLAN * [2.0, 1.0, 0.5])
+def test_gain_spread_acts_through_the_spec_gain():
+    # a gain factor f on a sector is the arm spec's gain: with offset 0 the model sees
+    # f * gamma, so the perturbed arm at PLAN equals the nominal arm at PLAN * f (the effective
+    # activation is linear in the gain; both sides run the same statics, to round-off)
+    sc = _scenario()
+    f = np.array([1.1, 0.9, 1.05])
+    one = np.ones(len(sc.arm.rings))
+    p1, l1 = perturbed(sc, one, sc.loads.tip_mass, np.asarray(sc.loads.gravity), f)
+    assert p1.arm.rings[0].gain == tuple(f)
+    p0, l0 = perturbed(sc, one, sc.loads.tip_mass, np.asarray(sc.loads.gravity))
+    assert p0.arm.rings[0].gain == sc.arm.rings[0].gain  # no factors: the spec's gain unchanged
+    a = LoadedProblem(p1, l1).evaluate(PLAN, jac=False).statics
+    b = LoadedProblem(p0, l0).evaluate(PLAN * f, jac=False).statics
+    assert np.max(np.abs(a.r - b.r)) <= 1e-10 * sc.arm.length
 
 
 def test_clopper_pearson():

@@ -4,7 +4,8 @@ The plan's activations (the scenario's goal solve: intrinsic, or on the loaded s
 ``under_loads``) are checked on ``K`` perturbed arms and loads drawn from the scenario's
 ``[monte_carlo]`` table (:class:`twin.spec.scenario.MonteCarloSettings`; docs/sweeps.md):
 payload (tip mass) uniform in a range, each ring's Young's modulus times a log-normal factor,
-each commanded activation times a gain factor (:func:`apply_gain_spread`), and gravity tilted
+each sector's activation gain (the arm spec's per-sector ``gain``, docs/formats.md) times a
+factor (:func:`perturbed`), and gravity tilted
 by a random angle. Each sample solves the loaded statics of the perturbed arm under the
 perturbed loads at the perturbed activations (docs/physics.md Sec. 8, the evaluation of
 :class:`twin.control.loaded.LoadedProblem`) and measures the goal error over ``L`` (the one
@@ -124,13 +125,6 @@ def clopper_pearson(k: int, n: int, confidence: float) -> tuple[float, float]:
     return lo, hi
 
 
-def apply_gain_spread(gamma: np.ndarray, gain: np.ndarray) -> np.ndarray:
-    """The activations a sector actually gets from the commanded ``gamma``: each times its
-    gain factor (a multiplicative actuator error). The one place a per-sector gain acts on a
-    Monte Carlo sample (the arm spec has no gain of its own yet)."""
-    return np.asarray(gamma, dtype=float) * np.asarray(gain, dtype=float)
-
-
 def draw(sc: Scenario, samples: int, seed: int) -> Draws:
     """The ``samples`` perturbations of ``sc``'s ``[monte_carlo]`` (module docstring)."""
     mc = sc.monte_carlo
@@ -156,14 +150,24 @@ def draw(sc: Scenario, samples: int, seed: int) -> Draws:
     return Draws(tip_mass=tip_mass, young=young, gain=gain, gravity=gravity)
 
 
-def perturbed(sc: Scenario, young: np.ndarray, tip_mass: float, gravity: np.ndarray):
+def perturbed(sc: Scenario, young: np.ndarray, tip_mass: float, gravity: np.ndarray,
+              gain: np.ndarray | None = None):
     """``(problem, loads)`` of one sample: every ring's modulus scaled by its factor (the core
-    follows the innermost ring), the tip mass and gravity replaced."""
+    follows the innermost ring), every sector's activation gain (``Ring.gain``, the one place a
+    gain acts on the model) times its factor in ``gain (n_gamma,)``, the tip mass and gravity
+    replaced."""
     arm = sc.arm
-    rings = tuple(dataclasses.replace(r, young=r.young * float(f))
-                  for r, f in zip(arm.rings, young, strict=True))
+    factors = np.ones(arm.n_gamma) if gain is None else np.asarray(gain, dtype=float)
+    rings, j = [], 0
+    for r, f in zip(arm.rings, young, strict=True):
+        n = r.sectors.count
+        g = tuple(float(a * b) for a, b in zip(r.per_sector("gain"), factors[j:j + n],
+                                                 strict=True))
+        rings.append(dataclasses.replace(r, young=r.young * float(f),
+                                         gain=g if gain is not None else r.gain))
+        j += n
     core = None if arm.core_young is None else arm.core_young * float(young[0])
-    arm = dataclasses.replace(arm, rings=rings, core_young=core)
+    arm = dataclasses.replace(arm, rings=tuple(rings), core_young=core)
     loads = dataclasses.replace(sc.loads, tip_mass=float(tip_mass),
                                 gravity=tuple(float(x) for x in gravity))
     return Problem.from_scenario(dataclasses.replace(sc, arm=arm)), loads
@@ -175,9 +179,8 @@ def sample_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: 
     equilibrium or the perturbed activations are non-physical)."""
     out = np.empty(tip_mass.shape[0])
     for k in range(out.size):
-        problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k])
-        ev = LoadedProblem(problem, loads).evaluate(apply_gain_spread(gamma, gain[k]),
-                                                    jac=False)
+        problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k], gain[k])
+        ev = LoadedProblem(problem, loads).evaluate(gamma, jac=False)
         err = _model_error(problem, ev) if ev.statics is not None else None
         out[k] = np.inf if err is None or not np.isfinite(err) else err
     return (out,)
@@ -219,5 +222,5 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
     return out, d
 
 
-__all__ = ["CHUNK", "Draws", "MonteCarloResult", "QUANTILES", "apply_gain_spread",
+__all__ = ["CHUNK", "Draws", "MonteCarloResult", "QUANTILES",
            "clopper_pearson", "draw", "monte_carlo", "perturbed", "plan", "sample_errors"]
