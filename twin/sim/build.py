@@ -19,6 +19,7 @@ keyframe ``rest``.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -38,6 +39,20 @@ _ARM_CONTYPE, _ARM_CONAFFINITY = 1, 2
 _OBS_CONTYPE, _OBS_CONAFFINITY = 2, 1
 _TIP_MASS_FRACTION = 0.25  # share of the last segment's mass carried by the tip body
 _TWIST_ARMATURE = 0.01  # twist-hinge armature, in units of a segment's polar inertia rho J dZ
+#: Drag coefficient of a circular cylinder in cross-flow, C_D ~ 1.2 for 1e3 < Re < 2e5 (White,
+#: Fluid Mechanics, Fig. 7.16; Hoerner, Fluid-Dynamic Drag, 1965, Ch. 3): docs/physics.md (10.2).
+CYLINDER_DRAG = 1.2
+
+
+def fluid_coefficients(radius: float, length: float, drag: float = CYLINDER_DRAG) -> list:
+    """MuJoCo ``fluidcoef`` ``[blunt, slender, angular, Kutta, Magnus]`` of one capsule segment
+    (radius ``r``, chord ``l``) so that the ellipsoid model's cross-flow drag per unit length is a
+    cylinder's, ``rho_f C_D r |v| v`` (docs/physics.md (10.2)): MuJoCo's ellipsoid of the capsule
+    has semi-axes ``(r, r, l/2 + r)``, so ``C_blunt = C_D l / (pi (l/2 + r))``. The slender,
+    angular, Kutta and Magnus terms are off (0): the drag of the chain is that of its segments'
+    translation; a circular section has no Kutta lift (docs/physics.md Sec. 10 on what this
+    misses)."""
+    return [float(drag * length / (math.pi * (length / 2 + radius))), 0.0, 0.0, 0.0, 0.0]
 
 
 def _quat_of(R: np.ndarray) -> np.ndarray:
@@ -95,6 +110,7 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.gravity = np.asarray(params.loads.gravity)
     opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    _set_fluid(opt, params)
     spec.stat.extent = L
     spec.stat.center = [0.0, 0.0, L / 2]
     spec.visual.global_.offwidth = 1280
@@ -143,13 +159,16 @@ def _add_chain(world, arm: Arm, params: TwinParams, rest: RestConfig, solref, so
         _add_joints(body, k, rest, springs, representation, tau_d,
                     _TWIST_ARMATURE * ms.polar * dZ)
         l = float(rest.lengths[k])
-        body.add_geom(name=f"seg{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        geom = body.add_geom(name=f"seg{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
                       size=[float(rest.radii[k]), l / 2, 0], pos=[0, 0, l / 2],
                       contype=_ARM_CONTYPE, conaffinity=_ARM_CONAFFINITY,
                       friction=[params.friction, 0.005, 1e-4],
                       solref=solref, solimp=solimp, condim=3,
                       rgba=[0.85, 0.45, 0.3, 1] if k % 2 == 0 else [0.8, 0.4, 0.26, 1],
                       mass=0.0)
+        if params.loads.fluid:
+            geom.fluid_ellipsoid = 1.0
+            geom.fluid_coefs = fluid_coefficients(float(rest.radii[k]), l)
         parent = body
     tip = parent.add_body(name="tip", pos=rest.body_pos[N], quat=rest.body_quat[N])
     tip.explicitinertial = True
@@ -159,6 +178,15 @@ def _add_chain(world, arm: Arm, params: TwinParams, rest: RestConfig, solref, so
     tip.inertia = np.full(3, 0.4 * m_tip * float(rest.radii[-1]) ** 2)
     _add_joints(tip, N, rest, springs, representation, tau_d, _TWIST_ARMATURE * ms.polar * dZ)
     tip.add_site(name="tip", size=[0.5 * R0, 0, 0], rgba=[0.2, 0.6, 0.9, 1])
+
+
+def _set_fluid(opt, params: TwinParams) -> None:
+    """The surrounding fluid's density and viscosity (docs/physics.md Sec. 10): MuJoCo's fluid
+    drag on the segments (:func:`fluid_coefficients`). MuJoCo adds no buoyancy of its own (the
+    twin applies it, :meth:`twin.sim.twin.Twin._buoyancy`), so it is counted once."""
+    if params.loads.fluid:
+        opt.density = params.loads.fluid_density
+        opt.viscosity = params.loads.fluid_viscosity
 
 
 def _add_actuators(spec: mujoco.MjSpec, arm: Arm, params: TwinParams) -> None:

@@ -46,6 +46,10 @@ class Loads:
             accuracy): buoyancy makes the weight per length ``(rho - fluid_density) A(Z) g``
             (:func:`net_density`), in the statics and in the twin alike. The tip mass is a
             point mass and displaces nothing.
+        fluid_viscosity: dynamic viscosity of the surrounding fluid (the arm's units: Pa s in
+            SI; fresh water 1.0e-3 at 20 C). With ``fluid_density`` it sets the twin's fluid
+            drag (MuJoCo's ellipsoid fluid model, docs/physics.md Sec. 10 (10.1)-(10.3)); the
+            statics are quasi-static and do not see it. 0: no viscous (linear) drag.
     """
 
     gravity: Vec3 = _ZERO
@@ -54,6 +58,7 @@ class Loads:
     tip_force: Vec3 = _ZERO
     tip_moment: Vec3 = _ZERO
     fluid_density: float = 0.0
+    fluid_viscosity: float = 0.0
 
     def __post_init__(self):
         for name in ("gravity", "tip_force", "tip_moment"):
@@ -69,11 +74,21 @@ class Loads:
             raise SpecError("loads.fluid_density",
                             f"got {self.fluid_density!r}, expected fluid_density >= 0")
         object.__setattr__(self, "fluid_density", float(self.fluid_density))
+        if not (math.isfinite(self.fluid_viscosity) and self.fluid_viscosity >= 0):
+            raise SpecError("loads.fluid_viscosity",
+                            f"got {self.fluid_viscosity!r}, expected fluid_viscosity >= 0")
+        object.__setattr__(self, "fluid_viscosity", float(self.fluid_viscosity))
 
     @property
     def tip_load(self) -> np.ndarray:
         """Total dead force at the tip, ``n(L) = tip_force + tip_mass * gravity``."""
         return np.asarray(self.tip_force) + self.tip_mass * np.asarray(self.gravity)
+
+    @property
+    def fluid(self) -> bool:
+        """Whether a surrounding fluid drags the twin (``fluid_density`` or ``fluid_viscosity``
+        nonzero; docs/physics.md Sec. 10)."""
+        return self.fluid_density > 0 or self.fluid_viscosity > 0
 
     @property
     def any(self) -> bool:
@@ -85,7 +100,7 @@ class Loads:
         return Loads(gravity=tuple(factor * g for g in self.gravity), density=self.density,
                      tip_mass=self.tip_mass, tip_force=tuple(factor * f for f in self.tip_force),
                      tip_moment=tuple(factor * m for m in self.tip_moment),
-                     fluid_density=self.fluid_density)
+                     fluid_density=self.fluid_density, fluid_viscosity=self.fluid_viscosity)
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
