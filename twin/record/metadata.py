@@ -14,6 +14,7 @@ import numpy as np
 
 from twin.record.writer import encode_json, to_jsonable
 from twin.sim import TwinParams
+from twin.sim.params import resolved
 from twin.spec.arm import Arm
 from twin.spec.loads import Loads
 from twin.spec.obstacles import obstacle_from_dict, obstacle_to_dict
@@ -59,6 +60,22 @@ def params_from_dict(data: Mapping[str, Any]) -> TwinParams:
     return TwinParams(**d)
 
 
+def time_unit(arm: Arm, params: TwinParams) -> dict[str, Any]:
+    """What a second of the recording's timeline is (the ``twin.time`` metadata record): real
+    seconds for an SI arm (``units = "SI"``), else the time unit the arm's own units imply
+    (``sqrt(density unit x length unit^2 / modulus unit)``); with the first bending time scale
+    ``tau1`` (docs/physics.md (9.8)) in that unit, the timestep and the joints' damping time."""
+    r = resolved(arm, params)
+    si = arm.units.strip().upper() == "SI"
+    return {"unit": "s" if si else "arm time unit",
+            "units": arm.units,
+            "meaning": ("real seconds of simulated time" if si else
+                        f"the time unit of the arm's {arm.units} units (sqrt(rho L^2 / E) "
+                        "in them), not seconds"),
+            "tau1": encode_metadata(r["tau1"]), "timestep": encode_metadata(r["timestep"]),
+            "damping": encode_metadata(r["damping"])}
+
+
 def _version(name: str) -> str:
     try:
         return version(name)
@@ -84,4 +101,4 @@ def time_ns(t: float) -> int:
 
 
 __all__ = ["FORMAT_VERSION", "MODEL_ATTACHMENT", "arm_to_dict", "encode_metadata",
-           "params_from_dict", "params_to_dict", "time_ns", "versions"]
+           "params_from_dict", "params_to_dict", "time_ns", "time_unit", "versions"]

@@ -39,6 +39,7 @@ from twin.record.metadata import (
     encode_metadata,
     params_to_dict,
     time_ns,
+    time_unit,
     versions,
 )
 from twin.record.writer import DEFAULT_CHUNK_SIZE, Recorder
@@ -227,6 +228,7 @@ class RunLogger:
         tw, rec = self.twin, self.recorder
         rec.add_metadata("twin.arm", {"name": tw.arm.name,
                                       "json": encode_metadata(arm_to_dict(tw.arm))})
+        rec.add_metadata("twin.time", time_unit(tw.arm, tw.params))
         if scenario is not None:
             rec.add_metadata("twin.scenario", {
                 "name": scenario.name, "source": str(scenario.path or ""),

@@ -9,6 +9,7 @@ Nothing here needs a scenario file: :class:`TwinParams` takes plain numbers and 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -190,6 +191,50 @@ def resolved(arm: Arm, params: TwinParams) -> dict[str, float]:
     }
 
 
+#: Steps per period of the first bending mode in physical time, at least and at most
+#: (docs/physics.md (11.3)).
+STEPS_PER_PERIOD = (100, 1000)
+
+
+def physical_timestep(arm: Arm, params: TwinParams) -> float:
+    """The timestep of physical-time runs (docs/physics.md (11.3)): ``h = min(T1 / 100,
+    tau / 2)``, no smaller than ``T1 / 1000`` (``T1 = 2 pi tau1``, the first bending period
+    (9.8); ``tau`` the arm's retardation time). The implicit integrator damps every resolved mode
+    like a Kelvin-Voigt time ``h`` (measured: ``zeta = omega (tau_joint + h) / 2``), which
+    :func:`physical_params` takes off the joints' damping; ``h <= tau / 2`` leaves half of
+    ``tau`` to them."""
+    T1 = 2 * math.pi * time_scale(arm, params)
+    lo, hi = STEPS_PER_PERIOD
+    tau = getattr(arm, "retardation_time", None) or 0.0
+    return max(min(T1 / lo, tau / 2) if tau > 0 else T1 / lo, T1 / hi)
+
+
+def axial_rate(arm: Arm, params: TwinParams) -> float:
+    """``omega_ax = 2 sqrt(K0 / (rho A)) / dZ``: the fastest axial mode of the chain at the
+    segment size (docs/physics.md (11.4)); with the retardation time ``tau`` its damping ratio
+    is ``omega_ax tau / 2``, far above 1 for the SI arms: over-damped, and integrated implicitly,
+    so the timestep need not resolve it."""
+    mu = mass_section(arm, params).mass_per_length
+    return 2 * math.sqrt(float(section(arm).K[0]) / mu) * params.n_segments / arm.length
+
+
+def physical_params(arm: Arm, params: TwinParams) -> TwinParams:
+    """``params`` for physical time (docs/physics.md Sec. 11): the timestep ``h`` (11.3) and the
+    joints' Kelvin-Voigt damping time ``max(tau - h, 0)`` (11.2), so that with the integrator's
+    own ``h`` every resolved mode is damped like the material, ``zeta = omega tau / 2`` (a
+    retardation time below ``h``, only for ``tau < T1 / 1000``, gives ``omega h / 2``).
+
+    Raises:
+        SpecError: the arm has no ``retardation_time``.
+    """
+    if getattr(arm, "retardation_time", None) is None:
+        raise SpecError("arm.retardation_time", "not given: physical time needs the material's "
+                        "Kelvin-Voigt retardation time (docs/si_arms.md)")
+    h = physical_timestep(arm, params)
+    return dataclasses.replace(params, damping=max(float(arm.retardation_time) - h, 0.0),
+                               timestep=h)
+
+
 def params_from_scenario(scenario: Scenario, **overrides) -> TwinParams:
     """:class:`TwinParams` of a :class:`~twin.spec.scenario.Scenario`: its ``[loads]``,
     ``[twin]`` (segments, timestep, damping), obstacles and activation bounds; keyword
@@ -218,6 +263,7 @@ def settle_options_from_scenario(scenario: Scenario) -> dict[str, Any]:
             "max_steps": int(scenario.twin.settle_max_steps)}
 
 
-__all__ = ["INTEGRATORS", "MassSection", "TwinParams", "mass_section",
+__all__ = ["INTEGRATORS", "MassSection", "STEPS_PER_PERIOD", "TwinParams", "axial_rate",
+           "mass_section", "physical_params", "physical_timestep",
            "params_for_gravity_number", "params_from_scenario", "resolved",
            "settle_options_from_scenario", "time_scale"]

@@ -122,6 +122,9 @@ class Arm:
     core_young: float | None = None  # passive core modulus (default: innermost ring's)
     core_poisson: float | None = None
     units: str = "nondimensional"
+    # Kelvin-Voigt retardation time tau = eta / E of the material (the arm's time unit): the
+    # twin's physical damping (docs/physics.md Sec. 11 (11.1)); None: not given
+    retardation_time: float | None = None
 
     def __post_init__(self):
         _validate_arm(self)
@@ -228,6 +231,10 @@ def _validate_arm(arm: Arm) -> None:
         _validate_radii_along(arm)
     if arm.density is not None and not (arm.density > 0):
         raise SpecError("arm.density", f"got {arm.density!r}, expected 0 < density")
+    if arm.retardation_time is not None and not (math.isfinite(arm.retardation_time)
+                                                 and arm.retardation_time >= 0):
+        raise SpecError("arm.retardation_time",
+                        f"got {arm.retardation_time!r}, expected 0 <= retardation_time")
     if arm.core_young is not None and not (arm.core_young > 0):
         raise SpecError("arm.core_young", f"got {arm.core_young!r}, expected 0 < core_young")
     if arm.core_poisson is not None and not (-1 < arm.core_poisson <= 0.5):
@@ -387,6 +394,8 @@ def arm_from_dict(data: dict[str, Any], *, source: str | None = None) -> Arm:
             core_poisson=t.number("core_poisson", _default(Arm, "core_poisson"), gt=-1.0,
                                   le=0.5),
             units=t.string("units", _default(Arm, "units")),
+            retardation_time=t.number("retardation_time", _default(Arm, "retardation_time"),
+                                      ge=0.0),
         )
     except SpecError as e:
         if e.source is None and source is not None:
