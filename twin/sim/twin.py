@@ -42,7 +42,7 @@ import numpy as np
 from twin.model.activation import check_activation, check_bounds
 from twin.model.section import section
 from twin.sim.build import build_spec, segment_inertials
-from twin.sim.errors import TwinUnstable, capture_mujoco_warnings
+from twin.sim.errors import TwinBuildError, TwinUnstable, capture_mujoco_warnings
 from twin.sim.params import TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
@@ -62,6 +62,14 @@ _WARNING_NAMES = {int(w): name for name, w in mujoco.mjtWarning.__members__.item
 _digits = re.compile(r"\d+")
 _EXPLODE_FACTOR = 1e3  # kinetic energy above this many energy scales is an instability
 _RUNAWAY_FACTOR = 3.0  # a node farther than this many arm lengths from the clamp
+
+
+def _rotations(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(n, 3, 3)`` of unit quaternions ``(n, 4)`` ``(w, x, y, z)``."""
+    out = np.empty((len(q), 9))
+    for i, qi in enumerate(q):
+        mujoco.mju_quat2Mat(out[i], np.ascontiguousarray(qi))
+    return out.reshape(-1, 3, 3)
 
 
 class _Layout:
@@ -226,6 +234,9 @@ class Twin:
         g = self.activation()
         if np.array_equal(g, self._rest_gamma):
             return False
+        if getattr(self, "_spring_drive", None) is not None:  # physical actuation (11.5)
+            self.apply_rest_springs(rest_configuration(self.arm, g, self.n_segments), g)
+            return True
         self.apply_rest(rest_configuration(self.arm, g, self.n_segments), g)
         return True
 
@@ -259,6 +270,69 @@ class Twin:
         # the body's bounding volume (one geom per segment), in its inertial frame
         m.bvh_aabb[lay.bvh, 2] = half - com
         m.bvh_aabb[lay.bvh, 5] = half + self._R0
+        self._rest = rest
+        self._rest_gamma = np.array(gamma, dtype=float)
+
+    # -- physical actuation (docs/physics.md Sec. 11 (11.5)) ---------------------------------
+
+    def drive_by_springs(self, on: bool = True) -> None:
+        """Actuate through the springs' rest positions instead of the bodies' rest poses
+        (docs/physics.md (11.5)). By default a new activation rewrites ``body_quat`` and
+        ``body_pos`` (the arm is moved to its new rest at once: right for statics, kinematic in
+        time). Driven by springs, the bodies' rest poses stay those of the last :meth:`reset`
+        and the activation writes the joints' spring references ``qpos_spring`` (and the
+        stiffness and damping of the new rest), so the arm follows its activation through its
+        elastic forces, with inertia and damping: the physical dynamics of a played path.
+        ``drive_by_springs(False)`` restores the model of the pose rest; :meth:`reset` the
+        state after it (and only after it)."""
+        if on and self.representation == "hinges":
+            raise TwinBuildError("drive_by_springs: the 'hinges' representation (nu < 0) has no "
+                                 "ball joint to take the rest rotation; not supported")
+        if on and getattr(self, "_spring_drive", None) is None:
+            self._spring_drive = (self._rest, self.model.qpos_spring.copy(),
+                                  self.model.body_quat[self._layout.chain].copy(),
+                                  self._rest_gamma.copy())
+        elif not on and getattr(self, "_spring_drive", None) is not None:
+            base, qpos_spring, _, gamma = self._spring_drive
+            self.model.qpos_spring[:] = qpos_spring
+            self._spring_drive = None
+            self.apply_rest(base, gamma)
+
+    def apply_rest_springs(self, rest: RestConfig, gamma) -> None:
+        """Write ``rest`` as the springs' rest positions relative to the bodies' rest poses
+        (:meth:`drive_by_springs`): joint ``k``'s ball spring rests at ``Q_k^-1 Q'_k`` (the
+        rotation from the pose rest ``Q_k`` to the new ``Q'_k``), its twist hinge at 0 about the
+        new mid-frame tangent, its slide at the projection of the change of the parent's chord on
+        the slide axis (the axis of the pose rest: exact for a straight pose rest)."""
+        m, lay = self.model, self._layout
+        base, _, quat0, _ = self._spring_drive
+        if not np.array_equal(m.body_quat[lay.chain], quat0):
+            raise RuntimeError("the twin was reset while driven by springs; call "
+                               "drive_by_springs(False) before reset()")
+        q0, q1 = base.body_quat, rest.body_quat
+        w0, v0, w1, v1 = q0[:, :1], -q0[:, 1:], q1[:, :1], q1[:, 1:]  # conj(q0) * q1
+        ref = np.concatenate([w0 * w1 - np.sum(v0 * v1, axis=1, keepdims=True),
+                              w0 * v1 + w1 * v0 + np.cross(v0, v1)], axis=1)
+        springs = joint_springs(rest.stiffness, self.representation)
+        tau_d = self._resolved["damping"]
+        for kind, jid in lay.joints.items():
+            adr = m.jnt_qposadr[jid]
+            if kind == "ball":
+                m.qpos_spring[adr[:, None] + np.arange(4)] = ref
+            elif kind == "twist":  # the new mid-frame tangent, in the frame before the ball
+                m.jnt_axis[jid] = np.einsum("kij,kj->ki", _rotations(ref), rest.hinge_axes[:, 2])
+            elif kind == "slide":
+                axis = np.einsum("kij,kj->ki", _rotations(q0), base.slide_axes)
+                m.qpos_spring[adr] = np.sum(axis * (rest.body_pos - base.body_pos), axis=1)
+            k = springs[kind]
+            m.jnt_stiffness[jid] = k
+            dofs = lay.dofs[kind]
+            m.dof_damping[dofs] = tau_d * (k[:, None] if dofs.ndim == 2 else k)
+        # each segment's mass along its new chord (the body frames keep the pose rest's
+        # orientation; with the slide at its reference the chord is the body's e3, length l')
+        _, com, inertia = segment_inertials(self._mass, rest, self._dZ)
+        m.body_ipos[lay.seg, 2] = com
+        m.body_inertia[lay.seg] = inertia
         self._rest = rest
         self._rest_gamma = np.array(gamma, dtype=float)
 
