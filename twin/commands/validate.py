@@ -34,7 +34,22 @@ def register(sub) -> None:
     p.add_argument("--under-loads", action="store_true", help="plan the goal and every "
                    "waypoint on the loaded statics under the scenario's [loads] "
                    "(twin.control.loaded) before playing the path")
+    _add_dynamic_flags(p)
     add_record_flags(p)
+
+
+def _add_dynamic_flags(p) -> None:
+    """``--duration`` and ``--max-speed`` (twin.loop.dynamic; docs/physics.md Sec. 11)."""
+    from twin.commands._args import number
+
+    p.add_argument("--duration", type=number(gt=0.0), default=None, metavar="T",
+                   help="also play the path in T of simulated time (the arm's time unit: s for "
+                   "an SI arm) with the material's damping (arm retardation_time) and report "
+                   "per waypoint the dynamic deviation from the quasi-static pose; exit 1 if "
+                   "it exceeds [twin] tolerance")
+    p.add_argument("--max-speed", action="store_true", help="also find the shortest duration "
+                   "at which the whole path stays within [twin] tolerance (bisection on T, "
+                   "resolution 5%%); exit 1 if no bracket is found")
 
 
 #: Settle steps per waypoint of a played path (measured 26-60 on the shipped scenarios), for
@@ -60,13 +75,58 @@ def run(args: argparse.Namespace) -> CommandResult:
         if not args.quiet:
             print(f"twin validate: {text}", file=sys.stderr, flush=True)
 
+    duration, want_max = getattr(args, "duration", None), getattr(args, "max_speed", False)
+    if duration is not None or want_max:
+        _check_dynamic_size(args, sc, n, steps, duration, want_max)
     res = validate(sc, steps=args.steps, segments=args.segments, under_loads=args.under_loads,
-                   record=record, progress=progress)
+                   record=record, progress=progress, duration=duration, max_speed=want_max)
     data = res.to_dict()
     if res.error is not None:
         return CommandResult(data=data, text=f"twin validate {sc.name}: {res.cause}",
                              exit_code=1)
-    return CommandResult(data=data, text=_text(res), exit_code=0 if res.goal_met else 1)
+    return CommandResult(data=data, text=_text(res) + _dynamic_text(res),
+                         exit_code=0 if res.goal_met and res.dynamic_ok else 1)
+
+
+#: Timed plays a --max-speed search runs (measured 7-12), for the estimate.
+MAX_SPEED_RUNS = 12
+
+
+def _check_dynamic_size(args, sc, n: int, steps: int, duration, want_max: bool) -> None:
+    """User errors (no retardation time) and the size of the timed plays, before any work."""
+    import math
+
+    from twin.loop.dynamic import STOP_PERIODS
+    from twin.loop.validate import check_dynamic
+    from twin.sim.cost import run_seconds
+    from twin.sim.params import params_from_scenario, physical_timestep, time_scale
+
+    check_dynamic(sc, duration, want_max)
+    params = params_from_scenario(sc, n_segments=n)
+    h, T1 = physical_timestep(sc.arm, params), 2 * math.pi * time_scale(sc.arm, params)
+    total = (duration or 0.0) + STOP_PERIODS * T1
+    if want_max:  # each trial: up to (K - 1) first periods, K ~ 2 (steps + 1) waypoints
+        total += MAX_SPEED_RUNS * (2 * (steps + 1) * T1 + STOP_PERIODS * T1)
+    check_size("validate", run_seconds(n, int(total / h)), f"the timed plays ({int(total / h):,} "
+               f"steps of {h:.3g})", "shorten --duration or lower --steps/--segments",
+               allow=args.allow_long, quiet=args.quiet)
+
+
+def _dynamic_text(res) -> str:
+    """The timed play and the max-speed search, for the human summary."""
+    lines = []
+    d = res.dynamic
+    if d is not None:
+        lines += [f"played in {d.duration:g} {d.time_unit} (physical damping, retardation time "
+                  f"{d.retardation_time:g}, timestep {d.timestep:.3g}, {d.steps} steps):",
+                  "      s      time   dyn. deviation/L"]
+        lines += [f"  {w.s:6.3f}  {w.time:8.4g}  {w.deviation:10.3g}" for w in d.waypoints]
+        lines.append(f"largest deviation {d.max_deviation:.3g} L (after the stop "
+                     f"{d.stop_deviation:.3g} L), tolerance {d.tolerance:g} L: "
+                     + ("within" if d.within_tolerance else "EXCEEDED"))
+    if res.max_speed is not None:
+        lines.append(f"max speed: {res.max_speed.cause}")
+    return "".join("\n" + x for x in lines)
 
 
 def _clearance(res) -> str:

@@ -19,6 +19,8 @@ disagrees with the model (its discretisation).
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from collections.abc import Callable
 from contextlib import nullcontext
@@ -33,6 +35,8 @@ from twin.control.objectives import goal_error, term_errors
 from twin.control.path import obstacle_aware_path
 from twin.control.problem import Problem
 from twin.control.solver import solve
+from twin.errors import SpecError
+from twin.loop.dynamic import MaxSpeed, TimedPlay, max_speed, play_timed
 from twin.loop.recording import RecordOptions, open_logger
 from twin.loop.simulate import endpoint_target, solver_metadata
 from twin.model.kinematics import intrinsic_shape
@@ -98,6 +102,14 @@ class ValidateResult:
     model_error: float | None = None  # the plan's own goal error at the last waypoint / L
     path_at_goal: bool = True
     path_certified: bool = True  # clearance certified along the segments, not only at waypoints
+    dynamic: TimedPlay | None = None  # the path played in `duration` (twin.loop.dynamic)
+    max_speed: MaxSpeed | None = None  # the shortest duration within the tolerance
+
+    @property
+    def dynamic_ok(self) -> bool:
+        """Whether the timed play and the max-speed search (when asked) passed their checks."""
+        return ((self.dynamic is None or self.dynamic.within_tolerance)
+                and (self.max_speed is None or self.max_speed.found))
 
     @property
     def tolerance(self) -> float:
@@ -123,6 +135,10 @@ class ValidateResult:
         d.update(waypoints=[w.to_dict() for w in self.waypoints], goal_met=self.goal_met,
                  tip_error=self.tip_error, terms=list(self.terms), settled=self.settled,
                  time_s=self.wall_s, sim_time=self.sim_time, wall_s=self.wall_s)
+        if self.dynamic is not None:
+            d["dynamic"] = self.dynamic.to_dict()
+        if self.max_speed is not None:
+            d["max_speed"] = self.max_speed.to_dict()
         return d
 
 
@@ -198,17 +214,24 @@ def validate(
     under_loads: bool = False,
     record: RecordOptions | None = None,
     progress: Progress | None = None,
+    duration: float | None = None,
+    max_speed: bool = False,
 ) -> ValidateResult:
     """Plan the scenario, play the path in the twin, and judge the goal (module docstring).
 
     ``steps`` (path intervals) and ``segments`` override ``[path]`` and ``[twin]``;
     ``under_loads`` plans on the loaded statics; ``record`` writes the run to MCAP; ``progress``
-    receives one line per stage and per waypoint.
+    receives one line per stage and per waypoint. ``duration`` also plays the path in that
+    much simulated time with physical damping and reports the dynamic deviation from the
+    quasi-static waypoints (:func:`twin.loop.dynamic.play_timed`); ``max_speed`` searches the
+    shortest such duration within ``[twin] tolerance`` (:func:`twin.loop.dynamic.max_speed`);
+    both need the arm's ``retardation_time`` (SpecError before any work otherwise).
     """
     wall0 = time.perf_counter()
     say = progress or (lambda text: None)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     arm, L = sc.arm, sc.arm.length
+    check_dynamic(sc, duration, max_speed)
     steps = sc.path_settings.steps if steps is None else steps
     params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
     opts = settle_options_from_scenario(sc)
@@ -272,6 +295,8 @@ def validate(
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
                              wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
                              **base)
+        if (duration is not None or max_speed) and res.settled:
+            out = _dynamic(out, params, G, S, res, duration, max_speed, opts, logger, say)
         if logger is not None:
             logger.settle_results(res.waypoints)
             logger.log("info" if goal_met else "warning", cause)
@@ -281,4 +306,41 @@ def validate(
     return out
 
 
-__all__ = ["VERDICTS", "ValidateResult", "Waypoint", "judge", "validate"]
+def check_dynamic(sc: Scenario, duration, max_speed: bool) -> None:
+    """Refuse a timed play up front: a duration that is not a positive number, or an arm
+    without a retardation time (docs/physics.md Sec. 11)."""
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise SpecError("--duration", f"got {duration!r}, expected a duration > 0")
+    if (duration is not None or max_speed) and sc.arm.retardation_time is None:
+        raise SpecError("arm.retardation_time", f"the arm {sc.arm.name!r} has none: playing a "
+                        "path in physical time needs the material's Kelvin-Voigt retardation "
+                        "time (docs/physics.md Sec. 11)")
+
+
+def _dynamic(out: ValidateResult, params, G, S, res, duration, want_max: bool, opts, logger,
+             say) -> ValidateResult:
+    """The timed play and the max-speed search on the quasi-static waypoints' tips; both go
+    into the recording as metadata (``twin.dynamic``, ``twin.max_speed``)."""
+    arm, tol = out.scenario.arm, out.tolerance
+    tips = np.array([w.tip for w in res.waypoints])
+    dyn = ms = None
+    if duration is not None:
+        say(f"playing the path in {duration:g} {_unit_of(arm)} with physical damping")
+        dyn = play_timed(arm, params, G, S, tips, duration, tolerance=tol, settle_kw=opts)
+        say(f"dynamic deviation: max {dyn.max_deviation:.3g} L (tolerance {tol:g} L)")
+    if want_max:
+        ms = max_speed(arm, params, G, S, tips, tolerance=tol, settle_kw=opts, progress=say)
+        say(ms.cause)
+    if logger is not None:
+        if dyn is not None:
+            logger.summary("twin.dynamic", dyn.to_dict())
+        if ms is not None:
+            logger.summary("twin.max_speed", ms.to_dict())
+    return dataclasses.replace(out, dynamic=dyn, max_speed=ms)
+
+
+def _unit_of(arm) -> str:
+    return "s" if arm.units.strip().upper() == "SI" else "arm time units"
+
+
+__all__ = ["VERDICTS", "ValidateResult", "Waypoint", "check_dynamic", "judge", "validate"]

@@ -39,6 +39,7 @@ import re
 import mujoco
 import numpy as np
 
+from twin.lie import quat_to_matrix
 from twin.model.activation import check_activation, check_bounds
 from twin.model.section import section
 from twin.sim.build import build_spec, segment_inertials
@@ -62,14 +63,6 @@ _WARNING_NAMES = {int(w): name for name, w in mujoco.mjtWarning.__members__.item
 _digits = re.compile(r"\d+")
 _EXPLODE_FACTOR = 1e3  # kinetic energy above this many energy scales is an instability
 _RUNAWAY_FACTOR = 3.0  # a node farther than this many arm lengths from the clamp
-
-
-def _rotations(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(n, 3, 3)`` of unit quaternions ``(n, 4)`` ``(w, x, y, z)``."""
-    out = np.empty((len(q), 9))
-    for i, qi in enumerate(q):
-        mujoco.mju_quat2Mat(out[i], np.ascontiguousarray(qi))
-    return out.reshape(-1, 3, 3)
 
 
 class _Layout:
@@ -300,40 +293,65 @@ class Twin:
 
     def apply_rest_springs(self, rest: RestConfig, gamma) -> None:
         """Write ``rest`` as the springs' rest positions relative to the bodies' rest poses
-        (:meth:`drive_by_springs`): joint ``k``'s ball spring rests at ``Q_k^-1 Q'_k`` (the
-        rotation from the pose rest ``Q_k`` to the new ``Q'_k``), its twist hinge at 0 about the
-        new mid-frame tangent, its slide at the projection of the change of the parent's chord on
-        the slide axis (the axis of the pose rest: exact for a straight pose rest)."""
-        m, lay = self.model, self._layout
-        base, _, quat0, _ = self._spring_drive
-        if not np.array_equal(m.body_quat[lay.chain], quat0):
-            raise RuntimeError("the twin was reset while driven by springs; call "
-                               "drive_by_springs(False) before reset()")
+        (:meth:`drive_by_springs`; :meth:`spring_state`, :meth:`write_spring_state`)."""
+        self.write_spring_state(self.spring_state(rest), gamma, rest)
+
+    def spring_state(self, rest: RestConfig) -> dict[str, np.ndarray]:
+        """The model arrays that make ``rest`` the springs' rest (:meth:`drive_by_springs`):
+        joint ``k``'s ball spring rests at ``Q_k^-1 Q'_k`` (the rotation from the pose rest
+        ``Q_k`` to the new ``Q'_k``, ``"ball"``), its twist hinge at 0 about the new mid-frame
+        tangent (``"twist_axis"``), its slide at the projection of the change of the parent's
+        chord on the slide axis (that of the pose rest: exact for a straight pose rest,
+        ``"slide"``); the joints' stiffness of ``rest`` (``"stiffness"``, per kind) and each
+        segment's centre of mass and inertia along its new chord (``"com"``, ``"inertia"``; the
+        body frames keep the pose rest's orientation, the chord stays the body's ``e3``). Smooth
+        in the activation: states may be interpolated (then the ball's renormalised)."""
+        if getattr(self, "_spring_drive", None) is None:
+            raise RuntimeError("spring_state needs drive_by_springs(True)")
+        base = self._spring_drive[0]
         q0, q1 = base.body_quat, rest.body_quat
         w0, v0, w1, v1 = q0[:, :1], -q0[:, 1:], q1[:, :1], q1[:, 1:]  # conj(q0) * q1
         ref = np.concatenate([w0 * w1 - np.sum(v0 * v1, axis=1, keepdims=True),
                               w0 * v1 + w1 * v0 + np.cross(v0, v1)], axis=1)
-        springs = joint_springs(rest.stiffness, self.representation)
+        slide_axis = np.einsum("kij,kj->ki", quat_to_matrix(q0.T), base.slide_axes)
+        _, com, inertia = segment_inertials(self._mass, rest, self._dZ)
+        state = {"ball": ref, "slide": np.sum(slide_axis * (rest.body_pos - base.body_pos), 1),
+                 "twist_axis": np.einsum("kij,kj->ki", quat_to_matrix(ref.T),
+                                         rest.hinge_axes[:, 2]),
+                 "com": com, "inertia": inertia}
+        for kind, k in joint_springs(rest.stiffness, self.representation).items():
+            state[f"stiffness_{kind}"] = k
+        return state
+
+    def write_spring_state(self, state: dict[str, np.ndarray], gamma,
+                           rest: RestConfig | None = None) -> None:
+        """Write a :meth:`spring_state` (or an interpolation of two) into the model, as the
+        rest of activation ``gamma`` (so that :meth:`sync` leaves it while ``ctrl`` is
+        ``gamma``); ``rest``: the configuration it came from, if one (else the last stays)."""
+        m, lay = self.model, self._layout
+        quat0 = self._spring_drive[2]
+        if not np.array_equal(m.body_quat[lay.chain], quat0):
+            raise RuntimeError("the twin was reset while driven by springs; call "
+                               "drive_by_springs(False) before reset()")
         tau_d = self._resolved["damping"]
         for kind, jid in lay.joints.items():
             adr = m.jnt_qposadr[jid]
             if kind == "ball":
-                m.qpos_spring[adr[:, None] + np.arange(4)] = ref
-            elif kind == "twist":  # the new mid-frame tangent, in the frame before the ball
-                m.jnt_axis[jid] = np.einsum("kij,kj->ki", _rotations(ref), rest.hinge_axes[:, 2])
+                q = state["ball"]
+                m.qpos_spring[adr[:, None] + np.arange(4)] = q / np.linalg.norm(q, axis=1)[:, None]
+            elif kind == "twist":
+                ax = state["twist_axis"]
+                m.jnt_axis[jid] = ax / np.linalg.norm(ax, axis=1)[:, None]
             elif kind == "slide":
-                axis = np.einsum("kij,kj->ki", _rotations(q0), base.slide_axes)
-                m.qpos_spring[adr] = np.sum(axis * (rest.body_pos - base.body_pos), axis=1)
-            k = springs[kind]
+                m.qpos_spring[adr] = state["slide"]
+            k = state[f"stiffness_{kind}"]
             m.jnt_stiffness[jid] = k
             dofs = lay.dofs[kind]
             m.dof_damping[dofs] = tau_d * (k[:, None] if dofs.ndim == 2 else k)
-        # each segment's mass along its new chord (the body frames keep the pose rest's
-        # orientation; with the slide at its reference the chord is the body's e3, length l')
-        _, com, inertia = segment_inertials(self._mass, rest, self._dZ)
-        m.body_ipos[lay.seg, 2] = com
-        m.body_inertia[lay.seg] = inertia
-        self._rest = rest
+        m.body_ipos[lay.seg, 2] = state["com"]
+        m.body_inertia[lay.seg] = state["inertia"]
+        if rest is not None:
+            self._rest = rest
         self._rest_gamma = np.array(gamma, dtype=float)
 
     # -- stepping ---------------------------------------------------------------------------

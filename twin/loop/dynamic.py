@@ -1,0 +1,265 @@
+"""How fast can a path be played? (``twin validate --duration T`` / ``--max-speed``.)
+
+:func:`play_timed` plays a quasi-static path in the twin in ``T`` of simulated time with the
+arm's physical damping (docs/physics.md Sec. 11: the material's retardation time, the timestep
+(11.3)), the activation driving the springs' rest positions (:meth:`twin.sim.Twin.drive_by_springs`,
+(11.5)) so that the arm follows it through its inertia, and reports per waypoint the **dynamic
+deviation**: the tip's distance, over ``L``, from the waypoint's quasi-static pose (the twin
+settled there under the same loads) at the instant the activation passes the waypoint; and the
+largest deviation along the way, over the waypoints and a stop window of two first bending
+periods after the end (against the last quasi-static pose). :func:`max_speed` bisects on ``T``
+for the shortest duration that keeps the whole path within a tolerance.
+
+Time law (11.6): the waypoint index ``u`` runs as ``u(t) = (K - 1) phi(t / T)`` with the
+minimum-jerk ``phi(x) = 10 x^3 - 15 x^4 + 6 x^5`` (at rest at both ends, no jump in velocity or
+acceleration), and the activation is the monotone cubic (PCHIP) interpolant of the waypoints'
+activations in ``u`` (``C^1``; it never overshoots the waypoints, so it stays within the
+bounds), applied at every step: the springs' rest (:meth:`twin.sim.Twin.spring_state`) is
+computed at :data:`SUBSTEPS` points per waypoint interval and a cubic spline through them
+gives it at every step (exact at the grid points, ``C^2``: no kinks to excite vibrations).
+The waypoint ``i`` is passed at ``t_i = T phi^-1(i / (K - 1))``; the tip there is interpolated
+linearly between steps.
+
+Quasi-static expansion (11.7): with stiffness-proportional damping ``D = tau K`` the deviation
+from the moving equilibrium ``x_qs(t)`` is ``x - x_qs = -tau dx_qs/dt - K^-1 M d^2x_qs/dt^2 +
+O(T^-3)``: a lag of ``tau`` (first order in ``1/T``) plus the inertia term, ``~ (tau1 / T)^2``.
+For ``T >> tau1^2 / tau`` the lag dominates (deviation ``~ 1/T``); below it inertia does
+(``~ 1/T^2``); both go to 0 as ``T`` grows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline, PchipInterpolator
+
+from twin.sim import Twin, TwinParams, settle
+from twin.sim.params import physical_params, time_scale
+from twin.sim.rest import rest_configuration
+from twin.spec.arm import Arm
+
+#: Stop window after the end of a timed play, in first bending periods ``2 pi tau1``.
+STOP_PERIODS = 2.0
+#: Rest configurations computed per waypoint interval; in between, the springs' rest is
+#: a cubic spline through them (docs/physics.md (11.6); rest_configuration is the costly part).
+SUBSTEPS = 4
+#: Default relative resolution of :func:`max_speed` (the bracket ``T_hi / T_lo - 1``).
+RESOLUTION = 0.05
+
+
+def phi(x):
+    """The minimum-jerk time law ``10 x^3 - 15 x^4 + 6 x^5`` on ``[0, 1]`` (11.6)."""
+    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x * x)
+
+
+def phi_inverse(y) -> np.ndarray:
+    """``x`` with ``phi(x) = y`` (``phi`` is increasing on ``[0, 1]``; Newton from the
+    bisection's start, to round-off)."""
+    y = np.clip(np.asarray(y, dtype=float), 0.0, 1.0)
+    lo, hi = np.zeros_like(y), np.ones_like(y)
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        below = phi(mid) < y
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return (lo + hi) / 2
+
+
+@dataclass(frozen=True)
+class TimedWaypoint:
+    """One waypoint of a timed play."""
+
+    s: float
+    time: float  # when the activation passes it (the arm's time unit)
+    tip: np.ndarray  # (3,) the twin's tip then
+    tip_quasi_static: np.ndarray  # (3,) the waypoint's quasi-static (settled) tip
+    deviation: float  # |tip - tip_quasi_static| / L
+
+    def to_dict(self) -> dict:
+        return {"s": self.s, "time": self.time, "tip": self.tip,
+                "tip_quasi_static": self.tip_quasi_static, "deviation": self.deviation}
+
+
+@dataclass(frozen=True)
+class TimedPlay:
+    """What :func:`play_timed` found (the ``"dynamic"`` object of ``twin validate --json``)."""
+
+    duration: float  # T, the arm's time unit
+    time_unit: str  # "s" for an SI arm
+    timestep: float
+    retardation_time: float  # the material's tau (docs/physics.md (11.1))
+    tau1: float  # first bending time scale (9.8)
+    steps: int
+    waypoints: tuple[TimedWaypoint, ...]
+    stop_deviation: float  # largest over the stop window, against the last quasi-static tip
+    max_deviation: float  # largest over the waypoints and the stop window
+    tolerance: float
+    within_tolerance: bool  # max_deviation <= tolerance, checked
+
+    def to_dict(self) -> dict:
+        return {"duration": self.duration, "time_unit": self.time_unit,
+                "timestep": self.timestep, "retardation_time": self.retardation_time,
+                "tau1": self.tau1, "steps": self.steps,
+                "waypoints": [w.to_dict() for w in self.waypoints],
+                "stop_deviation": self.stop_deviation, "max_deviation": self.max_deviation,
+                "tolerance": self.tolerance, "within_tolerance": self.within_tolerance,
+                "stop_window": STOP_PERIODS * 2 * math.pi * self.tau1}
+
+
+def _start(arm: Arm, params: TwinParams, phys: TwinParams, g0: np.ndarray,
+           settle_kw: dict) -> Twin:
+    """The physical twin at rest in the quasi-static (loaded) equilibrium of ``g0``: settled
+    with the statics damping, the state copied over (same build, same layout)."""
+    statics = Twin(arm, params, g0)
+    res = settle(statics, g0, **settle_kw)
+    if not res.settled:
+        raise RuntimeError(f"the path's first waypoint does not settle: {res.diagnosis}")
+    tw = Twin(arm, phys, g0)
+    tw.data.qpos[:] = statics.data.qpos
+    tw.data.qvel[:] = 0.0
+    tw.forward()
+    tw.drive_by_springs(True)
+    return tw
+
+
+def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, duration: float, *,
+               tolerance: float, settle_kw: dict | None = None,
+               on_step: Callable[[Twin, int], None] | None = None) -> TimedPlay:
+    """Play the path ``gammas (K, n)`` (path parameters ``s (K,)``, quasi-static tips
+    ``(K, 3)``) in ``duration`` of simulated time with physical damping (module docstring).
+
+    ``params`` are the twin's statics parameters (loads, segments, bounds); the physical ones
+    follow from them and the arm (:func:`twin.sim.params.physical_params`). ``on_step(twin, k)``
+    is called after every step.
+
+    Raises:
+        SpecError: the arm has no ``retardation_time``.
+        TwinUnstable: the run went unstable.
+    """
+    G = np.asarray(gammas, dtype=float)
+    S = np.asarray(s, dtype=float)
+    Q = np.asarray(tips_quasi_static, dtype=float)
+    K, L = len(G), arm.length
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be > 0, got {duration!r}")
+    if K < 2 or Q.shape != (K, 3) or S.shape != (K,):
+        raise ValueError("need K >= 2 waypoints with s (K,) and quasi-static tips (K, 3)")
+    phys = physical_params(arm, params)
+    tw = _start(arm, params, phys, G[0], dict(settle_kw or {}))
+    h, tau1 = tw.timestep, time_scale(arm, params)
+    interp = PchipInterpolator(np.arange(K), G, axis=0)
+    t_pass = duration * phi_inverse(np.arange(K) / (K - 1))
+    stop = STOP_PERIODS * 2 * math.pi * tau1
+    n = int(math.ceil((duration + stop) / h))
+    grid = np.linspace(0.0, K - 1, SUBSTEPS * (K - 1) + 1)
+    gg = tw.clip_to_bounds(interp(grid))  # PCHIP stays within the bounds; clip round-off
+    states = [tw.spring_state(rest_configuration(arm, g, tw.n_segments)) for g in gg]
+    splines = {key: CubicSpline(grid, np.stack([st[key] for st in states]), axis=0)
+               for key in states[0]}
+    tips = np.empty((n + 1, 3))
+    tips[0] = tw.tip_position()
+    for k in range(1, n + 1):
+        # the activation at the end of the step (the implicit step's forces are evaluated
+        # there); the springs' rest a cubic spline through the grid's states
+        u = (K - 1) * float(phi(min(k * h, duration) / duration))
+        tw.data.ctrl[:] = tw.clip_to_bounds(interp(u))
+        tw.write_spring_state({key: sp(u) for key, sp in splines.items()}, tw.activation())
+        tw.step()
+        tips[k] = tw.tip_position()
+        if on_step is not None:
+            on_step(tw, k)
+    times = h * np.arange(n + 1)
+    at = np.stack([np.interp(t_pass, times, tips[:, j]) for j in range(3)], axis=1)
+    dev = np.linalg.norm(at - Q, axis=1) / L
+    after = times >= duration
+    stop_dev = float(np.max(np.linalg.norm(tips[after] - Q[-1], axis=1)) / L)
+    worst = max(float(np.max(dev)), stop_dev)
+    wps = tuple(TimedWaypoint(s=float(S[i]), time=float(t_pass[i]), tip=at[i],
+                              tip_quasi_static=Q[i], deviation=float(dev[i])) for i in range(K))
+    return TimedPlay(duration=float(duration), time_unit=_unit(arm), timestep=h,
+                     retardation_time=float(arm.retardation_time), tau1=tau1, steps=n,
+                     waypoints=wps, stop_deviation=stop_dev, max_deviation=worst,
+                     tolerance=float(tolerance), within_tolerance=bool(worst <= tolerance))
+
+
+def _unit(arm: Arm) -> str:
+    return "s" if arm.units.strip().upper() == "SI" else "arm time unit"
+
+
+@dataclass(frozen=True)
+class MaxSpeed:
+    """What :func:`max_speed` found (the ``"max_speed"`` object of ``twin validate --json``)."""
+
+    found: bool  # a bracket [fails, within] of the stated resolution was checked
+    duration: float | None  # the shortest checked duration within the tolerance (T_hi)
+    too_fast: float | None  # the longest checked duration beyond it (T_lo)
+    resolution: float  # T_hi / T_lo - 1 reached (<= the requested one when found)
+    tolerance: float
+    runs: int
+    time_unit: str
+    trials: tuple[tuple[float, float], ...]  # (T, max_deviation) of every run, in order
+    cause: str  # the verdict in words
+
+    def to_dict(self) -> dict:
+        return {"found": self.found, "duration": self.duration, "too_fast": self.too_fast,
+                "resolution": self.resolution, "tolerance": self.tolerance, "runs": self.runs,
+                "time_unit": self.time_unit,
+                "trials": [{"duration": t, "max_deviation": d} for t, d in self.trials],
+                "cause": self.cause}
+
+
+def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tolerance: float,
+              resolution: float = RESOLUTION, start: float | None = None, max_runs: int = 24,
+              settle_kw: dict | None = None,
+              progress: Callable[[str], None] | None = None) -> MaxSpeed:
+    """The shortest duration ``T`` at which :func:`play_timed` keeps the whole path within
+    ``tolerance`` (a fraction of ``L``), by bisection on ``log T``: from ``start`` (default
+    ``(K - 1)`` first bending periods) it doubles or halves until the verdict flips, then
+    bisects until ``T_hi / T_lo <= 1 + resolution``. Both ends are checked runs; the answer is
+    the bracket's upper end. (The deviation is not proven monotonic in ``T``: the bracket is
+    what was checked, with every trial listed.)"""
+    K = len(np.asarray(gammas))
+    T = start if start is not None else (K - 1) * 2 * math.pi * time_scale(arm, params)
+    say = progress or (lambda text: None)
+    trials: list[tuple[float, float]] = []
+
+    def ok(t):
+        r = play_timed(arm, params, gammas, s, tips_quasi_static, t, tolerance=tolerance,
+                       settle_kw=settle_kw)
+        trials.append((t, r.max_deviation))
+        say(f"max-speed: T = {t:.4g} {_unit(arm)}: max deviation {r.max_deviation:.3g} L")
+        return r.within_tolerance
+
+    lo = hi = None
+    if ok(T):
+        hi = T
+        while lo is None and len(trials) < max_runs:
+            T /= 2
+            lo, hi = (None, T) if ok(T) else (T, hi)
+    else:
+        lo = T
+        while hi is None and len(trials) < max_runs:
+            T *= 2
+            lo, hi = (T, None) if not ok(T) else (lo, T)
+    while lo is not None and hi is not None and hi / lo > 1 + resolution \
+            and len(trials) < max_runs:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    found = lo is not None and hi is not None and hi / lo <= 1 + resolution
+    res = hi / lo - 1 if lo is not None and hi is not None else math.inf
+    if found:
+        cause = (f"shortest duration within {tolerance:g} L: {hi:.4g} {_unit(arm)} (checked; "
+                 f"{lo:.4g} exceeds it; resolution {res:.3g})")
+    else:
+        cause = (f"no bracket of resolution {resolution:g} within {max_runs} runs "
+                 f"(within at {hi}, beyond at {lo})")
+    return MaxSpeed(found=found, duration=hi, too_fast=lo, resolution=res,
+                    tolerance=float(tolerance), runs=len(trials), time_unit=_unit(arm),
+                    trials=tuple(trials), cause=cause)
+
+
+__all__ = ["MaxSpeed", "RESOLUTION", "STOP_PERIODS", "SUBSTEPS", "TimedPlay", "TimedWaypoint",
+           "max_speed", "phi", "phi_inverse", "play_timed"]
