@@ -81,3 +81,29 @@ def test_si_arm_physical_time_scales():
 def test_physical_time_needs_a_retardation_time(arms):
     with pytest.raises(SpecError, match="retardation_time"):
         physical_params(arms["fig2b"], TwinParams())
+
+
+def test_spring_drive_has_the_pose_drives_equilibria(arms):
+    """Driven by the springs' rest positions (11.5), the twin settles where the pose-driven
+    twin does: unloaded on the intrinsic nodes (to the settle tolerance), under gravity number 1
+    within 2e-5 L (measured 2e-6 L: the twist hinge's and slide's axes are the pose rest's)."""
+    from twin.model.kinematics import intrinsic_shape
+    from twin.model.rod import loads_for_gravity_number
+
+    arm, n = arms["fig2b"], 10
+    g = np.array([-1.0, -0.5, -2.0])
+    for loads in (Loads(), loads_for_gravity_number(arm, 1.0, (0.0, -1.0, 0.0))):
+        a = Twin(arm, TwinParams(n_segments=n, loads=loads))
+        assert settle(a, np.zeros(3), tol=1e-8).settled
+        a.drive_by_springs(True)
+        assert settle(a, g, reset=False, tol=1e-8, max_steps=20000).settled
+        b = Twin(arm, TwinParams(n_segments=n, loads=loads))
+        assert settle(b, g, tol=1e-8).settled
+        assert np.max(np.abs(a.node_positions() - b.node_positions())) / arm.length < 2e-5
+        if not loads.any:
+            Z = np.linspace(0, arm.length, n + 1)
+            ref = intrinsic_shape(arm, g, Z).r
+            assert np.max(np.abs(a.node_positions() - ref)) / arm.length < 1e-6
+        a.drive_by_springs(False)  # back to the pose rest: the model as built
+        fresh = Twin(arm, TwinParams(n_segments=n, loads=loads))
+        np.testing.assert_array_equal(a.model.qpos_spring, fresh.model.qpos_spring)

@@ -57,15 +57,17 @@ def phi(x):
 
 
 def phi_inverse(y) -> np.ndarray:
-    """``x`` with ``phi(x) = y`` (``phi`` is increasing on ``[0, 1]``; Newton from the
-    bisection's start, to round-off)."""
+    """``x`` with ``phi(x) = y`` by bisection (``phi`` is increasing on ``[0, 1]``; exact at
+    the ends, to ~``eps^(1/3)`` next to them where ``phi`` is flat to third order)."""
     y = np.clip(np.asarray(y, dtype=float), 0.0, 1.0)
+    if y.ndim == 0:
+        return phi_inverse(y[None])[0]
     lo, hi = np.zeros_like(y), np.ones_like(y)
     for _ in range(60):
         mid = (lo + hi) / 2
         below = phi(mid) < y
         lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-    return (lo + hi) / 2
+    return np.where(y >= 1.0, 1.0, np.where(y <= 0.0, 0.0, (lo + hi) / 2))
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,7 @@ class TimedPlay:
     max_deviation: float  # largest over the waypoints and the stop window
     tolerance: float
     within_tolerance: bool  # max_deviation <= tolerance, checked
+    stop_window: float = 0.0  # how long after the end the stop deviation was watched
 
     def to_dict(self) -> dict:
         return {"duration": self.duration, "time_unit": self.time_unit,
@@ -106,7 +109,7 @@ class TimedPlay:
                 "waypoints": [w.to_dict() for w in self.waypoints],
                 "stop_deviation": self.stop_deviation, "max_deviation": self.max_deviation,
                 "tolerance": self.tolerance, "within_tolerance": self.within_tolerance,
-                "stop_window": STOP_PERIODS * 2 * math.pi * self.tau1}
+                "stop_window": self.stop_window}
 
 
 def _start(arm: Arm, params: TwinParams, phys: TwinParams, g0: np.ndarray,
@@ -127,13 +130,15 @@ def _start(arm: Arm, params: TwinParams, phys: TwinParams, g0: np.ndarray,
 
 def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, duration: float, *,
                tolerance: float, settle_kw: dict | None = None,
+               stop_periods: float = STOP_PERIODS,
                on_step: Callable[[Twin, int], None] | None = None) -> TimedPlay:
     """Play the path ``gammas (K, n)`` (path parameters ``s (K,)``, quasi-static tips
     ``(K, 3)``) in ``duration`` of simulated time with physical damping (module docstring).
 
     ``params`` are the twin's statics parameters (loads, segments, bounds); the physical ones
-    follow from them and the arm (:func:`twin.sim.params.physical_params`). ``on_step(twin, k)``
-    is called after every step.
+    follow from them and the arm (:func:`twin.sim.params.physical_params`). ``stop_periods``:
+    the stop window after the end, in first bending periods. ``on_step(twin, k)`` is called
+    after every step.
 
     Raises:
         SpecError: the arm has no ``retardation_time``.
@@ -152,7 +157,7 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     h, tau1 = tw.timestep, time_scale(arm, params)
     interp = PchipInterpolator(np.arange(K), G, axis=0)
     t_pass = duration * phi_inverse(np.arange(K) / (K - 1))
-    stop = STOP_PERIODS * 2 * math.pi * tau1
+    stop = stop_periods * 2 * math.pi * tau1
     n = int(math.ceil((duration + stop) / h))
     grid = np.linspace(0.0, K - 1, SUBSTEPS * (K - 1) + 1)
     gg = tw.clip_to_bounds(interp(grid))  # PCHIP stays within the bounds; clip round-off
@@ -182,7 +187,8 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     return TimedPlay(duration=float(duration), time_unit=_unit(arm), timestep=h,
                      retardation_time=float(arm.retardation_time), tau1=tau1, steps=n,
                      waypoints=wps, stop_deviation=stop_dev, max_deviation=worst,
-                     tolerance=float(tolerance), within_tolerance=bool(worst <= tolerance))
+                     tolerance=float(tolerance), within_tolerance=bool(worst <= tolerance),
+                     stop_window=stop)
 
 
 def _unit(arm: Arm) -> str:
