@@ -107,3 +107,39 @@ def test_spring_drive_has_the_pose_drives_equilibria(arms):
         a.drive_by_springs(False)  # back to the pose rest: the model as built
         fresh = Twin(arm, TwinParams(n_segments=n, loads=loads))
         np.testing.assert_array_equal(a.model.qpos_spring, fresh.model.qpos_spring)
+
+
+def test_si_arm_in_water_plays_like_its_nondimensional_copy():
+    """Unit consistency in time: si_one_ring under water (buoyancy, drag) and its copy in the
+    paper's units (L = 10, E = 1) with the same gravity number, density ratio, retardation time
+    and Reynolds number, all in units of tau1, play the same path with the same dynamic
+    deviations (over L) at the same T / tau1. The timesteps are the same fraction of tau1, so
+    the two runs differ by round-off and the statics tolerance of their starts (1e-8)."""
+    from tests.spec.test_si_arms import _nondimensional
+    from twin.loop.dynamic import play_timed
+    from twin.model.kinematics import intrinsic_shape
+    from twin.model.rod import gravity_number, loads_for_gravity_number
+
+    si = load_arm("models/arms/si_one_ring.toml")
+    nd, scale = _nondimensional(si)
+    dry = Loads(gravity=(0.0, 0.0, -9.81), density=si.density)
+    wet_si = dataclasses.replace(dry, fluid_density=998.0, fluid_viscosity=1.0e-3)
+    nd_dry = loads_for_gravity_number(nd, gravity_number(si, dry), (0.0, 0.0, -1.0))
+    p_si = TwinParams(n_segments=6, loads=wet_si)
+    t_si = time_scale(si, p_si)
+    t_nd = time_scale(nd, TwinParams(n_segments=6, loads=nd_dry))
+    rho_f = nd_dry.density * 998.0 / si.density
+    mu = 1.0e-3 * (nd_dry.density * nd.length**2 / t_nd) / (si.density * si.length**2 / t_si)
+    p_nd = TwinParams(n_segments=6, loads=dataclasses.replace(nd_dry, fluid_density=rho_f,
+                                                                fluid_viscosity=mu))
+    nd = dataclasses.replace(nd, retardation_time=si.retardation_time * t_nd / t_si)
+    G = np.linspace(0, 1, 3)[:, None] * np.array([-0.3, -0.1, 0.0])
+    devs = []
+    for arm, p, t1 in ((si, p_si, t_si), (nd, p_nd, t_nd)):
+        Q = np.array([intrinsic_shape(arm, g, np.array([0, arm.length])).r[-1] for g in G])
+        r = play_timed(arm, p, G, np.linspace(0, 1, 3), Q, 15 * t1, tolerance=0.02,
+                       stop_periods=0.5)
+        assert r.timestep / t1 == pytest.approx(si.retardation_time / 2 / t_si, rel=1e-9)
+        devs.append([w.deviation for w in r.waypoints] + [r.stop_deviation])
+    assert max(devs[0]) > 1e-4  # a real dynamic deviation, not zeros
+    np.testing.assert_allclose(devs[1], devs[0], rtol=0, atol=1e-8)

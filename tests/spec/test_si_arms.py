@@ -29,6 +29,8 @@ DOC_GRAVITY_NUMBERS = {
     "si_one_ring_water": 0.644,  # buoyancy: (1080 - 998) / 1080 of the weight in air
     "si_two_ring_air": 4.91,
     "si_octopus_air": 36.0,
+    "si_two_ring_water": 0.372,  # (1080 - 998) / 1080 of 4.91
+    "si_octopus_water": 2.42,  # (1070 - 998) / 1070 of 36.0
 }
 
 
