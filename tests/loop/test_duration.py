@@ -6,6 +6,7 @@ when the path is rushed, and --max-speed brackets the shortest duration within t
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -101,3 +102,28 @@ def test_cli_duration_needs_a_retardation_time(capsys):
     code = main(["validate", "models/scenarios/default.toml", "--duration", "10", "--no-record"])
     assert code == 2
     assert "retardation_time" in capsys.readouterr().err
+
+
+def test_goal_met_on_an_unstable_rest_is_not_a_success(tmp_path, capsys):
+    """Issue 14 item 5: si_one_ring upright in air (G = 8.48, past Greenhill's 7.84) with the
+    straight tip as the goal: the plan is zero activation, the perfectly symmetric twin comes
+    to rest on the straight column and its tip meets the goal (0.003 L), but that equilibrium
+    is unstable (growing modes of the linearised step): the verdict says so and exits 1."""
+    sc = tmp_path / "straight.toml"
+    sc.write_text(f'''name = "straight_upright"
+arm = "{Path("models/arms/si_one_ring.toml").resolve()}"
+[objective]
+type = "endpoint"
+target = [0.0, 0.0, 0.3]
+[solver]
+starts = 4
+[loads]
+gravity = [0.0, 0.0, -9.81]
+[twin]
+segments = 16
+''')
+    code = main(["validate", str(sc), "--steps", "2", "--no-record", "--json", "--quiet"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 1 and data["verdict"] == "unstable_equilibrium" and not data["goal_met"]
+    assert data["tip_error"] < data["tolerance"]  # the tip alone would have passed
+    assert not data["stability"]["stable"] and data["stability"]["growth"] > 1.0

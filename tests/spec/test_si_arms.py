@@ -92,3 +92,36 @@ def test_si_one_ring_equals_its_nondimensional_copy():
     # arm's own units), not at round-off, so the two tips agree only to that level
     np.testing.assert_allclose(tip_nd, tip_si, rtol=0, atol=1e-8)
     assert np.linalg.norm(tip_si - intrinsic_shape(arm, gamma).tip / arm.length) > 0.05  # sags
+
+
+@pytest.mark.parametrize("orientation,gravity", [("hanging", (0.0, 0.0, 9.81)),
+                                                 ("sideways", (-9.81, 0.0, 0.0)),
+                                                 ("upright", (0.0, 0.0, -9.81))])
+def test_heavy_arm_converges_to_the_stable_equilibrium_or_says_why_not(orientation, gravity):
+    """si_octopus_taper in air, G = 36 (issue 14 item 5), hanging down, sideways and pointing
+    up: the loaded statics and the twin (N = 16) agree on a stable equilibrium (to the twin's
+    discretisation: measured 0, 4e-4 and 1.4e-3 L at N = 20), except where the start is
+    past buckling: the straight upright column at zero activation, which the statics leave for
+    a buckled neighbour and say so, and on which the twin, perfectly symmetric, comes to rest:
+    the linearised transition then has growing modes (equilibrium_stability), so it is not
+    reported as a stable rest."""
+    from twin.loop.dynamic import equilibrium_stability
+    from twin.sim import Twin, TwinParams, settle
+
+    arm = load_arm(ARMS / "si_octopus_taper.toml")
+    loads = Loads(gravity=gravity, density=arm.density)
+    assert gravity_number(arm, loads) == pytest.approx(36.0, abs=0.01)
+    for gamma in (np.zeros(3), np.array([-0.045, 0.0, -0.012])):
+        st = equilibrium(arm, gamma, loads)
+        assert st.stable and st.unstable_modes == 0
+        tw = Twin(arm, TwinParams(n_segments=16, loads=loads))
+        assert settle(tw, gamma).settled
+        stab = equilibrium_stability(tw)
+        gap = np.linalg.norm(st.r[-1] - tw.tip_position()) / arm.length
+        if orientation == "upright" and not gamma.any():
+            assert st.left_unstable_branch and "unstable" in st.note  # the statics say why
+            assert not stab.stable and stab.growing_modes >= 1  # the twin's rest is flagged
+            assert tw.tip_position()[2] > 0.95 * arm.length  # the straight column
+            assert gap > 1.0  # the statics' buckled neighbour is far from it
+        else:
+            assert stab.stable and gap < 3e-3

@@ -267,5 +267,41 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
                     trials=tuple(trials), cause=cause)
 
 
+@dataclass(frozen=True)
+class Stability:
+    """Whether the twin's current state is a stable equilibrium: the largest eigenvalue modulus
+    of one step's linearised transition (``growth``; MuJoCo's forward-difference
+    ``mjd_transitionFD``). A settled twin with ``growth > 1 + STABILITY_MARGIN`` rests
+    on an unstable equilibrium (e.g. a perfectly straight column past buckling, which no
+    perturbation happened to disturb): a small disturbance grows by ``growth`` per step."""
+
+    stable: bool
+    growth: float
+    growing_modes: int
+
+    def to_dict(self) -> dict:
+        return {"stable": self.stable, "growth": self.growth,
+                "growing_modes": self.growing_modes}
+
+
+#: Eigenvalue modulus above 1 that counts as growth (finite-difference noise is ~1e-8).
+STABILITY_MARGIN = 1e-4
+
+
+def equilibrium_stability(twin: Twin) -> Stability:
+    """:class:`Stability` of the twin's current state (not changed)."""
+    import mujoco
+
+    m, d = twin.model, twin.data
+    nx = 2 * m.nv + m.na
+    A = np.zeros((nx, nx))
+    with twin.capture_warnings():
+        mujoco.mjd_transitionFD(m, d, 1e-6, False, A, None, None, None)
+    mod = np.abs(np.linalg.eigvals(A))
+    grow = int(np.sum(mod > 1 + STABILITY_MARGIN))
+    return Stability(stable=grow == 0, growth=float(np.max(mod)), growing_modes=grow)
+
+
 __all__ = ["MaxSpeed", "RESOLUTION", "STOP_PERIODS", "SUBSTEPS", "TimedPlay", "TimedWaypoint",
-           "max_speed", "phi", "phi_inverse", "play_timed"]
+           "STABILITY_MARGIN", "Stability", "equilibrium_stability", "max_speed", "phi",
+           "phi_inverse", "play_timed"]

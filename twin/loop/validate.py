@@ -14,7 +14,13 @@ When it is not met, the verdict names the first cause that applies (:data:`VERDI
 went unstable or did not settle; the path stops short of the goal; the goal is out of reach of
 the plan's own model (the solve's error over the tolerance); the twin is held off by contact;
 the loads move it off the plan (only when there is a load); or, with none of these, the twin
-disagrees with the model (its discretisation).
+disagrees with the model (its discretisation). A goal met under a load is checked for the
+stability of the twin's rest (:func:`twin.loop.dynamic.equilibrium_stability`): on an unstable
+equilibrium (a perfectly straight column past buckling) the verdict is
+``unstable_equilibrium``, never a success.
+
+With ``duration`` the path is also played in physical time (:mod:`twin.loop.dynamic`) and
+``max_speed`` searches the shortest duration within the tolerance.
 """
 
 from __future__ import annotations
@@ -36,7 +42,14 @@ from twin.control.path import obstacle_aware_path
 from twin.control.problem import Problem
 from twin.control.solver import solve
 from twin.errors import SpecError
-from twin.loop.dynamic import MaxSpeed, TimedPlay, max_speed, play_timed
+from twin.loop.dynamic import (
+    MaxSpeed,
+    Stability,
+    TimedPlay,
+    equilibrium_stability,
+    max_speed,
+    play_timed,
+)
 from twin.loop.recording import RecordOptions, open_logger
 from twin.loop.simulate import endpoint_target, solver_metadata
 from twin.model.kinematics import intrinsic_shape
@@ -55,7 +68,7 @@ Progress = Callable[[str], None]
 #: The verdict keys of :class:`ValidateResult` (``"verdict"`` in the JSON), in the order the
 #: causes are tested.
 VERDICTS = ("met", "unstable", "not_settled", "stops_short", "unreachable",
-            "blocked_by_contact", "missed_under_load", "twin_disagrees")
+            "blocked_by_contact", "missed_under_load", "twin_disagrees", "unstable_equilibrium")
 
 
 @dataclass(frozen=True)
@@ -102,6 +115,7 @@ class ValidateResult:
     model_error: float | None = None  # the plan's own goal error at the last waypoint / L
     path_at_goal: bool = True
     path_certified: bool = True  # clearance certified along the segments, not only at waypoints
+    stability: Stability | None = None  # of the last waypoint's settled state
     dynamic: TimedPlay | None = None  # the path played in `duration` (twin.loop.dynamic)
     max_speed: MaxSpeed | None = None  # the shortest duration within the tolerance
 
@@ -135,6 +149,8 @@ class ValidateResult:
         d.update(waypoints=[w.to_dict() for w in self.waypoints], goal_met=self.goal_met,
                  tip_error=self.tip_error, terms=list(self.terms), settled=self.settled,
                  time_s=self.wall_s, sim_time=self.sim_time, wall_s=self.wall_s)
+        if self.stability is not None:
+            d["stability"] = self.stability.to_dict()
         if self.dynamic is not None:
             d["dynamic"] = self.dynamic.to_dict()
         if self.max_speed is not None:
@@ -289,8 +305,14 @@ def validate(
                                path_at_goal=path.at_goal, model_error=model_error,
                                contacts=last.contacts.count, loaded=loaded,
                                diagnosis=last.diagnosis, planned_under_load=under_loads)
+        # a success is only reported on a stable rest (checked when met under a load: unloaded,
+        # the elastic energy is positive definite; missed, the cause stands)
+        stability = (equilibrium_stability(twin) if verdict == "met" and loaded else None)
+        if stability is not None and not stability.stable:
+            verdict, cause = _unstable_rest(stability, cause)
         goal_met = verdict == "met"
-        out = ValidateResult(waypoints=tuple(waypoints), goal_met=goal_met, tip_error=tip_error,
+        out = ValidateResult(stability=stability, waypoints=tuple(waypoints), goal_met=goal_met,
+                             tip_error=tip_error,
                              terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
                              wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
@@ -304,6 +326,15 @@ def validate(
                                            "tolerance": tol, "waypoints": len(waypoints),
                                            "verdict": verdict})
     return out
+
+
+def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
+    """The verdict when the twin settled on an unstable equilibrium: whatever the goal error
+    says, the arm would not rest there (docs/physics.md Sec. 8.5, 11)."""
+    return "unstable_equilibrium", (
+        f"the twin rests on an UNSTABLE equilibrium at the last waypoint ({stab.growing_modes} "
+        f"growing mode(s), growth {stab.growth:.4g} per step): a real arm falls off it (e.g. a "
+        f"straight column past buckling); not a verdict on the goal ({cause})")
 
 
 def check_dynamic(sc: Scenario, duration, max_speed: bool) -> None:
