@@ -138,3 +138,72 @@ def test_fluid_viscosity_is_checked():
         Loads(fluid_viscosity=-1e-3)
     assert not Loads(fluid_density=0.0).fluid and Loads(fluid_viscosity=1e-3).fluid
     assert dataclasses.replace(Loads(), fluid_viscosity=2.0).scaled(0.5).fluid_viscosity == 2.0
+
+
+def _cantilever_modes(n, x):
+    """The first ``n`` clamped-free Euler-Bernoulli modes on ``x in [0, 1]``, unit L2 norm."""
+    out, betas = [], np.array([1.8751040687, 4.6940911330, 7.8547574382][:n])
+    for b in betas:
+        s = (math.cosh(b) + math.cos(b)) / (math.sinh(b) + math.sin(b))
+        p = np.cosh(b * x) - np.cos(b * x) - s * (np.sinh(b * x) - np.sin(b * x))
+        out.append(p / math.sqrt(np.trapezoid(p * p, x)))
+    return betas, np.array(out)
+
+
+def test_bent_arm_released_in_water_decays_like_an_independent_integration():
+    """si_one_ring in water (no gravity: buoyancy and weight out of the way), released from
+    its static deflection under a tip force (2% and 5% of L), with its retardation time:
+    the twin's tip peaks over 2.5 periods match a 3-mode Galerkin integration of the
+    Euler-Bernoulli cantilever with Kelvin-Voigt damping, the cylinder's quadratic drag
+    rho_f C_D r |w_t| w_t and the Stokes term per length (scipy, tight tolerances) within 3%
+    (measured <= 1.1%: the twin's N = 20 frequency is 0.35% low). Drag matters here: without
+    it the peaks are ~50% higher after 2.5 periods. (Before the tip body had a zero-coefficient
+    fluid geom, MuJoCo's inertia-box model dragged it too: 20% more drag, 8% off here.)"""
+    from scipy.integrate import solve_ivp
+
+    from twin.model.section import section
+    from twin.sim.params import physical_params
+    from twin.spec.arm import load_arm
+
+    arm = load_arm("models/arms/si_one_ring.toml")
+    n, L, r = 20, arm.length, arm.outer_radius
+    K1, rho_a = float(section(arm).K[1]), arm.density * section(arm).area
+    w1 = 1.8751040687**2 * math.sqrt(K1 / (rho_a * L**4))
+    x = np.linspace(0, 1, 801)
+    betas, P = _cantilever_modes(3, x)
+    w = betas**2 * math.sqrt(K1 / (rho_a * L**4))
+    stokes = 6 * math.pi * (3 * r + L / n / 2) / 3 * MU / (L / n)  # per length, (10.1)
+    for amp in (0.02, 0.05):
+        loads = Loads(tip_force=(amp * 3 * K1 / L**2, 0, 0), density=arm.density,
+                      fluid_density=RHO_F, fluid_viscosity=MU)
+        static = Twin(arm, TwinParams(n_segments=n, loads=loads))
+        assert settle(static, np.zeros(3), tol=1e-9, max_steps=20000).settled
+        tw = Twin(arm, physical_params(arm, TwinParams(n_segments=n, loads=loads)))
+        tw.data.qpos[:] = static.data.qpos
+        tw.data.xfrc_applied[:] = 0.0
+        tw.forward()
+        ts, xs = [0.0], [tw.tip_position()[0]]
+        while tw.time < 2.75 * 2 * math.pi / w1:
+            tw.step()
+            ts.append(tw.time)
+            xs.append(tw.tip_position()[0])
+        ts, xs = np.array(ts), np.array(xs)
+
+        def rhs(t, y):
+            v = y[3:]
+            wt = v @ P
+            q = np.trapezoid(P * -(RHO_F * CYLINDER_DRAG * r * np.abs(wt) * wt + stokes * wt),
+                             x, axis=1) / rho_a
+            return np.concatenate([v, -w**2 * y[:3] - arm.retardation_time * w**2 * v + q])
+
+        q0 = np.trapezoid(P * xs[0] * (3 * x**2 - x**3) / 2, x, axis=1)  # the static shape
+        sol = solve_ivp(rhs, (0, ts[-1]), np.concatenate([q0, np.zeros(3)]), t_eval=ts,
+                        rtol=1e-9, atol=1e-14)
+        tip = P[:, -1] @ sol.y[:3]
+        half = math.pi / w1
+        for k in range(1, 6):  # the extremum of each half period
+            sel = (ts > (k - 0.5) * half) & (ts < (k + 0.5) * half)
+            assert np.max(np.abs(xs[sel])) == pytest.approx(np.max(np.abs(tip[sel])), rel=0.03)
+        zeta1 = w1 * arm.retardation_time / 2
+        kelvin_voigt_only = xs[0] * math.exp(-5 * math.pi * zeta1)  # 2.5 periods, no drag
+        assert np.max(np.abs(xs[ts > 4.5 * half])) < 0.8 * kelvin_voigt_only

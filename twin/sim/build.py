@@ -178,6 +178,19 @@ def _add_chain(world, arm: Arm, params: TwinParams, rest: RestConfig, solref, so
     tip.inertia = np.full(3, 0.4 * m_tip * float(rest.radii[-1]) ** 2)
     _add_joints(tip, N, rest, springs, representation, tau_d, _TWIST_ARMATURE * ms.polar * dZ)
     tip.add_site(name="tip", size=[0.5 * R0, 0, 0], rgba=[0.2, 0.6, 0.9, 1])
+    if params.loads.fluid:
+        _add_tip_fluid_geom(tip, R0)
+
+
+def _add_tip_fluid_geom(tip, R0: float) -> None:
+    """A tiny massless, non-colliding ellipsoid-model geom with zero coefficients on the tip
+    body: without a geom of its own MuJoCo would drag the tip body with its inertia-box model
+    (measured: +20% on the drag of the whole si_one_ring arm; docs/physics.md Sec. 10)."""
+    g = tip.add_geom(name="tip_fluid", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                     size=[1e-3 * R0, 0, 0], contype=0, conaffinity=0, mass=0.0,
+                     rgba=[0, 0, 0, 0], group=4)
+    g.fluid_ellipsoid = 1.0
+    g.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]
 
 
 def _set_fluid(opt, params: TwinParams) -> None:
