@@ -127,3 +127,17 @@ segments = 16
     assert code == 1 and data["verdict"] == "unstable_equilibrium" and not data["goal_met"]
     assert data["tip_error"] < data["tolerance"]  # the tip alone would have passed
     assert not data["stability"]["stable"] and data["stability"]["growth"] > 1.0
+
+
+def test_heavy_upright_arm_missed_under_load_says_why(capsys):
+    """si_one_ring upright in air (G = 8.48): the loaded solve's optimisation says it reaches
+    the goal (1e-7 L) but its own stability-checked statics at that activation rest 0.57 L away
+    (two branches at one activation), as does the twin; and the straight start is past
+    buckling. The verdict is a miss and its cause names both (issue 14 item 5)."""
+    code = main(["validate", "models/scenarios/si_one_ring_air.toml", "--under-loads",
+                 "--segments", "16", "--steps", "2", "--no-record", "--json", "--quiet"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 1 and data["verdict"] == "missed_under_load"
+    assert data["model_error"] < data["tolerance"] < data["tip_error"]
+    assert "not the equilibrium its statics settle in" in data["cause"]
+    assert "starts past buckling" in data["cause"]

@@ -310,6 +310,9 @@ def validate(
         stability = (equilibrium_stability(twin) if verdict == "met" and loaded else None)
         if stability is not None and not stability.stable:
             verdict, cause = _unstable_rest(stability, cause)
+        if verdict == "missed_under_load" and under_loads:
+            cause += _branch_departure(sc, path, [w.tip for w in res.waypoints], tol,
+                                       model_error)
         goal_met = verdict == "met"
         out = ValidateResult(stability=stability, waypoints=tuple(waypoints), goal_met=goal_met,
                              tip_error=tip_error,
@@ -335,6 +338,37 @@ def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
         f"the twin rests on an UNSTABLE equilibrium at the last waypoint ({stab.growing_modes} "
         f"growing mode(s), growth {stab.growth:.4g} per step): a real arm falls off it (e.g. a "
         f"straight column past buckling); not a verdict on the goal ({cause})")
+
+
+def _branch_departure(sc: Scenario, path, tips, tol: float, model_error) -> str:
+    """Why a loaded plan is missed (issue 14 item 5): whether the loaded solve's own
+    equilibrium at its answer (its ``endpoint``, a stability-checked statics solve) misses the
+    target although its optimisation says it reached it (two equilibrium branches at the same
+    activation: the optimiser's warm-started statics on one, the arm on another); the first
+    waypoint whose settled twin tip is more than ``tol`` (a fraction of ``L``) from the loaded
+    statics' tip there; whether the path's start is past buckling."""
+    from twin.model.rod import equilibrium
+
+    L = sc.arm.length
+    out = ""
+    target = endpoint_target(sc)
+    if target is not None and model_error is not None and model_error <= tol:
+        miss = float(np.linalg.norm(np.asarray(path.goal.endpoint) - target)) / L
+        if miss > tol:
+            out += (f"; the loaded solve's optimum ({model_error:.3g} L) is not the equilibrium "
+                    f"its statics settle in at that activation: solved with the stability "
+                    f"check, that one is {miss:.3g} L from the target (two branches at the same "
+                    "activation, multistable past buckling: the plan's 'reached' does not hold)")
+    gaps = np.linalg.norm(np.asarray(tips) - np.asarray(path.tips), axis=1) / L
+    first = int(np.argmax(gaps > tol)) if np.any(gaps > tol) else None
+    start = equilibrium(sc.arm, np.asarray(path.gamma[0]), sc.loads)
+    if first is not None:
+        out = (f"; the twin leaves the plan's branch at s = {path.s[first]:.3g} (waypoint "
+               f"{first + 1}/{len(gaps)}: {gaps[first]:.3g} L from the loaded statics' pose)")
+    if start.left_unstable_branch or not start.stable:
+        out += ("; the path starts past buckling: the statics leave an unstable equilibrium "
+                "at s = 0 for a buckled neighbour, and the twin falls to one of its own")
+    return out
 
 
 def check_dynamic(sc: Scenario, duration, max_speed: bool) -> None:
