@@ -305,18 +305,11 @@ def validate(
                                path_at_goal=path.at_goal, model_error=model_error,
                                contacts=last.contacts.count, loaded=loaded,
                                diagnosis=last.diagnosis, planned_under_load=under_loads)
-        # a success is only reported on a stable rest (checked when met under a load: unloaded,
-        # the elastic energy is positive definite; missed, the cause stands)
-        stability = (equilibrium_stability(twin) if verdict == "met" and loaded else None)
-        if stability is not None and not stability.stable:
-            verdict, cause = _unstable_rest(stability, cause)
-        if verdict == "missed_under_load" and under_loads:
-            cause += _branch_departure(sc, path, [w.tip for w in res.waypoints], tol,
-                                       model_error)
+        verdict, cause, stability = _refine(verdict, cause, twin, sc, path, res, under_loads,
+                                            model_error)
         goal_met = verdict == "met"
         out = ValidateResult(stability=stability, waypoints=tuple(waypoints), goal_met=goal_met,
-                             tip_error=tip_error,
-                             terms=tuple(terms), settled=res.settled,
+                             tip_error=tip_error, terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
                              wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
                              **base)
@@ -329,6 +322,19 @@ def validate(
                                            "tolerance": tol, "waypoints": len(waypoints),
                                            "verdict": verdict})
     return out
+
+
+def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
+    """``(verdict, cause, stability)``: a success is only reported on a stable rest (checked
+    when met under a load; unloaded, the elastic energy is positive definite); a loaded plan
+    missed says why (:func:`_branch_departure`)."""
+    stability = (equilibrium_stability(twin) if verdict == "met" and sc.loads.any else None)
+    if stability is not None and not stability.stable:
+        verdict, cause = _unstable_rest(stability, cause)
+    if verdict == "missed_under_load" and under_loads:
+        cause += _branch_departure(sc, path, [w.tip for w in res.waypoints],
+                                   float(sc.twin.tolerance), model_error)
+    return verdict, cause, stability
 
 
 def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
