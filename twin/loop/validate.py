@@ -14,11 +14,19 @@ When it is not met, the verdict names the first cause that applies (:data:`VERDI
 went unstable or did not settle; the path stops short of the goal; the goal is out of reach of
 the plan's own model (the solve's error over the tolerance); the twin is held off by contact;
 the loads move it off the plan (only when there is a load); or, with none of these, the twin
-disagrees with the model (its discretisation).
+disagrees with the model (its discretisation). A goal met under a load is checked for the
+stability of the twin's rest (:func:`twin.loop.dynamic.equilibrium_stability`): on an unstable
+equilibrium (a perfectly straight column past buckling) the verdict is
+``unstable_equilibrium``, never a success.
+
+With ``duration`` the path is also played in physical time (:mod:`twin.loop.dynamic`) and
+``max_speed`` searches the shortest duration within the tolerance.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from collections.abc import Callable
 from contextlib import nullcontext
@@ -33,6 +41,15 @@ from twin.control.objectives import goal_error, term_errors
 from twin.control.path import obstacle_aware_path
 from twin.control.problem import Problem
 from twin.control.solver import solve
+from twin.errors import SpecError
+from twin.loop.dynamic import (
+    MaxSpeed,
+    Stability,
+    TimedPlay,
+    equilibrium_stability,
+    max_speed,
+    play_timed,
+)
 from twin.loop.recording import RecordOptions, open_logger
 from twin.loop.simulate import endpoint_target, solver_metadata
 from twin.model.kinematics import intrinsic_shape
@@ -51,7 +68,7 @@ Progress = Callable[[str], None]
 #: The verdict keys of :class:`ValidateResult` (``"verdict"`` in the JSON), in the order the
 #: causes are tested.
 VERDICTS = ("met", "unstable", "not_settled", "stops_short", "unreachable",
-            "blocked_by_contact", "missed_under_load", "twin_disagrees")
+            "blocked_by_contact", "missed_under_load", "twin_disagrees", "unstable_equilibrium")
 
 
 @dataclass(frozen=True)
@@ -98,6 +115,15 @@ class ValidateResult:
     model_error: float | None = None  # the plan's own goal error at the last waypoint / L
     path_at_goal: bool = True
     path_certified: bool = True  # clearance certified along the segments, not only at waypoints
+    stability: Stability | None = None  # of the last waypoint's settled state
+    dynamic: TimedPlay | None = None  # the path played in `duration` (twin.loop.dynamic)
+    max_speed: MaxSpeed | None = None  # the shortest duration within the tolerance
+
+    @property
+    def dynamic_ok(self) -> bool:
+        """Whether the timed play and the max-speed search (when asked) passed their checks."""
+        return ((self.dynamic is None or self.dynamic.within_tolerance)
+                and (self.max_speed is None or self.max_speed.found))
 
     @property
     def tolerance(self) -> float:
@@ -123,6 +149,12 @@ class ValidateResult:
         d.update(waypoints=[w.to_dict() for w in self.waypoints], goal_met=self.goal_met,
                  tip_error=self.tip_error, terms=list(self.terms), settled=self.settled,
                  time_s=self.wall_s, sim_time=self.sim_time, wall_s=self.wall_s)
+        if self.stability is not None:
+            d["stability"] = self.stability.to_dict()
+        if self.dynamic is not None:
+            d["dynamic"] = self.dynamic.to_dict()
+        if self.max_speed is not None:
+            d["max_speed"] = self.max_speed.to_dict()
         return d
 
 
@@ -198,17 +230,24 @@ def validate(
     under_loads: bool = False,
     record: RecordOptions | None = None,
     progress: Progress | None = None,
+    duration: float | None = None,
+    max_speed: bool = False,
 ) -> ValidateResult:
     """Plan the scenario, play the path in the twin, and judge the goal (module docstring).
 
     ``steps`` (path intervals) and ``segments`` override ``[path]`` and ``[twin]``;
     ``under_loads`` plans on the loaded statics; ``record`` writes the run to MCAP; ``progress``
-    receives one line per stage and per waypoint.
+    receives one line per stage and per waypoint. ``duration`` also plays the path in that
+    much simulated time with physical damping and reports the dynamic deviation from the
+    quasi-static waypoints (:func:`twin.loop.dynamic.play_timed`); ``max_speed`` searches the
+    shortest such duration within ``[twin] tolerance`` (:func:`twin.loop.dynamic.max_speed`);
+    both need the arm's ``retardation_time`` (SpecError before any work otherwise).
     """
     wall0 = time.perf_counter()
     say = progress or (lambda text: None)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     arm, L = sc.arm, sc.arm.length
+    check_dynamic(sc, duration, max_speed)
     steps = sc.path_settings.steps if steps is None else steps
     params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
     opts = settle_options_from_scenario(sc)
@@ -266,12 +305,16 @@ def validate(
                                path_at_goal=path.at_goal, model_error=model_error,
                                contacts=last.contacts.count, loaded=loaded,
                                diagnosis=last.diagnosis, planned_under_load=under_loads)
+        verdict, cause, stability = _refine(verdict, cause, twin, sc, path, res, under_loads,
+                                            model_error)
         goal_met = verdict == "met"
-        out = ValidateResult(waypoints=tuple(waypoints), goal_met=goal_met, tip_error=tip_error,
-                             terms=tuple(terms), settled=res.settled,
+        out = ValidateResult(stability=stability, waypoints=tuple(waypoints), goal_met=goal_met,
+                             tip_error=tip_error, terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
                              wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
                              **base)
+        if (duration is not None or max_speed) and res.settled:
+            out = _dynamic(out, params, G, S, res, duration, max_speed, opts, logger, say)
         if logger is not None:
             logger.settle_results(res.waypoints)
             logger.log("info" if goal_met else "warning", cause)
@@ -281,4 +324,94 @@ def validate(
     return out
 
 
-__all__ = ["VERDICTS", "ValidateResult", "Waypoint", "judge", "validate"]
+def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
+    """``(verdict, cause, stability)``: a success is only reported on a stable rest (checked
+    when met under a load; unloaded, the elastic energy is positive definite); a loaded plan
+    missed says why (:func:`_branch_departure`)."""
+    stability = (equilibrium_stability(twin) if verdict == "met" and sc.loads.any else None)
+    if stability is not None and not stability.stable:
+        verdict, cause = _unstable_rest(stability, cause)
+    if verdict == "missed_under_load" and under_loads:
+        cause += _branch_departure(sc, path, [w.tip for w in res.waypoints],
+                                   float(sc.twin.tolerance), model_error)
+    return verdict, cause, stability
+
+
+def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
+    """The verdict when the twin settled on an unstable equilibrium: whatever the goal error
+    says, the arm would not rest there (docs/physics.md Sec. 8.5, 11)."""
+    return "unstable_equilibrium", (
+        f"the twin rests on an UNSTABLE equilibrium at the last waypoint ({stab.growing_modes} "
+        f"growing mode(s), growth {stab.growth:.4g} per step): a real arm falls off it (e.g. a "
+        f"straight column past buckling); not a verdict on the goal ({cause})")
+
+
+def _branch_departure(sc: Scenario, path, tips, tol: float, model_error) -> str:
+    """Why a loaded plan is missed (issue 14 item 5): whether the loaded solve's own
+    equilibrium at its answer (its ``endpoint``, a stability-checked statics solve) misses the
+    target although its optimisation says it reached it (two equilibrium branches at the same
+    activation: the optimiser's warm-started statics on one, the arm on another); the first
+    waypoint whose settled twin tip is more than ``tol`` (a fraction of ``L``) from the loaded
+    statics' tip there; whether the path's start is past buckling."""
+    from twin.model.rod import equilibrium
+
+    L = sc.arm.length
+    out = ""
+    target = endpoint_target(sc)
+    if target is not None and model_error is not None and model_error <= tol:
+        miss = float(np.linalg.norm(np.asarray(path.goal.endpoint) - target)) / L
+        if miss > tol:
+            out += (f"; the loaded solve's optimum ({model_error:.3g} L) is not the equilibrium "
+                    f"its statics settle in at that activation: solved with the stability "
+                    f"check, that one is {miss:.3g} L from the target (two branches at the same "
+                    "activation, multistable past buckling: the plan's 'reached' does not hold)")
+    gaps = np.linalg.norm(np.asarray(tips) - np.asarray(path.tips), axis=1) / L
+    first = int(np.argmax(gaps > tol)) if np.any(gaps > tol) else None
+    start = equilibrium(sc.arm, np.asarray(path.gamma[0]), sc.loads)
+    if first is not None:
+        out = (f"; the twin leaves the plan's branch at s = {path.s[first]:.3g} (waypoint "
+               f"{first + 1}/{len(gaps)}: {gaps[first]:.3g} L from the loaded statics' pose)")
+    if start.left_unstable_branch or not start.stable:
+        out += ("; the path starts past buckling: the statics leave an unstable equilibrium "
+                "at s = 0 for a buckled neighbour, and the twin falls to one of its own")
+    return out
+
+
+def check_dynamic(sc: Scenario, duration, max_speed: bool) -> None:
+    """Refuse a timed play up front: a duration that is not a positive number, or an arm
+    without a retardation time (docs/physics.md Sec. 11)."""
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise SpecError("--duration", f"got {duration!r}, expected a duration > 0")
+    if (duration is not None or max_speed) and sc.arm.retardation_time is None:
+        raise SpecError("arm.retardation_time", f"the arm {sc.arm.name!r} has none: playing a "
+                        "path in physical time needs the material's Kelvin-Voigt retardation "
+                        "time (docs/physics.md Sec. 11)")
+
+
+def _dynamic(out: ValidateResult, params, G, S, res, duration, want_max: bool, opts, logger,
+             say) -> ValidateResult:
+    """The timed play and the max-speed search on the quasi-static waypoints' tips; both go
+    into the recording as metadata (``twin.dynamic``, ``twin.max_speed``)."""
+    arm, tol = out.scenario.arm, out.tolerance
+    tips = np.array([w.tip for w in res.waypoints])
+    dyn = ms = None
+    if duration is not None:
+        say(f"playing the path in {duration:g} {_unit_of(arm)} with physical damping")
+        dyn = play_timed(arm, params, G, S, tips, duration, tolerance=tol, settle_kw=opts)
+        say(f"dynamic deviation: max {dyn.max_deviation:.3g} L (tolerance {tol:g} L)")
+    if want_max:
+        ms = max_speed(arm, params, G, S, tips, tolerance=tol, settle_kw=opts, progress=say)
+        say(ms.cause)
+    if logger is not None:
+        if dyn is not None:
+            logger.summary("twin.dynamic", dyn.to_dict())
+        if ms is not None:
+            logger.summary("twin.max_speed", ms.to_dict())
+    return dataclasses.replace(out, dynamic=dyn, max_speed=ms)
+
+
+def _unit_of(arm) -> str:
+    return "s" if arm.units.strip().upper() == "SI" else "arm time units"
+
+
+__all__ = ["VERDICTS", "ValidateResult", "Waypoint", "check_dynamic", "judge", "validate"]
