@@ -269,39 +269,74 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
 
 @dataclass(frozen=True)
 class Stability:
-    """Whether the twin's current state is a stable equilibrium: the largest eigenvalue modulus
-    of one step's linearised transition (``growth``; MuJoCo's forward-difference
-    ``mjd_transitionFD``). A settled twin with ``growth > 1 + STABILITY_MARGIN`` rests
-    on an unstable equilibrium (e.g. a perfectly straight column past buckling, which no
-    perturbation happened to disturb): a small disturbance grows by ``growth`` per step."""
+    """Whether the twin's current state is a stable equilibrium, and how fast a disturbance
+    grows per step (``growth``, 1 or less when stable). A settled twin with
+    ``growth > 1 + STABILITY_MARGIN`` rests on an unstable equilibrium (e.g. a perfectly
+    straight column past buckling, which no perturbation happened to disturb). ``method``
+    says how it was decided (:func:`equilibrium_stability`)."""
 
     stable: bool
     growth: float
     growing_modes: int
+    method: str = "transition"
 
     def to_dict(self) -> dict:
         return {"stable": self.stable, "growth": self.growth,
-                "growing_modes": self.growing_modes}
+                "growing_modes": self.growing_modes, "method": self.method}
 
 
-#: Eigenvalue modulus above 1 that counts as growth (finite-difference noise is ~1e-8).
+#: Growth per step above 1 that counts as unstable (finite-difference noise is ~1e-8).
 STABILITY_MARGIN = 1e-4
+#: Ways to decide stability; ``auto`` is ``stiffness`` without contacts, else ``transition``.
+STABILITY_METHODS = ("auto", "stiffness", "transition")
 
 
-def equilibrium_stability(twin: Twin) -> Stability:
-    """:class:`Stability` of the twin's current state (not changed)."""
+def equilibrium_stability(twin: Twin, method: str = "auto") -> Stability:
+    """:class:`Stability` of the twin's current state (not changed).
+
+    ``transition``: the eigenvalue moduli of one step's linearised transition (MuJoCo's
+    forward-difference ``mjd_transitionFD``, ``2 nv`` steps, a ``2 nv`` nonsymmetric
+    eigenproblem): any forces, contacts included. ``stiffness``: the tangent stiffness
+    ``K = d qfrc_inverse / dq`` at rest (``mjd_inverseFD``: ``nv`` inverse-dynamics calls) and
+    the generalised eigenproblem ``K v = lambda M v``; with conservative position forces
+    (joint springs, gravity, buoyancy and payloads as constant forces) and positive damping the
+    rest is stable iff ``K`` is positive definite (Kelvin-Tait-Chetaev; docs/physics.md Sec. 11),
+    and a mode with ``lambda < 0`` grows like ``exp(sqrt(-lambda) t)`` when undamped, the
+    ``growth`` reported (an upper bound: damping slows it). About 3x cheaper at N = 40. Contact
+    and friction forces are not conservative and applied forces (buoyancy) are not part of
+    the inverse dynamics, so ``auto`` uses ``transition`` when the twin touches anything or
+    carries an applied force."""
     import mujoco
 
+    if method not in STABILITY_METHODS:
+        raise ValueError(f"method must be one of {STABILITY_METHODS}, got {method!r}")
     m, d = twin.model, twin.data
-    nx = 2 * m.nv + m.na
-    A = np.zeros((nx, nx))
+    # mj_inverse leaves out applied forces (the twin's buoyancy is xfrc_applied): their
+    # stiffness would be missing from K, so only the transition sees them
+    applied = bool(np.any(d.xfrc_applied) or np.any(d.qfrc_applied))
+    if method == "stiffness" and (applied or d.ncon > 0):
+        raise ValueError("the stiffness test needs a twin free of contacts and applied forces")
+    if method == "transition" or (method == "auto" and (d.ncon > 0 or applied)):
+        nx = 2 * m.nv + m.na
+        A = np.zeros((nx, nx))
+        with twin.capture_warnings():
+            mujoco.mjd_transitionFD(m, d, 1e-6, False, A, None, None, None)
+        mod = np.abs(np.linalg.eigvals(A))
+        grow = int(np.sum(mod > 1 + STABILITY_MARGIN))
+        return Stability(stable=grow == 0, growth=float(np.max(mod)), growing_modes=grow)
+    from scipy.linalg import eigh
+
+    K, M = np.zeros((m.nv, m.nv)), np.zeros((m.nv, m.nv))
     with twin.capture_warnings():
-        mujoco.mjd_transitionFD(m, d, 1e-6, False, A, None, None, None)
-    mod = np.abs(np.linalg.eigvals(A))
-    grow = int(np.sum(mod > 1 + STABILITY_MARGIN))
-    return Stability(stable=grow == 0, growth=float(np.max(mod)), growing_modes=grow)
+        mujoco.mjd_inverseFD(m, d, 1e-6, 0, K, None, None, None, None, None, None)
+    mujoco.mj_fullM(m, d, M)
+    lam = eigh(0.5 * (K + K.T), M, eigvals_only=True)  # symmetric at an equilibrium
+    rate = np.sqrt(np.maximum(-lam, 0.0)) * m.opt.timestep  # growth exponent per step
+    grow = int(np.sum(rate > math.log1p(STABILITY_MARGIN)))
+    return Stability(stable=grow == 0, growth=float(np.exp(rate.max())), growing_modes=grow,
+                     method="stiffness")
 
 
-__all__ = ["MaxSpeed", "RESOLUTION", "STOP_PERIODS", "SUBSTEPS", "TimedPlay", "TimedWaypoint",
-           "STABILITY_MARGIN", "Stability", "equilibrium_stability", "max_speed", "phi",
-           "phi_inverse", "play_timed"]
+__all__ = ["MaxSpeed", "RESOLUTION", "STABILITY_MARGIN", "STABILITY_METHODS", "STOP_PERIODS",
+           "SUBSTEPS", "Stability", "TimedPlay", "TimedWaypoint", "equilibrium_stability",
+           "max_speed", "phi", "phi_inverse", "play_timed"]
