@@ -62,8 +62,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.sim.constants import constants_matter
 from twin.sim.contacts import ContactSummary, active_contacts, summarize
 from twin.sim.twin import Twin
+from twin.sim.warm import static_equilibrium
 from twin.spec.scenario import TwinSettings
 
 # Diagnosis of runs that do not settle (module docstring).
@@ -106,6 +108,8 @@ class SettleResult:
             from the observed decay rate (``None`` otherwise).
         stopped_early: the run was stopped before ``max_steps`` because it was thrashing.
         warnings: MuJoCo's warnings during the run (their text; MuJoCo writes no log file).
+        warm_iterations: iterations of the static warm start (``settle(warm_start=True)``,
+            :mod:`twin.sim.warm`); 0 when the run started from rest in the intrinsic shape.
     """
 
     gamma: np.ndarray
@@ -126,6 +130,7 @@ class SettleResult:
     more_steps: int | None = None
     stopped_early: bool = False
     warnings: tuple[str, ...] = ()
+    warm_iterations: int = 0
 
 
 @dataclass(frozen=True)
@@ -164,7 +169,7 @@ def contact_summary(twin: Twin) -> ContactSummary:
 
 
 def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verdict=None,
-            stopped_early=False) -> SettleResult:
+            stopped_early=False, warm=0) -> SettleResult:
     twin.forward()
     pos, quat = twin.segment_poses()
     cause, diagnosis, more = verdict if verdict is not None else ("", "", None)
@@ -179,7 +184,7 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verd
         motion=float(motion),
         kinetic_energy=float(twin.data.energy[1]),
         cause=cause, diagnosis=diagnosis, more_steps=more, stopped_early=bool(stopped_early),
-        warnings=warned,
+        warnings=warned, warm_iterations=int(warm),
     )
 
 
@@ -192,6 +197,7 @@ def settle(
     patience: int = 3,
     reset: bool = True,
     on_step: Callable[[Twin, int], None] | None = None,
+    warm_start: bool = False,
 ) -> SettleResult:
     """Settle the twin at activation ``gamma (n_gamma,)`` (default: its current ``ctrl``).
 
@@ -208,6 +214,15 @@ def settle(
         on_step: called as ``on_step(twin, k)`` once the activation is applied (``k = 0``) and
             after every step ``k = 1, 2, ...`` (e.g. a recorder). It must not change the state
             (``qpos``, ``qvel``, ``act``, ``ctrl``); it may call ``twin.forward()``.
+        warm_start: with ``reset``, start from the chain's static equilibrium
+            (:func:`twin.sim.warm.static_equilibrium`) instead of the intrinsic shape, so the
+            steps only confirm rest (~5 instead of ~32 at ``N = 40``). Only in a model where no
+            constraint can become active (no obstacles); otherwise, or if that iteration does
+            not converge, the run starts from the intrinsic shape as without it. The settled
+            state agrees with the cold start's within the settle tolerance.
+
+    A reset of a model whose stepping cannot read ``mj_setConst``'s constants skips that call
+    (:mod:`twin.sim.constants`; bitwise the same run, ~6 ms less at ``N = 40``).
 
     Returns:
         :class:`SettleResult`. If it did not settle, ``cause``, ``diagnosis`` and
@@ -227,12 +242,18 @@ def settle(
     # MuJoCo's warnings of the whole run go to the twin, not to MUJOCO_LOG.TXT (errors.py),
     # and from there into the result.
     with twin.capture_warnings():
-        return _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0)
+        return _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start)
 
 
-def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0):
+def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start):
+    warm = 0
     if reset:
-        twin.reset(g)
+        free = not constants_matter(twin.model)
+        twin.reset(g, set_const=not free)
+        if warm_start and free:
+            warm = static_equilibrium(twin) or 0
+            if warm:
+                twin.forward()
     else:
         twin.set_ctrl(g)
     since = twin.warning_mark()
@@ -267,7 +288,7 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0):
             ok = float(np.max(np.abs(twin.activation() - target))) <= act_tol
         streak = streak + 1 if ok else 0
         if streak >= patience:
-            return _result(twin, g, True, steps, t0, wall0, motion, since=since)
+            return _result(twin, g, True, steps, t0, wall0, motion, since=since, warm=warm)
         # the early-stop test every 5 blocks (a quarter window): ~1 us per step
         if (watch.add(steps, motion, x2[-1], twin.data.ncon) and steps >= 3 * window
                 and len(watch.ends) % 5 == 0):
@@ -275,10 +296,11 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0):
             if thrash is not None:
                 verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
                 return _result(twin, g, False, steps, t0, wall0, motion, since=since,
-                               verdict=verdict, stopped_early=True)
+                               verdict=verdict, stopped_early=True, warm=warm)
     thrash = watch.thrashing(L, tol, None)
     verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
-    return _result(twin, g, False, steps, t0, wall0, motion, since=since, verdict=verdict)
+    return _result(twin, g, False, steps, t0, wall0, motion, since=since, verdict=verdict,
+                   warm=warm)
 
 
 class _Watch:

@@ -264,7 +264,7 @@ class Twin:
 
     # -- stepping ---------------------------------------------------------------------------
 
-    def reset(self, gamma=None) -> None:
+    def reset(self, gamma=None, *, set_const: bool = True) -> None:
         """Reset to rest in the intrinsic shape of ``gamma`` (default: the current rest
         activation): zero velocity, ``ctrl`` (and ``act``) ``= gamma``, tip loads applied.
 
@@ -272,16 +272,17 @@ class Twin:
         constants (``body_invweight0``, ``dof_invweight0``, ``dof_M0``, ...; they scale the
         softness of contacts) are those of a model compiled at ``gamma``: a reset twin and a
         freshly built one simulate identically. (Rest changes *during* a run keep the constants
-        of the last reset.)
+        of the last reset.) ``set_const=False`` skips it: only for a model whose stepping
+        cannot read those constants (:func:`twin.sim.constants.constants_matter`).
         """
         g = self._rest_gamma if gamma is None and hasattr(self, "_rest_gamma") else gamma
         g = np.zeros(self.n_gamma) if g is None else check_activation(self.arm, g)
         self._mj_messages.clear()  # MuJoCo's counters restart too
         with capture_mujoco_warnings(self._mj_messages):
-            self._reset_data(g)
+            self._reset_data(g, set_const)
         self.steps = 0
 
-    def _reset_data(self, g: np.ndarray) -> None:
+    def _reset_data(self, g: np.ndarray, set_const: bool = True) -> None:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.ctrl[:] = g
@@ -289,7 +290,8 @@ class Twin:
             d.act[self._act_adr] = g
         g_eff = self.activation()
         self.apply_rest(rest_configuration(self.arm, g_eff, self.n_segments), g_eff)
-        mujoco.mj_setConst(m, d)
+        if set_const:
+            mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
         d.ctrl[:] = g
         if self._has_act:
