@@ -1,6 +1,15 @@
 """Benchmark the MuJoCo twin: step rate, rest-update cost, time to settle, batch throughput.
 
     python scripts/bench_twin.py [--markdown] [--batch 16]
+    python scripts/bench_twin.py --issue13 [--compare OLD_TREE] [--rounds 5]
+
+``--issue13``: the two twin rows of issue 13 (docs/benchmarks.md "Twin settle and rest update
+(issue 13)"): a settle of the default scenario (models/scenarios/default.toml, N = 40) at
+``gamma = (-1, -0.5, -2)``, from rest in the intrinsic shape and with ``warm_start=True``; and
+the rest update of the two-ring arm fig3c (N = 40, ``rest_configuration`` + ``apply_rest``)
+over 64 random activations in turn. ``--compare OLD_TREE`` runs the same measurement with
+``PYTHONPATH=OLD_TREE`` (e.g. a ``git archive`` of the base commit with its kernel built) and
+with this tree, alternately, ``--rounds`` times, and prints the minimum of each and the ratios.
 
 Arm fig2b with gamma = (-1, -0.5, -2) (curved and twisted), gravity number 5 transverse, the
 default parameters (discrete integrator, timestep tau1/2, damping tau1, ball_twist joints).
@@ -10,8 +19,12 @@ Wall-clock times on this machine; the load average is printed because the machin
 from __future__ import annotations
 
 import argparse
+import inspect
+import json
 import os
 import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -35,12 +48,96 @@ def best_of(fn, repeat=5):
     return min(out)
 
 
+def issue13() -> dict:
+    """The two twin rows of issue 13 in this process's ``twin`` (ms, minima of 7 repeats)."""
+    from twin.sim.params import params_from_scenario
+    from twin.spec.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1]
+    sc = load_scenario(root / "models" / "scenarios" / "default.toml")
+    tw = Twin(sc.arm, params_from_scenario(sc))
+    out = {"twin": str(Path(inspect.getfile(Twin)).parents[2])}
+    res = settle(tw, GAMMA)
+    out["settle_ms"] = 1e3 * best_of(lambda: settle(tw, GAMMA), 7)
+    out["settle_steps"] = res.steps
+    out["settle_tip"] = res.tip.tolist()
+    if "warm_start" in inspect.signature(settle).parameters:
+        warm = settle(tw, GAMMA, warm_start=True)
+        out["warm_ms"] = 1e3 * best_of(lambda: settle(tw, GAMMA, warm_start=True), 7)
+        out["warm_steps"] = warm.steps
+        out["warm_tip_vs_cold"] = float(np.linalg.norm(warm.tip - res.tip) / sc.arm.length)
+    arm3 = load_arm(root / "models" / "arms" / "fig3c.toml")
+    t3 = Twin(arm3, params_for_gravity_number(arm3, 5.0, n_segments=40))
+    G = np.random.default_rng(0).uniform(-2.0, 0.0, size=(64, arm3.n_gamma))
+
+    def updates():
+        for g in G:
+            t3.apply_rest(rest_configuration(arm3, g, 40), g)
+
+    out["rest_update_ms"] = 1e3 * best_of(updates, 7) / len(G)
+    return out
+
+
+def compare(old_tree: str, rounds: int) -> None:
+    """:func:`issue13` under ``old_tree`` and this tree, alternately; minima and ratios."""
+    here = str(Path(__file__).resolve().parents[1])
+    runs: dict[str, list[dict]] = {"old": [], "new": []}
+    for _ in range(rounds):
+        for side, tree in (("old", old_tree), ("new", here)):
+            env = dict(os.environ, PYTHONPATH=tree)
+            cp = subprocess.run([sys.executable, __file__, "--issue13"], env=env, check=True,
+                                capture_output=True, text=True)
+            runs[side].append(json.loads(cp.stdout.strip().splitlines()[-1]))
+    best = {s: {k: min(r[k] for r in v) for k in v[0] if k.endswith("_ms")}
+            for s, v in runs.items()}
+    print(f"nproc {os.cpu_count()}, {_cpu()}, load average {os.getloadavg()[0]:.2f}; "
+          f"minimum of {rounds} rounds x 7 repeats\n")
+    print("| work | old (ms) | new (ms) | new / old |")
+    print("|---|---:|---:|---:|")
+    o, n = best["old"], best["new"]
+    print(f"| settle, default scenario, N = 40 ({runs['old'][0]['settle_steps']} steps) | "
+          f"{o['settle_ms']:.2f} | {n['settle_ms']:.2f} | {n['settle_ms'] / o['settle_ms']:.2f} |")
+    if "warm_ms" in n:
+        w = runs["new"][0]
+        print(f"| settle, `warm_start=True` ({w['warm_steps']} steps) | {o['settle_ms']:.2f} | "
+              f"{n['warm_ms']:.2f} | {n['warm_ms'] / o['settle_ms']:.2f} |")
+    print(f"| rest update, fig3c, N = 40 | {o['rest_update_ms']:.3f} | "
+          f"{n['rest_update_ms']:.3f} | {n['rest_update_ms'] / o['rest_update_ms']:.2f} |")
+    same = runs["old"][0]["settle_tip"] == runs["new"][0]["settle_tip"]
+    print(f"\ncold settle tip bitwise equal old/new: {same}")
+    if "warm_tip_vs_cold" in runs["new"][0]:
+        print(f"|tip(warm) - tip(cold)| / L = {runs['new'][0]['warm_tip_vs_cold']:.2g}")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
+def _cpu() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--batch", type=int, default=16, help="activations in the batch benchmark")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--issue13", action="store_true",
+                    help="the settle and rest-update rows of issue 13 (JSON on the last line)")
+    ap.add_argument("--compare", metavar="OLD_TREE",
+                    help="with --issue13: old tree vs this one, alternately")
+    ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args(argv)
+    if args.issue13:
+        if args.compare:
+            compare(args.compare, args.rounds)
+        else:
+            print(json.dumps(issue13()))
+        return
     arm = load_arm(ARM)
     print(f"mujoco {mujoco.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cpus, load average {os.getloadavg()[0]:.2f}\n")

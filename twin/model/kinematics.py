@@ -50,7 +50,7 @@ class Shape:
     r: np.ndarray  # (..., nZ, 3) centerline
     D: np.ndarray  # (..., nZ, 3, 3) directors as columns [d1 d2 d3]
     zeta_hat: np.ndarray  # (..., nZ)
-    u_hat: np.ndarray  # (..., nZ, 3) body strains per unit grown length
+    u_hat: np.ndarray | None  # (..., nZ, 3) body strains per unit grown length
 
     @property
     def tip(self) -> np.ndarray:
@@ -95,8 +95,10 @@ def _method(field, method: str) -> str:
     return method
 
 
-def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, jac: bool):
-    """``(Shape, dr, dtheta)`` of :func:`intrinsic_shape` / :func:`shape_jacobian`."""
+def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, jac: bool,
+              strains: bool = True):
+    """``(Shape, dr, dtheta)`` of :func:`intrinsic_shape` / :func:`shape_jacobian`;
+    ``strains=False`` leaves ``Shape.u_hat`` out (``None``)."""
     Z = _grid(arm, Z)
     field = strain_field(arm)
     coef = as_coefficients(arm, gamma, coefficients)
@@ -122,12 +124,15 @@ def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, j
         if jac:
             dtheta = eta_w.reshape(batch + eta_w.shape[1:])
             dr = eta_v.reshape(dtheta.shape) + np.cross(dtheta, r[..., :, None], axis=-2)
+        if not strains:
+            return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=None), dr, dtheta
         # the strains of a large batch in slices on the kernels' threads (row-wise numpy)
         parts = map_rows(lambda sl: u_hat(field, flat[sl], Z), len(flat))
         u = (parts[0] if len(parts) == 1 else np.concatenate(parts)).reshape(
             batch + (len(Z), 3))
         return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u), dr, dtheta
-    return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u_hat(field, coef, Z)), dr, dtheta
+    u = u_hat(field, coef, Z) if strains else None
+    return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u), dr, dtheta
 
 
 def intrinsic_shape(
@@ -139,6 +144,7 @@ def intrinsic_shape(
     method: str = "auto",
     max_step: float | None = None,
     check: bool = True,
+    strains: bool = True,
 ) -> Shape:
     """Centerline and frames for activations ``gamma (..., n_gamma)`` (or Fourier
     ``coefficients (..., M, 3)``) at sorted reference coordinates ``Z (nZ,)`` in ``[0, L]``
@@ -147,9 +153,12 @@ def intrinsic_shape(
     Raises :class:`~twin.model.strains.NonPhysicalActivation` if any ``zeta_hat <= 0``
     (``check=False``: no check). ``max_step`` bounds the Magnus step (default
     :data:`twin.model.magnus.STEP_ROTATION` radians of rotation per step, a global error below
-    1e-9 L for the paper's arms).
+    1e-9 L for the paper's arms). ``strains=False`` skips the strains (``u_hat`` is ``None``)
+    for a caller that needs only the pose, e.g. the twin's rest update
+    (:func:`twin.sim.rest.rest_configuration`); ``r``, ``D`` and ``zeta_hat`` are the same.
     """
-    return _evaluate(arm, gamma, coefficients, Z, method, max_step, check, jac=False)[0]
+    return _evaluate(arm, gamma, coefficients, Z, method, max_step, check, jac=False,
+                     strains=strains)[0]
 
 
 def shape_jacobian(

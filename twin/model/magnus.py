@@ -116,6 +116,8 @@ def map_rows(fn, rows: int, threads: int | None = None) -> list:
 def batch_rate_bound(field: StrainField, coef: np.ndarray, threads: int | None = None) -> float:
     """:func:`~twin.model.strains.rotation_rate_bound` of a batch ``coef (B, M, 3)``, as the
     maximum over slices of rows (the same number: a maximum of maxima)."""
+    if len(coef) <= ROW_SLICE:  # one slice: the bound itself (a twin's rest update)
+        return rotation_rate_bound(field, coef)
     return max(map_rows(lambda sl: rotation_rate_bound(field, coef[sl]), len(coef), threads))
 
 

@@ -132,9 +132,8 @@ def rest_configuration(
             f"rest_configuration takes one activation: gamma ({arm.n_gamma},) or coefficients "
             f"({len(arm.rings)}, 3); got coefficients of shape {coef.shape}"
         )
-    dZ = arm.length / N
-    Zs = np.linspace(0.0, arm.length, 2 * N + 1)  # nodes (even) and midpoints (odd)
-    shape = intrinsic_shape(arm, coefficients=coef, Z=Zs)
+    Zs, cell_weight = _grid(arm, N)
+    shape = intrinsic_shape(arm, coefficients=coef, Z=Zs, strains=False)
     zh_nodes = np.array(shape.zeta_hat[0::2])
     zh = float(np.max(zh_nodes))
     nodes = shape.r[0::2]
@@ -160,10 +159,7 @@ def rest_configuration(
     slide_axes = hinge_axes[:, 2].copy()
 
     K_nodes, radii, area_scale, polar_scale = _sections(arm, N)
-    cell = zh_nodes * dZ
-    cell[0] *= 0.5
-    cell[-1] *= 0.5
-    stiffness = K_nodes / cell[:, None]
+    stiffness = K_nodes / (zh_nodes * cell_weight)[:, None]
     return RestConfig(
         Z=shape.Z[0::2], nodes=nodes, frames=frames, tip_frame=tip_frame, lengths=lengths,
         body_pos=body_pos, body_quat=body_quat, hinge_axes=hinge_axes, slide_axes=slide_axes,
@@ -174,6 +170,20 @@ def rest_configuration(
 
 #: Joint representations: the springs of one node of the chain (docs/twin.md, "Representation").
 REPRESENTATIONS = ("ball_twist", "ball", "hinges")
+
+
+@lru_cache(maxsize=32)
+def _grid(arm: Arm, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """What the rest update needs of the grid (once per arm and ``N``): the nodes (even) and
+    midpoints (odd) ``Z (2N+1,)``, and the cell of each joint per unit ``zeta_hat``: ``dZ``,
+    halved at the clamp and the tip (a factor 1/2 is exact, so ``zeta_hat`` times it is
+    bitwise ``zeta_hat dZ`` halved). Read-only arrays."""
+    Zs = np.linspace(0.0, arm.length, 2 * N + 1)
+    weight = np.full(N + 1, arm.length / N)
+    weight[[0, -1]] *= 0.5
+    for a in (Zs, weight):
+        a.setflags(write=False)
+    return Zs, weight
 
 
 @lru_cache(maxsize=32)
