@@ -15,6 +15,10 @@ the load stiffness to the spring stiffness (measured: ~0.3 per iteration for fig
 number 5, ~25 iterations of ~0.03 ms at ``N = 40`` to round-off). It needs no mass matrix:
 ``mj_kinematics``, ``mj_comPos``, ``mj_passive`` and ``mj_rne`` without accelerations.
 
+Linearised at the fixed point, the iteration matrix is ``I - K^-1 (K_t - H)`` (``K_t`` the
+springs' tangent stiffness, ``H`` the load stiffness); for conservative loads ``H`` is symmetric
+and convergence makes ``K_t - H`` positive definite, so it converges only to stable equilibria.
+
 The iteration knows nothing about contacts, so it is used only in models where no constraint
 can become active (:func:`twin.sim.constants.constants_matter` is ``False``); it gives up (and
 restores the start) when it does not contract, e.g. near buckling, where the dynamic settle
