@@ -71,6 +71,9 @@ def test_warm_start_settles_where_the_cold_start_does(arms, loads):
     # the settle's guarantee: within tol L of rest (module docstring of twin.sim.run)
     assert np.max(np.abs(warm.centerline - ref.centerline)) < tol * L
     assert np.max(np.abs(cold.centerline - ref.centerline)) < tol * L
+    # a hook (which gets mj_forward after the warm start) does not change the run
+    hooked, traj = _trajectory(tw, GB, tol=tol, warm_start=True)
+    assert len(traj) == hooked.steps + 1 and np.array_equal(hooked.centerline, warm.centerline)
     # and the loads did bend the arm (the test is not trivial)
     rest = tw.rest.nodes
     assert np.max(np.abs(warm.centerline - rest)) > 1e3 * tol * L

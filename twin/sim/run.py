@@ -252,8 +252,8 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
         twin.reset(g, set_const=not free)
         if warm_start and free:
             warm = static_equilibrium(twin) or 0
-            if warm:
-                twin.forward()
+            if warm and on_step is not None:  # a hook sees consistent data; the steps
+                twin.forward()  # recompute it anyway (the same run either way: tested)
     else:
         twin.set_ctrl(g)
     since = twin.warning_mark()
