@@ -46,13 +46,14 @@ def test_skipped_set_const_is_bitwise_the_same_run(arms):
     assert np.array_equal(res.centerline, res_ref.centerline)
 
 
-@pytest.mark.parametrize("loads", ["gravity", "tip_and_buoyancy"])
+@pytest.mark.parametrize("loads", ["gravity", "tip_and_buoyancy", "gravity_20"])
 def test_warm_start_settles_where_the_cold_start_does(arms, loads):
     """The warm start is the chain's own equilibrium: a few steps confirm rest, and the
     settled state agrees with the cold start's within the settle tolerance (the cold start at a
-    100x tighter tolerance is the reference)."""
+    100x tighter tolerance is the reference). At gravity number 20 the full Jacobi update
+    overshoots and the half one converges (twin.sim.warm.RELAXATION)."""
     arm = arms["fig2b"]
-    p = params_for_gravity_number(arm, 5.0, n_segments=12)
+    p = params_for_gravity_number(arm, 20.0 if loads == "gravity_20" else 5.0, n_segments=12)
     if loads == "tip_and_buoyancy":  # exercises the xfrc_applied part of the static force
         lo, EI, L = p.loads, float(section(arm).K[1]), arm.length
         F = EI / L**2  # loads of order one in the arm's bending scale

@@ -8,16 +8,18 @@ equilibrium of the discrete chain at rest (``qvel = 0``) solves ``f(q) = 0`` wit
 
 (the joint springs, gravity, and the tip and buoyancy loads; docs/physics.md Sec. 9 (9.9)).
 :func:`static_equilibrium` finds it by the Jacobi fixed-point iteration
-``q <- q (+) K^-1 f(q)`` (``(+)`` is ``mj_integratePos``, ``K`` the joints' diagonal spring
-stiffness per DOF). For a ball joint in series with a twist hinge the torque is common, so the
-diagonal update gives the series compliance exactly; the iteration contracts by the ratio of
+``q <- q (+) omega K^-1 f(q)`` (``(+)`` is ``mj_integratePos``, ``K`` the joints' diagonal
+spring stiffness per DOF, ``omega`` = 1, else 1/2: :data:`RELAXATION`). For a ball joint in
+series with a twist hinge the torque is common, so the diagonal update gives the series
+compliance exactly; the iteration contracts by the ratio of
 the load stiffness to the spring stiffness (measured: ~0.3 per iteration for fig2b at gravity
 number 5, ~25 iterations of ~0.03 ms at ``N = 40`` to round-off). It needs no mass matrix:
 ``mj_kinematics``, ``mj_comPos``, ``mj_passive`` and ``mj_rne`` without accelerations.
 
-Linearised at the fixed point, the iteration matrix is ``I - K^-1 (K_t - H)`` (``K_t`` the
-springs' tangent stiffness, ``H`` the load stiffness); for conservative loads ``H`` is symmetric
-and convergence makes ``K_t - H`` positive definite, so it converges only to stable equilibria.
+Linearised at the fixed point, the iteration matrix is ``I - omega K^-1 (K_t - H)`` (``K_t``
+the springs' tangent stiffness, ``H`` the load stiffness); for conservative loads ``H`` is
+symmetric and convergence (every eigenvalue of ``K^-1 (K_t - H)`` in ``(0, 2 / omega)``) makes
+``K_t - H`` positive definite, so it converges only to stable equilibria.
 
 The iteration knows nothing about contacts, so it is used only in models where no constraint
 can become active (:func:`twin.sim.constants.constants_matter` is ``False``); it gives up (and
@@ -34,10 +36,14 @@ from twin.sim.twin import Twin
 
 #: Converged when the largest update is below this (radians, and slide lengths over L).
 STATIC_TOL = 1e-13
-#: Give up after this many iterations, or when an update shrinks by less than this factor
-#: (after the first few: the iteration then contracts too slowly to beat stepping).
+#: Give up after this many iterations in all, or (per relaxation factor) when an update shrinks
+#: by less than this factor after the first few: it then contracts too slowly to beat stepping.
 MAX_ITER = 200
 MIN_CONTRACTION = 0.9
+#: Relaxation factors tried in turn, each from the start: a load that stiffens the arm
+#: (eigenvalues of ``K^-1 (K_t - H)`` above 2) makes the full update overshoot; half of it
+#: converges (measured: fig2b at gravity number 20 diverges at 1, converges at 0.5).
+RELAXATION = (1.0, 0.5)
 
 
 def _dof_stiffness(model: mujoco.MjModel) -> np.ndarray:
@@ -86,15 +92,20 @@ def static_equilibrium(twin: Twin) -> int | None:
     scale = _scale(m, twin.arm.length)
     bodies = np.nonzero(np.any(d.xfrc_applied != 0, axis=1))[0]
     q0 = d.qpos.copy()
-    prev = np.inf
-    for it in range(1, MAX_ITER + 1):
-        dq = static_force(m, d, bodies) / k
-        step = float(np.max(np.abs(dq * scale)))
-        if not np.isfinite(step) or (it > 3 and step > MIN_CONTRACTION * prev):
+    total = 0
+    for omega in RELAXATION:
+        prev = np.inf
+        for it in range(1, MAX_ITER - total + 1):
+            dq = static_force(m, d, bodies) / k
+            step = float(np.max(np.abs(dq * scale)))
+            if not np.isfinite(step) or (it > 3 and step > MIN_CONTRACTION * prev):
+                break
+            mujoco.mj_integratePos(m, d.qpos, dq, omega)
+            if step <= STATIC_TOL:
+                return total + it
+            prev = step
+        total += it
+        d.qpos[:] = q0
+        if total >= MAX_ITER:
             break
-        mujoco.mj_integratePos(m, d.qpos, dq, 1.0)
-        if step <= STATIC_TOL:
-            return it
-        prev = step
-    d.qpos[:] = q0
     return None
