@@ -137,3 +137,22 @@ def test_tapered_arm_plans_under_load_with_exact_jacobian():
     data = res.to_dict()
     assert len(data["zeta_hat"]) == len(data["zeta_hat_at"]) == len(prob.plan.Zz)
     assert data["zeta_hat_min"] >= prob.plan.cons.zeta_min - 1e-9
+
+
+def test_a_goal_met_only_on_an_unstable_branch_is_not_reached():
+    """si_one_ring pointing up in air (G = 8.48): the optimiser's warm-started statics meet the
+    endpoint goal (1e-7 L), but that equilibrium is unstable; the stability-checked statics at
+    the same activation (the arm's rest) are 0.57 L away. The solve is judged on the stable one
+    (issue 14 item 5): not reached, and the message says why."""
+    from pathlib import Path
+
+    from twin.model.rod import equilibrium
+
+    root = Path(__file__).resolve().parents[2]
+    sc = load_scenario(root / "models/scenarios/si_one_ring_air.toml")
+    res = solve_loaded(sc)
+    L, tol = sc.arm.length, sc.twin.tolerance
+    assert not res.reached and "UNSTABLE" in res.message
+    assert res.deviations[0] / L > 10 * tol
+    st = equilibrium(sc.arm, res.gamma, sc.loads)  # the stable rest, from the unloaded start
+    assert st.stable and np.linalg.norm(st.r[-1] - res.endpoint) <= 1e-6 * L

@@ -130,14 +130,15 @@ segments = 16
 
 
 def test_heavy_upright_arm_missed_under_load_says_why(capsys):
-    """si_one_ring upright in air (G = 8.48): the loaded solve's optimisation says it reaches
-    the goal (1e-7 L) but its own stability-checked statics at that activation rest 0.57 L away
-    (two branches at one activation), as does the twin; and the straight start is past
+    """si_one_ring upright in air (G = 8.48): the loaded solve's optimisation meets the goal
+    (1e-7 L) on its warm-started statics, but its stability-checked statics at that activation
+    rest 0.57 L away (two branches at one activation), as does the twin; the solve is judged
+    on the stable one, so the plan does not reach the goal, and the straight start is past
     buckling. The verdict is a miss and its cause names both (issue 14 item 5)."""
     code = main(["validate", "models/scenarios/si_one_ring_air.toml", "--under-loads",
                  "--segments", "16", "--steps", "2", "--no-record", "--json", "--quiet"])
     data = json.loads(capsys.readouterr().out)
-    assert code == 1 and data["verdict"] == "missed_under_load"
-    assert data["model_error"] < data["tolerance"] < data["tip_error"]
-    assert "not the equilibrium its statics settle in" in data["cause"]
+    assert code == 1 and data["verdict"] == "unreachable"
+    assert data["tolerance"] < data["model_error"] and data["tolerance"] < data["tip_error"]
+    assert "UNSTABLE equilibrium" in data["cause"]
     assert "starts past buckling" in data["cause"]

@@ -256,6 +256,14 @@ class LoadedProblem:
             deviations=tuple(float(d[0]) for d in dev),
             violation=float(violation(p.cons, gamma[None], g)[0]), statics=st)
 
+    def deviations(self, gamma, st: StaticsResult) -> tuple[float, ...]:
+        """The objective terms' deviations of the equilibrium ``st`` at ``gamma`` (another
+        branch than :meth:`evaluate`'s warm-started one, e.g. the stability-checked solve)."""
+        gamma = np.asarray(gamma, dtype=float).reshape(self.n)
+        kin = self._kinematics(gamma, st, None)
+        _, _, dev = objective_value(self.problem.plan.terms, kin, grad=False)
+        return tuple(float(d[0]) for d in dev)
+
     def residual_jacobian(self, gamma, load_factor: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Objective residuals ``e (q,)`` of the loaded shape and ``de/dGamma (q, n)``."""
         ev = self.evaluate(gamma, load_factor, jac=True)
@@ -401,16 +409,24 @@ def solve_loaded(
         st = lp.statics(x, 1.0, warm=st, check_stability=True)
     report = loaded_report(lp, x, st)
     feasible = bool(ev.feasible and report.get("clearance", 0.0) >= -FEASIBILITY_TOLERANCE)
-    reached = bool(feasible and prob.reached(ev.deviations))
+    # judged on the stability-checked equilibrium: the optimiser's warm-started statics may sit
+    # on an unstable branch that meets the goal while the arm rests on another (issue 14)
+    same = ev.statics is None or st is ev.statics or bool(
+        np.max(np.abs(st.r - ev.statics.r)) <= 1e-9 * prob.arm.length)  # the same branch
+    deviations = ev.deviations if same else lp.deviations(x, st)
+    reached = bool(feasible and prob.reached(deviations))
     L = prob.arm.length
-    if not feasible:
+    if feasible and not reached and prob.reached(ev.deviations):
+        message = (f"goal met only on an UNSTABLE equilibrium at the answer: the stable "
+                   f"equilibrium there misses by {deviations[0]:.6g} ({deviations[0] / L:.4g} L)")
+    elif not feasible:
         message = (f"no feasible activation found under load; returning the least violating one "
                    f"(violation {ev.violation:.3g})")
     elif reached:
         message = "goal reached under load"
     else:
         message = (f"goal not reachable under load within the constraints: best feasible "
-                   f"deviation {ev.deviations[0]:.6g} ({ev.deviations[0] / L:.4g} L)")
+                   f"deviation {deviations[0]:.6g} ({deviations[0] / L:.4g} L)")
     tip0 = intrinsic_shape(prob.arm, x, np.array([L]), check=False).r[-1]
     zeta = tuple((1.0 + x @ prob.plan.dzeta).tolist())
     return LoadedResult(
@@ -418,7 +434,7 @@ def solve_loaded(
         feasible=feasible, reached=reached, zeta_hat=zeta, zeta_hat_at=tuple(prob.plan.Zz.tolist()),
         contraction_ratio=contraction_ratio(prob.arm, x),
         time_s=time.perf_counter() - t0, nfev=lp.nfev - nfev0, njev=lp.njev - njev0,
-        deviations=ev.deviations, constraints=report, message=message, shape=st,
+        deviations=deviations, constraints=report, message=message, shape=st,
         load_factors=tuple(float(v) for v in lams), intrinsic=intrinsic, problem=prob,
         seed=prob.settings.seed)
 

@@ -331,7 +331,7 @@ def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
     stability = (equilibrium_stability(twin) if verdict == "met" and sc.loads.any else None)
     if stability is not None and not stability.stable:
         verdict, cause = _unstable_rest(stability, cause)
-    if verdict == "missed_under_load" and under_loads:
+    if verdict in ("missed_under_load", "unreachable") and under_loads:
         cause += _branch_departure(sc, path, [w.tip for w in res.waypoints],
                                    float(sc.twin.tolerance), model_error)
     return verdict, cause, stability
@@ -347,24 +347,19 @@ def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
 
 
 def _branch_departure(sc: Scenario, path, tips, tol: float, model_error) -> str:
-    """Why a loaded plan is missed (issue 14 item 5): whether the loaded solve's own
-    equilibrium at its answer (its ``endpoint``, a stability-checked statics solve) misses the
-    target although its optimisation says it reached it (two equilibrium branches at the same
-    activation: the optimiser's warm-started statics on one, the arm on another); the first
+    """Why a loaded plan is missed (issue 14 item 5): whether the loaded solve met the goal
+    only on an unstable equilibrium (its optimiser's warm-started statics on one branch, the
+    stability-checked equilibrium at its answer, which it is judged on, on another); the first
     waypoint whose settled twin tip is more than ``tol`` (a fraction of ``L``) from the loaded
     statics' tip there; whether the path's start is past buckling."""
     from twin.model.rod import equilibrium
 
     L = sc.arm.length
     out = ""
-    target = endpoint_target(sc)
-    if target is not None and model_error is not None and model_error <= tol:
-        miss = float(np.linalg.norm(np.asarray(path.goal.endpoint) - target)) / L
-        if miss > tol:
-            out += (f"; the loaded solve's optimum ({model_error:.3g} L) is not the equilibrium "
-                    f"its statics settle in at that activation: solved with the stability "
-                    f"check, that one is {miss:.3g} L from the target (two branches at the same "
-                    "activation, multistable past buckling: the plan's 'reached' does not hold)")
+    message = getattr(path.goal, "message", "")
+    if "UNSTABLE" in message:  # the loaded solve judged its answer on the stable branch
+        out += (f"; the loaded solve: {message} (two branches at the same activation, "
+                "multistable past buckling)")
     gaps = np.linalg.norm(np.asarray(tips) - np.asarray(path.tips), axis=1) / L
     first = int(np.argmax(gaps > tol)) if np.any(gaps > tol) else None
     start = equilibrium(sc.arm, np.asarray(path.gamma[0]), sc.loads)
