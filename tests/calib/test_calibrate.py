@@ -32,8 +32,8 @@ def setup():
 
 
 def test_recovery_and_honest_standard_errors(setup):
-    """Over 6 noise seeds (5 % outliers each): every estimate within 4 of its standard errors
-    of the truth, and the spread of the estimates within a factor 2 of the reported standard
+    """Over 6 noise seeds (5 % outliers each): every estimate within 3 of its standard errors
+    of the truth (the issue's bar), and the spread of the estimates within a factor 2 of the reported standard
     error (the sample standard deviation of 6 draws is within [0.5, 1.5] sigma with
     probability ~0.97)."""
     arm, G, fit, truth, true = setup
@@ -47,7 +47,7 @@ def test_recovery_and_honest_standard_errors(setup):
         est.append(r.estimates)
         se.append(r.std_errors)
     est, se = np.array(est), np.array(se, dtype=float)
-    assert np.all(np.abs(est - truth) < 4 * se), (est - truth) / se
+    assert np.all(np.abs(est - truth) < 3 * se), (est - truth) / se
     ratio = est.std(axis=0, ddof=1) / se.mean(axis=0)
     assert np.all((ratio > 0.4) & (ratio < 2.0)), ratio
 
