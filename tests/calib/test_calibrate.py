@@ -34,8 +34,8 @@ def setup():
 def test_recovery_and_honest_standard_errors(setup):
     """Over 6 noise seeds (5 % outliers each): every estimate within 3 of its standard errors
     of the truth (the issue's bar), and the spread of the estimates within a factor 2 of the
-    reported standard error (the sample standard deviation of 6 draws is within [0.5, 1.5] sigma with
-    probability ~0.97)."""
+    reported standard error (the sample standard deviation of 6 draws is within [0.5, 1.5]
+    sigma with probability ~0.97)."""
     arm, G, fit, truth, true = setup
     est, se = [], []
     for seed in range(6):
