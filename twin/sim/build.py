@@ -30,20 +30,69 @@ from twin.model.section import section
 from twin.sim.params import INTEGRATORS, MassSection, TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
-from twin.spec.obstacles import Box, Cylinder, Obstacle, Sphere, check_base_clear
+from twin.spec.obstacles import Box, Cylinder, FreeObject, Obstacle, Sphere, check_base_clear
 
 # The arm's capsules collide with obstacles only (never with each other: neighbouring capsules
 # overlap at every joint by construction): arm contype 1 / conaffinity 2, obstacles 2 / 1.
 _ARM_CONTYPE, _ARM_CONAFFINITY = 1, 2
 _OBS_CONTYPE, _OBS_CONAFFINITY = 2, 1
+# Free objects collide with the arm, the obstacles and each other.
+_OBJ_CONTYPE, _OBJ_CONAFFINITY = 3, 3
 _TIP_MASS_FRACTION = 0.25  # share of the last segment's mass carried by the tip body
 _TWIST_ARMATURE = 0.01  # twist-hinge armature, in units of a segment's polar inertia rho J dZ
+#: Constraint-solver residual, relative to the arm's moment scale ``K1 / L`` (see
+#: :func:`solver_tolerance`): far above round-off (~1e-16), far below any contact force of interest.
+SOLVER_RESIDUAL = 1e-10
+#: Convex-collision (ccd) tolerance in units of ``R0``: 2.5e-6 R0 is MuJoCo's default 1e-6 at the
+#: paper's R0 = 0.4, so those models are unchanged; an SI arm (R0 ~ 1e-2 m) gets the same precision.
+CCD_TOLERANCE = 2.5e-6
+#: No-slip passes with free objects (docs/contact.md: a box resting on the arm crept 3e-4 L per
+#: 1000 steps with friction 0.8 without them, 1e-11 L with 10).
+NOSLIP_ITERATIONS = 10
+_DOFS_PER_NODE = {"ball_twist": 5, "hinges": 4, "ball": 4}
 
 
 def _quat_of(R: np.ndarray) -> np.ndarray:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
     return q
+
+
+def inertia_trace(arm: Arm, params: TwinParams) -> float:
+    """Estimate of the trace of the twin's inertia matrix ``tr M`` (straight arm at rest): each
+    node's two bending DOFs carry the outboard arm, ``rho A (L - Z)^3 / 3 + m_t (L - Z)^2``, its
+    slide ``rho A (L - Z) + m_t`` (twist DOFs are negligible). Like MuJoCo's own trace it mixes
+    ``mass`` and ``mass length^2`` terms."""
+    N = int(params.n_segments)
+    L = arm.length
+    mu = mass_section(arm, params).mass_per_length
+    mt = float(params.loads.tip_mass)
+    out = L - np.linspace(0.0, L, N + 1)[:-1]  # outboard length at joints 0..N-1
+    return float(np.sum(2 * (mu * out**3 / 3 + mt * out**2) + mu * out + mt))
+
+
+def solver_tolerance(arm: Arm, params: TwinParams) -> float:
+    """``opt.tolerance`` for the twin, so that contact converges at any units (docs/contact.md).
+
+    MuJoCo's Newton solver stops when the cost improvement, the Newton decrement or the gradient
+    norm, each divided by the trace of the inertia matrix ``tr M``, falls below one *absolute*
+    tolerance (default ``1e-8``). For a residual generalized force ``g`` the improvement is about
+    ``g^2 / (tr M / n_v)`` and the gradient ``|g|``; both divided by ``tr M`` are tiny for the
+    paper's arms (density 1: accelerations ~1e-10), so the solver stopped after 0-1 iterations
+    and contact forces were wrong by up to x1e4. Here the tolerance is chosen so that *both*
+    criteria mean ``|g| <= eps K1 / L`` (``eps =`` :data:`SOLVER_RESIDUAL`)::
+
+        tol = min(eps F / tr M, eps^2 F^2 n_v / (tr M)^2),     F = K1 / L
+
+    with ``tr M`` from :func:`inertia_trace`: the same arm in any units stops at the same
+    relative residual.
+    """
+    tr = inertia_trace(arm, params)
+    rep = choose_representation(section(arm).K, params.representation)
+    nv = _DOFS_PER_NODE[rep] * (int(params.n_segments) + 1)
+    F = float(section(arm).K[1]) / arm.length
+    eps = SOLVER_RESIDUAL
+    return min(eps * F / tr, (eps * F) ** 2 * nv / tr**2)
 
 
 def segment_inertials(ms: MassSection, rest: RestConfig, dZ: float):
@@ -95,6 +144,11 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.gravity = np.asarray(params.loads.gravity)
     opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    opt.tolerance = solver_tolerance(arm, params)
+    opt.ccd_tolerance = CCD_TOLERANCE * R0
+    if params.objects:  # soft friction lets an undamped free object creep: no-slip pass
+        opt.noslip_iterations = NOSLIP_ITERATIONS
+        opt.noslip_tolerance = opt.tolerance
     spec.stat.extent = L
     spec.stat.center = [0.0, 0.0, L / 2]
     spec.visual.global_.offwidth = 1280
@@ -112,6 +166,8 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
 
     for i, ob in enumerate(params.obstacles):
         _add_obstacle(world, i, ob, arm, params, solref, solimp)
+    for i, ob in enumerate(params.objects):
+        _add_free_object(world, i, ob, params, solref, solimp)
 
     _add_actuators(spec, arm, params)
     key = spec.add_key(name="rest")
@@ -243,6 +299,27 @@ def _add_obstacle(world, i, ob: Obstacle, arm: Arm, params: TwinParams, solref,
                        quat=_quat_of(R), **common)
 
 
+def _add_free_object(world, i, ob: FreeObject, params: TwinParams, solref, solimp) -> None:
+    """Free object ``i``: body and geom ``object{i}`` with a free joint ``object{i}`` at its
+    initial pose, its mass from the object (uniform density, inertia of the shape)."""
+    sh = ob.shape
+    body = world.add_body(name=f"object{i}", pos=list(sh.center))
+    if ob.name:
+        body.info = ob.name
+    body.add_freejoint(name=f"object{i}")
+    common = dict(name=f"object{i}", contype=_OBJ_CONTYPE, conaffinity=_OBJ_CONAFFINITY,
+                  friction=[params.friction, 0.005, 1e-4], solref=solref, solimp=solimp,
+                  condim=3, rgba=[0.35, 0.6, 0.35, 1], mass=ob.mass)
+    if isinstance(sh, Sphere):
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sh.radius, 0, 0], **common)
+    elif isinstance(sh, Cylinder):
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[sh.radius, sh.length / 2, 0],
+                      quat=_quat_of(frame_with_z(np.asarray(sh.axis))), **common)
+    else:
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(sh.half_sizes),
+                      quat=_quat_of(np.asarray(sh.rotation)), **common)
+
+
 def to_mjcf(spec: mujoco.MjSpec) -> str:
     """MJCF text of a built spec, loadable by MuJoCo's viewer (``mujoco.viewer``, ``simulate``).
 
@@ -261,4 +338,5 @@ def save_mjcf(spec: mujoco.MjSpec, path) -> str:
     return str(p)
 
 
-__all__ = ["build_spec", "save_mjcf", "segment_inertials", "to_mjcf"]
+__all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "SOLVER_RESIDUAL", "build_spec",
+           "inertia_trace", "save_mjcf", "segment_inertials", "solver_tolerance", "to_mjcf"]

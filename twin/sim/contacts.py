@@ -19,6 +19,10 @@ class Contact:
     normal_force: float
     geom1: int
     geom2: int
+    #: (3,) world-frame force of the contact (normal and friction) acting on ``geom2``; the
+    #: force on ``geom1`` is its negative (MuJoCo's contact frame: the normal points from
+    #: ``geom1`` to ``geom2``).
+    force: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,8 @@ def active_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[Contact]
         mujoco.mj_contactForce(model, data, i, f)
         out.append(Contact(position=c.pos.copy(), normal=c.frame[:3].copy(),
                            penetration=-float(c.dist), normal_force=float(f[0]),
-                           geom1=int(c.geom1), geom2=int(c.geom2)))
+                           geom1=int(c.geom1), geom2=int(c.geom2),
+                           force=c.frame.reshape(3, 3).T @ f[:3]))
     return out
 
 

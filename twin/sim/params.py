@@ -23,7 +23,7 @@ from twin.sim.errors import TwinBuildError
 from twin.sim.rest import REPRESENTATIONS
 from twin.spec.arm import Arm
 from twin.spec.loads import Loads, density_of
-from twin.spec.obstacles import obstacle_from_dict
+from twin.spec.obstacles import free_object_from_dict, obstacle_from_dict
 from twin.spec.scenario import Scenario, TwinSettings
 
 #: Integrator names accepted by :class:`TwinParams` -> MuJoCo enum.
@@ -78,6 +78,9 @@ class TwinParams:
     contact_solimp: tuple[float, float, float] = (0.99, 0.999, 0.01)
     friction: float = 0.5
     representation: str = "auto"
+    #: movable rigid bodies (:class:`~twin.spec.obstacles.FreeObject`, or dicts with their TOML
+    #: keys): body, geom and free joint ``object{i}`` in the model
+    objects: tuple[Any, ...] = field(default_factory=tuple)
 
     def __post_init__(self):
         def bad(name, msg):
@@ -124,6 +127,16 @@ class TwinParams:
             except SpecError as e:
                 raise TwinBuildError(str(e)) from None
         object.__setattr__(self, "obstacles", tuple(obstacles))
+        self._check_objects()
+
+    def _check_objects(self) -> None:
+        objects = []
+        for i, o in enumerate(self.objects):
+            try:
+                objects.append(free_object_from_dict(o, f"TwinParams.objects[{i}]"))
+            except SpecError as e:
+                raise TwinBuildError(str(e)) from None
+        object.__setattr__(self, "objects", tuple(objects))
 
     def bounds(self, n_gamma: int) -> tuple[np.ndarray, np.ndarray] | None:
         """``gamma_range`` broadcast to ``(n_gamma,)`` arrays (``None`` if unbounded)."""
@@ -180,7 +193,8 @@ def time_scale(arm: Arm, params: TwinParams) -> float:
 def resolved(arm: Arm, params: TwinParams) -> dict[str, float]:
     """The defaults filled in: ``timestep``, ``damping``, ``contact_timeconst``, ``tau1``."""
     tau1 = time_scale(arm, params)
-    h = params.timestep if params.timestep is not None else tau1 / 2
+    # free objects fall, slide and roll: they need a dynamics step (docs/contact.md)
+    h = params.timestep if params.timestep is not None else tau1 / (20 if params.objects else 2)
     return {
         "tau1": tau1,
         "timestep": h,
@@ -199,8 +213,15 @@ def params_from_scenario(scenario: Scenario, **overrides) -> TwinParams:
         loads=scenario.loads, n_segments=tw.segments, timestep=tw.timestep, damping=tw.damping,
         obstacles=tuple(scenario.obstacles),
         gamma_range=(tuple(scenario.constraints.gamma_min), tuple(scenario.constraints.gamma_max)))
+    kw.update(_citizen_params(scenario))
     kw.update(overrides)
     return TwinParams(**kw)
+
+
+def _citizen_params(scenario: Scenario) -> dict[str, Any]:
+    """The scenario's free objects (``[[objects]]``) for the twin, when it has any."""
+    objects = tuple(getattr(scenario, "objects", ()))
+    return {"objects": objects} if objects else {}
 
 
 def params_for_gravity_number(arm: Arm, G: float, direction=(0.0, -1.0, 0.0),

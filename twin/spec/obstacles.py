@@ -270,5 +270,96 @@ def obstacle_to_dict(ob: Obstacle) -> dict[str, Any]:
     return {"type": kind, **fields}
 
 
-__all__ = ["Box", "Cylinder", "HalfSpace", "KINDS", "Obstacle", "Sphere", "obstacle_from_dict",
-           "obstacle_from_table", "obstacle_to_dict"]
+# ------------------------------------------------------------------------------------------
+# Free objects: movable rigid bodies the arm can push, wrap and lift ([[objects]] of a scenario)
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FreeObject:
+    """A movable rigid body: a ``Sphere``, a capped ``Cylinder`` (a log) or a ``Box`` at its
+    initial pose, with its ``mass`` (uniform density; the centre of mass at the centre).
+
+    TOML (``[[objects]]``): the obstacle keys of its shape (``type`` sphere, cylinder with
+    ``length``, or box; ``center``, ...; ``name``) and one of ``mass`` or ``density`` (mass per
+    volume, the arm's units), optional ``target`` (where it should end, world) and
+    ``target_tolerance`` (length units) for the verdict of a run that moves it.
+    """
+
+    shape: Sphere | Cylinder | Box
+    mass: float
+    target: tuple[float, float, float] | None = None
+    target_tolerance: float | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.shape, Sphere | Cylinder | Box):
+            raise SpecError("FreeObject.shape", f"got {type(self.shape).__name__}, expected a "
+                            "sphere, a cylinder with a length, or a box")
+        if isinstance(self.shape, Cylinder) and self.shape.length is None:
+            raise SpecError("FreeObject.shape", "a free cylinder needs a length")
+        _positive(self.mass, "FreeObject.mass")
+        if (self.target is None) != (self.target_tolerance is None):
+            raise SpecError("FreeObject.target", "give target and target_tolerance together")
+        if self.target_tolerance is not None:
+            _positive(self.target_tolerance, "FreeObject.target_tolerance")
+
+    @property
+    def name(self) -> str:
+        return self.shape.name
+
+    @property
+    def center(self) -> np.ndarray:
+        return np.asarray(self.shape.center, dtype=float)
+
+    @property
+    def volume(self) -> float:
+        return shape_volume(self.shape)
+
+
+def shape_volume(shape: Sphere | Cylinder | Box) -> float:
+    """Volume of a sphere, a capped cylinder or a box."""
+    if isinstance(shape, Sphere):
+        return 4.0 / 3.0 * math.pi * shape.radius**3
+    if isinstance(shape, Cylinder):
+        return math.pi * shape.radius**2 * float(shape.length)
+    return 8.0 * float(np.prod(shape.half_sizes))
+
+
+def free_object_from_table(t: Table) -> FreeObject:
+    """The free object of one ``[[objects]]`` table (:class:`FreeObject`); mistakes are
+    :class:`~twin.errors.SpecError` naming the key."""
+    if t.has("mass") == t.has("density"):
+        raise t.error("mass", "give exactly one of mass or density")
+    mass = t.number("mass", None, gt=0.0)
+    density = t.number("density", None, gt=0.0)
+    target = t.vector("target", None, size=3)
+    tol = t.number("target_tolerance", None, gt=0.0)
+    if (target is None) != (tol is None):
+        raise t.error("target", "give target and target_tolerance together")
+    kind = t.string("type", choices=("sphere", "cylinder", "box"))
+    if kind == "cylinder" and not t.has("length"):
+        raise t.error("length", "a free cylinder needs a length")
+    shape = obstacle_from_table(t)
+    m = mass if mass is not None else density * shape_volume(shape)
+    return FreeObject(shape=shape, mass=float(m), target=target, target_tolerance=tol)
+
+
+def free_object_from_dict(data: Mapping[str, Any] | FreeObject,
+                          where: str = "object") -> FreeObject:
+    """A free object from a dict with the TOML keys, or a :class:`FreeObject` unchanged."""
+    if isinstance(data, FreeObject):
+        return data
+    return free_object_from_table(Table(data, where))
+
+
+def free_object_to_dict(ob: FreeObject) -> dict[str, Any]:
+    """The TOML keys of ``ob`` (with ``mass``): :func:`free_object_from_dict` rebuilds it."""
+    out = {**obstacle_to_dict(ob.shape), "mass": ob.mass}
+    if ob.target is not None:
+        out.update(target=list(ob.target), target_tolerance=ob.target_tolerance)
+    return out
+
+
+__all__ = ["Box", "Cylinder", "FreeObject", "HalfSpace", "KINDS", "Obstacle", "Sphere",
+           "free_object_from_dict", "free_object_from_table", "free_object_to_dict",
+           "obstacle_from_dict", "obstacle_from_table", "obstacle_to_dict", "shape_volume"]

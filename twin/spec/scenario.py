@@ -56,7 +56,13 @@ from twin.errors import SpecError
 from twin.spec.arm import Arm, arm_from_dict, load_arm, read_toml
 from twin.spec.fields import Table
 from twin.spec.loads import Loads, density_of
-from twin.spec.obstacles import Obstacle, check_base_clear, obstacle_from_table
+from twin.spec.obstacles import (
+    FreeObject,
+    Obstacle,
+    check_base_clear,
+    free_object_from_table,
+    obstacle_from_table,
+)
 
 # ---------------------------------------------------------------------------------------------
 # objective terms (paper Sec. III, Eqs. 7-8)
@@ -202,6 +208,8 @@ class Scenario:
     description: str = ""
     path: Path | None = None  # the file it was read from
     raw: dict[str, Any] = field(default_factory=dict)  # the parsed TOML, for recordings
+    #: ``[[objects]]``: free rigid bodies the arm may push or lift (twin.spec.obstacles)
+    objects: tuple[FreeObject, ...] = ()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -234,11 +242,12 @@ def scenario_from_dict(
     path_settings = read_settings(t.table("path", {}), PathSettings)
     loads = _loads(t.table("loads", {}), arm)
     twin = read_settings(t.table("twin", {}), TwinSettings)
+    objects = tuple(free_object_from_table(ot) for ot in t.tables("objects", []))
     t.reject_unknown()
     return Scenario(
         arm=arm, objective=objective, constraints=constraints, obstacles=obstacles, solver=solver,
         path_settings=path_settings, loads=loads, twin=twin, name=name, description=description,
-        path=path, raw=dict(doc),
+        path=path, raw=dict(doc), objects=objects,
     )
 
 
