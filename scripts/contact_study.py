@@ -97,15 +97,15 @@ def run(name, units, N, friction, old=False) -> dict:
     t0 = time.perf_counter()
     try:
         res = settle(tw, np.zeros(arm.n_gamma), max_steps=20000)
-    except TwinUnstable as e:
+        wall = time.perf_counter() - t0
+        if res.settled and not old:  # tighter, so that the check is not limited by the settle
+            settle(tw, np.zeros(arm.n_gamma), reset=False, tol=1e-9, max_steps=20000)
+        fb = force_balance(tw, tol=1e-9)
+    except TwinUnstable as e:  # MuJoCo's default tolerance: forces so wrong it blows up
         return {"case": name, "units": units, "N": N, "friction": friction, "old": old,
                 "settled": "unstable", "steps": e.step, "wall_s": time.perf_counter() - t0,
                 "penetration_R0": None, "force_wL": None, "reloaded": None, "statics": None,
                 "tip_L": None, "beam": None}
-    wall = time.perf_counter() - t0
-    if res.settled and not old:  # tighter, so that the check is not limited by the settle tolerance
-        settle(tw, np.zeros(arm.n_gamma), reset=False, tol=1e-9, max_steps=20000)
-    fb = force_balance(tw, tol=1e-9)
     wL = ex["w"] * ex["L"]
     row = {"case": name, "units": units, "N": N, "friction": friction, "old": old,
            "settled": res.settled, "steps": res.steps, "wall_s": wall,

@@ -274,7 +274,8 @@ class RunLogger:
         self._end = {"time_ns": t, "step": self._global_step,
                      "max_velocity": float(np.max(np.abs(d.qvel), initial=0.0)),
                      "kinetic_energy": float(d.energy[1])}
-        self.recorder.write_plain("/twin/activation", {"gamma": d.ctrl.tolist(), "s": self._s}, t)
+        self.recorder.write_plain("/twin/activation", {"gamma": twin.ctrl.tolist(), "s": self._s},
+                                  t)
         if k == 0:  # settle has just reset or applied a control: the kinematics are current
             self.sample(forward=False)
         elif self._global_step % self.record_every == 0:
@@ -285,7 +286,7 @@ class RunLogger:
         if twin.steps == 0:  # reset (or a fresh twin): data.time restarted; replay resets here
             self._offset += self._last_time
             self._last_time = 0.0
-            reset = {"log_time_ns": self.time_ns(), "gamma": twin.data.ctrl.tolist()}
+            reset = {"log_time_ns": self.time_ns(), "gamma": twin.ctrl.tolist()}
             self._resets.append(reset)
             self.recorder.add_metadata("twin.resets",
                                        {str(len(self._resets) - 1): encode_metadata(reset)})
@@ -293,7 +294,7 @@ class RunLogger:
         if self._s_values is not None and self._waypoint < len(self._s_values):
             self._s = self._s_values[self._waypoint]
         t = self.time_ns()
-        gamma = twin.data.ctrl.copy()
+        gamma = twin.ctrl.copy()
         shape = intrinsic_shape(twin.arm, gamma, self._Z)
         self.recorder.write_plain("/model/centerline", centerline_message(shape.r), t)
         self._ghost = fg.line_strip(shape.r.tolist(), _GHOST_RGBA,

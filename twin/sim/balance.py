@@ -103,6 +103,8 @@ def force_balance(twin: Twin, *, tol: float = 1e-9, max_steps: int = 20000,
         max_steps: its step budget.
         statics_steps: RKMK4 intervals of the statics (its own error ~1e-12 L at 400).
     """
+    if twin.hosted:
+        raise ValueError("force_balance checks a standalone twin (no host model)")
     twin.forward()
     loads = arm_contact_loads(twin)
     L = twin.arm.length

@@ -128,6 +128,10 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
         NonPhysicalActivation: ``gamma`` gives ``zeta_hat <= 0``.
     """
     params = params or TwinParams()
+    if params.host is not None:  # the arm inside a user's model (twin.sim.host)
+        from twin.sim.host import hosted_spec
+
+        return hosted_spec(arm, params, gamma)
     g = np.zeros(arm.n_gamma) if gamma is None else check_activation(arm, gamma)
     R0 = arm.outer_radius
     L = arm.length
@@ -144,8 +148,11 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.gravity = np.asarray(params.loads.gravity)
     opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
-    opt.tolerance = solver_tolerance(arm, params)
-    opt.ccd_tolerance = CCD_TOLERANCE * R0
+    if params.obstacles or params.objects or params.host is not None:
+        # only contacts make constraints: without any the solver never runs, and the model
+        # (and the MJCF of recordings made before) stays MuJoCo's default
+        opt.tolerance = solver_tolerance(arm, params)
+        opt.ccd_tolerance = CCD_TOLERANCE * R0
     if params.objects:  # soft friction lets an undamped free object creep: no-slip pass
         opt.noslip_iterations = NOSLIP_ITERATIONS
         opt.noslip_tolerance = opt.tolerance
@@ -159,13 +166,11 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
                     type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
     world.add_site(name="base", pos=[0, 0, 0], size=[0.6 * R0, 0, 0], rgba=[0.3, 0.3, 0.3, 1])
 
-    solimp = [params.contact_solimp[0], params.contact_solimp[1],
-              params.contact_solimp[2] * R0, 0.5, 2.0]
-    solref = [res["contact_timeconst"], 1.0]
+    solref, solimp = contact_parameters(arm, params)
     _add_chain(world, arm, params, rest, solref, solimp)
 
     for i, ob in enumerate(params.obstacles):
-        _add_obstacle(world, i, ob, arm, params, solref, solimp)
+        add_obstacle(world, i, ob, arm, params, solref, solimp)
     for i, ob in enumerate(params.objects):
         _add_free_object(world, i, ob, params, solref, solimp)
 
@@ -175,6 +180,14 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     if params.activation_timeconst > 0:
         key.act = g
     return spec
+
+
+def contact_parameters(arm: Arm, params: TwinParams) -> tuple[list, list]:
+    """``solref`` (time constant ``contact_timeconst``, critically damped) and ``solimp``
+    (``width`` in units of ``R0``) of every contact geom."""
+    solimp = [params.contact_solimp[0], params.contact_solimp[1],
+              params.contact_solimp[2] * arm.outer_radius, 0.5, 2.0]
+    return [resolved(arm, params)["contact_timeconst"], 1.0], solimp
 
 
 def _add_chain(world, arm: Arm, params: TwinParams, rest: RestConfig, solref, solimp) -> None:
@@ -273,9 +286,10 @@ def _add_joints(body, k: int, rest: RestConfig, springs, representation: str, ta
     add(f"bend{k}", mujoco.mjtJoint.mjJNT_BALL, "ball")
 
 
-def _add_obstacle(world, i, ob: Obstacle, arm: Arm, params: TwinParams, solref,
-                  solimp) -> None:
-    common = dict(name=f"obstacle{i}", contype=_OBS_CONTYPE, conaffinity=_OBS_CONAFFINITY,
+def add_obstacle(world, i, ob: Obstacle, arm: Arm, params: TwinParams, solref, solimp, *,
+                 prefix: str = "") -> None:
+    """Obstacle ``i`` as a static geom ``{prefix}obstacle{i}`` of body ``world``."""
+    common = dict(name=f"{prefix}obstacle{i}", contype=_OBS_CONTYPE, conaffinity=_OBS_CONAFFINITY,
                   friction=[params.friction, 0.005, 1e-4], solref=solref, solimp=solimp,
                   condim=3, rgba=[0.55, 0.6, 0.7, 0.6])
     if ob.name:
@@ -338,5 +352,6 @@ def save_mjcf(spec: mujoco.MjSpec, path) -> str:
     return str(p)
 
 
-__all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "SOLVER_RESIDUAL", "build_spec",
+__all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "SOLVER_RESIDUAL", "add_obstacle", "build_spec",
+           "contact_parameters",
            "inertia_trace", "save_mjcf", "segment_inertials", "solver_tolerance", "to_mjcf"]

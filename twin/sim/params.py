@@ -81,6 +81,13 @@ class TwinParams:
     #: movable rigid bodies (:class:`~twin.spec.obstacles.FreeObject`, or dicts with their TOML
     #: keys): body, geom and free joint ``object{i}`` in the model
     objects: tuple[Any, ...] = field(default_factory=tuple)
+    #: a host model to build the arm into: an MJCF path or a :class:`mujoco.MjSpec` (copied);
+    #: ``None``: the twin's own model (:mod:`twin.sim.host`)
+    host: Any = None
+    #: the host's site the clamp is mounted at (required with ``host``)
+    mount: str | None = None
+    #: name prefix of every twin element in a host model
+    prefix: str = "twin/"
 
     def __post_init__(self):
         def bad(name, msg):
@@ -130,6 +137,11 @@ class TwinParams:
         self._check_objects()
 
     def _check_objects(self) -> None:
+        if (self.host is None) != (self.mount is None):
+            raise TwinBuildError("TwinParams.host, mount: give both (a host model and its site) "
+                                 "or neither")
+        if self.host is not None and not self.prefix:
+            raise TwinBuildError("TwinParams.prefix: a twin in a host needs a name prefix")
         objects = []
         for i, o in enumerate(self.objects):
             try:
@@ -219,9 +231,13 @@ def params_from_scenario(scenario: Scenario, **overrides) -> TwinParams:
 
 
 def _citizen_params(scenario: Scenario) -> dict[str, Any]:
-    """The scenario's free objects (``[[objects]]``) for the twin, when it has any."""
+    """The scenario's free objects (``[[objects]]``) and ``[twin] host`` / ``mount``."""
     objects = tuple(getattr(scenario, "objects", ()))
-    return {"objects": objects} if objects else {}
+    kw: dict[str, Any] = {"objects": objects} if objects else {}
+    host = getattr(scenario.twin, "host", "")
+    if host:
+        kw.update(host=host, mount=scenario.twin.mount)
+    return kw
 
 
 def params_for_gravity_number(arm: Arm, G: float, direction=(0.0, -1.0, 0.0),

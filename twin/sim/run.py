@@ -60,6 +60,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from twin.sim.contacts import ContactSummary, active_contacts, summarize
@@ -171,9 +172,15 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verd
     warned = twin.mujoco_warnings(since)
     if warned:
         diagnosis = (diagnosis + " " if diagnosis else "") + f"MuJoCo warned: {warned[0]}"
+    tip, frame, nodes = twin.tip_position(), twin.tip_frame(), twin.node_positions()
+    if twin.hosted:  # results are the arm's, in its frame (the mount's: twin.sim.host)
+        tip, nodes, pos = (twin.to_arm_frame(x) for x in (tip, nodes, pos))
+        R = twin.arm_frame()[1]
+        frame = R.T @ frame
+        quat = _rotate_quats(R.T, quat)
     return SettleResult(
-        gamma=np.array(gamma, dtype=float), tip=twin.tip_position(), tip_frame=twin.tip_frame(),
-        centerline=twin.node_positions(), segment_pos=pos, segment_quat=quat,
+        gamma=np.array(gamma, dtype=float), tip=tip, tip_frame=frame,
+        centerline=nodes, segment_pos=pos, segment_quat=quat,
         contacts=contact_summary(twin), settled=bool(settled), steps=int(steps),
         sim_time=float(twin.time - t0), wall_s=_time.perf_counter() - wall0,
         motion=float(motion),
@@ -181,6 +188,15 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verd
         cause=cause, diagnosis=diagnosis, more_steps=more, stopped_early=bool(stopped_early),
         warnings=warned,
     )
+
+
+def _rotate_quats(R: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
+    out = np.empty_like(quat)
+    for i, qi in enumerate(quat):
+        mujoco.mju_mulQuat(out[i], q, qi)
+    return out
 
 
 def settle(
@@ -223,7 +239,7 @@ def settle(
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol!r}")
     wall0 = _time.perf_counter()
-    g = np.array(twin.data.ctrl) if gamma is None else twin.check_bounds(gamma)
+    g = np.array(twin.ctrl) if gamma is None else twin.check_bounds(gamma)
     # MuJoCo's warnings of the whole run go to the twin, not to MUJOCO_LOG.TXT (errors.py),
     # and from there into the result.
     with twin.capture_warnings():

@@ -67,9 +67,9 @@ _RUNAWAY_FACTOR = 3.0  # a node farther than this many arm lengths from the clam
 class _Layout:
     """Model addresses of the chain, resolved once by name."""
 
-    def __init__(self, model: mujoco.MjModel, n: int, representation: str):
+    def __init__(self, model: mujoco.MjModel, n: int, representation: str, prefix: str = ""):
         def ids(obj, names):
-            out = np.array([mujoco.mj_name2id(model, obj, nm) for nm in names])
+            out = np.array([mujoco.mj_name2id(model, obj, prefix + nm) for nm in names])
             if np.any(out < 0):
                 raise RuntimeError(f"twin model is missing {names[int(np.argmin(out))]!r}")
             return out
@@ -102,6 +102,19 @@ class _Layout:
             adr = model.jnt_dofadr[jid]
             self.dofs[kind] = (adr[:, None] + np.arange(3)) if kind == "ball" else adr
         self.axis_field = {"slide": None, "bend1": 0, "bend2": 1, "twist": 2}
+        self.parent = int(model.body_parentid[self.seg.start])  # world, or a host's mount
+        self._own_state(model, prefix)
+
+    def _own_state(self, model: mujoco.MjModel, prefix: str) -> None:
+        """The twin's own actuators and qpos/qvel ranges (all of them without a host)."""
+        acts = [i for i in range(model.nu) if model.actuator(i).name.startswith(prefix + "gamma")]
+        self.ctrl = slice(acts[0], acts[-1] + 1) if acts else slice(0, 0)
+        jnt = np.concatenate(list(self.joints.values()))
+        lo, hi = int(np.min(jnt)), int(np.max(jnt))
+        self.qpos = slice(int(model.jnt_qposadr[lo]),
+                          int(model.jnt_qposadr[hi]) + (4 if model.jnt_type[hi] == 1 else 1))
+        self.qvel = slice(int(model.jnt_dofadr[lo]),
+                          int(model.jnt_dofadr[hi]) + (3 if model.jnt_type[hi] == 1 else 1))
 
 
 class Twin:
@@ -134,7 +147,8 @@ class Twin:
         arm, p, m = self.arm, self.params, self.model
         self.n_segments = int(p.n_segments)
         self.representation = choose_representation(section(arm).K, p.representation)
-        self._layout = _Layout(m, self.n_segments, self.representation)
+        self._layout = _Layout(m, self.n_segments, self.representation,
+                               p.prefix if p.host is not None else "")
         self._resolved = resolved(arm, p)
         self._mass = mass_section(arm, p)
         self._dZ = arm.length / self.n_segments
@@ -153,6 +167,34 @@ class Twin:
                               + float(np.linalg.norm(self._tip_force)) * L
                               + float(np.linalg.norm(self._tip_moment)))
         self.total_mass = total_mass
+        self._init_host()
+
+    def _init_host(self) -> None:
+        """In a host model (:mod:`twin.sim.host`): only the twin's own actuators, and the tip
+        loads rotated from the arm's frame into the host's world by the mount's pose at
+        ``qpos0`` (as the host's gravity is)."""
+        m, lay = self.model, self._layout
+        self._ctrl = lay.ctrl
+        self.hosted = self.params.host is not None
+        if not self.hosted:
+            return
+        a = lay.ctrl
+        self._has_act = bool(np.any(m.actuator_actadr[a] >= 0))
+        self._act_adr = m.actuator_actadr[a].copy() if self._has_act else None
+        self._ctrl_lo = self._ctrl_lo[a]
+        self._ctrl_hi = self._ctrl_hi[a]
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)
+        R = d.xmat[lay.parent].reshape(3, 3)  # the mount's frame is the arm's
+        self.mount_rotation = R.copy()
+        self._tip_force = R @ self._tip_force
+        self._tip_moment = R @ self._tip_moment
+
+    @property
+    def ctrl(self) -> np.ndarray:
+        """The twin's own entries of ``data.ctrl`` (a writable view; all of it without a
+        host): one activation per fiber sector."""
+        return self.data.ctrl[self._ctrl]
 
     # -- activation and rest configuration ------------------------------------------------
 
@@ -208,14 +250,14 @@ class Twin:
     def set_ctrl(self, gamma) -> None:
         """Write activations ``(n_gamma,)`` to ``data.ctrl`` (what a controller does); outside
         the ``ctrlrange`` they are refused (:meth:`check_bounds`)."""
-        self.data.ctrl[:] = self.check_bounds(gamma)
+        self.data.ctrl[self._ctrl] = self.check_bounds(gamma)
 
     def activation(self) -> np.ndarray:
         """The effective activation ``(n_gamma,)``: ``data.act`` with activation dynamics, else
         ``data.ctrl`` clamped to ``ctrlrange`` (as MuJoCo clamps it)."""
         if self._has_act:
             return self.data.act[self._act_adr].copy()
-        ctrl = self.data.ctrl
+        ctrl = self.data.ctrl[self._ctrl]
         if not np.all(np.isfinite(ctrl)):
             raise ValueError(f"data.ctrl must be finite, got {ctrl}")
         return np.clip(ctrl, self._ctrl_lo, self._ctrl_hi)
@@ -283,15 +325,18 @@ class Twin:
 
     def _reset_data(self, g: np.ndarray) -> None:
         m, d = self.model, self.data
+        host = self._host_state() if self.hosted else None
         mujoco.mj_resetData(m, d)
-        d.ctrl[:] = g
+        d.ctrl[self._ctrl] = g
         if self._has_act:
             d.act[self._act_adr] = g
         g_eff = self.activation()
         self.apply_rest(rest_configuration(self.arm, g_eff, self.n_segments), g_eff)
         mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
-        d.ctrl[:] = g
+        if host is not None:
+            self._restore_host_state(host)
+        d.ctrl[self._ctrl] = g
         if self._has_act:
             d.act[self._act_adr] = g
         d.xfrc_applied[self._layout.chain, :3] = self._buoyancy()
@@ -310,7 +355,28 @@ class Twin:
         mass = np.array(self.model.body_mass[self._layout.chain])
         mass[-1] -= loads.tip_mass
         ratio = loads.fluid_density / density_of(self.arm, loads)
-        return -ratio * mass[:, None] * np.asarray(loads.gravity)[None, :]
+        return -ratio * mass[:, None] * np.array(self.model.opt.gravity)[None, :]
+
+    def _host_state(self) -> dict[str, np.ndarray]:
+        d = self.data
+        return {"time": np.array(d.time), "qpos": d.qpos.copy(), "qvel": d.qvel.copy(),
+                "act": d.act.copy(), "ctrl": d.ctrl.copy()}
+
+    def _restore_host_state(self, saved: dict[str, np.ndarray]) -> None:
+        """After ``mj_resetData``: the host's own state as it was (the twin resets only its
+        ``qpos``/``qvel`` slices, ``ctrl`` and ``act`` entries)."""
+        d, lay = self.data, self._layout
+        keep_q = np.ones(self.model.nq, bool)
+        keep_q[lay.qpos] = False
+        keep_v = np.ones(self.model.nv, bool)
+        keep_v[lay.qvel] = False
+        d.qpos[keep_q] = saved["qpos"][keep_q]
+        d.qvel[keep_v] = saved["qvel"][keep_v]
+        d.ctrl[:] = saved["ctrl"]
+        keep_a = np.ones(self.model.na, bool)
+        if self._has_act:
+            keep_a[self._act_adr] = False
+        d.act[keep_a] = saved["act"][keep_a]
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps, updating the rest configuration from the activations before each
@@ -355,7 +421,9 @@ class Twin:
                 reason = (f"kinetic energy {ke:.3g} exceeds {_EXPLODE_FACTOR:g} x the energy "
                           f"scale {self._energy_scale:.3g} of the arm and its loads")
             else:
-                reach = float(np.max(np.linalg.norm(d.xpos[self._layout.chain], axis=-1)))
+                x = d.xpos[self._layout.chain]
+                reach = float(np.max(np.linalg.norm(
+                    x - self.clamp_position() if self.hosted else x, axis=-1)))
                 limit = _RUNAWAY_FACTOR * self.arm.length * max(1.0, self._rest.zeta_hat)
                 if reach > limit:
                     reason = f"a node is {reach:.3g} from the clamp (> {limit:.3g})"
@@ -451,8 +519,31 @@ class Twin:
         """Centerline ``(N+1, 3)`` from the last kinematics: the clamp, the origins of segments
         ``1..N-1`` (joints) and the tip."""
         x = self.data.xpos[self._layout.chain].copy()
-        x[0] = self.model.body_pos[self._layout.seg.start]
+        x[0] = self.clamp_position()
         return x
+
+    def arm_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's frame now: the clamp position ``(3,)`` and rotation ``(3, 3)`` (columns: the
+        frame's axes in the world). The world for the standalone twin; the mount in a host."""
+        if not self.hosted:
+            return np.zeros(3), np.eye(3)
+        par = self._layout.parent
+        return self.clamp_position(), self.data.xmat[par].reshape(3, 3).copy()
+
+    def to_arm_frame(self, x: np.ndarray) -> np.ndarray:
+        """World points ``(..., 3)`` in the arm's frame (:meth:`arm_frame`), where the
+        intrinsic model, the statics and the scenario's targets live."""
+        c, R = self.arm_frame()
+        return (np.asarray(x, dtype=float) - c) @ R
+
+    def clamp_position(self) -> np.ndarray:
+        """The clamp (the base of the arm) in the world: the origin of the standalone twin,
+        the mount's current position in a host."""
+        p = self.model.body_pos[self._layout.seg.start]
+        if not self.hosted:
+            return p.copy()
+        par = self._layout.parent
+        return self.data.xpos[par] + self.data.xmat[par].reshape(3, 3) @ p
 
     def tip_position(self) -> np.ndarray:
         return self.data.xpos[self._layout.tip].copy()

@@ -37,6 +37,13 @@ The TOML layout is a public contract (other tools read it)::
     density = 1100.0                   # default: the arm's density
     [twin]
     segments = 40
+    host = "scene.xml"                 # optional: build the arm into this MJCF (relative) ...
+    mount = "arm_mount"                # ... at this site of it
+    [[objects]]                        # free bodies (twin.spec.obstacles.FreeObject): the keys
+    type = "box"                       # of a sphere, capped cylinder or box, and mass or
+    center = [0.0, 0.5, 9.7]           # density; optional target + target_tolerance
+    half_sizes = [1.0, 0.1, 0.2]
+    mass = 0.1
 
 Unknown keys anywhere are errors that name the key. Checks happen at load time, so a scenario
 that loads is one the solver can run. The settings tables (``[solver]``, ``[path]``,
@@ -192,6 +199,10 @@ class TwinSettings:
     settle_speed: float = field(default=1e-6, metadata=_toml("number", gt=0.0))
     #: give up settling after this many steps
     settle_max_steps: int = field(default=20000, metadata=_toml("integer", ge=1))
+    #: a host MJCF file (relative to the scenario file) the arm is built into ("": none)
+    host: str = field(default="", metadata=_toml("string"))
+    #: the host's site the arm's clamp is mounted at (required with host)
+    mount: str = field(default="", metadata=_toml("string"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,7 +252,7 @@ def scenario_from_dict(
     solver = read_settings(t.table("solver", {}), SolverSettings)
     path_settings = read_settings(t.table("path", {}), PathSettings)
     loads = _loads(t.table("loads", {}), arm)
-    twin = read_settings(t.table("twin", {}), TwinSettings)
+    twin = _twin_host(read_settings(t.table("twin", {}), TwinSettings), base, source)
     objects = tuple(free_object_from_table(ot) for ot in t.tables("objects", []))
     t.reject_unknown()
     return Scenario(
@@ -388,3 +399,21 @@ __all__ = [
     "PathSettings", "Scenario", "SolverSettings", "Term", "TwinSettings", "ZETA_FLOOR",
     "load_scenario", "read_settings", "scenario_from_dict",
 ]
+
+
+def _twin_host(tw: TwinSettings, base: Path | None, source: str | None) -> TwinSettings:
+    """``[twin] host`` resolved against the scenario's directory (it must exist) and checked
+    together with ``mount``; the site itself is checked when the twin is built."""
+    if not tw.host:
+        if tw.mount:
+            raise SpecError("twin.mount", "a mount site needs a host model ([twin] host)",
+                            source=source)
+        return tw
+    if not tw.mount:
+        raise SpecError("twin.host", "give the host's site the arm is mounted at ([twin] mount)",
+                        source=source)
+    path = Path(tw.host) if base is None else base / tw.host
+    if not path.is_file():
+        raise SpecError("twin.host", f"no such file: {path}", source=source)
+    return dataclasses.replace(tw, host=str(path.resolve()))
+
