@@ -15,6 +15,7 @@ from twin.commands import (
     record_options,
 )
 from twin.commands._args import integer, output_file
+from twin.commands._live import add_live_flag, start_live
 from twin.commands._work import Progress, check_size
 
 
@@ -37,6 +38,7 @@ def register(sub) -> None:
     add_option(p, "--quiet")
     add_option(p, "--allow-long")
     add_record_flags(p)
+    add_live_flag(p)
 
 
 #: Steps a settle typically takes (32 to ~150 on the shipped scenarios), for the estimate.
@@ -55,9 +57,14 @@ def run(args: argparse.Namespace) -> CommandResult:
     check_size("simulate", run_seconds(n, min(max_steps, TYPICAL_SETTLE_STEPS)),
                f"a twin of {n:,} segments", "lower --segments", allow=args.allow_long,
                quiet=args.quiet)
-    res = simulate(sc, args.gamma, segments=args.segments, max_steps=args.max_steps,
-                   statics=not args.no_statics, record=record, mjcf=args.mjcf,
-                   progress=Progress("simulate", "settle steps (at most)", quiet=args.quiet))
+    live = start_live(args, "simulate")
+    try:
+        res = simulate(sc, args.gamma, segments=args.segments, max_steps=args.max_steps,
+                       statics=not args.no_statics, record=record, live=live, mjcf=args.mjcf,
+                       progress=Progress("simulate", "settle steps (at most)", quiet=args.quiet))
+    finally:
+        if live is not None:
+            live.stop()
     data = res.to_dict()
     if res.settle is None:
         return CommandResult(data=data, text=f"twin {sc.name}: {res.error}", exit_code=1)

@@ -15,6 +15,7 @@ from twin.commands import (
     command_parser,
     record_options,
 )
+from twin.commands._live import add_live_flag, start_live
 from twin.commands._work import check_size
 
 
@@ -35,6 +36,7 @@ def register(sub) -> None:
                    "waypoint on the loaded statics under the scenario's [loads] "
                    "(twin.control.loaded) before playing the path")
     add_record_flags(p)
+    add_live_flag(p)
 
 
 #: Settle steps per waypoint of a played path (measured 26-60 on the shipped scenarios), for
@@ -60,13 +62,19 @@ def run(args: argparse.Namespace) -> CommandResult:
         if not args.quiet:
             print(f"twin validate: {text}", file=sys.stderr, flush=True)
 
-    res = validate(sc, steps=args.steps, segments=args.segments, under_loads=args.under_loads,
-                   record=record, progress=progress)
+    live = start_live(args, "validate")
+    try:
+        res = validate(sc, steps=args.steps, segments=args.segments, under_loads=args.under_loads,
+                       record=record, live=live, progress=progress)
+    finally:
+        if live is not None:
+            live.stop()
     data = res.to_dict()
     if res.error is not None:
         return CommandResult(data=data, text=f"twin validate {sc.name}: {res.cause}",
                              exit_code=1)
-    return CommandResult(data=data, text=_text(res), exit_code=0 if res.goal_met else 1)
+    ok = res.goal_met and res.objects_met is not False  # a free object off its target fails
+    return CommandResult(data=data, text=_text(res), exit_code=0 if ok else 1)
 
 
 def _clearance(res) -> str:
@@ -88,6 +96,21 @@ def _text(res) -> str:
                      f"{'yes' if w.settled else 'NO':>7}  "
                      f"{np.array2string(np.asarray(w.tip_twin), precision=4)}")
     lines.append(res.cause)
+    lines.extend(_object_lines(res.objects))
     if res.recording is not None:
         lines.append(f"recording {res.recording}")
     return "\n".join(lines)
+
+
+def _object_lines(objects) -> list[str]:
+    """One line per free object: where it ended, and against its target when it has one."""
+    out = []
+    for o in objects:
+        at = np.array2string(o.position, precision=4)
+        if o.reached is None:
+            out.append(f"object {o.name}: ended at {at} (no target)")
+        else:
+            out.append(f"object {o.name}: ended at {at}, {o.error:.4g} from its target "
+                       f"(tolerance {o.tolerance:.4g}): {'REACHED' if o.reached else 'MISSED'}")
+    return out
+

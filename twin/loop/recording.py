@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,12 +41,17 @@ class RecordOptions:
 
 
 def open_logger(options: RecordOptions | None, command: str, name: str, twin: Twin,
-                target_point=None) -> RunLogger | None:
-    """The :class:`~twin.record.run_log.RunLogger` the options ask for (None: no recording)."""
-    if options is None:
+                target_point=None, live=None) -> RunLogger | None:
+    """The :class:`~twin.record.run_log.RunLogger` the options ask for (None: no recording).
+    ``live``: a :class:`~twin.record.live.LiveServer` the run is also streamed to (without
+    recording options the file is an in-memory buffer, dropped at the end)."""
+    if options is None and live is None:
         return None
+    if options is None:
+        return RunLogger(io.BytesIO(), twin, command=command, target_point=target_point,
+                         live=live)
     return RunLogger(options.resolve(command, name), twin, record_every=options.every,
-                     command=command, target_point=target_point)
+                     command=command, target_point=target_point, live=live)
 
 
 __all__ = ["RECORD_DIR_ENV", "RecordOptions", "open_logger"]

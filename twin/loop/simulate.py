@@ -168,6 +168,7 @@ def simulate(
     max_steps: int | None = None,
     statics: bool = True,
     record: RecordOptions | None = None,
+    live=None,
     mjcf: str | Path | None = None,
     progress: Callable[[float, float], None] | None = None,
 ) -> SimulateResult:
@@ -175,6 +176,7 @@ def simulate(
 
     ``segments``, ``max_steps`` override ``[twin]``; ``statics=False`` skips the loaded-statics
     reference; ``record`` writes the run to MCAP; ``mjcf`` saves the twin's model;
+    ``live`` (a :class:`~twin.record.live.LiveServer`) streams the run to Foxglove;
     ``progress(step, max_steps)`` is called every :data:`PROGRESS_EVERY` steps.
     """
     wall0 = time.perf_counter()
@@ -196,7 +198,7 @@ def simulate(
                 gravity_number=gravity_number(arm, sc.loads),
                 representation=twin.representation, timestep=twin.timestep,
                 tip_model=tip_model, mjcf=None if mjcf is None else save_mjcf(twin.spec, mjcf))
-    logger = open_logger(record, "simulate", sc.name, twin, endpoint_target(sc))
+    logger = open_logger(record, "simulate", sc.name, twin, endpoint_target(sc), live=live)
     with logger or nullcontext():
         if logger is not None:
             base["recording"] = logger.path

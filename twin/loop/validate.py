@@ -44,6 +44,7 @@ from twin.sim import (
     play_path,
     settle_options_from_scenario,
 )
+from twin.sim.objects import object_outcomes
 from twin.spec.scenario import Scenario, load_scenario
 
 Progress = Callable[[str], None]
@@ -98,6 +99,14 @@ class ValidateResult:
     model_error: float | None = None  # the plan's own goal error at the last waypoint / L
     path_at_goal: bool = True
     path_certified: bool = True  # clearance certified along the segments, not only at waypoints
+    objects: tuple = ()  # twin.sim.objects.ObjectOutcome of each free object ([[objects]])
+
+    @property
+    def objects_met(self) -> bool | None:
+        """Every free object with a target ended within its tolerance (``None``: none has
+        one)."""
+        checked = [o.reached for o in self.objects if o.reached is not None]
+        return all(checked) if checked else None
 
     @property
     def tolerance(self) -> float:
@@ -123,6 +132,8 @@ class ValidateResult:
         d.update(waypoints=[w.to_dict() for w in self.waypoints], goal_met=self.goal_met,
                  tip_error=self.tip_error, terms=list(self.terms), settled=self.settled,
                  time_s=self.wall_s, sim_time=self.sim_time, wall_s=self.wall_s)
+        if self.objects:
+            d.update(objects=[o.as_dict() for o in self.objects], objects_met=self.objects_met)
         return d
 
 
@@ -197,6 +208,7 @@ def validate(
     segments: int | None = None,
     under_loads: bool = False,
     record: RecordOptions | None = None,
+    live=None,
     progress: Progress | None = None,
 ) -> ValidateResult:
     """Plan the scenario, play the path in the twin, and judge the goal (module docstring).
@@ -204,6 +216,7 @@ def validate(
     ``steps`` (path intervals) and ``segments`` override ``[path]`` and ``[twin]``;
     ``under_loads`` plans on the loaded statics; ``record`` writes the run to MCAP; ``progress``
     receives one line per stage and per waypoint.
+    ``live`` (a :class:`~twin.record.live.LiveServer`) streams the run to Foxglove.
     """
     wall0 = time.perf_counter()
     say = progress or (lambda text: None)
@@ -220,7 +233,7 @@ def validate(
                 path_at_goal=bool(path.at_goal), path_certified=bool(path.certified_segments))
     loaded = bool(sc.loads.any)
     twin = Twin(arm, params, G[0])
-    logger = open_logger(record, "validate", sc.name, twin, endpoint_target(sc))
+    logger = open_logger(record, "validate", sc.name, twin, endpoint_target(sc), live=live)
     count = {"i": -1, "t0": time.perf_counter()}
 
     def on_step(tw, k):
@@ -271,7 +284,7 @@ def validate(
                              terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
                              wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
-                             **base)
+                             objects=object_outcomes(twin), **base)
         if logger is not None:
             logger.settle_results(res.waypoints)
             logger.log("info" if goal_met else "warning", cause)

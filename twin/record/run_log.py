@@ -28,10 +28,11 @@ from typing import IO, Any
 import mujoco
 import numpy as np
 
-from twin.lie import quat_to_matrix
+from twin.lie import frame_with_z, quat_to_matrix
 from twin.model.kinematics import intrinsic_shape
 from twin.record import foxglove as fg
 from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY
+from twin.record.live import LiveRecorder
 from twin.record.metadata import (
     FORMAT_VERSION,
     MODEL_ATTACHMENT,
@@ -50,6 +51,7 @@ WORLD = "world"
 _ARM_RGBA = (0.20, 0.55, 0.90, 1.0)
 _GHOST_RGBA = (0.60, 0.60, 0.60, 0.45)
 _TARGET_RGBA = (0.90, 0.15, 0.15, 1.0)
+_OBJECT_RGBA = (0.35, 0.60, 0.35, 1.0)
 _OBSTACLE_RGBA = (0.55, 0.50, 0.45, 0.6)
 
 
@@ -150,19 +152,22 @@ class RunLogger:
         target_point: ``(3,)`` goal drawn in the scene (or None).
         compression: "zstd", "lz4", "none" or None (best available).
         chunk_size: bytes per MCAP chunk (a killed run loses at most the chunk in progress).
+        live: a :class:`~twin.record.live.LiveServer`: every message is also streamed to it.
     """
 
     def __init__(self, target: str | Path | IO[bytes], twin: Twin, *,
                  record_every: int = DEFAULT_RECORD_EVERY, command: str = "",
                  target_point: Sequence[float] | None = None,
                  compression: str | None = None,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, live=None) -> None:
         if not (isinstance(record_every, int | np.integer) and record_every >= 1):
             raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
         if isinstance(target, str | Path):
             Path(target).parent.mkdir(parents=True, exist_ok=True)
-        self.recorder = Recorder(target, compression=compression, profile=PROFILE,
-                                     chunk_size=chunk_size)
+        kw = dict(compression=compression, profile=PROFILE, chunk_size=chunk_size)
+        # live: a twin.record.live.LiveServer that also gets every message (watch it run)
+        self.recorder = Recorder(target, **kw) if live is None else LiveRecorder(target, live,
+                                                                                 **kw)
         self.path = self.recorder.path
         self.twin = twin
         self.record_every = int(record_every)
@@ -359,6 +364,8 @@ class RunLogger:
                     self._obstacle_prims.setdefault(key, []).extend(items)
         if self._obstacle_prims:
             entities.append(fg.scene_entity("obstacles", WORLD, t, **self._obstacle_prims))
+        if tw.params.objects:
+            entities.append(fg.scene_entity("objects", WORLD, t, **_object_primitives(tw)))
         self.recorder.write_plain("/twin/scene", fg.scene_update(entities), t)
         q = np.zeros(4)
         mujoco.mju_mat2Quat(q, tw.tip_frame().ravel())
@@ -396,6 +403,30 @@ class RunLogger:
         """A metadata record of results (values JSON-encoded unless already strings)."""
         self.recorder.add_metadata(name, {k: v if isinstance(v, str) else encode_metadata(v)
                                           for k, v in values.items()})
+
+
+def _object_primitives(twin: Twin) -> dict[str, list]:
+    """The free objects at their current poses (world): cubes, spheres, cylinders."""
+    from twin.sim.objects import object_state
+    from twin.spec.obstacles import Box, Sphere
+
+    st = object_state(twin)
+    out: dict[str, list] = {}
+    for ob, x, q in zip(twin.params.objects, st.position.tolist(), st.quat.tolist(),
+                        strict=True):
+        sh = ob.shape
+        if isinstance(sh, Sphere):
+            out.setdefault("spheres", []).append(fg.sphere(x, 2 * sh.radius, _OBJECT_RGBA))
+        elif isinstance(sh, Box):
+            out.setdefault("cubes", []).append(fg.cube(x, [2 * h for h in sh.half_sizes],
+                                                       _OBJECT_RGBA, q))
+        else:  # the geom's frame: the body's rotation times the axis frame
+            R = quat_to_matrix(np.asarray(q)) @ frame_with_z(np.asarray(sh.axis))
+            qa = np.zeros(4)
+            mujoco.mju_mat2Quat(qa, np.ascontiguousarray(R).ravel())
+            out.setdefault("cylinders", []).append(fg.cylinder(
+                x, qa.tolist(), 2 * sh.radius, float(sh.length), _OBJECT_RGBA))
+    return out
 
 
 def contacts_message(twin: Twin) -> dict[str, Any]:

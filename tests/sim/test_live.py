@@ -1,0 +1,87 @@
+"""``--live``: a running twin streamed to Foxglove over its WebSocket protocol, received by a real
+WebSocket client (``websockets``), subscribed, decoded and checked against the schemas."""
+
+import asyncio
+import json
+import struct
+import threading
+from pathlib import Path
+
+import pytest
+
+websockets = pytest.importorskip("websockets")
+pytest.importorskip("foxglove")
+
+from twin.loop import simulate  # noqa: E402
+from twin.record.live import LiveServer, LiveUnavailable, parse_address  # noqa: E402
+from twin.record.schemas import TOPIC_SCHEMAS, validate  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+SUBPROTOCOL = "foxglove.sdk.v1"  # the SDK 0.30 server accepts this one
+WANT = {"/twin/scene", "/tf", "/twin/activation", "/twin/contacts", "/twin/state",
+        "/twin/segments", "/twin/centerline", "/log"}
+
+
+async def _watch(url: str, start: threading.Event, done: threading.Event) -> dict:
+    got: dict[str, list] = {}
+    async with websockets.connect(url, subprotocols=[SUBPROTOCOL]) as ws:
+        channels = {}
+        while set(c["topic"] for c in channels.values()) < set(TOPIC_SCHEMAS):
+            msg = json.loads(await asyncio.wait_for(ws.recv(), 5))
+            if msg["op"] == "advertise":
+                channels.update({c["id"]: c for c in msg["channels"]})
+        subs = [{"id": i, "channelId": cid} for i, cid in enumerate(channels)]
+        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        by_sub = {s["id"]: channels[s["channelId"]] for s in subs}
+        await asyncio.sleep(0.2)  # the server has the subscriptions before the run starts
+        start.set()
+        while True:
+            try:
+                raw = await asyncio.wait_for(ws.recv(), 0.5 if done.is_set() else 30)
+            except TimeoutError:
+                break
+            if isinstance(raw, bytes) and raw[0] == 1:  # messageData
+                sub, _t = struct.unpack_from("<IQ", raw, 1)
+                ch = by_sub[sub]
+                got.setdefault(ch["topic"], []).append((ch, json.loads(raw[13:])))
+    return got
+
+
+def test_live_stream_of_a_simulate_run_decodes_against_its_schemas():
+    server = LiveServer("127.0.0.1", 0)
+    start, done = threading.Event(), threading.Event()
+    result = {}
+
+    def run():
+        start.wait(10)
+        result["res"] = simulate(ROOT / "models/scenarios/fig2b.toml", [-1.0, -0.5, -2.0],
+                                 segments=8, statics=False, live=server)
+        done.set()
+
+    t = threading.Thread(target=run)
+    t.start()
+    try:
+        got = asyncio.run(_watch(server.url, start, done))
+    finally:
+        t.join(30)
+        server.stop()
+    assert result["res"].settled
+    assert WANT <= set(got), sorted(got)
+    for topic, msgs in got.items():
+        ch, first = msgs[0]
+        assert ch["encoding"] == "json" and ch["schemaEncoding"] == "jsonschema"
+        assert ch["schemaName"] == TOPIC_SCHEMAS[topic]
+        validate(first, json.loads(ch["schema"]))  # the advertised schema
+        validate(msgs[-1][1], TOPIC_SCHEMAS[topic])  # and the recording's
+    gammas = [m["gamma"] for _, m in got["/twin/activation"]]
+    assert gammas[-1] == [-1.0, -0.5, -2.0]
+    assert {e["id"] for e in got["/twin/scene"][-1][1]["entities"]} >= {"arm"}
+
+
+def test_live_address_errors():
+    assert parse_address("9000") == ("127.0.0.1", 9000)
+    assert parse_address("0.0.0.0:0") == ("0.0.0.0", 0)
+    with pytest.raises(LiveUnavailable, match="PORT"):
+        parse_address("localhost:http")
+    with LiveServer("127.0.0.1", 0) as a, pytest.raises(LiveUnavailable, match="cannot serve"):
+        LiveServer("127.0.0.1", a.port)
