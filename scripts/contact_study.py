@@ -4,7 +4,7 @@ Cases (the straight Fig. 2(b) arm, clamped along +z, gravity along -y at gravity
 
 * ``cylinder``: a horizontal cylinder props the arm at Z = 0.6 L (interior contact, G = 0.1):
   the support force against linear propped-cantilever theory,
-  ``R = (delta_free(a) - gap) 3 EI / a^3``;
+  ``R = (delta_free(a) - gap - penetration) 3 EI / a^3``;
 * ``sphere``: a sphere under the tip (tip contact, G = 1): the loaded statics with the contact
   forces as a tip load;
 * ``floor``: a half-space under the drooping arm (tip contact);
@@ -116,7 +116,9 @@ def run(name, units, N, friction, old=False) -> dict:
     if name == "object":  # what the arm carries is the object's weight
         row["beam"] = float(np.linalg.norm(fb.total_force)) / ex["weight"] - 1
     if name == "cylinder":
-        support = (ex["delta_free"] - ex["gap"] + res.contacts.max_penetration) * 3 * ex["EI"]
+        # the arm sinks into the soft contact by the penetration: its deflection at the prop
+        # is gap + penetration
+        support = (ex["delta_free"] - ex["gap"] - res.contacts.max_penetration) * 3 * ex["EI"]
         support /= ex["a"] ** 3
         row["beam"] = res.contacts.total_normal_force / support - 1
     return row
@@ -160,7 +162,7 @@ def main(argv=None) -> int:
     for a in rows:
         for b in rows:
             if (a["units"], b["units"]) == ("nondim", "SI") and all(
-                    a[k] == b[k] for k in ("case", "N", "friction", "old")) and (
+                    a[k] == b[k] for k in ("case", "N", "friction", "old")) and not a["old"] and (
                     a["tip_L"] is not None and b["tip_L"] is not None):
                 inv.append(float(np.max(np.abs(a["tip_L"] - b["tip_L"]))))
     text = table(rows) + (f"\n\nLargest difference of the tip position / L between the two unit "

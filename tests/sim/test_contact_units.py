@@ -16,6 +16,7 @@ import pytest
 from twin.sim import Twin, settle
 from twin.sim.balance import force_balance
 from twin.sim.build import inertia_trace, solver_tolerance
+from twin.sim.objects import object_outcomes
 
 _spec = importlib.util.spec_from_file_location(
     "contact_study", Path(__file__).resolve().parents[2] / "scripts" / "contact_study.py")
@@ -86,4 +87,13 @@ def test_free_object_resting_on_the_arm():
         assert np.max(np.abs(fb.total_force - weight)) < 1e-6 * ex["weight"]
         assert fb.reloaded_error < 1e-8
         err.append(fb.statics_error)
+        # the reported pose: the box sits on the arm, R0 + its half height above the
+        # centerline below its centre, within the slope there (~0.17): it rests on its upslope
+        # edge (+0.17 x half length 0.02 L) and tilts (cos 0.17 = 0.986); measured 1.035
+        (out,) = object_outcomes(tw)
+        assert out.reached is None and out.target is None  # no target: nothing checked
+        x = res.centerline
+        y_arm = np.interp(out.position[2], x[:, 2], x[:, 1])
+        lift = out.position[1] - y_arm
+        assert 0.98 < lift / (arm.outer_radius + 0.01 * arm.length) < 1.08
     assert err[1] < 1e-3 and 3.0 < err[0] / err[1] < 5.0

@@ -85,3 +85,45 @@ def test_live_address_errors():
         parse_address("localhost:http")
     with LiveServer("127.0.0.1", 0) as a, pytest.raises(LiveUnavailable, match="cannot serve"):
         LiveServer("127.0.0.1", a.port)
+
+
+def test_view_saves_the_mjcf_of_the_activation(capsys, tmp_path):
+    """``twin view --mjcf``: the saved model's rest pose is the intrinsic shape of the
+    activation (nodes on the intrinsic centerline by construction, ~1e-12 L)."""
+    import mujoco
+    import numpy as np
+
+    from twin.cli import main
+    from twin.model.kinematics import intrinsic_shape
+    from twin.spec.scenario import load_scenario
+
+    out = tmp_path / "view.xml"
+    g = [-1.0, -0.5, -2.0]
+    code = main(["view", str(ROOT / "models/scenarios/fig2b.toml"), f"--gamma={g[0]},{g[1]},{g[2]}",
+                 "--segments", "8", "--mjcf", str(out), "--json"])
+    assert code == 0, capsys.readouterr().err
+    data = json.loads(capsys.readouterr().out)
+    assert data["mjcf"] == str(out) and data["settled"] is True
+    m = mujoco.MjModel.from_xml_path(str(out))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    arm = load_scenario(ROOT / "models/scenarios/fig2b.toml").arm
+    tip = intrinsic_shape(arm, np.array(g), np.array([0.0, arm.length])).r[-1]
+    assert np.linalg.norm(d.xpos[m.body("tip").id] - tip) < 1e-9 * arm.length
+
+
+def test_view_errors_and_recording_stream(capsys):
+    from twin.cli import main
+    from twin.record.reader import open_recording
+
+    sc = str(ROOT / "models/scenarios/fig2b.toml")
+    assert main(["view", sc]) == 2 and "nothing to do" in capsys.readouterr().err
+    rec = str(ROOT / "recordings/sample_default.mcap")
+    assert main(["view", rec, "--mjcf", "x.xml"]) == 2
+    capsys.readouterr()
+    assert main(["view", rec, "--live", "127.0.0.1:0", "--speed", "1e6", "--hold", "0",
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    expect = sum(1 for m in open_recording(rec).messages()
+                 if isinstance(m.data, dict) and m.topic in TOPIC_SCHEMAS)
+    assert data["messages"] == expect > 0

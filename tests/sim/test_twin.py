@@ -290,7 +290,7 @@ def test_contact_propped_cantilever(arms):
     c = res.contacts
     assert res.settled and c.count >= 1
     assert c.max_penetration < 1e-2 * R0  # stated tolerance; measured 2e-7 R0 here
-    support = (delta_free - gap + c.max_penetration) * 3 * EI / a**3
+    support = (delta_free - gap - c.max_penetration) * 3 * EI / a**3  # sunk in by it
     assert abs(c.total_normal_force / support - 1) < 0.01  # measured 0.3%
 
 

@@ -10,6 +10,7 @@ message it writes, so a live run shows exactly the channels and schemas of its M
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from twin.errors import TwinError
@@ -63,13 +64,19 @@ class LiveServer:
         except Exception as e:  # the SDK raises its own error types (address in use, ...)
             raise LiveUnavailable(f"--live: cannot serve on {host}:{port}: {e}") from None
         self.host = host
+        self._port: int | None = None
+        self.port  # noqa: B018 (resolved now, while serving)
         self._channels: dict[str, Any] = {}
+        self._latest: dict[str, tuple[bytes, int]] = {}
         for topic in TOPIC_SCHEMAS:  # advertised up front: a client subscribes before the run
             self.channel(topic)
 
     @property
     def port(self) -> int:
-        return int(self.server.port)
+        """The port served (the one picked when 0 was asked for), also after :meth:`stop`."""
+        if self._port is None:
+            self._port = int(self.server.port)
+        return self._port
 
     @property
     def url(self) -> str:
@@ -88,6 +95,14 @@ class LiveServer:
     def publish(self, topic: str, data: bytes, log_time_ns: int) -> None:
         """Send encoded JSON ``data`` on ``topic`` (log time in ns)."""
         self.channel(topic).log(data, log_time=int(log_time_ns))
+        self._latest[topic] = (data, int(log_time_ns))
+
+    def republish_latest(self) -> int:
+        """Send the latest message of every topic again (for a client that connects after the
+        run: the final scene, frames, state). Returns how many."""
+        for topic, (data, t) in list(self._latest.items()):
+            self.channel(topic).log(data, log_time=t)
+        return len(self._latest)
 
     def stop(self) -> None:
         self.server.stop()
@@ -97,6 +112,31 @@ class LiveServer:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def stream_recording(recording, server: LiveServer, *, speed: float | None = 1.0,
+                     stop=None) -> int:
+    """Publish every JSON message of a twin recording (a :class:`~twin.record.reader.Recording`)
+    on ``server`` in log-time order, paced at ``speed`` x simulated time (``None``: as fast as
+    possible). ``stop()`` returning true ends it early. Returns the number of messages sent."""
+    import time
+
+    n, t0, wall0 = 0, None, time.perf_counter()
+    for msg in recording.messages():
+        if not isinstance(msg.data, dict) or msg.topic not in TOPIC_SCHEMAS:
+            continue
+        if t0 is None:
+            t0 = msg.log_time_ns
+        if speed:
+            ahead = (msg.log_time_ns - t0) * 1e-9 / speed - (time.perf_counter() - wall0)
+            if ahead > 0:
+                time.sleep(min(ahead, 1.0))
+        if stop is not None and stop():
+            break
+        data = json.dumps(msg.data, sort_keys=True, separators=(",", ":")).encode()
+        server.publish(msg.topic, data, msg.log_time_ns)
+        n += 1
+    return n
 
 
 class LiveRecorder(Recorder):
@@ -111,4 +151,5 @@ class LiveRecorder(Recorder):
         self.live.publish(topic, data, t)
 
 
-__all__ = ["EXTRA", "LiveRecorder", "LiveServer", "LiveUnavailable", "parse_address"]
+__all__ = ["EXTRA", "LiveRecorder", "LiveServer", "LiveUnavailable", "parse_address",
+           "stream_recording"]

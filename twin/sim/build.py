@@ -182,6 +182,13 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     return spec
 
 
+def _condim(params: TwinParams) -> int:
+    """Contact dimensionality: 3 (normal and sliding friction), or 1 without friction (with
+    ``friction = 0`` the pyramidal cone's four edges coincide, and the solver's zero-iteration
+    exit accepted warm-started forces 1e3 x too large: docs/contact.md)."""
+    return 3 if params.friction > 0 else 1
+
+
 def contact_parameters(arm: Arm, params: TwinParams) -> tuple[list, list]:
     """``solref`` (time constant ``contact_timeconst``, critically damped) and ``solimp``
     (``width`` in units of ``R0``) of every contact geom."""
@@ -216,7 +223,7 @@ def _add_chain(world, arm: Arm, params: TwinParams, rest: RestConfig, solref, so
                       size=[float(rest.radii[k]), l / 2, 0], pos=[0, 0, l / 2],
                       contype=_ARM_CONTYPE, conaffinity=_ARM_CONAFFINITY,
                       friction=[params.friction, 0.005, 1e-4],
-                      solref=solref, solimp=solimp, condim=3,
+                      solref=solref, solimp=solimp, condim=_condim(params),
                       rgba=[0.85, 0.45, 0.3, 1] if k % 2 == 0 else [0.8, 0.4, 0.26, 1],
                       mass=0.0)
         parent = body
@@ -291,7 +298,7 @@ def add_obstacle(world, i, ob: Obstacle, arm: Arm, params: TwinParams, solref, s
     """Obstacle ``i`` as a static geom ``{prefix}obstacle{i}`` of body ``world``."""
     common = dict(name=f"{prefix}obstacle{i}", contype=_OBS_CONTYPE, conaffinity=_OBS_CONAFFINITY,
                   friction=[params.friction, 0.005, 1e-4], solref=solref, solimp=solimp,
-                  condim=3, rgba=[0.55, 0.6, 0.7, 0.6])
+                  condim=_condim(params), rgba=[0.55, 0.6, 0.7, 0.6])
     if ob.name:
         common["info"] = ob.name
     L = arm.length
@@ -323,7 +330,7 @@ def _add_free_object(world, i, ob: FreeObject, params: TwinParams, solref, solim
     body.add_freejoint(name=f"object{i}")
     common = dict(name=f"object{i}", contype=_OBJ_CONTYPE, conaffinity=_OBJ_CONAFFINITY,
                   friction=[params.friction, 0.005, 1e-4], solref=solref, solimp=solimp,
-                  condim=3, rgba=[0.35, 0.6, 0.35, 1], mass=ob.mass)
+                  condim=_condim(params), rgba=[0.35, 0.6, 0.35, 1], mass=ob.mass)
     if isinstance(sh, Sphere):
         body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sh.radius, 0, 0], **common)
     elif isinstance(sh, Cylinder):
