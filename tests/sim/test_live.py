@@ -127,3 +127,30 @@ def test_view_errors_and_recording_stream(capsys):
     expect = sum(1 for m in open_recording(rec).messages()
                  if isinstance(m.data, dict) and m.topic in TOPIC_SCHEMAS)
     assert data["messages"] == expect > 0
+
+
+def test_view_video_frames_headless(tmp_path):
+    """``twin view --video``: offscreen frames of the path (EGL, headless). The frames show the
+    arm (not a blank image) and it moves: the first and last frames differ."""
+    import os
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    imageio = pytest.importorskip("imageio.v2")
+    out = tmp_path / "f.png"
+    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-m", "twin", "view",
+                           str(ROOT / "models/scenarios/fig2b.toml"), "--gamma=-1,-0.5,-2",
+                           "--segments", "6", "--video", str(out), "--json"],
+                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+    if done.returncode == 2 and "no offscreen OpenGL" in done.stderr:
+        pytest.skip("no EGL on this machine")
+    assert done.returncode == 0, done.stderr
+    n = json.loads(done.stdout)["video"]["frames"]
+    files = sorted(tmp_path.glob("f_*.png"))
+    assert n == len(files) >= 8
+    first, last = (np.asarray(imageio.imread(f), dtype=float) for f in (files[0], files[-1]))
+    assert np.mean(last.max(axis=-1) > 40) > 0.005  # the arm covers > 0.5% of the frame
+    assert np.mean(np.abs(first - last)) > 0.5

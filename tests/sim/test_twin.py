@@ -289,9 +289,9 @@ def test_contact_propped_cantilever(arms):
     res = settle(Twin(arm, p), np.zeros(3))
     c = res.contacts
     assert res.settled and c.count >= 1
-    assert c.max_penetration < 1e-2 * R0  # stated tolerance; measured 2e-7 R0 here
+    assert c.max_penetration < 1e-2 * R0  # stated tolerance; measured 9e-4 R0 here (condim 1)
     support = (delta_free - gap - c.max_penetration) * 3 * EI / a**3  # sunk in by it
-    assert abs(c.total_normal_force / support - 1) < 0.01  # measured 0.3%
+    assert abs(c.total_normal_force / support - 1) < 0.003  # measured 0.01% (N = 20: 0.14%)
 
 
 def test_contact_with_friction_reported(arms):

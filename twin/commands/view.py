@@ -1,10 +1,12 @@
 """``twin view SCENARIO.toml|RECORDING.mcap [--live [HOST:]PORT] [--gamma=...] [--mjcf OUT.xml]
-[--viewer] [--hold S]``: look at a twin.
+[--video OUT.mp4] [--viewer] [--hold S]``: look at a twin.
 
 * a scenario: the twin settled at ``--gamma`` (default zero) under the scenario's loads
   (:func:`twin.loop.simulate`, not recorded), streamed live with ``--live`` (then the final
   scene is kept on the stream for ``--hold`` seconds, default until Ctrl-C), its model saved
-  with ``--mjcf`` (the rest shape of that activation), and with ``--viewer`` (needs a display)
+  with ``--mjcf`` (the rest shape of that activation), the path from zero to it rendered with
+  ``--video`` (:mod:`twin.viz.video`; ``MUJOCO_GL=egl`` headless), and with ``--viewer`` (needs
+  a display)
   MuJoCo's passive viewer, where the actuator sliders (``data.ctrl``, one per fiber sector)
   bend the arm live: the twin steps and writes the rest shape of the sliders' activation;
 * a recording: its channels streamed again with ``--live``, paced at ``--speed`` x simulated
@@ -35,6 +37,9 @@ def register(sub) -> None:
     add_option(p, "--segments")
     p.add_argument("--mjcf", metavar="OUT.xml", type=output_file(".xml"),
                    help="scenario: save the twin's model (rest shape of the activation)")
+    p.add_argument("--video", metavar="OUT.mp4", type=output_file(),
+                   help="scenario: render the path from zero to the activation offscreen "
+                        "(MUJOCO_GL=egl or osmesa) to an MP4, or PNG frames for a .png path")
     p.add_argument("--viewer", action="store_true",
                    help="scenario: open MuJoCo's passive viewer (needs a display); the "
                         "actuator sliders bend the arm")
@@ -48,15 +53,18 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> CommandResult:
     is_recording = args.source.endswith(".mcap")
-    if is_recording and (args.viewer or args.mjcf or args.gamma is not None):
-        raise UsageError("--viewer, --mjcf and --gamma apply to a scenario, not a "
+    if is_recording and (args.viewer or args.mjcf or args.video or args.gamma is not None):
+        raise UsageError("--viewer, --mjcf, --video and --gamma apply to a scenario, not a "
                          "recording")
+    if args.video and not args.video.endswith((".mp4", ".png")):
+        raise UsageError(f"--video: got {args.video!r}, expected an .mp4 file or a .png "
+                         "frame pattern")
     if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UsageError("--viewer: no display (DISPLAY is not set); use --live PORT "
                          "and Foxglove on a headless machine")
-    if not (args.live or args.viewer or args.mjcf):
-        raise UsageError("nothing to do; give --live [HOST:]PORT, --mjcf OUT.xml "
-                         "or --viewer")
+    if not (args.live or args.viewer or args.mjcf or args.video):
+        raise UsageError("nothing to do; give --live [HOST:]PORT, --mjcf OUT.xml, "
+                         "--video OUT.mp4 or --viewer")
     if is_recording:
         return _recording(args)
     return _scenario(args)
@@ -95,16 +103,37 @@ def _scenario(args) -> CommandResult:
             live.stop()
     if args.viewer:
         _viewer(sc, res.gamma, args.segments)
+    video = _video(sc, res.gamma, args) if args.video else None
     s = res.settle
     data = {"source": args.source, "kind": "scenario", "gamma": list(map(float, res.gamma)),
             "settled": None if s is None else s.settled, "mjcf": res.mjcf,
-            "live": None if live is None else live.url, "held_s": held}
+            "live": None if live is None else live.url, "held_s": held,
+            "video": None if video is None else {"path": video.path, "frames": video.frames,
+                                                 "settled": video.settled}}
     text = [f"twin view {sc.name}: settled {data['settled']} at gamma {data['gamma']}"]
     if res.mjcf:
         text.append(f"  model {res.mjcf}")
     if live is not None:
         text.append(f"  streamed on {live.url}")
+    if video is not None:
+        text.append(f"  video {video.path} ({video.frames} frames)")
     return CommandResult(data=data, text="\n".join(text))
+
+
+#: Waypoints of the path a video shows (zero activation to the target one).
+VIDEO_WAYPOINTS = 8
+
+
+def _video(sc, gamma, args):
+    import numpy as np
+
+    from twin.sim import Twin, params_from_scenario, settle_options_from_scenario
+    from twin.viz.video import path_video
+
+    kw = {} if args.segments is None else {"n_segments": args.segments}
+    twin = Twin(sc.arm, params_from_scenario(sc, **kw))
+    path = np.linspace(0.0, 1.0, VIDEO_WAYPOINTS)[:, None] * np.asarray(gamma)[None, :]
+    return path_video(twin, path, args.video, settle_options=settle_options_from_scenario(sc))
 
 
 def _viewer(sc, gamma, segments) -> None:  # pragma: no cover - needs a display
