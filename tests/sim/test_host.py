@@ -88,3 +88,28 @@ def test_bad_mount_and_scenario_keys(arm, tmp_path):
     with pytest.raises(SpecError, match="twin.host.*no such file"):
         load_scenario(bad)
     assert dataclasses.replace(sc.twin, host="").host == ""
+
+
+def test_hosted_run_records_and_replays_bitwise(capsys, tmp_path):
+    """A hosted run's recording rebuilds the hosted twin (host path, mount, objects in the
+    params metadata) and replays bitwise; an MjSpec host travels as its MJCF text."""
+    import json
+
+    from twin.cli import main
+    from twin.record.metadata import params_from_dict, params_to_dict
+
+    rec = tmp_path / "g.mcap"
+    sc = str(ROOT / "models" / "scenarios" / "si_gantry.toml")
+    assert main(["simulate", sc, "--gamma=-0.1,-0.03,0", "--record", str(rec), "--json"]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(rec), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["verified"] is True and data["max_state_error"] == 0.0
+    box = {"type": "box", "center": (0.0, 0.1, 0.2), "half_sizes": (0.01, 0.01, 0.01),
+           "mass": 0.01, "target": (0.0, 0.1, 0.1), "target_tolerance": 0.01}
+    p = _params(host=mujoco.MjSpec.from_file(str(HOST)), mount="arm_mount", objects=(box,))
+    back = params_from_dict(json.loads(json.dumps(params_to_dict(p))))
+    assert back.objects == p.objects and back.mount == "arm_mount"
+    a, b = Twin(load_arm(ROOT / "models/arms/si_one_ring.toml"), p), Twin(
+        load_arm(ROOT / "models/arms/si_one_ring.toml"), back)
+    assert a.model.nq == b.model.nq and np.array_equal(a.model.body_mass, b.model.body_mass)

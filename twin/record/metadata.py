@@ -7,6 +7,7 @@ import dataclasses
 import platform
 from collections.abc import Mapping
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -16,7 +17,12 @@ from twin.record.writer import encode_json, to_jsonable
 from twin.sim import TwinParams
 from twin.spec.arm import Arm
 from twin.spec.loads import Loads
-from twin.spec.obstacles import obstacle_from_dict, obstacle_to_dict
+from twin.spec.obstacles import (
+    free_object_from_dict,
+    free_object_to_dict,
+    obstacle_from_dict,
+    obstacle_to_dict,
+)
 
 #: Version of the recording layout described in docs/formats.md (2: loads nested in the
 #: twin parameters).
@@ -32,9 +38,15 @@ def arm_to_dict(arm: Arm) -> dict[str, Any]:
 
 def params_to_dict(params: TwinParams) -> dict[str, Any]:
     """``params`` as JSON-able data; :func:`params_from_dict` rebuilds equal parameters."""
-    d = dataclasses.asdict(params)
+    host = params.host
+    d = dataclasses.asdict(dataclasses.replace(params, host=None, mount=None, objects=()))
+    d["mount"] = params.mount
     d["loads"] = params.loads.to_dict()
     d["obstacles"] = [obstacle_to_dict(o) for o in params.obstacles]
+    if params.objects:
+        d["objects"] = [free_object_to_dict(o) for o in params.objects]
+    if host is not None:  # a path, or the MJCF text of a host given as an MjSpec
+        d["host"] = str(host) if isinstance(host, str | Path) else {"xml": host.to_xml()}
     return to_jsonable(d)
 
 
@@ -56,6 +68,9 @@ def params_from_dict(data: Mapping[str, Any]) -> TwinParams:
     if d.get("gamma_range") is not None:
         d["gamma_range"] = tuple(tuple(v) if isinstance(v, list) else v for v in d["gamma_range"])
     d["obstacles"] = tuple(obstacle_from_dict(o) for o in d.get("obstacles", ()))
+    d["objects"] = tuple(free_object_from_dict(o) for o in d.get("objects", ()))
+    if isinstance(d.get("host"), Mapping):
+        d["host"] = mujoco.MjSpec.from_string(d["host"]["xml"])
     return TwinParams(**d)
 
 

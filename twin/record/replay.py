@@ -192,7 +192,8 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
     twin = run.build_twin()
     attached = next((a for a in rec.attachments if a.name == MODEL_ATTACHMENT), None)
     matches = None if attached is None else attached.data.decode() == to_mjcf(twin.spec)
-    resets = list(run.resets) or [(states[0][0], np.asarray(states[0][1]["ctrl"], float))]
+    resets = list(run.resets) or [(states[0][0],
+                                   np.asarray(states[0][1]["ctrl"], float)[twin.ctrl_index])]
     offset, p, steps, compared = 0.0, 0, 0, 0
     max_err = max_rel = 0.0
     ok, message = True, ""
@@ -208,7 +209,7 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
             if not acts or acts[p][0] > now_ns():
                 raise CorruptRecording(f"{rec.path}: no /twin/activation at or before "
                                        f"{now_ns()} ns")
-            twin.data.ctrl[:] = acts[p][1]["gamma"]
+            twin.ctrl[:] = acts[p][1]["gamma"]
             twin.step()
             steps += 1
             if steps > len(acts):

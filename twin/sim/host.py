@@ -91,6 +91,7 @@ def hosted_spec(arm, params, gamma) -> mujoco.MjSpec:
                                  f"{clash[0]!r}; choose another prefix")
     own_params = dataclasses.replace(params, host=None, mount=None, obstacles=())
     own = build_spec(arm, own_params, gamma)
+    own.delete(own.key("rest"))  # a keyframe of the twin alone: attaching would copy it
     own.option.tolerance = solver_tolerance(arm, params)  # a host has contacts of its own
     own.option.ccd_tolerance = CCD_TOLERANCE * arm.outer_radius
     # the twin's options, also in its own spec: the attach finds no conflict to warn about

@@ -191,6 +191,11 @@ class Twin:
         self._tip_moment = R @ self._tip_moment
 
     @property
+    def ctrl_index(self) -> slice:
+        """Where the twin's entries are in ``data.ctrl`` (all of it without a host)."""
+        return self._ctrl
+
+    @property
     def ctrl(self) -> np.ndarray:
         """The twin's own entries of ``data.ctrl`` (a writable view; all of it without a
         host): one activation per fiber sector."""
