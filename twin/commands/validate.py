@@ -15,6 +15,7 @@ from twin.commands import (
     command_parser,
     record_options,
 )
+from twin.commands._live import add_live_flag, start_live
 from twin.commands._monte_carlo import add_monte_carlo_options, run_monte_carlo
 from twin.commands._work import check_size
 
@@ -38,6 +39,7 @@ def register(sub) -> None:
     _add_dynamic_flags(p)
     add_record_flags(p)
     add_monte_carlo_options(p)
+    add_live_flag(p)
 
 
 def _add_dynamic_flags(p) -> None:
@@ -82,14 +84,22 @@ def run(args: argparse.Namespace) -> CommandResult:
     duration, want_max = getattr(args, "duration", None), getattr(args, "max_speed", False)
     if duration is not None or want_max:
         _check_dynamic_size(args, sc, n, steps, duration, want_max)
-    res = validate(sc, steps=args.steps, segments=args.segments, under_loads=args.under_loads,
-                   record=record, progress=progress, duration=duration, max_speed=want_max)
+    live = start_live(args, "validate")
+    try:
+        res = validate(sc, steps=args.steps, segments=args.segments, under_loads=args.under_loads,
+                       record=record, live=live, progress=progress, duration=duration,
+                       max_speed=want_max)
+    finally:
+        if live is not None:
+            live.stop()
     data = res.to_dict()
     if res.error is not None:
         return CommandResult(data=data, text=f"twin validate {sc.name}: {res.cause}",
                              exit_code=1)
+    # a timed play beyond the tolerance or a free object off its target fails too
+    ok = res.goal_met and res.dynamic_ok and res.objects_met is not False
     return CommandResult(data=data, text=_text(res) + _dynamic_text(res),
-                         exit_code=0 if res.goal_met and res.dynamic_ok else 1)
+                         exit_code=0 if ok else 1)
 
 
 #: Timed plays a --max-speed search runs (measured 7-12), for the estimate.
@@ -152,6 +162,21 @@ def _text(res) -> str:
                      f"{'yes' if w.settled else 'NO':>7}  "
                      f"{np.array2string(np.asarray(w.tip_twin), precision=4)}")
     lines.append(res.cause)
+    lines.extend(_object_lines(res.objects))
     if res.recording is not None:
         lines.append(f"recording {res.recording}")
     return "\n".join(lines)
+
+
+def _object_lines(objects) -> list[str]:
+    """One line per free object: where it ended, and against its target when it has one."""
+    out = []
+    for o in objects:
+        at = np.array2string(o.position, precision=4)
+        if o.reached is None:
+            out.append(f"object {o.name}: ended at {at} (no target)")
+        else:
+            out.append(f"object {o.name}: ended at {at}, {o.error:.4g} from its target "
+                       f"(tolerance {o.tolerance:.4g}): {'REACHED' if o.reached else 'MISSED'}")
+    return out
+

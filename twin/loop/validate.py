@@ -61,6 +61,7 @@ from twin.sim import (
     play_path,
     settle_options_from_scenario,
 )
+from twin.sim.objects import object_outcomes
 from twin.spec.scenario import Scenario, load_scenario
 
 Progress = Callable[[str], None]
@@ -115,6 +116,7 @@ class ValidateResult:
     model_error: float | None = None  # the plan's own goal error at the last waypoint / L
     path_at_goal: bool = True
     path_certified: bool = True  # clearance certified along the segments, not only at waypoints
+    objects: tuple = ()  # twin.sim.objects.ObjectOutcome of each free object ([[objects]])
     stability: Stability | None = None  # of the last waypoint's settled state
     dynamic: TimedPlay | None = None  # the path played in `duration` (twin.loop.dynamic)
     max_speed: MaxSpeed | None = None  # the shortest duration within the tolerance
@@ -124,6 +126,13 @@ class ValidateResult:
         """Whether the timed play and the max-speed search (when asked) passed their checks."""
         return ((self.dynamic is None or self.dynamic.within_tolerance)
                 and (self.max_speed is None or self.max_speed.found))
+
+    @property
+    def objects_met(self) -> bool | None:
+        """Every free object with a target ended within its tolerance (``None``: none has
+        one)."""
+        checked = [o.reached for o in self.objects if o.reached is not None]
+        return all(checked) if checked else None
 
     @property
     def tolerance(self) -> float:
@@ -155,6 +164,8 @@ class ValidateResult:
             d["dynamic"] = self.dynamic.to_dict()
         if self.max_speed is not None:
             d["max_speed"] = self.max_speed.to_dict()
+        if self.objects:
+            d.update(objects=[o.as_dict() for o in self.objects], objects_met=self.objects_met)
         return d
 
 
@@ -229,6 +240,7 @@ def validate(
     segments: int | None = None,
     under_loads: bool = False,
     record: RecordOptions | None = None,
+    live=None,
     progress: Progress | None = None,
     duration: float | None = None,
     max_speed: bool = False,
@@ -242,6 +254,7 @@ def validate(
     quasi-static waypoints (:func:`twin.loop.dynamic.play_timed`); ``max_speed`` searches the
     shortest such duration within ``[twin] tolerance`` (:func:`twin.loop.dynamic.max_speed`);
     both need the arm's ``retardation_time`` (SpecError before any work otherwise).
+    ``live`` (a :class:`~twin.record.live.LiveServer`) streams the run to Foxglove.
     """
     wall0 = time.perf_counter()
     say = progress or (lambda text: None)
@@ -259,7 +272,7 @@ def validate(
                 path_at_goal=bool(path.at_goal), path_certified=bool(path.certified_segments))
     loaded = bool(sc.loads.any)
     twin = Twin(arm, params, G[0])
-    logger = open_logger(record, "validate", sc.name, twin, endpoint_target(sc))
+    logger = open_logger(record, "validate", sc.name, twin, endpoint_target(sc), live=live)
     count = {"i": -1, "t0": time.perf_counter()}
 
     def on_step(tw, k):
@@ -312,7 +325,7 @@ def validate(
                              tip_error=tip_error, terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
                              wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
-                             **base)
+                             objects=object_outcomes(twin), **base)
         if (duration is not None or max_speed) and res.settled:
             out = _dynamic(out, params, G, S, res, duration, max_speed, opts, logger, say)
         if logger is not None:

@@ -28,10 +28,11 @@ from typing import IO, Any
 import mujoco
 import numpy as np
 
-from twin.lie import quat_to_matrix
+from twin.lie import frame_with_z, quat_to_matrix
 from twin.model.kinematics import intrinsic_shape
 from twin.record import foxglove as fg
 from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY
+from twin.record.live import LiveRecorder
 from twin.record.metadata import (
     FORMAT_VERSION,
     MODEL_ATTACHMENT,
@@ -51,6 +52,7 @@ WORLD = "world"
 _ARM_RGBA = (0.20, 0.55, 0.90, 1.0)
 _GHOST_RGBA = (0.60, 0.60, 0.60, 0.45)
 _TARGET_RGBA = (0.90, 0.15, 0.15, 1.0)
+_OBJECT_RGBA = (0.35, 0.60, 0.35, 1.0)
 _OBSTACLE_RGBA = (0.55, 0.50, 0.45, 0.6)
 
 
@@ -151,19 +153,22 @@ class RunLogger:
         target_point: ``(3,)`` goal drawn in the scene (or None).
         compression: "zstd", "lz4", "none" or None (best available).
         chunk_size: bytes per MCAP chunk (a killed run loses at most the chunk in progress).
+        live: a :class:`~twin.record.live.LiveServer`: every message is also streamed to it.
     """
 
     def __init__(self, target: str | Path | IO[bytes], twin: Twin, *,
                  record_every: int = DEFAULT_RECORD_EVERY, command: str = "",
                  target_point: Sequence[float] | None = None,
                  compression: str | None = None,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, live=None) -> None:
         if not (isinstance(record_every, int | np.integer) and record_every >= 1):
             raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
         if isinstance(target, str | Path):
             Path(target).parent.mkdir(parents=True, exist_ok=True)
-        self.recorder = Recorder(target, compression=compression, profile=PROFILE,
-                                     chunk_size=chunk_size)
+        kw = dict(compression=compression, profile=PROFILE, chunk_size=chunk_size)
+        # live: a twin.record.live.LiveServer that also gets every message (watch it run)
+        self.recorder = Recorder(target, **kw) if live is None else LiveRecorder(target, live,
+                                                                                 **kw)
         self.path = self.recorder.path
         self.twin = twin
         self.record_every = int(record_every)
@@ -276,7 +281,8 @@ class RunLogger:
         self._end = {"time_ns": t, "step": self._global_step,
                      "max_velocity": float(np.max(np.abs(d.qvel), initial=0.0)),
                      "kinetic_energy": float(d.energy[1])}
-        self.recorder.write_plain("/twin/activation", {"gamma": d.ctrl.tolist(), "s": self._s}, t)
+        self.recorder.write_plain("/twin/activation", {"gamma": twin.ctrl.tolist(), "s": self._s},
+                                  t)
         if k == 0:  # settle has just reset or applied a control: the kinematics are current
             self.sample(forward=False)
         elif self._global_step % self.record_every == 0:
@@ -287,7 +293,7 @@ class RunLogger:
         if twin.steps == 0:  # reset (or a fresh twin): data.time restarted; replay resets here
             self._offset += self._last_time
             self._last_time = 0.0
-            reset = {"log_time_ns": self.time_ns(), "gamma": twin.data.ctrl.tolist()}
+            reset = {"log_time_ns": self.time_ns(), "gamma": twin.ctrl.tolist()}
             self._resets.append(reset)
             self.recorder.add_metadata("twin.resets",
                                        {str(len(self._resets) - 1): encode_metadata(reset)})
@@ -295,7 +301,7 @@ class RunLogger:
         if self._s_values is not None and self._waypoint < len(self._s_values):
             self._s = self._s_values[self._waypoint]
         t = self.time_ns()
-        gamma = twin.data.ctrl.copy()
+        gamma = twin.ctrl.copy()
         shape = intrinsic_shape(twin.arm, gamma, self._Z)
         self.recorder.write_plain("/model/centerline", centerline_message(shape.r), t)
         self._ghost = fg.line_strip(shape.r.tolist(), _GHOST_RGBA,
@@ -360,6 +366,8 @@ class RunLogger:
                     self._obstacle_prims.setdefault(key, []).extend(items)
         if self._obstacle_prims:
             entities.append(fg.scene_entity("obstacles", WORLD, t, **self._obstacle_prims))
+        if tw.params.objects:
+            entities.append(fg.scene_entity("objects", WORLD, t, **_object_primitives(tw)))
         self.recorder.write_plain("/twin/scene", fg.scene_update(entities), t)
         q = np.zeros(4)
         mujoco.mju_mat2Quat(q, tw.tip_frame().ravel())
@@ -397,6 +405,30 @@ class RunLogger:
         """A metadata record of results (values JSON-encoded unless already strings)."""
         self.recorder.add_metadata(name, {k: v if isinstance(v, str) else encode_metadata(v)
                                           for k, v in values.items()})
+
+
+def _object_primitives(twin: Twin) -> dict[str, list]:
+    """The free objects at their current poses (world): cubes, spheres, cylinders."""
+    from twin.sim.objects import object_state
+    from twin.spec.obstacles import Box, Sphere
+
+    st = object_state(twin)
+    out: dict[str, list] = {}
+    for ob, x, q in zip(twin.params.objects, st.position.tolist(), st.quat.tolist(),
+                        strict=True):
+        sh = ob.shape
+        if isinstance(sh, Sphere):
+            out.setdefault("spheres", []).append(fg.sphere(x, 2 * sh.radius, _OBJECT_RGBA))
+        elif isinstance(sh, Box):
+            out.setdefault("cubes", []).append(fg.cube(x, [2 * h for h in sh.half_sizes],
+                                                       _OBJECT_RGBA, q))
+        else:  # the geom's frame: the body's rotation times the axis frame
+            R = quat_to_matrix(np.asarray(q)) @ frame_with_z(np.asarray(sh.axis))
+            qa = np.zeros(4)
+            mujoco.mju_mat2Quat(qa, np.ascontiguousarray(R).ravel())
+            out.setdefault("cylinders", []).append(fg.cylinder(
+                x, qa.tolist(), 2 * sh.radius, float(sh.length), _OBJECT_RGBA))
+    return out
 
 
 def contacts_message(twin: Twin) -> dict[str, Any]:
