@@ -8,7 +8,8 @@ inertia, and reports per waypoint the **dynamic deviation**: the tip's distance,
 from the waypoint's quasi-static pose (the twin settled there under the same loads) at the
 instant the activation passes the waypoint; and the largest deviation along the way, over the
 waypoints and a stop window of two first bending periods after the end (against the last
-quasi-static pose). :func:`max_speed` bisects on ``T`` for the shortest duration that keeps the whole path within a tolerance.
+quasi-static pose). :func:`max_speed` bisects on ``T`` for the shortest duration that keeps
+the whole path within a tolerance.
 
 Time law (11.6): the waypoint index ``u`` runs as ``u(t) = (K - 1) phi(t / T)`` with the
 minimum-jerk ``phi(x) = 10 x^3 - 15 x^4 + 6 x^5`` (at rest at both ends, no jump in velocity or
