@@ -113,3 +113,21 @@ def test_hosted_run_records_and_replays_bitwise(capsys, tmp_path):
     a, b = Twin(load_arm(ROOT / "models/arms/si_one_ring.toml"), p), Twin(
         load_arm(ROOT / "models/arms/si_one_ring.toml"), back)
     assert a.model.nq == b.model.nq and np.array_equal(a.model.body_mass, b.model.body_mass)
+
+
+def test_one_fluid_for_host_and_arm(arm, tmp_path):
+    """A host that carries a fluid of its own and a scenario without one would give the arm
+    drag and no buoyancy (or the host's bodies another fluid than the arm): refused by name.
+    With the scenario's fluid, the host takes it, and no attach conflict is warned about."""
+    wet = tmp_path / "wet.xml"
+    wet.write_text(HOST.read_text().replace('<mujoco model="gantry">',
+                                            '<mujoco model="gantry">\n  <option density="1000"/>'))
+    with pytest.raises(TwinBuildError, match="fluid"):
+        Twin(arm, _params(host=str(wet), mount="arm_mount"))
+    loads = Loads(gravity=(0.0, 0.0, 9.81), fluid_density=1000.0, fluid_viscosity=1e-3)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tw = Twin(arm, TwinParams(loads=loads, n_segments=10, host=str(wet), mount="arm_mount"))
+    assert tw.model.opt.density == 1000.0 and tw.model.opt.viscosity == 1e-3

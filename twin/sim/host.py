@@ -96,7 +96,13 @@ def hosted_spec(arm, params, gamma) -> mujoco.MjSpec:
     own.option.ccd_tolerance = CCD_TOLERANCE * arm.outer_radius
     # the twin's options, also in its own spec: the attach finds no conflict to warn about
     own.option.gravity = R @ np.asarray(params.loads.gravity, dtype=float)
-    for name in _OPTIONS + ("gravity",):
+    if (host.option.density or host.option.viscosity) and not params.loads.fluid:
+        raise TwinBuildError(
+            f"[twin] host: the host model has a fluid (density {host.option.density:g}, "
+            f"viscosity {host.option.viscosity:g}) but [loads] has none: set fluid_density and "
+            "fluid_viscosity, so that the arm's buoyancy and drag are the host's fluid's")
+    # one fluid for the scene: the scenario's (the arm's buoyancy and drag come from it)
+    for name in _OPTIONS + ("gravity", "density", "viscosity"):
         setattr(host.option, name, getattr(own.option, name))
     host.option.enableflags |= own.option.enableflags
     own.option.enableflags = host.option.enableflags

@@ -49,6 +49,7 @@ def path_video(twin, gammas, out, *, fps: int = 30, every: int = 2, size=(480, 6
     from twin.sim import play_path
 
     out = Path(out)
+    _encoder(out)  # a missing encoder is said before the path is played, not after
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         renderer = mujoco.Renderer(twin.model, *size)
@@ -72,8 +73,20 @@ def path_video(twin, gammas, out, *, fps: int = 30, every: int = 2, size=(480, 6
     return VideoResult(path=str(out), frames=len(frames), settled=res.settled)
 
 
+def _encoder(out: Path):
+    """``imageio.v2``, and for an MP4 its ffmpeg plugin, or :class:`VideoUnavailable`."""
+    try:
+        import imageio.v2 as imageio
+
+        if out.suffix != ".png":
+            import imageio_ffmpeg  # noqa: F401  (the MP4 writer's backend)
+    except ImportError as e:
+        raise VideoUnavailable(f'--video needs {e.name}: pip install -e ".[video]"') from None
+    return imageio
+
+
 def _write(frames, out: Path, fps: int) -> None:
-    import imageio.v2 as imageio
+    imageio = _encoder(out)
 
     if out.suffix == ".png":
         for i, f in enumerate(frames):
@@ -85,7 +98,7 @@ def _write(frames, out: Path, fps: int) -> None:
             for f in frames:
                 w.append_data(f)
     except (ImportError, ValueError) as e:
-        raise VideoUnavailable(f"--video: cannot encode MP4 ({e}); pip install imageio-ffmpeg, "
+        raise VideoUnavailable(f"--video: cannot encode MP4 ({e}); pip install -e \".[video]\", "
                                "or give a .png path for frames") from None
 
 
