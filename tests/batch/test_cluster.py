@@ -69,6 +69,20 @@ def test_sweep_and_monte_carlo_on_the_cluster(client, tmp_path):
     assert np.array_equal(a.errors, b.errors) and a.met == b.met
 
 
+def test_batch_settles_on_the_cluster_are_the_local_ones(client):
+    from twin.batch.settle import SettleJob, batch_settle
+    from twin.sim.params import params_from_scenario, settle_options_from_scenario
+
+    sc = load_scenario(SCENARIOS / "default_monte_carlo.toml")
+    G = np.array([[-1.72, -0.35, -1.32], [-1.0, 0.0, -0.5], [-2.0, -1.0, 0.0]])
+    jobs = [SettleJob(sc.arm, params_from_scenario(sc, n_segments=12), G)]
+    opts = settle_options_from_scenario(sc)
+    ref = batch_settle(jobs, chunk=1, **opts)
+    on = batch_settle(jobs, chunk=1, executor=client.get_executor(), **opts)
+    assert ref.settled.all()
+    assert np.array_equal(on.centerline, ref.centerline) and np.array_equal(on.steps, ref.steps)
+
+
 def test_a_killed_worker_costs_only_a_retry(client, arms):
     loads = load_scenario(SCENARIOS / "default.toml").loads
     arm = arms["fig2b"]

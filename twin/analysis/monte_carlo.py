@@ -14,9 +14,17 @@ threshold of ``twin validate``. A sample whose statics find no equilibrium (or w
 activations are non-physical) misses the goal.
 
 All draws are made up front from the seed and cut into chunks of :func:`twin.batch.run_chunks`,
-so the result is identical on any executor. The twin itself is not run per sample: the loaded
-statics are the fast path (milliseconds a sample); ``twin validate`` without ``--monte-carlo``
-plays the nominal plan on the twin.
+so the result is identical on any executor. By default (``mode = "statics"``) the twin itself
+is not run per sample: the loaded statics are the fast path (milliseconds a sample).
+``in_twin=True`` (``--in-twin``, ``mode = "twin"``) settles each perturbed arm under its
+perturbed loads in the MuJoCo twin instead, as batch settles (:mod:`twin.batch.settle`, one
+job per sample), and measures the same goal error on the settled pose
+(:meth:`~twin.control.problem.Problem.pose_kinematics`, as ``twin validate`` does); a sample
+that does not settle (or goes unstable) misses the goal and counts as ``failed``. The two
+modes agree within the twin's discretisation error (docs/twin.md) where the statics'
+equilibrium is the one the twin settles on; the twin also checks what the statics do not:
+contact with obstacles and that the arm comes to rest there from the intrinsic shape.
+``twin validate`` without ``--monte-carlo`` plays the nominal plan's whole path on the twin.
 """
 
 from __future__ import annotations
@@ -66,6 +74,7 @@ class MonteCarloResult:
     errors: np.ndarray  # (K,) goal error / L per sample (inf: no equilibrium)
     nominal_error: float | None
     time_s: float
+    mode: str = "statics"  # "statics" or "twin" (module docstring)
 
     @property
     def met(self) -> int:
@@ -106,7 +115,8 @@ class MonteCarloResult:
                            "max": float(e.max()) if np.isfinite(e.max()) else None},
              "worst": {"sample": worst, "tip_error": float(e[worst])
                        if np.isfinite(e[worst]) else None},
-             "perturbations": dataclasses.asdict(self.settings), "time_s": self.time_s}
+             "perturbations": dataclasses.asdict(self.settings), "time_s": self.time_s,
+             "mode": self.mode}
         if draws is not None:
             d["worst"].update(tip_mass=float(draws.tip_mass[worst]),
                               young_factors=draws.young[worst].tolist(),
@@ -186,6 +196,34 @@ def sample_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: 
     return (out,)
 
 
+def twin_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
+                gain: np.ndarray, gravity: np.ndarray, *, segments: int | None = None,
+                executor=None, store: ChunkStore | None = None, progress=None) -> np.ndarray:
+    """The goal error / L of each sample settled in the twin (module docstring; ``inf`` where
+    it did not settle), as batch settles on ``executor``; ``segments`` overrides ``[twin]``."""
+    from twin.batch.settle import SettleJob, batch_settle
+    from twin.control.objectives import goal_error, term_errors
+    from twin.sim.params import params_from_scenario, settle_options_from_scenario
+
+    over = {} if segments is None else {"n_segments": int(segments)}
+    jobs, problems = [], []
+    for k in range(tip_mass.shape[0]):
+        problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k], gain[k])
+        jobs.append(SettleJob(problem.arm, params_from_scenario(sc, loads=loads, **over),
+                              gamma[None]))
+        problems.append(problem)
+    res = batch_settle(jobs, chunk=1, executor=executor, progress=progress, store=store,
+                       **settle_options_from_scenario(sc))
+    out = np.full(len(jobs), np.inf)
+    L = sc.arm.length
+    for k, problem in enumerate(problems):
+        if res.settled[k]:
+            kin = problem.pose_kinematics(res.centerline[k], res.tip_frame[k])
+            err = goal_error(term_errors(problem.plan.terms, kin, L))
+            out[k] = np.inf if err is None or not np.isfinite(err) else err
+    return out
+
+
 def plan(sc: Scenario, under_loads: bool) -> np.ndarray:
     """The planned activations: the scenario's goal solve (on the loaded statics with
     ``under_loads``), as ``twin validate`` plans them."""
@@ -197,30 +235,38 @@ def plan(sc: Scenario, under_loads: bool) -> np.ndarray:
 
 def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
                 under_loads: bool = False, gamma: np.ndarray | None = None, executor=None,
-                store: ChunkStore | None = None, progress=None
-                ) -> tuple[MonteCarloResult, Draws]:
+                store: ChunkStore | None = None, progress=None, in_twin: bool = False,
+                segments: int | None = None) -> tuple[MonteCarloResult, Draws]:
     """Check the plan on ``samples`` perturbed arms (module docstring); ``seed`` overrides
-    ``[monte_carlo] seed``; ``gamma`` the plan (default :func:`plan`)."""
+    ``[monte_carlo] seed``; ``gamma`` the plan (default :func:`plan`); ``in_twin`` settles
+    each sample in the twin (``segments`` overrides ``[twin] segments``)."""
     t0 = time.perf_counter()
     seed = sc.monte_carlo.seed if seed is None else int(seed)
     gamma = plan(sc, under_loads) if gamma is None else np.asarray(gamma, dtype=float)
     d = draw(sc, samples, seed)
-    nominal = sample_errors(sc, gamma, np.array([sc.loads.tip_mass]),
-                            np.ones((1, len(sc.arm.rings))), np.ones((1, sc.arm.n_gamma)),
-                            np.array([sc.loads.gravity], dtype=float))[0][0]
-    sl = [slice(s, s + CHUNK) for s in range(0, int(samples), CHUNK)]
-    chunks = [(sc, gamma, d.tip_mass[s], d.young[s], d.gain[s], d.gravity[s]) for s in sl]
-    res = run_chunks(sample_errors, chunks, executor=executor, progress=progress,
-                     sizes=[c[2].shape[0] for c in chunks], store=store)
-    errors = np.concatenate([r[0] for r in res])
+    nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
+           np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
+    if in_twin:
+        nominal = twin_errors(sc, gamma, *nom, segments=segments)[0]
+        errors = twin_errors(sc, gamma, d.tip_mass, d.young, d.gain, d.gravity,
+                             segments=segments, executor=executor, store=store,
+                             progress=progress)
+    else:
+        nominal = sample_errors(sc, gamma, *nom)[0][0]
+        sl = [slice(s, s + CHUNK) for s in range(0, int(samples), CHUNK)]
+        chunks = [(sc, gamma, d.tip_mass[s], d.young[s], d.gain[s], d.gravity[s]) for s in sl]
+        res = run_chunks(sample_errors, chunks, executor=executor, progress=progress,
+                         sizes=[c[2].shape[0] for c in chunks], store=store)
+        errors = np.concatenate([r[0] for r in res])
     out = MonteCarloResult(
         scenario=sc.name, samples=int(samples), seed=seed, gamma=gamma,
         planned_under_loads=bool(under_loads), tolerance=float(sc.twin.tolerance),
         settings=sc.monte_carlo, errors=errors,
         nominal_error=float(nominal) if np.isfinite(nominal) else None,
-        time_s=time.perf_counter() - t0)
+        time_s=time.perf_counter() - t0, mode="twin" if in_twin else "statics")
     return out, d
 
 
 __all__ = ["CHUNK", "Draws", "MonteCarloResult", "QUANTILES",
-           "clopper_pearson", "draw", "monte_carlo", "perturbed", "plan", "sample_errors"]
+           "clopper_pearson", "draw", "monte_carlo", "perturbed", "plan", "sample_errors",
+           "twin_errors"]

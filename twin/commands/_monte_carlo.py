@@ -16,6 +16,10 @@ def add_monte_carlo_options(p: argparse.ArgumentParser) -> None:
                    help="instead of playing the path on the twin, check the planned "
                    "activations on the loaded statics of K arms perturbed as the scenario's "
                    "[monte_carlo] table says (docs/sweeps.md); exit 1 unless robust")
+    p.add_argument("--in-twin", action="store_true",
+                   help="--monte-carlo: settle each perturbed arm in the MuJoCo twin (batch "
+                   "settles, [twin] segments or --segments) instead of solving its loaded "
+                   "statics; same summary fields, measured on the twin (docs/sweeps.md)")
     p.add_argument("--seed", type=integer(0), default=None, metavar="S",
                    help="--monte-carlo: seed of the draws (default [monte_carlo] seed)")
     p.add_argument("--workers", type=integer(1), default=1, metavar="N",
@@ -43,23 +47,30 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
 
     import numpy as np
 
-    from twin.analysis.monte_carlo import monte_carlo, plan, sample_errors
+    from twin.analysis.monte_carlo import monte_carlo, plan, sample_errors, twin_errors
     from twin.spec.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     workers = (int(args.scheduler.removeprefix("local:")) if args.scheduler
                and args.scheduler.startswith("local:") else args.workers)
     gamma = plan(sc, args.under_loads)
+    in_twin = bool(getattr(args, "in_twin", False))
+    segments = getattr(args, "segments", None)
     t0 = time.perf_counter()  # one sample (the nominal one) for the estimate
-    sample_errors(sc, gamma, np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
-                  np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
+    nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
+           np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
+    if in_twin:
+        twin_errors(sc, gamma, *nom, segments=segments)
+    else:
+        sample_errors(sc, gamma, *nom)
     check_size("validate", (time.perf_counter() - t0) * args.monte_carlo / workers,
                f"--monte-carlo {args.monte_carlo:,} of {sc.name}", "lower --monte-carlo",
                allow=args.allow_long, quiet=args.quiet)
     with batch_executor(args, args.workers) as ex:
         res, draws = monte_carlo(sc, args.monte_carlo, seed=args.seed, gamma=gamma,
                                  under_loads=args.under_loads, executor=ex,
-                                 store=chunk_store(args),
+                                 store=chunk_store(args), in_twin=in_twin,
+                                 segments=segments,
                                  progress=Progress("validate", f"{sc.name} Monte Carlo",
                                                    "samples", args.quiet))
     mc = res.to_dict(draws)
@@ -75,11 +86,13 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
                f"{mc['required_probability']:g}")
     text = "\n".join([
         f"twin validate {sc.name} --monte-carlo {res.samples} (seed {res.seed}; plan "
-        f"{'under loads' if res.planned_under_loads else 'intrinsic'}, nominal error "
+        f"{'under loads' if res.planned_under_loads else 'intrinsic'}; measured on the "
+        f"{'twin' if in_twin else 'loaded statics'}, nominal error "
         f"{g(res.nominal_error)} L): goal met in {res.met}/{res.samples} samples, "
         f"P = {res.probability:.3f} [{lo:.3f}, {hi:.3f}]",
         f"  tip error / L: median {g(q['q50'])}, 5-95% {g(q['q05'])}-{g(q['q95'])}, worst "
-        f"{g(q['max'])} (sample {mc['worst']['sample']}); {res.failed} without equilibrium; "
+        f"{g(q['max'])} (sample {mc['worst']['sample']}); {res.failed} "
+        f"{'not settled' if in_twin else 'without equilibrium'}; "
         f"tolerance {res.tolerance:g} L",
         f"  {verdict}"])
     data = {"scenario": sc.name, "arm": sc.arm.name, "monte_carlo": mc, "workers": workers,

@@ -68,6 +68,11 @@ def run(args: argparse.Namespace) -> CommandResult:
 
     if args.monte_carlo is not None:
         return run_monte_carlo(args)
+    if args.in_twin:
+        from twin.errors import UsageError
+
+        raise UsageError("--in-twin needs --monte-carlo K (without it validate plays the "
+                         "plan in the twin anyway)")
     record = record_options(args)
     sc = load_scenario(args.scenario)
     n = args.segments or sc.twin.segments
