@@ -23,6 +23,27 @@ def square_chunk(k, x):
     return (np.asarray(k), np.asarray(x, dtype=float) ** 2)
 
 
+class _Unpicklable(RuntimeError):
+    def __init__(self, message, *, code):  # a keyword-only argument: pickle cannot rebuild it
+        super().__init__(message)
+        self.code = code
+
+
+def fail_unpicklably(k):
+    raise _Unpicklable(f"chunk {k} failed", code=k)
+
+
+def test_an_unpicklable_chunk_error_is_named_not_a_dead_worker():
+    """Without the wrapper the parent fails to unpickle the exception, the pool reports a dead
+    worker, and the chunk is retried until BrokenProcessPool hides the cause."""
+    from twin.batch import ChunkError
+
+    with process_pool(1) as ex, pytest.raises(ChunkError, match="_Unpicklable: chunk 0"):
+        run_chunks(fail_unpicklably, [(0,)], executor=ex)
+    with pytest.raises(_Unpicklable):  # in this process it is the chunk's own exception
+        run_chunks(fail_unpicklably, [(0,)])
+
+
 def die_once(marker, k):
     """Kill this worker process the first time any chunk runs (a worker dying under it)."""
     if not os.path.exists(marker):

@@ -125,3 +125,77 @@ def test_cli_sweep_json_and_figure(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "twin", "sweep", str(p), "--out",
                           str(tmp_path / "s.txt")], capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_gravity_number_scales_the_loads_to_that_number(tmp_path, arms):
+    """``gravity_number`` is a load parameter: each design's goal and reach loads have exactly
+    that G of its arm (both ways of getting there), and the arm itself is unchanged."""
+    import dataclasses
+
+    from twin.analysis.sweep import gravity_loads, sweep_chunks
+    from twin.model.rod import gravity_number
+    from twin.spec.loads import Loads
+
+    arm = arms["fig2b"]
+    base = Loads(gravity=(-4e-5, 0.0, 0.0), density=1.0, tip_mass=0.01, fluid_density=0.3)
+    for G in (0.5, 7.84, 30.0):
+        scaled = gravity_loads(arm, G, base)  # gravity scaled, the rest kept
+        assert gravity_number(arm, scaled) == pytest.approx(G, rel=1e-12)
+        assert dataclasses.replace(scaled, gravity=base.gravity) == base
+        assert np.allclose(np.cross(scaled.gravity, base.gravity), 0.0)
+        fresh = gravity_loads(arm, G)  # from no gravity: |g| = 1 along -y
+        assert gravity_number(arm, fresh) == pytest.approx(G, rel=1e-12)
+    goal = ROOT / "models" / "designs" / "fig2b_goals" / "goal1.toml"
+    p = _design(tmp_path, '[[parameters]]\nname = "gravity_number"\nvalues = [0.5, 16.0]\n'
+                f'[reach]\nsamples = 8\n[[goals]]\nscenario = "{goal}"\nunder_loads = true\n',
+                arm=ROOT / "models" / "arms" / "fig2b.toml")
+    d = load_design(p)
+    points, chunks = sweep_chunks(d)
+    for G, (a, _, loads, goals) in zip(points[:, 0], chunks, strict=True):
+        assert a.rings == arm.rings
+        assert gravity_number(a, loads) == pytest.approx(G, rel=1e-12)
+        assert gravity_number(a, goals[0][0].loads) == pytest.approx(G, rel=1e-12)
+    res = sweep(d)
+    reached, err = res.column("goal0_reached"), res.column("goal0_error")
+    # the light arm reaches the goal on the loaded statics; sixteen times heavier it cannot
+    assert list(reached) == [1.0, 0.0] and err[0] < 1e-6 < 1e-3 < err[1]
+    bad = _design(tmp_path, '[[parameters]]\nname = "gravity_number"\nrange = [-1.0, 2.0]\n'
+                  'points = 2\n[reach]\n')
+    with pytest.raises(SpecError, match="outside its range"):
+        load_design(bad)
+
+
+def test_parquet_table_is_the_csv(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    res = sweep(load_design(_design(tmp_path, GRID)))
+    csv = np.loadtxt(write_table(res, tmp_path / "t.csv"), delimiter=",", skiprows=1)
+    t = pq.read_table(write_table(res, tmp_path / "t.parquet"))
+    assert t.column_names == list(res.header)
+    assert t.column("design").type == "int64"
+    back = np.column_stack([t.column(h).to_numpy().astype(float) for h in res.header])
+    assert np.array_equal(back, res.table())  # exact: Parquet keeps the doubles
+    assert np.allclose(back, csv, rtol=1e-9, atol=0)  # the CSV's %.10g
+
+
+def test_cli_progress_shows_completed_chunks_and_an_estimate(tmp_path, monkeypatch, capsys):
+    """``--quiet`` off: the sweep and the Monte Carlo CLIs print done/total and the time left
+    as chunks complete (the reporting delays set to zero so a small run shows them)."""
+    import re
+
+    import twin.commands._work as work
+    from twin.cli import main
+
+    monkeypatch.setattr(work, "QUIET_S", 0.0)
+    monkeypatch.setattr(work, "EVERY_S", 0.0)
+    assert main(["sweep", str(_design(tmp_path, GRID)), "--out", str(tmp_path / "s.csv"),
+                 "--no-plot"]) == 0
+    lines = re.findall(r"(\d+)/6 designs \(\d+%\)[^\n]*", capsys.readouterr().err)
+    assert [int(k) for k in lines] == [1, 2, 3, 4, 5, 6]
+    mc = ROOT / "models" / "scenarios" / "default_monte_carlo.toml"
+    code = main(["validate", str(mc), "--monte-carlo", "16", "--in-twin", "--segments", "8"])
+    err = capsys.readouterr().err
+    assert code in (0, 1)
+    done = [int(k) for k in re.findall(r"(\d+)/16 samples", err)]
+    assert done == sorted(done) and done[-1] == 16 and len(done) >= 2
+    assert "left" in err
+

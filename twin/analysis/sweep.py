@@ -16,7 +16,8 @@ Scores per design (columns of :attr:`SweepResult.columns`):
   of that scenario's objective and constraints (obstacles included) on the design's arm, with
   ``under_loads`` on the loaded statics (:func:`twin.control.solve_loaded`), and
   ``goal{j}_error``, the goal error of the plan's own model over ``L`` (docs/physics.md
-  Sec. 6); ``goals_reached`` is the fraction reached.
+  Sec. 6; NaN, and neither reached nor feasible, when the loaded statics find no equilibrium);
+  ``goals_reached`` is the fraction reached.
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ import numpy as np
 from twin.analysis.reach import reach_cloud, sobol_unit, workspace_metrics
 from twin.batch import ChunkStore, run_chunks
 from twin.errors import UsageError
+from twin.model.rod import gravity_number, loads_for_gravity_number
 from twin.spec.arm import Arm
-from twin.spec.design import Design, apply_parameters
+from twin.spec.design import Design, apply_parameters, load_values
 from twin.spec.loads import Loads
 from twin.spec.scenario import Scenario, load_scenario
 
@@ -157,11 +159,15 @@ def _goal_scores(sc: Scenario, under_loads: bool) -> list[float]:
     from twin.control.problem import Problem
     from twin.control.solver import solve
     from twin.loop.validate import _model_error  # the one goal error of a plan
+    from twin.model.statics import StaticsError
 
     problem = Problem.from_scenario(sc)
     res = solve(problem)
     if under_loads:
-        res = solve_loaded(sc, intrinsic=res)
+        try:
+            res = solve_loaded(sc, intrinsic=res)
+        except StaticsError:  # no loaded equilibrium near the plan: not reached
+            return [0.0, 0.0, float("nan")]
     err = _model_error(problem, res)
     return [float(bool(res.reached)), float(bool(res.feasible)),
             float("nan") if err is None else float(err)]
@@ -196,6 +202,22 @@ def columns(design: Design) -> tuple[str, ...]:
     return tuple(cols)
 
 
+def gravity_loads(arm: Arm, G: float, base: Loads | None = None) -> Loads:
+    """``base`` (default: no loads) scaled to gravity number ``G`` of ``arm``
+    (:func:`twin.model.rod.gravity_number`, docs/physics.md Sec. 8): when ``base`` has a
+    gravity number ``G0 > 0`` its gravity is scaled by ``G / G0`` (the arm's and a tip mass's
+    weight alike; densities, dead tip loads and the fluid kept); otherwise
+    :func:`twin.model.rod.loads_for_gravity_number` (``|g| = 1`` along ``-y``, the density
+    that makes it ``G``) with ``base``'s tip loads."""
+    base = base or Loads()
+    G0 = gravity_number(arm, base) if np.linalg.norm(base.gravity) > 0 else 0.0
+    if G0 > 0:
+        return dataclasses.replace(base, gravity=tuple(float(x) * float(G) / G0
+                                                       for x in base.gravity))
+    new = loads_for_gravity_number(arm, G)
+    return dataclasses.replace(base, gravity=new.gravity, density=new.density)
+
+
 def sweep_chunks(design: Design) -> tuple[np.ndarray, list[tuple]]:
     """The design points and the chunk arguments of :func:`evaluate_design`, one per design
     (every arm checked here, before any work)."""
@@ -205,9 +227,12 @@ def sweep_chunks(design: Design) -> tuple[np.ndarray, list[tuple]]:
     loads = load_scenario(r.loads_scenario).loads if r and r.loads_scenario else None
     bases = [(load_scenario(g.scenario), g) for g in design.goals]
     chunks = []
-    for arm in arms:
-        goals = tuple((goal_scenario(sc, arm, g.starts), g.under_loads) for sc, g in bases)
-        chunks.append((arm, r, loads, goals))
+    for arm, v in zip(arms, points, strict=True):
+        G = load_values(design.parameters, v).get("gravity_number")
+        goals = tuple((goal_scenario(sc if G is None else dataclasses.replace(
+            sc, loads=gravity_loads(arm, G, sc.loads)), arm, g.starts), g.under_loads)
+            for sc, g in bases)
+        chunks.append((arm, r, loads if G is None else gravity_loads(arm, G, loads), goals))
     return points, chunks
 
 
@@ -246,5 +271,6 @@ def write_table(result: SweepResult, path: str | Path) -> Path:
 
 
 __all__ = ["KEY_SCORES", "REACH_COLUMNS", "SweepResult", "columns", "design_arms",
-           "design_points", "evaluate_design", "goal_scenario", "rank_correlation", "sweep",
+           "design_points", "evaluate_design", "goal_scenario", "gravity_loads",
+           "rank_correlation", "sweep",
            "sweep_chunks", "write_table"]

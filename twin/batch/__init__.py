@@ -5,6 +5,7 @@ directory, a local process pool by default and a Dask cluster with ``--scheduler
 from twin.batch.run import (
     CLUSTER_HINT,
     DEFAULT_RETRIES,
+    ChunkError,
     ChunkStore,
     LocalPool,
     fingerprint,
@@ -16,6 +17,6 @@ from twin.batch.run import (
     tune_worker,
 )
 
-__all__ = ["CLUSTER_HINT", "ChunkStore", "DEFAULT_RETRIES", "LocalPool", "fingerprint",
-           "import_distributed", "open_executor", "parse_scheduler", "process_pool",
+__all__ = ["CLUSTER_HINT", "ChunkError", "ChunkStore", "DEFAULT_RETRIES", "LocalPool",
+           "fingerprint", "import_distributed", "open_executor", "parse_scheduler", "process_pool",
            "run_chunks", "tune_worker"]

@@ -313,6 +313,30 @@ class ChunkStore:
 # running chunks
 
 
+class ChunkError(RuntimeError):
+    """A chunk's exception that cannot cross a process boundary (it does not survive pickling),
+    re-raised with its type and message."""
+
+
+def _portable(fn: Callable, *args):
+    """``fn(*args)`` in a worker; an exception that would not unpickle in the parent (which a
+    process pool then reports as a dead worker) is raised as :class:`ChunkError` instead."""
+    import pickle
+
+    try:
+        return fn(*args)
+    except Exception as e:
+        try:
+            pickle.loads(pickle.dumps(e))
+        except Exception:
+            message = f"{type(e).__module__}.{type(e).__name__}: {e}"
+        else:
+            raise
+    # raised outside the handler, so without a __context__ (which a pickler such as tblib's,
+    # installed by dask.distributed, would carry along)
+    raise ChunkError(message)
+
+
 def _retriable(exc: BaseException) -> bool:
     """A worker died under the chunk (not the chunk's own error)."""
     return isinstance(exc, BrokenProcessPool) or type(exc).__name__ == "KilledWorker"
@@ -354,7 +378,7 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
         for i in todo:
             finish(i, fn(*chunks[i]))
         return results
-    pending = {executor.submit(fn, *chunks[i]): i for i in todo}
+    pending = {executor.submit(_portable, fn, *chunks[i]): i for i in todo}
     tries = dict.fromkeys(todo, 0)
     try:
         while pending:
@@ -366,7 +390,7 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
                     finish(i, fut.result())
                 elif _retriable(exc) and tries[i] < retries:
                     tries[i] += 1
-                    pending[executor.submit(fn, *chunks[i])] = i
+                    pending[executor.submit(_portable, fn, *chunks[i])] = i
                 else:
                     raise exc
     except BaseException:
@@ -376,6 +400,6 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
     return results
 
 
-__all__ = ["CLUSTER_HINT", "ChunkStore", "DEFAULT_RETRIES", "LocalPool", "fingerprint",
-           "import_distributed", "open_executor", "parse_scheduler", "process_pool",
+__all__ = ["CLUSTER_HINT", "ChunkError", "ChunkStore", "DEFAULT_RETRIES", "LocalPool",
+           "fingerprint", "import_distributed", "open_executor", "parse_scheduler", "process_pool",
            "run_chunks", "tune_worker"]

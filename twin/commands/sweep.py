@@ -44,8 +44,8 @@ def _out(args, name: str) -> Path:
         try:
             import pyarrow  # noqa: F401
         except ImportError:
-            raise UsageError(f"--out {out}: Parquet needs pyarrow (pip install pyarrow), or "
-                             "write a .csv") from None
+            raise UsageError(f"--out {out}: Parquet needs pyarrow (pip install -e "
+                             "'.[parquet]'), or write a .csv") from None
     return out
 
 

@@ -26,7 +26,9 @@ The TOML layout (docs/sweeps.md)::
     starts = 8                        # optional: the solver's multistarts (default: scenario)
 
 Parameter names are ``FIELD[i]`` for ring ``i`` (:data:`RING_FIELDS`), ``sectors.FIELD[i]``
-(:data:`SECTOR_FIELDS`) or an arm field (:data:`ARM_FIELDS`). An unknown name, a ring index out
+(:data:`SECTOR_FIELDS`), an arm field (:data:`ARM_FIELDS`) or a load parameter
+(:data:`LOAD_FIELDS`: ``gravity_number``, the loads of the reach cloud and of every goal
+scaled to that gravity number of the design's arm). An unknown name, a ring index out
 of range or a value outside the field's range is an error naming it, at load time.
 """
 
@@ -56,6 +58,10 @@ SECTOR_FIELDS = {"count": (1.0, False, math.inf, True), "width": (0.0, True, 2 *
                  "offset": (-math.inf, True, math.inf, True)}
 #: Arm fields.
 ARM_FIELDS = {"length": (0.0, True, math.inf, True), "core_young": (0.0, True, math.inf, True)}
+#: Load parameters: not fields of the arm but of the loads each design is scored under
+#: (``gravity_number``: the loads scaled to that ``G = rho |g| A L^3 / (E I)`` of the design's
+#: arm, :func:`twin.analysis.sweep.gravity_loads`).
+LOAD_FIELDS = {"gravity_number": (0.0, False, math.inf, True)}
 SAMPLE_METHODS = ("grid", "sobol")
 _NAME = re.compile(r"^(sectors\.)?([a-z_]+)(?:\[(\d+)\])?$")
 
@@ -116,10 +122,10 @@ def _parameter(t: Table, arm: Arm, grid: bool) -> Parameter:
     name = t.string("name")
     m = _NAME.match(name)
     fields = SECTOR_FIELDS if m and m[1] else (RING_FIELDS if m and m[3] is not None
-                                                 else ARM_FIELDS)
+                                                 else ARM_FIELDS | LOAD_FIELDS)
     if m is None or m[2] not in fields or (m[1] and m[3] is None):
         known = ([f"{f}[i]" for f in RING_FIELDS] + [f"sectors.{f}[i]" for f in SECTOR_FIELDS]
-                 + list(ARM_FIELDS))
+                 + list(ARM_FIELDS) + list(LOAD_FIELDS))
         raise t.error("name", f"unknown parameter {name!r}; expected one of "
                       + ", ".join(known))
     ring = None if m[3] is None else int(m[3])
@@ -217,6 +223,8 @@ def apply_parameters(arm: Arm, parameters: tuple[Parameter, ...], values) -> Arm
     top: dict = {}
     for p, v in zip(parameters, values, strict=True):
         v = int(round(float(v))) if p.integer else float(v)
+        if p.ring is None and p.field in LOAD_FIELDS:
+            continue  # not the arm's (load_values)
         if p.ring is None:
             top[p.field] = v
         elif p.sectors:
@@ -232,5 +240,12 @@ def apply_parameters(arm: Arm, parameters: tuple[Parameter, ...], values) -> Arm
                         f"{[float(v) for v in values]}: not a valid arm ({e})") from None
 
 
-__all__ = ["ARM_FIELDS", "Design", "GoalTask", "Parameter", "RING_FIELDS", "ReachTask",
-           "SAMPLE_METHODS", "SECTOR_FIELDS", "apply_parameters", "load_design"]
+def load_values(parameters: tuple[Parameter, ...], values) -> dict[str, float]:
+    """The load parameters of one design (:data:`LOAD_FIELDS` name -> value)."""
+    return {p.field: float(v) for p, v in zip(parameters, values, strict=True)
+            if p.ring is None and p.field in LOAD_FIELDS}
+
+
+__all__ = ["ARM_FIELDS", "Design", "GoalTask", "LOAD_FIELDS", "Parameter", "RING_FIELDS",
+           "ReachTask", "SAMPLE_METHODS", "SECTOR_FIELDS", "apply_parameters", "load_design",
+           "load_values"]
