@@ -1,12 +1,14 @@
 """Batch throughput against the number of workers (twin.batch): reach clouds, intrinsic and
-loaded, on the local process pool and on a Dask ``LocalCluster``, with 1 and 2 workers.
+loaded, and batch settles of the twin (:mod:`twin.batch.settle`), on the local process pool and
+on a Dask ``LocalCluster``, with 1 and 2 workers.
 
 Each run evaluates the same chunks (results identical on every executor, checked here), so the
 ratio of samples per second is the scaling. The cluster's start-up (a few seconds) is not
 timed: it is paid once per command, and an existing cluster (``--scheduler ADDRESS``) pays
 none. Prints a Markdown table and the machine (for docs/benchmarks.md).
 
-    python scripts/bench_scale.py [--intrinsic 262144] [--loaded 512] [--workers 1,2]
+    python scripts/bench_scale.py [--intrinsic 262144] [--loaded 512] [--settles 96]
+        [--workers 1,2]
 """
 
 from __future__ import annotations
@@ -50,10 +52,27 @@ def timed(arm, n, executor, **kw) -> tuple[float, object]:
     return time.perf_counter() - t0, out
 
 
+def settles(n: int, seed: int = 0):
+    """The batch-settle case: ``n`` activations of the default scenario's arm (fig2b, G = 1,
+    N = 40), uniform in ``[-3, 0]``, as one job; ``run(executor, chunk)`` settles them."""
+    from twin.batch.settle import SettleJob, batch_settle
+    from twin.sim.params import params_from_scenario, settle_options_from_scenario
+
+    sc = load_scenario(ROOT / "models/scenarios/default.toml")
+    G = -3.0 * np.random.default_rng(seed).random((n, sc.arm.n_gamma))
+    job = SettleJob(sc.arm, params_from_scenario(sc), G)
+
+    def run(executor, chunk):
+        return batch_settle([job], chunk=chunk, executor=executor,
+                            **settle_options_from_scenario(sc))
+    return run
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--intrinsic", type=int, default=1 << 18, help="fig3c samples")
     ap.add_argument("--loaded", type=int, default=512, help="loaded fig2b samples")
+    ap.add_argument("--settles", type=int, default=96, help="batch settles (fig2b, N = 40)")
     ap.add_argument("--workers", default="1,2")
     args = ap.parse_args()
     import distributed
@@ -79,17 +98,36 @@ def main() -> None:
                 reach_cloud(arm, 2 * chunk, executor=ex, **kw)  # warm the workers
                 t_dask, b = timed(arm, n, ex, **kw)
                 assert np.array_equal(a.tip, b.tip), "executors disagree"
-                rows.append((name, n, n_workers, n / t_pool, n / t_dask))
+                rows.append((name, n, chunk, n_workers, n / t_pool, n / t_dask))
                 print(f"{name}: {n} samples, {n_workers} worker(s): pool {n / t_pool:,.0f}/s,"
                       f" LocalCluster {n / t_dask:,.0f}/s", flush=True)
+            if args.settles:
+                run, chunk, n = settles(args.settles), 8, args.settles
+                settles(chunk)(None, chunk)  # warm-up
+                with process_pool(n_workers) as ex:
+                    t0 = time.perf_counter()
+                    a = run(ex, chunk)
+                    t_pool = time.perf_counter() - t0
+                ex = client.get_executor()
+                settles(2 * chunk)(ex, chunk)  # warm the workers
+                t0 = time.perf_counter()
+                b = run(ex, chunk)
+                t_dask = time.perf_counter() - t0
+                assert np.array_equal(a.centerline, b.centerline), "executors disagree"
+                assert a.settled.all()
+                rows.append(("fig2b batch settles, G = 1, N = 40", n, chunk, n_workers,
+                             n / t_pool, n / t_dask))
+                print(f"batch settles: {n}, {n_workers} worker(s): pool {n / t_pool:,.1f}/s, "
+                      f"LocalCluster {n / t_dask:,.1f}/s", flush=True)
         finally:
             client.close()
             cluster.close()
     print(f"\n{machine()}\n")
-    print("| cloud | samples | workers | local pool (samples/s) | LocalCluster (samples/s) |")
+    print("| work | samples (chunk) | workers | local pool (samples/s) | "
+          "LocalCluster (samples/s) |")
     print("|---|---|---|---|---|")
-    for name, n, w, p, d in rows:
-        print(f"| {name} | {n:,} | {w} | {p:,.0f} | {d:,.0f} |")
+    for name, n, chunk, w, p, d in rows:
+        print(f"| {name} | {n:,} ({chunk:,}) | {w} | {p:,.1f} | {d:,.1f} |")
 
 
 if __name__ == "__main__":
