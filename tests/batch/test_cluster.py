@@ -67,6 +67,10 @@ def test_sweep_and_monte_carlo_on_the_cluster(client, tmp_path):
     a, _ = monte_carlo(sc, 24, gamma=gamma)
     b, _ = monte_carlo(sc, 24, gamma=gamma, executor=client.get_executor())
     assert np.array_equal(a.errors, b.errors) and a.met == b.met
+    a, _ = monte_carlo(sc, 4, gamma=gamma, in_twin=True, segments=8)  # settled in the twin
+    b, _ = monte_carlo(sc, 4, gamma=gamma, in_twin=True, segments=8,
+                       executor=client.get_executor())
+    assert np.array_equal(a.errors, b.errors) and np.isfinite(a.errors).all()
 
 
 def test_batch_settles_on_the_cluster_are_the_local_ones(client):
