@@ -68,3 +68,20 @@ def test_monte_carlo_in_the_twin_agrees_with_the_statics():
     assert d40 < 1e-4 and d40 < 0.4 * d20  # second order: 0.25 expected
     assert abs(fine.nominal_error - statics.nominal_error) < 1e-4
     assert twin.to_dict()["mode"] == "twin"
+
+
+def test_an_unstable_settle_is_a_result_not_an_error():
+    """Explicit Euler at far beyond its stability limit (as tests/sim/test_settle_diagnosis.py):
+    that job's settles are reported unstable with NaN poses; the stable job's are unaffected."""
+    from twin.batch.settle import CAUSES
+    from twin.sim.params import params_for_gravity_number
+
+    sc = load_scenario(MC)
+    bad = params_for_gravity_number(sc.arm, 5.0, n_segments=10, integrator="euler",
+                                    damping=0.0, representation="hinges", timestep=5.0)
+    good = params_from_scenario(sc, n_segments=10)
+    res = batch_settle([SettleJob(sc.arm, good, G[:1]), SettleJob(sc.arm, bad, G[:2])],
+                       max_steps=100)
+    assert res.causes() == ["", "unstable", "unstable"] and CAUSES[res.cause[1]] == "unstable"
+    assert list(res.settled) == [True, False, False]
+    assert np.isfinite(res.tip[0]).all() and np.isnan(res.tip[1:]).all()
