@@ -200,3 +200,14 @@ def test_condense_matches_numpy_and_solves_the_recursion():
     assert np.allclose(x, statics_condense_numpy(T, c, tip), rtol=1e-9, atol=1e-11)
     assert np.max(np.abs(x[1:] - (T @ x[:-1] + c))) <= 1e-10 * np.max(np.abs(x))
     assert np.all(x[0, :3] == 0.0) and np.allclose(x[-1, 3:], tip, rtol=0, atol=1e-10)
+
+
+def test_statics_error_survives_a_process_boundary():
+    # worker pools pickle a chunk's exception back to the parent (twin.batch)
+    import pickle
+
+    from twin.model.statics import StaticsError
+
+    e = pickle.loads(pickle.dumps(StaticsError("no equilibrium", load_factor=0.5, residual=2.0)))
+    assert isinstance(e, StaticsError) and str(e) == "no equilibrium"
+    assert (e.load_factor, e.residual) == (0.5, 2.0)

@@ -54,6 +54,15 @@ class StaticsError(ModelError, RuntimeError):
         self.load_factor = load_factor
         self.residual = residual
 
+    def __reduce__(self):
+        # keyword-only fields: the default pickling (args only) could not rebuild it, so a
+        # worker process's failure would surface as a dead worker instead of this error
+        return _rebuild_statics_error, (str(self), self.load_factor, self.residual)
+
+
+def _rebuild_statics_error(message: str, load_factor: float, residual: float) -> StaticsError:
+    return StaticsError(message, load_factor=load_factor, residual=residual)
+
 
 @dataclass(frozen=True)
 class StaticsResult:
