@@ -15,10 +15,12 @@ A mapping TOML says which topic is what (docs/formats.md "Measured experiments")
     tip = "/mocap/tip"               # optional geometry_msgs/msg/PoseStamped: tip orientation
     payload = "/arm/payload"         # optional std_msgs/msg/Float64MultiArray (one value)
     units = "si"                     # optional, checked against the arm
-    gravity = [0.0, 0.0, -9.81]      # optional, in the arm's base frame
+    gravity = [0.0, 0.0, -9.81]      # optional, in the arm's base frame, or a topic:
+    # gravity = "/arm/gravity"       # geometry_msgs/msg/Vector3Stamped, base frame, per sample
 
 Each activation message opens a sample; the last message of each measurement topic logged
-before the next activation message is that sample's measurement (the settled pose). The CDR is
+before the next activation message is that sample's measurement (the settled pose); the payload
+and a gravity topic are states: their last message before the next activation. The CDR is
 decoded by ``mcap_ros2`` (the ``[ros]`` extra), imported only here, when a bag is read.
 """
 
@@ -87,6 +89,9 @@ float64 y
 float64 z
 float64 w""",
 }
+MSGDEFS["geometry_msgs/msg/Vector3Stamped"] = MSGDEFS["geometry_msgs/msg/PointStamped"].replace(
+    "geometry_msgs/Point point", "geometry_msgs/Vector3 vector").replace(
+    "MSG: geometry_msgs/Point", "MSG: geometry_msgs/Vector3")
 MSGDEFS["geometry_msgs/msg/PoseStamped"] = MSGDEFS["geometry_msgs/msg/PoseArray"].replace(
     "geometry_msgs/Pose[] poses", "geometry_msgs/Pose pose")
 
@@ -141,6 +146,8 @@ def write_measured_mcap(data: Measurements, path: str | Path | None = None, *,
             msg["density"] = float(data.density)
         if data.fluid_density:
             msg["fluid_density"] = float(data.fluid_density)
+        if data.tip_orientation is not None and np.all(np.isfinite(data.tip_orientation[i])):
+            msg["tip_orientation"] = data.tip_orientation[i].tolist()  # (w, x, y, z)
         recorder.write(SAMPLE_TOPIC, msg, ns)
 
 
@@ -173,13 +180,15 @@ def read_measured_mcap(path: str | Path) -> Measurements | None:
     first = msgs[0]
     grav = np.array([m.get("gravity", (0.0, 0.0, 0.0)) for m in msgs], dtype=float)
     same = bool(np.all(grav == grav[0]))  # one gravity for the run, else sample by sample
+    tipq = np.array([m.get("tip_orientation", [np.nan] * 4) for m in msgs], dtype=float) \
+        if any("tip_orientation" in m for m in msgs) else None
     return Measurements(
         gamma=np.array([m["gamma"] for m in msgs], dtype=float), markers=tuple(names),
         Z=np.array(list(names.values())), positions=pos,
         payload=np.array([m["payload"] for m in msgs]) if "payload" in first else None,
         t=np.array([m["t"] for m in msgs]) if "t" in first else None,
         gravity=tuple(float(g) for g in grav[0]) if same else (0.0, 0.0, 0.0),
-        sample_gravity=None if same else grav,
+        sample_gravity=None if same else grav, tip_orientation=tipq,
         units=first.get("units"), density=first.get("density"),
         fluid_density=float(first.get("fluid_density", 0.0)),
         samples=tuple(int(m["sample"]) for m in msgs), source=str(path))
@@ -197,7 +206,8 @@ def _mapping(mapping: str | Path) -> dict:
          "points": t.raw("points", None), "names": t.raw("marker_names", None),
          "Z": t.vector("marker_Z"), "tip": opt("tip"),
          "payload": opt("payload"), "units": opt("units"),
-         "gravity": t.vector("gravity", (0.0, 0.0, 0.0), size=3)}
+         "gravity": t.raw("gravity", None) if isinstance(t.raw("gravity", None), str) else
+         t.vector("gravity", (0.0, 0.0, 0.0), size=3)}
     t.reject_unknown()
     if (m["markers"] is None) == (m["points"] is None):
         raise t.error("markers", "give exactly one of markers (a PoseArray topic) or points "
@@ -253,7 +263,9 @@ def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
     """A measured run from a ROS 2 bag in MCAP (module docstring for the rules)."""
     path, m = Path(path), _mapping(mapping)
     marker_topics = [m["markers"]] if m["markers"] else list(m["points"])
-    topics = [m["activation"], *marker_topics, *(x for x in (m["tip"], m["payload"]) if x)]
+    g_topic = m["gravity"] if isinstance(m["gravity"], str) else None
+    topics = [m["activation"], *marker_topics,
+              *(x for x in (m["tip"], m["payload"], g_topic) if x)]
     msgs = _decode(path, topics)
     acts = msgs[m["activation"]]
     K = len(m["Z"])
@@ -261,6 +273,7 @@ def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
     gamma, pos = [], np.full((S, K, 3), np.nan)
     payload = np.zeros(S) if m["payload"] else None
     tipq = np.full((S, 4), np.nan) if m["tip"] else None
+    grav = _states(msgs[g_topic], acts, path, g_topic) if g_topic else None
     for i, (t0, a) in enumerate(acts):
         gamma.append([float(x) for x in a.data])
         t1 = acts[i + 1][0] if i + 1 < S else np.inf
@@ -298,8 +311,26 @@ def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
     return Measurements(gamma=np.array(gamma), markers=m["names"], Z=np.array(m["Z"]),
                         positions=pos, payload=payload,
                         t=np.array([t for t, _ in acts], dtype=float) * 1e-9,
-                        tip_orientation=tipq, gravity=m["gravity"], units=m["units"],
+                        tip_orientation=tipq, sample_gravity=grav,
+                        gravity=(0.0, 0.0, 0.0) if g_topic else m["gravity"], units=m["units"],
                         source=str(path))
+
+
+def _states(msgs: list, acts: list, path: Path, topic: str) -> np.ndarray:
+    """``(S, 3)`` gravity per sample from a ``Vector3Stamped`` topic: its last message logged
+    before the next activation message (a state, like the payload); finite, and given by
+    the first sample."""
+    out = np.empty((len(acts), 3))
+    for i in range(len(acts)):
+        t1 = acts[i + 1][0] if i + 1 < len(acts) else np.inf
+        v = _last_before(msgs, 0, t1)
+        if v is None:
+            raise RecordingError(f"{path}: {topic} has no message before sample {i}'s end "
+                                 "(gravity unknown there)")
+        out[i] = (v.vector.x, v.vector.y, v.vector.z)
+        if not np.all(np.isfinite(out[i])):
+            raise RecordingError(f"{path}: {topic} gives a non-finite gravity at sample {i}")
+    return out
 
 
 def write_ros2_bag(data: Measurements, path: str | Path, *, period_ns: int = 100_000_000,
@@ -323,6 +354,11 @@ def write_ros2_bag(data: Measurements, path: str | Path, *, period_ns: int = 100
                             {"layout": {"dim": [], "data_offset": 0},
                              "data": [float(g) for g in data.gamma[i]]}, log_time=t,
                             publish_time=t)
+            if data.sample_gravity is not None:
+                w.write_message("/arm/gravity", sch["geometry_msgs/msg/Vector3Stamped"],
+                                {"header": hdr, "vector": dict(zip("xyz", map(
+                                    float, data.sample_gravity[i]), strict=True))},
+                                log_time=t, publish_time=t)
             if data.payload is not None:
                 w.write_message("/arm/payload", sch["std_msgs/msg/Float64MultiArray"],
                                 {"layout": {"dim": [], "data_offset": 0},
@@ -341,6 +377,14 @@ def write_ros2_bag(data: Measurements, path: str | Path, *, period_ns: int = 100
                 w.write_message("/mocap/markers", sch["geometry_msgs/msg/PoseArray"],
                                 {"header": hdr, "poses": poses}, log_time=t + 10**6,
                                 publish_time=t + 10**6)
+            q = None if data.tip_orientation is None else data.tip_orientation[i]
+            if q is not None and np.all(np.isfinite(q)):  # position not read: the origin
+                w.write_message("/mocap/tip", sch["geometry_msgs/msg/PoseStamped"],
+                                {"header": hdr, "pose": {
+                                    "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+                                    "orientation": dict(zip("wxyz", map(float, q),
+                                                            strict=True))}},
+                                log_time=t + 10**6, publish_time=t + 10**6)
         w.finish()
     return path
 
@@ -358,9 +402,13 @@ def ros2_mapping(data: Measurements, *, points: bool = False) -> str:
               f"marker_Z = [{', '.join(repr(float(z)) for z in data.Z)}]"]
     if data.payload is not None:
         lines.append('payload = "/arm/payload"')
+    if data.tip_orientation is not None:
+        lines.append('tip = "/mocap/tip"')
     if data.units is not None:
         lines.append(f'units = "{data.units}"')
-    if any(data.gravity):
+    if data.sample_gravity is not None:
+        lines.append('gravity = "/arm/gravity"')
+    elif any(data.gravity):
         lines.append(f"gravity = [{', '.join(repr(float(g)) for g in data.gravity)}]")
     return "\n".join(lines) + "\n"
 

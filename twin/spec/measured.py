@@ -35,6 +35,12 @@ from twin.spec.arm import Arm
 HEADER_KEYS = ("units", "gravity", "fluid_density", "density", "source")
 #: Optional CSV columns: gravity in the base frame per sample (overrides the header's).
 GRAVITY_COLUMNS = ("gravity_x", "gravity_y", "gravity_z")
+#: Optional CSV columns: the measured tip orientation of the sample, a unit quaternion
+#: ``(w, x, y, z)`` of the tip frame ``[d1 d2 d3](L)`` in the measurement frame; cells left empty
+#: on a row say nothing (the orientation may sit on the tip marker's row only).
+ORIENTATION_COLUMNS = ("qw", "qx", "qy", "qz")
+#: How far from 1 a measured quaternion's norm may be (rounding in a file), before it is refused.
+QUATERNION_NORM_TOLERANCE = 1e-2
 _KEY_LINE = re.compile(r"#\s*[A-Za-z_][A-Za-z0-9_]*\s*=")
 
 
@@ -194,15 +200,45 @@ def read_measurements_csv(path: str | Path) -> Measurements:
         raise SpecError("columns", f"missing {', '.join(missing or ['gamma_0'])} (expected "
                         "sample, gamma_0..gamma_{n-1}, marker, Z, x, y, z[, payload][, t])",
                         source=src)
-    extra = [c for c in cols if c not in need and c not in ("payload", "t", *GRAVITY_COLUMNS)]
+    extra = [c for c in cols if c not in need and c not in ("payload", "t", *GRAVITY_COLUMNS,
+                                                             *ORIENTATION_COLUMNS)]
     if extra:
         raise SpecError("columns", f"unknown column {extra[0]!r}", source=src)
     has_g = [c in cols for c in GRAVITY_COLUMNS]
     if any(has_g) and not all(has_g):
         raise SpecError("columns", "give all of gravity_x, gravity_y, gravity_z or none",
                         source=src)
-    rows = _rows(reader, first, n, "payload" in cols, "t" in cols, all(has_g), src)
-    return _assemble(rows, head, src, "payload" in cols, "t" in cols, all(has_g))
+    has_q = [c in cols for c in ORIENTATION_COLUMNS]
+    if any(has_q) and not all(has_q):
+        raise SpecError("columns", "give all of qw, qx, qy, qz or none", source=src)
+    records = list(reader)
+    rows = _rows(records, first, n, "payload" in cols, "t" in cols, all(has_g), src)
+    qs = _orientations(records, first, src) if all(has_q) else None
+    return _assemble(rows, head, src, "payload" in cols, "t" in cols, all(has_g), qs)
+
+
+def _orientations(rows: list[dict], first: int, src: str) -> dict[int, tuple]:
+    """``sample -> (w, x, y, z)`` from the rows that give one (all four cells, a unit
+    quaternion; the rows of a sample agree); rows with the four cells empty say nothing."""
+    out: dict[int, tuple] = {}
+    for i, row in enumerate(rows):
+        line = first + 2 + i
+        cells = [row[c].strip() for c in ORIENTATION_COLUMNS]
+        if not any(cells):
+            continue
+        if not all(cells):
+            raise SpecError(f"row {line}, columns qw..qz", "give all four or leave all four "
+                            "empty", source=src)
+        q = tuple(_number(row, c, line, src) for c in ORIENTATION_COLUMNS)
+        norm = math.sqrt(sum(x * x for x in q))
+        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            raise SpecError(f"row {line}, columns qw..qz", f"norm {norm:.6g}, expected a unit "
+                            "quaternion (w, x, y, z)", source=src)
+        s = int(float(row["sample"]))
+        if out.setdefault(s, q) != q:
+            raise SpecError(f"row {line}, columns qw..qz", f"sample {s}: tip orientation "
+                            "differs from its earlier rows", source=src)
+    return out
 
 
 def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, has_g: bool,
@@ -234,7 +270,7 @@ def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, has_g: boo
 
 
 def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool,
-              has_g: bool) -> Measurements:
+              has_g: bool, qs: dict | None = None) -> Measurements:
     samples: dict[int, tuple] = {}
     markers: dict[str, float] = {}
     seen: set = set()
@@ -261,6 +297,8 @@ def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool,
         payload=np.array([samples[s][1] for s in ids]) if has_payload else None,
         t=np.array([samples[s][2][0] for s in ids]) if has_t else None,
         sample_gravity=np.array([samples[s][2][1] for s in ids]) if has_g else None,
+        tip_orientation=None if qs is None else np.array(
+            [qs.get(s, (math.nan,) * 4) for s in ids], dtype=float),
         gravity=head["gravity"], fluid_density=float(head.get("fluid_density", 0.0)),
         density=None if "density" not in head else float(head["density"]),
         units=head.get("units"), samples=tuple(ids), source=src)
@@ -285,6 +323,7 @@ def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
     cols += (["payload"] if data.payload is not None else []) + (["t"] if data.t is not None
                                                                  else [])
     cols += list(GRAVITY_COLUMNS) if data.sample_gravity is not None else []
+    cols += list(ORIENTATION_COLUMNS) if data.tip_orientation is not None else []
     lines.append(",".join(cols))
     for i, s in enumerate(data.samples):
         for k, m in enumerate(data.markers):
@@ -298,10 +337,13 @@ def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
                 vals.append(repr(float(data.t[i])))
             if data.sample_gravity is not None:
                 vals += [repr(float(g)) for g in data.sample_gravity[i]]
+            if data.tip_orientation is not None:  # on every row of the sample; empty: none
+                q = data.tip_orientation[i]
+                vals += [repr(float(x)) for x in q] if np.all(np.isfinite(q)) else [""] * 4
             lines.append(",".join(vals))
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
-__all__ = ["GRAVITY_COLUMNS", "HEADER_KEYS", "Measurements", "check_against",
+__all__ = ["GRAVITY_COLUMNS", "HEADER_KEYS", "ORIENTATION_COLUMNS", "Measurements", "check_against",
            "read_measurements_csv", "write_measurements_csv"]
