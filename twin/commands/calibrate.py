@@ -38,6 +38,10 @@ def register(sub) -> None:
     p.add_argument("--noise", type=number(gt=0.0), default=None, metavar="SIGMA",
                    help="marker noise per component, the arm's length unit (the robust loss's "
                         "scale; default 1%% of L, then estimated from the residuals)")
+    p.add_argument("--orientation-noise", type=number(gt=0.0), default=None, metavar="RAD",
+                   help="tip orientation noise per rotation-vector component, radians, when "
+                        "the run measures the tip orientation (default: estimated from the "
+                        "residuals, like the marker noise)")
     p.add_argument("--out", type=output_file(".toml"), default=None, metavar="CALIBRATED.toml",
                    help="write the calibrated arm (every command accepts it)")
     add_option(p, "--plot", help="measured vs predicted shapes, to PNG")
@@ -67,10 +71,14 @@ def _text(res, arm_name: str) -> str:
                                    res.identifiable, res.why_not, strict=True):
         tail = "" if ok else f"   NOT identifiable: {why}"
         lines.append(f"  {n:<22}{_g(a):>13}{_g(e):>13}{_g(s):>13}{tail}")
+    if res.orientation_rms is not None:
+        lines.append(f"  tip orientation: RMS angle error {res.orientation_rms:.3g} rad "
+                     f"(noise sigma {res.orientation_sigma:.3g} rad per component)")
     for a, b, c in res.correlated:
         lines.append(f"  correlated: {a} and {b} ({c:+.4f})")
     for o in res.outliers:
-        lines.append(f"  outlier: sample {o.sample}, marker {o.marker}: {o.residual:.4g}")
+        what = "tip orientation" if o.marker == "tip_orientation" else f"marker {o.marker}"
+        lines.append(f"  outlier: sample {o.sample}, {what}: {o.residual:.4g}")
     lines.append("  residual RMS per sample: " + ", ".join(
         f"{s}: {v:.3g}" for s, v in zip(res.samples, res.per_sample, strict=True)))
     lines.append("  residual RMS per marker: " + ", ".join(
@@ -135,7 +143,8 @@ def run(args: argparse.Namespace) -> CommandResult:
     check_size("calibrate", _estimate(arm, data, params),
                f"{data.n_samples} samples x {len(params)} parameters",
                "fit fewer parameters or samples", allow=args.allow_long, quiet=args.quiet)
-    res = calibrate(arm, data, fit, noise=args.noise, progress=Progress(
+    res = calibrate(arm, data, fit, noise=args.noise, orientation_noise=args.orientation_noise,
+                    progress=Progress(
         "calibrate", "model evaluations (total estimated)", quiet=args.quiet))
     out = None
     if args.out:

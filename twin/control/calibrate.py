@@ -40,7 +40,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from twin.errors import ControlError, ModelError
-from twin.lie import exp_so3
+from twin.lie import exp_so3, log_so3, quat_from_rotvec, quat_to_matrix
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import rod_fields
 from twin.model.section import section
@@ -184,9 +184,22 @@ class MeasurementModel:
         self._warm: dict[int, object] = {}
         self.evaluations = 0
         self.progress = None  # progress(evaluations, estimated total), for the CLI
+        # tip orientations in the fit: which samples' are used, and the weight (length unit
+        # per radian: marker noise / orientation noise) that puts them on the markers' scale
+        self.tip_keep: np.ndarray | None = None
+        self.tip_weight, self.tip_sigma = 0.0, None
+        q = data.tip_orientation
+        self.tip_measured = None if q is None else quat_to_matrix(
+            (np.nan_to_num(q, nan=1.0) / np.linalg.norm(np.nan_to_num(q, nan=1.0), axis=1,
+                                                        keepdims=True)).T)
 
     def predict(self, values, params=None) -> np.ndarray:
         """Marker positions ``(S, K, 3)`` with ``values`` of ``params`` (default: all)."""
+        return self.predict_pose(values, params)[0]
+
+    def predict_pose(self, values, params=None, *, tip: bool = False):
+        """``(positions (S, K, 3), tip frames (S, 3, 3) or None)`` in the measurement frame;
+        the tip frame ``R(phi) D(L)`` only with ``tip``."""
         arm, extra = apply(self.arm, self.params if params is None else params, values)
         d = self.data
         self.evaluations += 1
@@ -195,15 +208,18 @@ class MeasurementModel:
             self.progress(min(self.evaluations, total - 1), total)
         Zs = d.Z[self.order]
         if self.loaded:
-            r = np.stack([self._statics(arm, extra, i, Zs) for i in range(d.n_samples)])
-        else:
-            r = intrinsic_shape(arm, d.gamma, Zs).r
+            sts = [self._statics(arm, extra, i) for i in range(d.n_samples)]
+            r = np.stack([_hermite(st, Zs) for st in sts])
+            Dt = np.stack([st.D[-1] for st in sts]) if tip else None
+        else:  # Z = L added only when the tip frame is asked for (else the very same call)
+            sh = intrinsic_shape(arm, d.gamma, np.r_[Zs, arm.length] if tip else Zs)
+            r, Dt = (sh.r[:, :-1], sh.D[:, -1]) if tip else (sh.r, None)
         out = np.empty_like(r)
         out[:, self.order] = r
         R = exp_so3(extra["base_rotation"])
-        return out @ R.T + extra["base_translation"]
+        return out @ R.T + extra["base_translation"], None if Dt is None else R @ Dt
 
-    def _statics(self, arm: Arm, extra: dict, i: int, Zs: np.ndarray) -> np.ndarray:
+    def _statics(self, arm: Arm, extra: dict, i: int):
         d = self.data
         tip = (0.0 if d.payload is None else float(d.payload[i])) + extra.get("payload", 0.0)
         loads = Loads(gravity=d.gravity_of(i), density=arm.density if arm.density else d.density,
@@ -213,7 +229,12 @@ class MeasurementModel:
                            load_steps=2, tol=STATICS_TOL, warm_start=self._warm.get(i),
                            check_stability=False)
         self._warm[i] = st
-        return _hermite(st, Zs)
+        return st
+
+    def tip_errors(self, frames: np.ndarray) -> np.ndarray:
+        """``(S, 3)`` rotation vectors ``log(R_pred^T R_meas)`` (rad) of the predicted tip
+        frames against the measured ones (meaningless where none was measured)."""
+        return log_so3(np.swapaxes(frames, -1, -2) @ self.tip_measured)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,6 +277,8 @@ class CalibrationResult:
     nfev: int
     out: str | None = None
     evaluations: int = 0  # model evaluations in all (each: every sample once)
+    orientation_rms: float | None = None  # RMS tip angle error (rad, inliers), if measured
+    orientation_sigma: float | None = None  # the angular noise used (given or estimated)
 
     def to_dict(self) -> dict:
         def d(vals):
@@ -273,16 +296,24 @@ class CalibrationResult:
             "residual_per_marker": dict(zip(self.markers, self.per_marker, strict=True)),
             "model": self.model, "nfev": self.nfev, "evaluations": self.evaluations,
             "out": self.out,
-        }
+        } | ({} if self.orientation_rms is None else {
+            "orientation_rms": self.orientation_rms, "orientation_sigma": self.orientation_sigma})
 
 
 def _residuals(model: MeasurementModel, params, x, keep: np.ndarray) -> np.ndarray:
+    """Marker residuals of the observations ``keep`` and, where ``model.tip_keep``, the tip
+    rotation-vector errors times ``model.tip_weight`` (length unit)."""
     values = [p.nominal + p.scale * (xi - 1.0) for p, xi in zip(params, x, strict=True)]
+    tk = model.tip_keep
+    n_tip = 0 if tk is None else int(tk.sum())
     try:
-        pred = model.predict(values, params)
+        pred, frames = model.predict_pose(values, params, tip=n_tip > 0)
     except ModelError:  # no equilibrium, zeta_hat <= 0: a step too far (the solver backs off)
-        return np.full(3 * int(keep.sum()), 10.0 * model.arm.length)
-    return (pred - model.data.positions)[keep].reshape(-1)
+        return np.full(3 * (int(keep.sum()) + n_tip), 10.0 * model.arm.length)
+    f = (pred - model.data.positions)[keep].reshape(-1)
+    if n_tip:
+        f = np.r_[f, model.tip_weight * model.tip_errors(frames)[tk].reshape(-1)]
+    return f
 
 
 def _fit(model, params, keep, x0, loss, f_scale):
@@ -327,37 +358,61 @@ def evaluations_estimate(p: int) -> int:
 
 
 def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain"), *,
-              noise: float | None = None, loaded: bool | None = None,
-              progress=None) -> CalibrationResult:
+              noise: float | None = None, orientation_noise: float | None = None,
+              loaded: bool | None = None, progress=None) -> CalibrationResult:
     """Fit the parameters named by ``fit`` to the measured run ``data`` (module docstring);
-    ``progress(done, total)`` is called after each model evaluation (total: an estimate)."""
+    measured tip orientations, if any, are residuals too, weighted by ``orientation_noise``
+    (rad; default: estimated like the marker noise). ``progress(done, total)`` is called after
+    each model evaluation (total: an estimate)."""
     check_against(data, arm)
     params = parameters(arm, data, fit)
     model = MeasurementModel(arm, data, params, loaded=loaded)
     model.progress = progress
     keep = data.observed.copy()
+    f_scale = noise if noise else 0.01 * arm.length
+    tips = None if data.tip_orientation is None else np.all(np.isfinite(data.tip_orientation),
+                                                            axis=1)
+    if tips is not None and tips.any():
+        model.tip_keep = tips.copy()  # first pass: a rigid body of markers 0.1 L across
+        model.tip_weight = f_scale / (orientation_noise or f_scale / (0.1 * arm.length))
     x = np.ones(len(params))
     # which parameters the data can tell apart, at the nominal arm (fixed ones held there)
     J0 = _fit_jacobian(model, params, keep, x)
     ok, why = identifiability(J0, [p.name for p in params])
     free = [p for p, o in zip(params, ok, strict=True) if o]
-    f_scale = noise if noise else 0.01 * arm.length
     res = _fit(model, free, keep, np.ones(len(free)), "soft_l1", f_scale)
     nfev = res.nfev
     for it in range(5):  # reject, refit, until the inliers stop changing
-        resid = model.predict(_values(free, res.x), free) - data.positions
+        pred, frames = model.predict_pose(_values(free, res.x), free,
+                                          tip=model.tip_keep is not None)
+        resid = pred - data.positions
         sigma = 1.4826 * float(np.median(np.abs(resid[data.observed])))  # robust: MAD
         dist = np.linalg.norm(resid, axis=-1)
         new_keep = data.observed & ~(dist > OUTLIER_SIGMAS * max(sigma, 1e-300))
-        if it > 0 and np.array_equal(new_keep, keep):
+        new_tip = _tip_rejection(model, frames, tips, sigma, orientation_noise)
+        if it > 0 and np.array_equal(new_keep, keep) and np.array_equal(new_tip, model.tip_keep):
             break
-        keep = new_keep
+        keep, model.tip_keep = new_keep, new_tip
         res = _fit(model, free, keep, res.x, "linear", f_scale)
         nfev += res.nfev
     out = _report(arm, data, model, params, free, ok, why, res, keep, nfev)
     if progress is not None:
         progress(model.evaluations, model.evaluations)
     return dataclasses.replace(out, evaluations=model.evaluations)
+
+
+def _tip_rejection(model, frames, tips, sigma: float, given: float | None):
+    """The tip orientations kept (None: none measured), and ``model.tip_weight`` set to
+    ``sigma / sigma_angle``: ``sigma_angle`` given, else robust (1.4826 x the median absolute
+    error component); an angle above ``OUTLIER_SIGMAS sigma_angle`` is rejected."""
+    if model.tip_keep is None:
+        return None
+    e = model.tip_errors(frames)
+    s_ang = given or 1.4826 * float(np.median(np.abs(e[tips])))
+    s_ang = max(s_ang, 1e-300)
+    model.tip_weight = max(sigma, 1e-300) / s_ang
+    model.tip_sigma = s_ang
+    return tips & ~(np.linalg.norm(e, axis=-1) > OUTLIER_SIGMAS * s_ang)
 
 
 def _values(params, x):
@@ -432,6 +487,15 @@ def _report(arm, data, model, params, free, ok, why, res, keep, nfev) -> Calibra
     out_idx = np.argwhere(data.observed & ~keep)
     outliers = tuple(Outlier(int(data.samples[i]), data.markers[k], float(dist[i, k]))
                      for i, k in out_idx)
+    o_rms = None
+    if model.tip_keep is not None:  # tip orientations: outliers named "tip_orientation"
+        _, frames = model.predict_pose(_values(free, x), free, tip=True)
+        ang = np.linalg.norm(model.tip_errors(frames), axis=-1)
+        tips = np.all(np.isfinite(data.tip_orientation), axis=1)
+        outliers += tuple(Outlier(int(data.samples[i]), "tip_orientation", float(ang[i]))
+                          for i in np.flatnonzero(tips & ~model.tip_keep))
+        o_rms = float(np.sqrt(np.mean(ang[model.tip_keep] ** 2))) if model.tip_keep.any() \
+            else None
     return CalibrationResult(
         arm=cal, names=names, nominal=tuple(q.nominal for q in params), estimates=est,
         std_errors=tuple(fse.get(n) if i else None for n, i in zip(names, ident, strict=True)),
@@ -441,18 +505,20 @@ def _report(arm, data, model, params, free, ok, why, res, keep, nfev) -> Calibra
         per_marker=tuple(map(float, per_m)), markers=data.markers, samples=data.samples,
         model="statics" if model.loaded else "intrinsic",
         extra={k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in extra.items()},
-        nfev=int(nfev))
+        nfev=int(nfev), orientation_rms=o_rms, orientation_sigma=model.tip_sigma)
 
 
 def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed: int = 0,
                   outliers: float = 0.0, gravity=(0.0, 0.0, 0.0), payload=None,
                   base_rotation=(0.0, 0.0, 0.0), base_translation=(0.0, 0.0, 0.0),
-                  units: str | None = None) -> Measurements:
+                  units: str | None = None, tip_noise: float | None = None) -> Measurements:
     """A measured run made by the model itself: ``arm`` (the "true" arm) at commands
     ``gamma (S, n)``, markers at ``Z (K,)``, under ``gravity`` (3,) or per sample ``(S, 3)``,
     seen from a frame where the base has this pose,
     Gaussian noise ``noise`` per component, and a fraction ``outliers`` of the observations
-    replaced by gross errors (a marker swapped or lost: uniform within ``L / 4``)."""
+    replaced by gross errors (a marker swapped or lost: uniform within ``L / 4``); with
+    ``tip_noise`` (rad) the tip orientation too, ``R(phi) D(L) exp([n]_x)``, ``n`` Gaussian
+    of ``tip_noise`` per component (drawn after the markers' noise and outliers)."""
     rng = np.random.default_rng(seed)
     gamma = np.atleast_2d(np.asarray(gamma, dtype=float))
     Z = np.asarray(Z, dtype=float)
@@ -467,11 +533,16 @@ def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed:
                         units=units)
     params = [p for p in _all_parameters(arm, base) if p.name.startswith("base_")]
     model = MeasurementModel(arm, base, params)
-    pos = model.predict([*base_rotation, *base_translation], params)
+    pos, frames = model.predict_pose([*base_rotation, *base_translation], params,
+                                     tip=tip_noise is not None)
     pos = pos + noise * rng.standard_normal(pos.shape)
     bad = rng.random(pos.shape[:2]) < outliers
     pos[bad] += rng.uniform(-0.25, 0.25, (int(bad.sum()), 3)) * arm.length
-    return dataclasses.replace(base, positions=pos)
+    q = None
+    if tip_noise is not None:
+        R = frames @ exp_so3(tip_noise * rng.standard_normal((len(gamma), 3)))
+        q = quat_from_rotvec(log_so3(R))
+    return dataclasses.replace(base, positions=pos, tip_orientation=q)
 
 
 __all__ = ["FIT_GROUPS", "CalibrationError", "CalibrationResult", "MeasurementModel",
