@@ -93,9 +93,10 @@ def _plot(path, arm, data, res) -> str:
     from twin.control.calibrate import MeasurementModel, parameters
     from twin.viz.measured import save_fit_figure
 
-    def positions(Z):
-        d = dataclasses.replace(data, Z=np.asarray(Z), markers=tuple(map(str, range(len(Z)))),
-                                positions=np.zeros((data.n_samples, len(Z), 3)))
+    def positions(Z):  # the data's own Z: their predictions (centreline points matched)
+        d = data if Z is data.Z else dataclasses.replace(
+            data, Z=np.asarray(Z), markers=tuple(map(str, range(len(Z)))),
+            positions=np.zeros((data.n_samples, len(Z), 3)))
         params = parameters(res.arm, d, ["base_pose", *(["payload"] if data.loaded and
                                                         res.arm.density else [])])
         vals = [*res.extra["base_rotation"], *res.extra["base_translation"]]

@@ -158,16 +158,35 @@ def apply(arm: Arm, params, values) -> tuple[Arm, dict]:
 # the model of the measurements
 
 
-def _hermite(st, Z: np.ndarray) -> np.ndarray:
+def _hermite(st, Z: np.ndarray, der: bool = False):
     """The loaded centreline at ``Z`` by cubic Hermite interpolation of the nodes with
-    ``r' = zeta d3`` (error ``O(h^4)``, below the statics' own)."""
+    ``r' = zeta d3`` (error ``O(h^4)``, below the statics' own); with ``der`` also its first
+    and second derivatives in ``Z``."""
     Zn, r, dr = st.Z, st.r, st.zeta[:, None] * st.D[:, :, 2]
     h = Zn[1] - Zn[0]
     i = np.clip(((Z - Zn[0]) / h).astype(int), 0, len(Zn) - 2)
     s = ((Z - Zn[i]) / h)[:, None]
     h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
     h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
-    return h00 * r[i] + h10 * h * dr[i] + h01 * r[i + 1] + h11 * h * dr[i + 1]
+    pos = h00 * r[i] + h10 * h * dr[i] + h01 * r[i + 1] + h11 * h * dr[i + 1]
+    if not der:
+        return pos
+    a, b, e = r[i] - r[i + 1], h * dr[i], h * dr[i + 1]
+    d1 = ((6 * s**2 - 6 * s) * a + (3 * s**2 - 4 * s + 1) * b + (3 * s**2 - 2 * s) * e) / h
+    return pos, d1, ((12 * s - 6) * a + (6 * s - 4) * b + (6 * s - 2) * e) / h**2
+
+
+def _closest(st, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(points, unit tangents)`` (M, 3): the nearest points to ``P (M, 3)`` of the curve of
+    :func:`_hermite` (``0 <= Z <= L``), by Newton on ``(c - P) . c' = 0`` from the nearest node
+    (to round-off: the residual is then normal to the curve, and smooth in the parameters)."""
+    Z = st.Z[np.argmin(np.linalg.norm(P[:, None] - st.r[None], axis=-1), axis=1)]
+    for _ in range(4):  # quadratic: steps 3e-3, 5e-7, 6e-15 L from a node h = L/50 away
+        c, d1, d2 = _hermite(st, Z, True)
+        g, dg = np.sum((c - P) * d1, -1), np.sum(d1 * d1 + (c - P) * d2, -1)
+        Z = np.clip(Z - g / np.where(dg > 0, dg, np.inf), st.Z[0], st.Z[-1])
+    c, d1, _ = _hermite(st, Z, True)
+    return c, d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
 
 
 class MeasurementModel:
@@ -180,14 +199,17 @@ class MeasurementModel:
         if not self.loaded and any(p.name in ("density", "payload") for p in self.params):
             raise CalibrationError("--fit density/payload: the data are unloaded (no gravity, "
                                    "no payload), so the weight has no effect on them")
-        self.order = np.argsort(data.Z, kind="stable")
+        # markers with a reference arc length Z; the others (Z NaN) are centreline points,
+        # matched to the nearest point of the predicted centreline
+        self.labelled = np.isfinite(data.Z)
+        self.order = np.argsort(data.Z[self.labelled], kind="stable")
+        self.tangents = None  # (S, K, 3) unit tangents at the centreline points' matches
         self._warm: dict[int, object] = {}
         self.evaluations = 0
         self.progress = None  # progress(evaluations, estimated total), for the CLI
         # tip orientations in the fit: which samples' are used, and the weight (length unit
         # per radian: marker noise / orientation noise) that puts them on the markers' scale
-        self.tip_keep: np.ndarray | None = None
-        self.tip_weight, self.tip_sigma = 0.0, None
+        self.tip_keep, self.tip_weight, self.tip_sigma = None, 0.0, None
         q = data.tip_orientation
         self.tip_measured = None if q is None else quat_to_matrix(
             (np.nan_to_num(q, nan=1.0) / np.linalg.norm(np.nan_to_num(q, nan=1.0), axis=1,
@@ -206,18 +228,33 @@ class MeasurementModel:
         if self.progress is not None:
             total = evaluations_estimate(len(self.params))
             self.progress(min(self.evaluations, total - 1), total)
-        Zs = d.Z[self.order]
+        Zs, lab = d.Z[self.labelled][self.order], self.labelled
+        S, grid = d.n_samples, np.linspace(0.0, arm.length, STATICS_STEPS + 1)
         if self.loaded:
-            sts = [self._statics(arm, extra, i) for i in range(d.n_samples)]
+            sts = [self._statics(arm, extra, i) for i in range(S)]
             r = np.stack([_hermite(st, Zs) for st in sts])
             Dt = np.stack([st.D[-1] for st in sts]) if tip else None
         else:  # Z = L added only when the tip frame is asked for (else the very same call)
-            sh = intrinsic_shape(arm, d.gamma, np.r_[Zs, arm.length] if tip else Zs)
-            r, Dt = (sh.r[:, :-1], sh.D[:, -1]) if tip else (sh.r, None)
-        out = np.empty_like(r)
-        out[:, self.order] = r
-        R = exp_so3(extra["base_rotation"])
-        return out @ R.T + extra["base_translation"], None if Dt is None else R @ Dt
+            sh = intrinsic_shape(arm, d.gamma, np.r_[Zs, arm.length] if tip else Zs) \
+                if tip or lab.any() else None
+            r = np.zeros((S, 0, 3)) if sh is None else sh.r[:, :-1] if tip else sh.r
+            Dt = sh.D[:, -1] if tip else None
+            if not lab.all():  # the centreline on a grid, for the centreline points
+                g = intrinsic_shape(arm, d.gamma, grid)
+                sts = [SimpleNamespace(Z=grid, r=g.r[i], D=g.D[i], zeta=np.broadcast_to(
+                    g.zeta_hat[i], grid.shape)) for i in range(S)]
+        out = np.full((S, len(d.Z), 3), np.nan)
+        out[:, np.flatnonzero(lab)[self.order]] = r
+        R, t = exp_so3(extra["base_rotation"]), extra["base_translation"]
+        if not lab.all():
+            self.tangents = np.full_like(out, np.nan)
+            for i in range(S):  # measured points into the base frame, matched there
+                ok = ~lab & np.all(np.isfinite(d.positions[i]), axis=-1)
+                if ok.any():
+                    out[i, ok], self.tangents[i, ok] = _closest(sts[i], (d.positions[i, ok]
+                                                                        - t) @ R)
+            self.tangents = self.tangents @ R.T
+        return out @ R.T + t, None if Dt is None else R @ Dt
 
     def _statics(self, arm: Arm, extra: dict, i: int):
         d = self.data
@@ -246,9 +283,6 @@ class Outlier:
     sample: int
     marker: str
     residual: float  # distance between measured and predicted, the arm's length unit
-
-    def to_dict(self) -> dict:
-        return {"sample": self.sample, "marker": self.marker, "residual": self.residual}
 
 
 @dataclass(frozen=True)
@@ -290,7 +324,7 @@ class CalibrationResult:
                                      if w},
             "correlated": [{"a": a, "b": b, "correlation": c} for a, b, c in self.correlated],
             "condition_number": self.condition_number, "residual_rms": self.residual_rms,
-            "sigma": self.sigma, "outliers": [o.to_dict() for o in self.outliers],
+            "sigma": self.sigma, "outliers": [dataclasses.asdict(o) for o in self.outliers],
             "residual_per_sample": dict(zip(map(str, self.samples), self.per_sample,
                                             strict=True)),
             "residual_per_marker": dict(zip(self.markers, self.per_marker, strict=True)),
@@ -386,7 +420,7 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
         pred, frames = model.predict_pose(_values(free, res.x), free,
                                           tip=model.tip_keep is not None)
         resid = pred - data.positions
-        sigma = 1.4826 * float(np.median(np.abs(resid[data.observed])))  # robust: MAD
+        sigma = 1.4826 * float(np.median(np.abs(_components(model, resid, data.observed))))
         dist = np.linalg.norm(resid, axis=-1)
         new_keep = data.observed & ~(dist > OUTLIER_SIGMAS * max(sigma, 1e-300))
         new_tip = _tip_rejection(model, frames, tips, sigma, orientation_noise)
@@ -401,6 +435,21 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
     return dataclasses.replace(out, evaluations=model.evaluations)
 
 
+def _components(model, resid: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The residual components that carry noise, for its robust estimate (MAD): all three of
+    a marker, the two normal to the curve of a centreline point (its match's tangent ``t``)."""
+    lab, cur = model.labelled[None] & mask, ~model.labelled[None] & mask
+    if not cur.any():
+        return resid[lab]
+    t = model.tangents[cur]
+    helper = np.eye(3)[np.argmin(np.abs(t), axis=1)]  # an axis far from t
+    e1 = np.cross(t, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    n = resid[cur]
+    normal = np.stack([np.sum(n * e1, -1), np.sum(n * np.cross(t, e1), -1)], -1)
+    return np.r_[resid[lab].reshape(-1), normal.reshape(-1)]
+
+
 def _tip_rejection(model, frames, tips, sigma: float, given: float | None):
     """The tip orientations kept (None: none measured), and ``model.tip_weight`` set to
     ``sigma / sigma_angle``: ``sigma_angle`` given, else robust (1.4826 x the median absolute
@@ -408,8 +457,7 @@ def _tip_rejection(model, frames, tips, sigma: float, given: float | None):
     if model.tip_keep is None:
         return None
     e = model.tip_errors(frames)
-    s_ang = given or 1.4826 * float(np.median(np.abs(e[tips])))
-    s_ang = max(s_ang, 1e-300)
+    s_ang = max(given or 1.4826 * float(np.median(np.abs(e[tips]))), 1e-300)
     model.tip_weight = max(sigma, 1e-300) / s_ang
     model.tip_sigma = s_ang
     return tips & ~(np.linalg.norm(e, axis=-1) > OUTLIER_SIGMAS * s_ang)
@@ -453,7 +501,8 @@ def _report(arm, data, model, params, free, ok, why, res, keep, nfev) -> Calibra
     J = _fit_jacobian(model, free, keep, x)
     ok2, why2 = identifiability(J, [p.name for p in free]) if free else (np.ones(0, bool), [])
     f = _residuals(model, free, x, keep)
-    m, p = f.size, len(free)
+    # a centreline point's residual along the curve is zero (its match is the nearest point)
+    m, p = f.size - int((keep & ~model.labelled[None]).sum()), len(free)
     sigma2 = float(f @ f) / max(m - p, 1)
     se = np.full(p, np.nan)
     corr = []

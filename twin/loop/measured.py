@@ -75,9 +75,18 @@ class MeasuredReplay:
         return out
 
 
-def _interp_nodes(nodes: np.ndarray, length: float, Z: np.ndarray) -> np.ndarray:
+def _interp_nodes(nodes: np.ndarray, length: float, Z: np.ndarray,
+                  measured: np.ndarray) -> np.ndarray:
+    """The chain's points at the markers' ``Z`` (linear between nodes); for a centreline
+    point (``Z`` NaN) the point of the chain's polyline nearest to its ``measured`` one."""
     Zn = np.linspace(0.0, length, len(nodes))
-    return np.stack([np.interp(Z, Zn, nodes[:, c]) for c in range(3)], axis=-1)
+    out = np.stack([np.interp(Z, Zn, nodes[:, c]) for c in range(3)], axis=-1)
+    for k in np.flatnonzero(np.isnan(Z) & np.all(np.isfinite(measured), axis=-1)):
+        a, e = nodes[:-1], np.diff(nodes, axis=0)
+        s = np.clip(np.sum((measured[k] - a) * e, -1) / np.sum(e * e, -1), 0.0, 1.0)
+        near = a + s[:, None] * e
+        out[k] = near[np.argmin(np.linalg.norm(near - measured[k], axis=-1))]
+    return out
 
 
 def replay_measured(arm: Arm, data: Measurements, *, segments: int = 40,
@@ -103,7 +112,7 @@ def replay_measured(arm: Arm, data: Measurements, *, segments: int = 40,
         res = settle(twins[key], data.gamma[i])
         nodes = res.centerline @ R.T + t
         twin_lines.append(nodes)
-        twin_pos.append(_interp_nodes(nodes, arm.length, data.Z))
+        twin_pos.append(_interp_nodes(nodes, arm.length, data.Z, data.positions[i]))
         settled.append(bool(res.settled))
         if progress is not None:
             progress(i + 1, data.n_samples)
@@ -139,8 +148,9 @@ def _record(path, arm, data, statics, twin_pos, twin_lines, pose_values) -> str:
             ns = int(round((data.t[i] - data.t[0]) * 1e9)) if data.t is not None else i * 10**9
             ok = data.observed[i]
             meas = [foxglove.sphere(p, d, (0.1, 0.8, 0.2, 1.0)) for p in data.positions[i, ok]]
-            tw = [foxglove.sphere(p, 0.6 * d, (0.2, 0.4, 1.0, 1.0)) for p in twin_pos[i]]
-            st = [foxglove.sphere(p, 0.6 * d, (1.0, 0.5, 0.1, 1.0)) for p in statics[i]]
+            fin = np.all(np.isfinite(statics[i]), axis=-1)  # not: an unseen centreline point
+            tw = [foxglove.sphere(p, 0.6 * d, (0.2, 0.4, 1.0, 1.0)) for p in twin_pos[i][fin]]
+            st = [foxglove.sphere(p, 0.6 * d, (1.0, 0.5, 0.1, 1.0)) for p in statics[i][fin]]
             lines = [foxglove.line_strip(twin_lines[i], (0.2, 0.4, 1.0, 1.0), thickness=d / 4),
                      foxglove.line_strip(curves[i], (1.0, 0.5, 0.1, 1.0), thickness=d / 4)]
             ent = foxglove.scene_entity("measured", "world", ns, spheres=meas + tw + st,

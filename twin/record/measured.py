@@ -133,7 +133,7 @@ def write_measured_mcap(data: Measurements, path: str | Path | None = None, *,
         ns = int(round((data.t[i] - data.t[0]) * 1e9)) if data.t is not None else i * 10**9
         msg = {"sample": int(s), "gamma": data.gamma[i].tolist(),
                "gravity": [float(g) for g in data.gravity_of(i)],
-               "markers": [{"name": m, "Z": float(data.Z[k]),
+               "markers": [{"name": m, "Z": None if np.isnan(data.Z[k]) else float(data.Z[k]),
                             **dict(zip("xyz", data.positions[i, k].tolist(), strict=True))}
                            for k, m in enumerate(data.markers) if data.observed[i, k]]}
         if data.payload is not None:
@@ -184,7 +184,8 @@ def read_measured_mcap(path: str | Path) -> Measurements | None:
         if any("tip_orientation" in m for m in msgs) else None
     return Measurements(
         gamma=np.array([m["gamma"] for m in msgs], dtype=float), markers=tuple(names),
-        Z=np.array(list(names.values())), positions=pos,
+        Z=np.array([np.nan if z is None else z for z in names.values()], dtype=float),
+        positions=pos,
         payload=np.array([m["payload"] for m in msgs]) if "payload" in first else None,
         t=np.array([m["t"] for m in msgs]) if "t" in first else None,
         gravity=tuple(float(g) for g in grav[0]) if same else (0.0, 0.0, 0.0),
@@ -204,14 +205,16 @@ def _mapping(mapping: str | Path) -> dict:
 
     m = {"activation": t.string("activation"), "markers": opt("markers"),
          "points": t.raw("points", None), "names": t.raw("marker_names", None),
-         "Z": t.vector("marker_Z"), "tip": opt("tip"),
+         "Z": t.vector("marker_Z", () if t.has("centreline") else ...), "tip": opt("tip"),
+         "centreline": opt("centreline"),
          "payload": opt("payload"), "units": opt("units"),
          "gravity": t.raw("gravity", None) if isinstance(t.raw("gravity", None), str) else
          t.vector("gravity", (0.0, 0.0, 0.0), size=3)}
     t.reject_unknown()
-    if (m["markers"] is None) == (m["points"] is None):
-        raise t.error("markers", "give exactly one of markers (a PoseArray topic) or points "
-                      "(one PointStamped topic per marker)")
+    if (m["markers"] is not None and m["points"] is not None) or not (
+            m["markers"] or m["points"] or m["centreline"]):
+        raise t.error("markers", "give one of markers (a PoseArray topic) or points (one "
+                      "PointStamped topic per marker), and/or centreline (a PoseArray topic)")
     if m["points"] is not None and (not isinstance(m["points"], list) or
                                     len(m["points"]) != len(m["Z"])):
         raise t.error("points", f"expected one topic per marker_Z ({len(m['Z'])})")
@@ -262,7 +265,8 @@ def _last_before(msgs: list, start: int, stop: float):
 def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
     """A measured run from a ROS 2 bag in MCAP (module docstring for the rules)."""
     path, m = Path(path), _mapping(mapping)
-    marker_topics = [m["markers"]] if m["markers"] else list(m["points"])
+    marker_topics = [m["markers"]] if m["markers"] else list(m["points"] or [])
+    marker_topics += [m["centreline"]] if m["centreline"] else []
     g_topic = m["gravity"] if isinstance(m["gravity"], str) else None
     topics = [m["activation"], *marker_topics,
               *(x for x in (m["tip"], m["payload"], g_topic) if x)]
@@ -284,7 +288,7 @@ def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
                     raise RecordingError(f"{path}: {m['markers']} message {i} has "
                                          f"{len(pa.poses)} poses, the mapping {K} markers")
                 pos[i] = [[p.position.x, p.position.y, p.position.z] for p in pa.poses]
-        else:
+        elif m["points"]:
             for k, topic in enumerate(m["points"]):
                 pt = _last_before(msgs[topic], t0, t1)
                 if pt is not None:
@@ -297,23 +301,42 @@ def read_ros2_bag(path: str | Path, mapping: str | Path) -> Measurements:
             if ps is not None:
                 q = ps.pose.orientation
                 tipq[i] = (q.w, q.x, q.y, q.z)
+    if m["centreline"]:
+        pos = _centreline(msgs[m["centreline"]], acts, pos)
     if len({len(g) for g in gamma}) != 1:
         raise RecordingError(f"{path}: activation messages of different lengths")
     bad = np.argwhere(~np.isfinite(np.array(gamma)))
     if bad.size:
         raise RecordingError(f"{path}: {m['activation']} message {bad[0][0]}: activation "
                              f"{bad[0][1]} is not finite")
+    C = pos.shape[1] - K  # centreline points: c0, c1, ... without a reference arc length
+    names = m["names"] + tuple(f"c{j}" for j in range(C))
     part = np.argwhere(np.isfinite(pos).any(-1) & ~np.isfinite(pos).all(-1))
     if part.size:  # NaN in all three: not seen (as a PoseArray writes it); in some: broken
         i, k = part[0]
-        raise RecordingError(f"{path}: marker {m['names'][k]!r} in sample {i} has a non-finite "
+        raise RecordingError(f"{path}: marker {names[k]!r} in sample {i} has a non-finite "
                              "coordinate")
-    return Measurements(gamma=np.array(gamma), markers=m["names"], Z=np.array(m["Z"]),
+    return Measurements(gamma=np.array(gamma), markers=names,
+                        Z=np.concatenate([np.asarray(m["Z"], float), np.full(C, np.nan)]),
                         positions=pos, payload=payload,
                         t=np.array([t for t, _ in acts], dtype=float) * 1e-9,
                         tip_orientation=tipq, sample_gravity=grav,
                         gravity=(0.0, 0.0, 0.0) if g_topic else m["gravity"], units=m["units"],
                         source=str(path))
+
+
+def _centreline(msgs: list, acts: list, pos: np.ndarray) -> np.ndarray:
+    """``pos`` with the centreline points appended: the poses of the last message logged in
+    each sample's window, as many as the longest message has (NaN past a shorter one's)."""
+    got = [_last_before(msgs, t0, acts[i + 1][0] if i + 1 < len(acts) else np.inf)
+           for i, (t0, _) in enumerate(acts)]
+    C = max((len(c.poses) for c in got if c is not None), default=0)
+    out = np.full((len(acts), C, 3), np.nan)
+    for i, c in enumerate(got):
+        if c is not None:
+            out[i, :len(c.poses)] = [[p.position.x, p.position.y, p.position.z]
+                                     for p in c.poses]
+    return np.concatenate([pos, out], axis=1)
 
 
 def _states(msgs: list, acts: list, path: Path, topic: str) -> np.ndarray:
@@ -363,20 +386,25 @@ def write_ros2_bag(data: Measurements, path: str | Path, *, period_ns: int = 100
                 w.write_message("/arm/payload", sch["std_msgs/msg/Float64MultiArray"],
                                 {"layout": {"dim": [], "data_offset": 0},
                                  "data": [float(data.payload[i])]}, log_time=t, publish_time=t)
+            lab = np.isfinite(data.Z)  # markers; the others: centreline points (PoseArray)
             xyz = [dict(zip("xyz", map(float, p), strict=True)) for p in data.positions[i]]
-            if points:
-                for k, p in enumerate(xyz):
-                    if data.observed[i, k]:
-                        w.write_message(f"/mocap/{data.markers[k]}",
-                                        sch["geometry_msgs/msg/PointStamped"],
-                                        {"header": hdr, "point": p}, log_time=t + 10**6,
-                                        publish_time=t + 10**6)
-            else:
-                poses = [{"position": p, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0,
-                                                         "w": 1.0}} for p in xyz]
-                w.write_message("/mocap/markers", sch["geometry_msgs/msg/PoseArray"],
-                                {"header": hdr, "poses": poses}, log_time=t + 10**6,
+            poses = [{"position": p, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+                     for p in xyz]
+            if not lab.all():
+                w.write_message("/camera/centreline", sch["geometry_msgs/msg/PoseArray"],
+                                {"header": hdr, "poses": [poses[k] for k in np.flatnonzero(
+                                    ~lab & data.observed[i])]}, log_time=t + 10**6,
                                 publish_time=t + 10**6)
+            if points:
+                for k in np.flatnonzero(lab & data.observed[i]):
+                    w.write_message(f"/mocap/{data.markers[k]}",
+                                    sch["geometry_msgs/msg/PointStamped"],
+                                    {"header": hdr, "point": xyz[k]}, log_time=t + 10**6,
+                                    publish_time=t + 10**6)
+            elif lab.any():
+                w.write_message("/mocap/markers", sch["geometry_msgs/msg/PoseArray"],
+                                {"header": hdr, "poses": [poses[k] for k in np.flatnonzero(
+                                    lab)]}, log_time=t + 10**6, publish_time=t + 10**6)
             q = None if data.tip_orientation is None else data.tip_orientation[i]
             if q is not None and np.all(np.isfinite(q)):  # position not read: the origin
                 w.write_message("/mocap/tip", sch["geometry_msgs/msg/PoseStamped"],
@@ -391,15 +419,19 @@ def write_ros2_bag(data: Measurements, path: str | Path, *, period_ns: int = 100
 
 def ros2_mapping(data: Measurements, *, points: bool = False) -> str:
     """The mapping TOML of a bag written by :func:`write_ros2_bag`."""
-    names = ", ".join(f'"{m}"' for m in data.markers)
+    lab = np.isfinite(data.Z)
+    marks = [m for m, ok in zip(data.markers, lab, strict=True) if ok]
     lines = ["[ros]", 'activation = "/arm/gamma"']
-    if points:
-        topics = ", ".join(f'"/mocap/{m}"' for m in data.markers)
+    if points and marks:
+        topics = ", ".join(f'"/mocap/{m}"' for m in marks)
         lines.append(f"points = [{topics}]")
-    else:
+    elif marks:
         lines.append('markers = "/mocap/markers"')
-    lines += [f"marker_names = [{names}]",
-              f"marker_Z = [{', '.join(repr(float(z)) for z in data.Z)}]"]
+    if not lab.all():
+        lines.append('centreline = "/camera/centreline"')
+    if marks:
+        lines += [f"marker_names = [{', '.join(f'{chr(34)}{m}{chr(34)}' for m in marks)}]",
+                  f"marker_Z = [{', '.join(repr(float(z)) for z in data.Z[lab])}]"]
     if data.payload is not None:
         lines.append('payload = "/arm/payload"')
     if data.tip_orientation is not None:

@@ -49,8 +49,10 @@ class Measurements:
     """A measured run: ``S`` samples of ``K`` markers (arrays are read-only).
 
     ``gamma (S, n)`` commanded activations; ``markers`` the marker names and ``Z (K,)`` their
-    reference arc lengths; ``positions (S, K, 3)`` in the measurement frame, NaN where a marker
-    was not observed in a sample; ``payload (S,)`` tip masses or None (unloaded);
+    reference arc lengths, NaN for the points of a sampled centreline (no material label:
+    matched to the nearest point of the model's centreline); ``positions (S, K, 3)`` in the
+    measurement frame, NaN where a marker was not observed in a sample; ``payload (S,)`` tip
+    masses or None (unloaded);
     ``t (S,)`` time stamps or None; ``tip_orientation (S, 4)`` measured tip quaternions
     ``(w, x, y, z)`` (NaN rows: not measured) or None; ``gravity`` the gravitational acceleration
     in the arm's base frame (the arm starts along +z), zero for data taken without load or
@@ -257,7 +259,8 @@ def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, has_g: boo
             raise SpecError(f"row {line}, column marker", "empty marker name", source=src)
         g = tuple(_number(row, f"gamma_{j}", line, src) for j in range(n))
         pos = tuple(_number(row, c, line, src) for c in ("x", "y", "z"))
-        Z = _number(row, "Z", line, src)
+        # an empty Z: a point of a sampled centreline (a camera's), no reference arc length
+        Z = math.nan if not row["Z"].strip() else _number(row, "Z", line, src)
         p = _number(row, "payload", line, src) if has_payload else 0.0
         if p < 0:
             raise SpecError(f"row {line}, column payload", f"got {p!r}, expected >= 0", source=src)
@@ -279,7 +282,7 @@ def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool,
             raise SpecError(f"row {line}", f"sample {s}: activation, payload, t or gravity "
                             "differ from its earlier rows", source=src)
         samples.setdefault(s, (g, p, t))
-        if m in markers and markers[m] != Z:
+        if m in markers and markers[m] != Z and not (math.isnan(Z) and math.isnan(markers[m])):
             raise SpecError(f"row {line}, column Z", f"marker {m!r} has Z = {Z!r} here and "
                             f"{markers[m]!r} before: a marker's Z is fixed", source=src)
         markers.setdefault(m, Z)
@@ -329,7 +332,8 @@ def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
         for k, m in enumerate(data.markers):
             if not data.observed[i, k]:
                 continue
-            vals = [str(s), *(repr(float(g)) for g in data.gamma[i]), m, repr(float(data.Z[k])),
+            Zk = "" if math.isnan(data.Z[k]) else repr(float(data.Z[k]))  # "": centreline
+            vals = [str(s), *(repr(float(g)) for g in data.gamma[i]), m, Zk,
                     *(repr(float(x)) for x in data.positions[i, k])]
             if data.payload is not None:
                 vals.append(repr(float(data.payload[i])))
