@@ -136,13 +136,51 @@ def check_against(data: Measurements, arm: Arm) -> None:
     bad = np.flatnonzero((data.Z < 0) | (data.Z > arm.length * (1 + 1e-12)))
     if bad.size:
         k = int(bad[0])
-        raise SpecError("Z", f"marker {data.markers[k]!r} at Z = {data.Z[k]!r} is beyond the "
-                        f"arm (expected 0 <= Z <= L = {arm.length!r})", source=src)
+        raise SpecError("Z", f"marker {data.markers[k]!r} at Z = {float(data.Z[k])!r} is "
+                        f"beyond the arm (expected 0 <= Z <= L = {arm.length!r})", source=src)
     if data.units is not None and data.units != arm.units:
         raise SpecError("units", f"the data are in {data.units!r}, arm {arm.name!r} in "
                         f"{arm.units!r}: convert one of them", source=src)
     if not data.observed.any():
         raise SpecError("positions", "no marker was observed in any sample", source=src)
+    _check_finite(data, src)
+    spread = _spread(data)  # markers on one arm are at most ~L apart, whatever the frame
+    if spread > SPREAD_LIMIT * arm.length:
+        raise SpecError("units", f"the markers of a sample are typically {spread:.4g} apart, "
+                        f"{spread / arm.length:.3g} times the length of arm {arm.name!r} "
+                        f"(L = {arm.length!r}): the data are not in the arm's units", source=src)
+
+
+#: Markers of one sample are at most ``zeta L`` apart; the median over samples of their largest
+#: distance beyond ``SPREAD_LIMIT L`` means other units (mm for m: 1000 L), not an outlier.
+SPREAD_LIMIT = 2.0
+
+
+def _spread(data: Measurements) -> float:
+    """The median over samples of the largest distance between two observed markers."""
+    p = np.where(data.observed[..., None], data.positions, np.nan)
+    d = np.linalg.norm(p[:, :, None] - p[:, None], axis=-1)
+    per = np.max(np.nan_to_num(d, nan=-1.0).reshape(len(d), -1), axis=1)  # -1: none seen
+    return float(np.median(per[per >= 0])) if np.any(per >= 0) else 0.0
+
+
+def _check_finite(data: Measurements, src: str | None) -> None:
+    """NaN or infinity where a number is needed (a reader may let them through: JSON does),
+    named with the sample: commands, payloads, gravity, a marker seen in some coordinates."""
+    for name in ("gamma", "payload", "sample_gravity", "t"):
+        v = getattr(data, name)
+        bad = [] if v is None else np.argwhere(~np.isfinite(v.reshape(len(v), -1)))
+        if len(bad):
+            raise SpecError(name, f"sample {data.samples[bad[0][0]]}: got {v[bad[0][0]].tolist()}, "
+                            "expected finite numbers", source=src)
+    if not all(math.isfinite(g) for g in data.gravity):
+        raise SpecError("gravity", f"got {data.gravity!r}, expected finite numbers", source=src)
+    part = np.argwhere(np.isfinite(data.positions).any(-1) & ~data.observed)
+    if len(part):
+        i, k = part[0]
+        raise SpecError("positions", f"sample {data.samples[i]}, marker {data.markers[k]!r}: "
+                        f"{data.positions[i, k].tolist()} is neither a position nor "
+                        "unobserved (all NaN)", source=src)
 
 
 # ---------------------------------------------------------------------------------------------
