@@ -369,7 +369,8 @@ def write_ros2_bag(data: Measurements, path: str | Path, *, period_ns: int = 100
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
         w = Writer(f, compression=CompressionType.NONE)
-        sch = {k: w.register_msgdef(k, v) for k, v in MSGDEFS.items()}
+        sch = {k: w.register_msgdef(k, v) for k, v in MSGDEFS.items()  # as before without
+               if k != "geometry_msgs/msg/Vector3Stamped" or data.sample_gravity is not None}
         for i in range(data.n_samples):
             t = i * period_ns
             hdr = {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": "mocap"}
