@@ -8,6 +8,8 @@ parameter: the largest |estimate - truth| / std error over the seeds, and the sp
 estimates over the mean reported standard error (1 for honest standard errors).
 
     python scripts/calibration_study.py [SEEDS]      # default 8 (about 10 s a seed here)
+    python scripts/calibration_study.py SEEDS RAD    # tip orientations measured too, with
+                                                     # RAD noise per rotation-vector component
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ GRAVITY = (-9.81, 0.0, 0.0)
 NOISE = 5e-4
 
 
-def main(seeds: int = 8) -> None:
+def main(seeds: int = 8, tip_noise: float | None = None) -> None:
     arm = load_arm(ROOT / "models" / "arms" / "si_one_ring.toml")
     r = arm.rings[0]
     truth = np.array([1.3 * r.young, r.helix_angle + math.radians(5.0), 1.2, 0.8, 1.1,
@@ -44,7 +46,8 @@ def main(seeds: int = 8) -> None:
     t0 = time.perf_counter()
     for seed in range(seeds):
         d = synthetic_run(true, G, Z, noise=NOISE, seed=seed, outliers=0.05, gravity=GRAVITY,
-                          payload=payload, base_rotation=truth[5:8], base_translation=truth[8:])
+                          payload=payload, base_rotation=truth[5:8], base_translation=truth[8:],
+                          tip_noise=tip_noise)
         res = calibrate(arm, d, FIT, noise=NOISE)
         est.append(res.estimates)
         se.append(res.std_errors)
@@ -61,4 +64,5 @@ def main(seeds: int = 8) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 8)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 8,
+         float(sys.argv[2]) if len(sys.argv) > 2 else None)
