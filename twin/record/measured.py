@@ -12,6 +12,8 @@ A mapping TOML says which topic is what (docs/formats.md "Measured experiments")
     # points = ["/mocap/m1", ...]    # ... or one geometry_msgs/msg/PointStamped topic per marker
     marker_names = ["m1", "m2"]
     marker_Z = [0.1, 0.2]            # reference arc lengths, the arm's units
+    # centreline = "/camera/centreline"  # optional PoseArray: centreline points c0, c1, ...
+    #                                     (no Z; with or instead of markers/points)
     tip = "/mocap/tip"               # optional geometry_msgs/msg/PoseStamped: tip orientation
     payload = "/arm/payload"         # optional std_msgs/msg/Float64MultiArray (one value)
     units = "si"                     # optional, checked against the arm
