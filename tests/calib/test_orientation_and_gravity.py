@@ -112,10 +112,44 @@ def test_gravity_topic_of_a_bag_equals_the_csv_columns(tmp_path, setup):
     assert abs(a.estimates[0] - 1.15) < 3 * a.std_errors[0] < 0.05
 
 
-def test_gravity_topic_silent_before_a_sample_is_named(tmp_path, setup):
+def test_gravity_topic_missing_or_late_is_named(tmp_path, setup):
+    """A gravity topic the bag lacks, and one first published after sample 0 ended (its
+    gravity unknown), are errors naming the topic; a state published once before serves every
+    sample after it."""
+    from mcap.writer import CompressionType
+    from mcap_ros2.writer import Writer
+
+    from twin.record.measured import MSGDEFS
+
     arm, G, _, true = setup
     d = synthetic_run(true, G[:2], Z[4:], gravity=np.array([[-9.81, 0, 0], [0, -9.81, 0]]))
     bag = write_ros2_bag(d, tmp_path / "m.mcap")
     (tmp_path / "map.toml").write_text(ros2_mapping(d).replace("/arm/gravity", "/imu/g"))
     with pytest.raises(RecordingError, match="'/imu/g' is missing"):
         read_measurements(bag, tmp_path / "map.toml")
+    (tmp_path / "map.toml").write_text(ros2_mapping(d))
+    for first, ok in ((150_000_000, False), (0, True)):  # samples open at 0 and 0.1 s
+        with open(tmp_path / "late.mcap", "wb") as f:
+            w = Writer(f, compression=CompressionType.NONE)
+            sch = {k: w.register_msgdef(k, v) for k, v in MSGDEFS.items()}
+            for i in range(2):
+                w.write_message("/arm/gamma", sch["std_msgs/msg/Float64MultiArray"],
+                                {"layout": {"dim": [], "data_offset": 0},
+                                 "data": d.gamma[i].tolist()}, log_time=i * 10**8)
+                w.write_message("/mocap/markers", sch["geometry_msgs/msg/PoseArray"],
+                                {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+                                 "poses": [{"position": dict(zip("xyz", p, strict=True)),
+                                            "orientation": {"w": 1.0}}
+                                           for p in d.positions[i].tolist()]},
+                                log_time=i * 10**8 + 10**6)
+            w.write_message("/arm/gravity", sch["geometry_msgs/msg/Vector3Stamped"],
+                            {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+                             "vector": {"x": 0.0, "y": 0.0, "z": -9.81}}, log_time=first)
+            w.finish()
+        if ok:
+            got = read_measurements(tmp_path / "late.mcap", tmp_path / "map.toml")
+            np.testing.assert_array_equal(got.sample_gravity, [[0, 0, -9.81]] * 2)
+        else:
+            with pytest.raises(RecordingError, match="/arm/gravity has no message before "
+                               "sample 0's end"):
+                read_measurements(tmp_path / "late.mcap", tmp_path / "map.toml")
