@@ -35,6 +35,12 @@ from twin.spec.arm import Arm
 HEADER_KEYS = ("units", "gravity", "fluid_density", "density", "source")
 #: Optional CSV columns: gravity in the base frame per sample (overrides the header's).
 GRAVITY_COLUMNS = ("gravity_x", "gravity_y", "gravity_z")
+#: Optional CSV columns: the measured tip orientation of the sample, a unit quaternion
+#: ``(w, x, y, z)`` of the tip frame ``[d1 d2 d3](L)`` in the measurement frame; cells left empty
+#: on a row say nothing (the orientation may sit on the tip marker's row only).
+ORIENTATION_COLUMNS = ("qw", "qx", "qy", "qz")
+#: How far from 1 a measured quaternion's norm may be (rounding in a file), before it is refused.
+QUATERNION_NORM_TOLERANCE = 1e-2
 _KEY_LINE = re.compile(r"#\s*[A-Za-z_][A-Za-z0-9_]*\s*=")
 
 
@@ -43,8 +49,10 @@ class Measurements:
     """A measured run: ``S`` samples of ``K`` markers (arrays are read-only).
 
     ``gamma (S, n)`` commanded activations; ``markers`` the marker names and ``Z (K,)`` their
-    reference arc lengths; ``positions (S, K, 3)`` in the measurement frame, NaN where a marker
-    was not observed in a sample; ``payload (S,)`` tip masses or None (unloaded);
+    reference arc lengths, NaN for the points of a sampled centreline (no material label:
+    matched to the nearest point of the model's centreline); ``positions (S, K, 3)`` in the
+    measurement frame, NaN where a marker was not observed in a sample; ``payload (S,)`` tip
+    masses or None (unloaded);
     ``t (S,)`` time stamps or None; ``tip_orientation (S, 4)`` measured tip quaternions
     ``(w, x, y, z)`` (NaN rows: not measured) or None; ``gravity`` the gravitational acceleration
     in the arm's base frame (the arm starts along +z), zero for data taken without load or
@@ -128,13 +136,51 @@ def check_against(data: Measurements, arm: Arm) -> None:
     bad = np.flatnonzero((data.Z < 0) | (data.Z > arm.length * (1 + 1e-12)))
     if bad.size:
         k = int(bad[0])
-        raise SpecError("Z", f"marker {data.markers[k]!r} at Z = {data.Z[k]!r} is beyond the "
-                        f"arm (expected 0 <= Z <= L = {arm.length!r})", source=src)
+        raise SpecError("Z", f"marker {data.markers[k]!r} at Z = {float(data.Z[k])!r} is "
+                        f"beyond the arm (expected 0 <= Z <= L = {arm.length!r})", source=src)
     if data.units is not None and data.units != arm.units:
         raise SpecError("units", f"the data are in {data.units!r}, arm {arm.name!r} in "
                         f"{arm.units!r}: convert one of them", source=src)
     if not data.observed.any():
         raise SpecError("positions", "no marker was observed in any sample", source=src)
+    _check_finite(data, src)
+    spread = _spread(data)  # markers on one arm are at most ~L apart, whatever the frame
+    if spread > SPREAD_LIMIT * arm.length:
+        raise SpecError("units", f"the markers of a sample are typically {spread:.4g} apart, "
+                        f"{spread / arm.length:.3g} times the length of arm {arm.name!r} "
+                        f"(L = {arm.length!r}): the data are not in the arm's units", source=src)
+
+
+#: Markers of one sample are at most ``zeta L`` apart; the median over samples of their largest
+#: distance beyond ``SPREAD_LIMIT L`` means other units (mm for m: 1000 L), not an outlier.
+SPREAD_LIMIT = 2.0
+
+
+def _spread(data: Measurements) -> float:
+    """The median over samples of the largest distance between two observed markers."""
+    p = np.where(data.observed[..., None], data.positions, np.nan)
+    d = np.linalg.norm(p[:, :, None] - p[:, None], axis=-1)
+    per = np.max(np.nan_to_num(d, nan=-1.0).reshape(len(d), -1), axis=1)  # -1: none seen
+    return float(np.median(per[per >= 0])) if np.any(per >= 0) else 0.0
+
+
+def _check_finite(data: Measurements, src: str | None) -> None:
+    """NaN or infinity where a number is needed (a reader may let them through: JSON does),
+    named with the sample: commands, payloads, gravity, a marker seen in some coordinates."""
+    for name in ("gamma", "payload", "sample_gravity", "t"):
+        v = getattr(data, name)
+        bad = [] if v is None else np.argwhere(~np.isfinite(v.reshape(len(v), -1)))
+        if len(bad):
+            raise SpecError(name, f"sample {data.samples[bad[0][0]]}: got {v[bad[0][0]].tolist()}, "
+                            "expected finite numbers", source=src)
+    if not all(math.isfinite(g) for g in data.gravity):
+        raise SpecError("gravity", f"got {data.gravity!r}, expected finite numbers", source=src)
+    part = np.argwhere(np.isfinite(data.positions).any(-1) & ~data.observed)
+    if len(part):
+        i, k = part[0]
+        raise SpecError("positions", f"sample {data.samples[i]}, marker {data.markers[k]!r}: "
+                        f"{data.positions[i, k].tolist()} is neither a position nor "
+                        "unobserved (all NaN)", source=src)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -194,15 +240,45 @@ def read_measurements_csv(path: str | Path) -> Measurements:
         raise SpecError("columns", f"missing {', '.join(missing or ['gamma_0'])} (expected "
                         "sample, gamma_0..gamma_{n-1}, marker, Z, x, y, z[, payload][, t])",
                         source=src)
-    extra = [c for c in cols if c not in need and c not in ("payload", "t", *GRAVITY_COLUMNS)]
+    extra = [c for c in cols if c not in need and c not in ("payload", "t", *GRAVITY_COLUMNS,
+                                                             *ORIENTATION_COLUMNS)]
     if extra:
         raise SpecError("columns", f"unknown column {extra[0]!r}", source=src)
     has_g = [c in cols for c in GRAVITY_COLUMNS]
     if any(has_g) and not all(has_g):
         raise SpecError("columns", "give all of gravity_x, gravity_y, gravity_z or none",
                         source=src)
-    rows = _rows(reader, first, n, "payload" in cols, "t" in cols, all(has_g), src)
-    return _assemble(rows, head, src, "payload" in cols, "t" in cols, all(has_g))
+    has_q = [c in cols for c in ORIENTATION_COLUMNS]
+    if any(has_q) and not all(has_q):
+        raise SpecError("columns", "give all of qw, qx, qy, qz or none", source=src)
+    records = list(reader)
+    rows = _rows(records, first, n, "payload" in cols, "t" in cols, all(has_g), src)
+    qs = _orientations(records, first, src) if all(has_q) else None
+    return _assemble(rows, head, src, "payload" in cols, "t" in cols, all(has_g), qs)
+
+
+def _orientations(rows: list[dict], first: int, src: str) -> dict[int, tuple]:
+    """``sample -> (w, x, y, z)`` from the rows that give one (all four cells, a unit
+    quaternion; the rows of a sample agree); rows with the four cells empty say nothing."""
+    out: dict[int, tuple] = {}
+    for i, row in enumerate(rows):
+        line = first + 2 + i
+        cells = [row[c].strip() for c in ORIENTATION_COLUMNS]
+        if not any(cells):
+            continue
+        if not all(cells):
+            raise SpecError(f"row {line}, columns qw..qz", "give all four or leave all four "
+                            "empty", source=src)
+        q = tuple(_number(row, c, line, src) for c in ORIENTATION_COLUMNS)
+        norm = math.sqrt(sum(x * x for x in q))
+        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            raise SpecError(f"row {line}, columns qw..qz", f"norm {norm:.6g}, expected a unit "
+                            "quaternion (w, x, y, z)", source=src)
+        s = int(float(row["sample"]))
+        if out.setdefault(s, q) != q:
+            raise SpecError(f"row {line}, columns qw..qz", f"sample {s}: tip orientation "
+                            "differs from its earlier rows", source=src)
+    return out
 
 
 def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, has_g: bool,
@@ -221,7 +297,8 @@ def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, has_g: boo
             raise SpecError(f"row {line}, column marker", "empty marker name", source=src)
         g = tuple(_number(row, f"gamma_{j}", line, src) for j in range(n))
         pos = tuple(_number(row, c, line, src) for c in ("x", "y", "z"))
-        Z = _number(row, "Z", line, src)
+        # an empty Z: a point of a sampled centreline (a camera's), no reference arc length
+        Z = math.nan if not row["Z"].strip() else _number(row, "Z", line, src)
         p = _number(row, "payload", line, src) if has_payload else 0.0
         if p < 0:
             raise SpecError(f"row {line}, column payload", f"got {p!r}, expected >= 0", source=src)
@@ -234,7 +311,7 @@ def _rows(reader, first: int, n: int, has_payload: bool, has_t: bool, has_g: boo
 
 
 def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool,
-              has_g: bool) -> Measurements:
+              has_g: bool, qs: dict | None = None) -> Measurements:
     samples: dict[int, tuple] = {}
     markers: dict[str, float] = {}
     seen: set = set()
@@ -243,7 +320,7 @@ def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool,
             raise SpecError(f"row {line}", f"sample {s}: activation, payload, t or gravity "
                             "differ from its earlier rows", source=src)
         samples.setdefault(s, (g, p, t))
-        if m in markers and markers[m] != Z:
+        if m in markers and markers[m] != Z and not (math.isnan(Z) and math.isnan(markers[m])):
             raise SpecError(f"row {line}, column Z", f"marker {m!r} has Z = {Z!r} here and "
                             f"{markers[m]!r} before: a marker's Z is fixed", source=src)
         markers.setdefault(m, Z)
@@ -261,6 +338,8 @@ def _assemble(rows, head: dict, src: str, has_payload: bool, has_t: bool,
         payload=np.array([samples[s][1] for s in ids]) if has_payload else None,
         t=np.array([samples[s][2][0] for s in ids]) if has_t else None,
         sample_gravity=np.array([samples[s][2][1] for s in ids]) if has_g else None,
+        tip_orientation=None if qs is None else np.array(
+            [qs.get(s, (math.nan,) * 4) for s in ids], dtype=float),
         gravity=head["gravity"], fluid_density=float(head.get("fluid_density", 0.0)),
         density=None if "density" not in head else float(head["density"]),
         units=head.get("units"), samples=tuple(ids), source=src)
@@ -285,12 +364,14 @@ def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
     cols += (["payload"] if data.payload is not None else []) + (["t"] if data.t is not None
                                                                  else [])
     cols += list(GRAVITY_COLUMNS) if data.sample_gravity is not None else []
+    cols += list(ORIENTATION_COLUMNS) if data.tip_orientation is not None else []
     lines.append(",".join(cols))
     for i, s in enumerate(data.samples):
         for k, m in enumerate(data.markers):
             if not data.observed[i, k]:
                 continue
-            vals = [str(s), *(repr(float(g)) for g in data.gamma[i]), m, repr(float(data.Z[k])),
+            Zk = "" if math.isnan(data.Z[k]) else repr(float(data.Z[k]))  # "": centreline
+            vals = [str(s), *(repr(float(g)) for g in data.gamma[i]), m, Zk,
                     *(repr(float(x)) for x in data.positions[i, k])]
             if data.payload is not None:
                 vals.append(repr(float(data.payload[i])))
@@ -298,10 +379,13 @@ def write_measurements_csv(data: Measurements, path: str | Path) -> Path:
                 vals.append(repr(float(data.t[i])))
             if data.sample_gravity is not None:
                 vals += [repr(float(g)) for g in data.sample_gravity[i]]
+            if data.tip_orientation is not None:  # on every row of the sample; empty: none
+                q = data.tip_orientation[i]
+                vals += [repr(float(x)) for x in q] if np.all(np.isfinite(q)) else [""] * 4
             lines.append(",".join(vals))
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
-__all__ = ["GRAVITY_COLUMNS", "HEADER_KEYS", "Measurements", "check_against",
+__all__ = ["GRAVITY_COLUMNS", "HEADER_KEYS", "ORIENTATION_COLUMNS", "Measurements", "check_against",
            "read_measurements_csv", "write_measurements_csv"]
