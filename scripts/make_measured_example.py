@@ -42,7 +42,7 @@ def truth(arm) -> list[float]:
             0.01, -0.02, 0.005, 0.001, 0.002, -0.001]
 
 
-def main() -> None:
+def main(out: Path = OUT) -> None:
     arm = load_arm(ROOT / "models" / "arms" / "si_one_ring.toml")
     rng = np.random.default_rng(0)
     G = rng.uniform(-0.5, 0.0, (8, 3))
@@ -55,13 +55,13 @@ def main() -> None:
     data = synthetic_run(true, G, Z, markers=[f"m{k + 1}" for k in range(len(Z))], noise=5e-4,
                          seed=0, outliers=0.05, gravity=GRAVITY, payload=payload,
                          base_rotation=t[5:8], base_translation=t[8:], units=arm.units)
-    OUT.mkdir(parents=True, exist_ok=True)
-    csv = write_measurements_csv(data, OUT / "si_one_ring_synthetic.csv")
+    out.mkdir(parents=True, exist_ok=True)
+    csv = write_measurements_csv(data, out / "si_one_ring_synthetic.csv")
     text = csv.read_text()
     csv.write_text("# SYNTHETIC data made by scripts/make_measured_example.py (see there for "
                    "the true parameters)\n" + text)
-    write_ros2_bag(data, OUT / "si_one_ring_synthetic.mcap")
-    (OUT / "si_one_ring_synthetic_ros.toml").write_text(
+    write_ros2_bag(data, out / "si_one_ring_synthetic.mcap")
+    (out / "si_one_ring_synthetic_ros.toml").write_text(
         "# topic mapping of si_one_ring_synthetic.mcap (SYNTHETIC, "
         "scripts/make_measured_example.py)\n" + ros2_mapping(data))
     print(f"wrote {csv} ({data.n_samples} samples, {len(Z)} markers) and the ROS 2 bag")

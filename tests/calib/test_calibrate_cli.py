@@ -105,3 +105,18 @@ def test_shipped_example_csv_and_bag_agree():
     for name in ("gamma", "Z", "positions", "payload"):
         np.testing.assert_array_equal(getattr(bag, name), getattr(csv, name), err_msg=name)
     assert csv.loaded and csv.units == "SI" and csv.n_samples == 16
+
+
+def test_shipped_example_is_what_its_script_makes(tmp_path):
+    # determinism: the committed example (CSV, ROS 2 bag, mapping) is byte for byte what
+    # scripts/make_measured_example.py writes from its seed, on this machine and any other
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("make_example",
+                                                  root / "scripts" / "make_measured_example.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.main(tmp_path)
+    for f in sorted((root / "recordings" / "measured").iterdir()):
+        assert (tmp_path / f.name).read_bytes() == f.read_bytes(), f.name
