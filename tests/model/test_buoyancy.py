@@ -66,3 +66,30 @@ def test_twin_buoyancy_matches_the_weight_it_removes(heavy):
 def test_fluid_density_is_checked():
     with pytest.raises(SpecError, match="fluid_density"):
         Loads(fluid_density=-1.0)
+
+
+def test_a_payload_with_volume_is_buoyed_in_statics_and_twin():
+    """A payload of mass m and volume V in a fluid of density rho_f weighs (m - rho_f V) g
+    (docs/physics.md Sec. 10): the statics with it equal the statics with a payload of that
+    net mass and no volume exactly (the same tip load), and the twin, whose payload keeps its
+    inertia m and is buoyed by a force at the tip, settles to the same shape as the twin with
+    the net mass (to its settle tolerance)."""
+    from pathlib import Path
+
+    from twin.spec.arm import load_arm
+
+    arm = load_arm(Path(__file__).resolve().parents[2] / "models" / "arms" / "si_one_ring.toml")
+    gamma = np.array([-0.05, 0.0, -0.02])
+    g, rho_f, m, V = (-9.81, 0.0, 0.0), 998.0, 0.02, 1.0e-5
+    wet = Loads(gravity=g, density=arm.density, fluid_density=rho_f, tip_mass=m, tip_volume=V)
+    net = Loads(gravity=g, density=arm.density, fluid_density=rho_f, tip_mass=m - rho_f * V)
+    assert wet.tip_net_mass == pytest.approx(m - rho_f * V, rel=1e-15)
+    a, b = equilibrium(arm, gamma, wet), equilibrium(arm, gamma, net)
+    assert np.max(np.abs(a.r - b.r)) <= 1e-12 * arm.length
+    dry = equilibrium(arm, gamma, Loads(gravity=g, density=arm.density, fluid_density=rho_f,
+                                        tip_mass=m))
+    assert np.max(np.abs(dry.r - a.r)) > 1e-3 * arm.length  # the payload's buoyancy matters
+    ta = settle(Twin(arm, TwinParams(n_segments=12, loads=wet)), gamma, tol=1e-10)
+    tb = settle(Twin(arm, TwinParams(n_segments=12, loads=net)), gamma, tol=1e-10)
+    assert ta.settled and tb.settled
+    assert np.max(np.abs(ta.centerline - tb.centerline)) <= 1e-7 * arm.length

@@ -160,6 +160,7 @@ def test_specs_round_trip_through_metadata(arms):
     loads = flat.pop("loads")
     assert loads.pop("fluid_density") == 0.0  # format 1 had no fluids
     assert loads.pop("fluid_viscosity") == 0.0
+    assert loads.pop("tip_volume") == 0.0
     flat.update(loads, mass_per_length=None)
     assert params_from_dict(json.loads(json.dumps(flat))) == p
 

@@ -359,7 +359,7 @@ class Twin:
     def _buoyancy(self) -> np.ndarray:
         """Buoyancy of each arm body ``(N + 1, 3)``: ``-fluid_density / rho`` times its arm mass
         times gravity, applied at its centre of mass (the centroid of a uniform segment; the
-        tip mass displaces nothing), so the weight per length is ``(rho - fluid_density) A g``
+        payload displaces ``tip_volume``), so the weight per length is ``(rho - fluid_density) A g``
         as in the statics (docs/physics.md Sec. 8)."""
         loads = self.params.loads
         if loads.fluid_density == 0.0:
@@ -367,7 +367,9 @@ class Twin:
         mass = np.array(self.model.body_mass[self._layout.chain])
         mass[-1] -= loads.tip_mass
         ratio = loads.fluid_density / density_of(self.arm, loads)
-        return -ratio * mass[:, None] * np.array(self.model.opt.gravity)[None, :]
+        displaced = ratio * mass  # the arm's; the payload's own volume at the tip
+        displaced[-1] += loads.fluid_density * loads.tip_volume
+        return -displaced[:, None] * np.array(self.model.opt.gravity)[None, :]
 
     def _host_state(self) -> dict[str, np.ndarray]:
         d = self.data

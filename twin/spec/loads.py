@@ -40,6 +40,9 @@ class Loads:
             ``density`` (an error under gravity if the arm has none either, see
             :func:`density_of`).
         tip_mass: point mass at ``Z = L``; adds ``tip_mass * gravity`` to the tip force.
+        tip_volume: volume of the payload ``tip_mass`` (0: none): in a fluid it is buoyed by
+            ``fluid_density * tip_volume * gravity`` (its weight becomes
+            :attr:`tip_net_mass` ``* gravity``; its inertia stays ``tip_mass``).
         tip_force: dead force at ``Z = L``.
         tip_moment: dead moment at ``Z = L``.
         fluid_density: density of a surrounding fluid (0: none, in air to the model's
@@ -59,6 +62,7 @@ class Loads:
     tip_moment: Vec3 = _ZERO
     fluid_density: float = 0.0
     fluid_viscosity: float = 0.0
+    tip_volume: float = 0.0
 
     def __post_init__(self):
         for name in ("gravity", "tip_force", "tip_moment"):
@@ -78,11 +82,21 @@ class Loads:
             raise SpecError("loads.fluid_viscosity",
                             f"got {self.fluid_viscosity!r}, expected fluid_viscosity >= 0")
         object.__setattr__(self, "fluid_viscosity", float(self.fluid_viscosity))
+        if not (math.isfinite(self.tip_volume) and self.tip_volume >= 0):
+            raise SpecError("loads.tip_volume",
+                            f"got {self.tip_volume!r}, expected tip_volume >= 0")
+        object.__setattr__(self, "tip_volume", float(self.tip_volume))
+
+    @property
+    def tip_net_mass(self) -> float:
+        """The payload's mass less the fluid it displaces, ``tip_mass - fluid_density *
+        tip_volume`` (negative: it floats): what its weight acts with (docs/physics.md Sec. 8)."""
+        return self.tip_mass - self.fluid_density * self.tip_volume
 
     @property
     def tip_load(self) -> np.ndarray:
-        """Total dead force at the tip, ``n(L) = tip_force + tip_mass * gravity``."""
-        return np.asarray(self.tip_force) + self.tip_mass * np.asarray(self.gravity)
+        """Total dead force at the tip, ``n(L) = tip_force + tip_net_mass * gravity``."""
+        return np.asarray(self.tip_force) + self.tip_net_mass * np.asarray(self.gravity)
 
     @property
     def fluid(self) -> bool:
@@ -100,7 +114,8 @@ class Loads:
         return Loads(gravity=tuple(factor * g for g in self.gravity), density=self.density,
                      tip_mass=self.tip_mass, tip_force=tuple(factor * f for f in self.tip_force),
                      tip_moment=tuple(factor * m for m in self.tip_moment),
-                     fluid_density=self.fluid_density, fluid_viscosity=self.fluid_viscosity)
+                     fluid_density=self.fluid_density, fluid_viscosity=self.fluid_viscosity,
+                     tip_volume=self.tip_volume)
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -410,6 +410,7 @@ def _loads(t: Table, arm: Arm) -> Loads:
         tip_moment=t.vector("tip_moment", Loads.tip_moment, size=3),
         fluid_density=t.number("fluid_density", Loads.fluid_density, ge=0.0),
         fluid_viscosity=t.number("fluid_viscosity", Loads.fluid_viscosity, ge=0.0),
+        tip_volume=t.number("tip_volume", Loads.tip_volume, ge=0.0),
     )
     t.reject_unknown()
     try:  # resolved once here, so that every stage weighs the arm alike

@@ -11,7 +11,7 @@ Elasticity acts on top of them (the ActiveFilaments.jl convention)::
     n'   = -f,  f = weight(Z) * gravity,         m' = -r' x n
 
 clamped at ``Z = 0`` (``r = base_position``, ``D = base_frame``) and loaded at ``Z = L`` by
-``n(L) = tip_force + tip_mass * gravity``, ``m(L) = tip_moment``. All loads are dead loads, so
+``n(L) = tip_force + tip_net_mass * gravity``, ``m(L) = tip_moment``. All loads are dead loads, so
 ``n(Z) = n(L) + gravity * integral_Z^L weight`` is known in closed form; only ``D`` and ``m`` have
 to be found (``r`` and the elastic energy are quadratures along the solution).
 

@@ -88,8 +88,8 @@ def perturbation_stages(fields: RodFields, loads: Loads, n_steps: int,
             fine_d[j, :, 0] = eval_field(pert.zeta_hat, fine, (), "zeta_hat (perturbation)")
         if pert.u_hat is not None:
             fine_d[j, :, 1:4] = eval_field(pert.u_hat, fine, (3,), "u_hat (perturbation)")
-        # n(Z) = tip_force + tip_mass g + g W(Z) is linear in the loads.
-        dn_fine = (pert.tip_force + loads.tip_mass * pert.gravity)[None] + (
+        # n(Z) = tip_force + tip_net_mass g + g W(Z) is linear in the loads.
+        dn_fine = (pert.tip_force + loads.tip_net_mass * pert.gravity)[None] + (
             W_fine[:, None] * pert.gravity[None]
         )
         fine_d[j, :, 8:] = dn_fine
