@@ -14,6 +14,8 @@ by the scripts in scripts/). Nothing here is fast or clever on purpose.
 * ``statics_*_numpy``: the loaded statics' residual, transfer matrices, Newton, load
   continuation and Jacobi test (docs/physics.md Sec. 8) in numpy, as twin.model.statics had
   them before the compiled kernel (twin/model/_statics_core.h) took them over.
+* :func:`rest_geometry_reference`: the twin's rest geometry (:func:`twin.sim.rest.rest_geometry`,
+  compiled there) composed of :mod:`twin.lie` as twin/sim/rest.py had it before the kernel.
 """
 
 from __future__ import annotations
@@ -819,7 +821,24 @@ def statics_condense_numpy(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray)
     return x
 
 
-__all__ = ["helix_blocks", "helix_numpy", "magnus_numpy", "shape_ivp",
+def rest_geometry_reference(r, D):
+    """:func:`twin.sim.rest.rest_geometry` in numpy on :mod:`twin.lie`: lengths, frames,
+    body quaternions, hinge axes, slide axes of the chain through ``r, D (2N+1, ...)``."""
+    from twin.lie import align_rotation, quat_from_rotvec
+
+    nodes, D_mid, tip_frame = r[0::2], D[1::2], D[-1]
+    chord = np.diff(nodes, axis=0)
+    lengths = np.linalg.norm(chord, axis=-1)
+    t = chord / lengths[:, None]
+    frames = align_rotation(D_mid[..., 2], t) @ D_mid
+    parents = np.concatenate([np.eye(3)[None], frames], axis=0)
+    children = np.concatenate([frames, tip_frame[None]], axis=0)
+    phi = log_so3(np.swapaxes(parents, -1, -2) @ children)
+    hinge_axes = np.swapaxes(exp_so3(-0.5 * phi), -1, -2)
+    return lengths, frames, quat_from_rotvec(phi), hinge_axes, hinge_axes[:, 2].copy()
+
+
+__all__ = ["helix_blocks", "helix_numpy", "magnus_numpy", "rest_geometry_reference", "shape_ivp",
            "statics_condense_numpy", "statics_conjugate_points_numpy",
            "statics_continuation_numpy", "statics_evaluate_numpy", "statics_intrinsic_numpy",
            "statics_jacobi_frames_numpy", "statics_newton_numpy", "statics_rkmk_step_numpy",

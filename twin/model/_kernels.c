@@ -706,7 +706,165 @@ static PyObject *py_statics_condense(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* the twin's rest geometry (twin/sim/rest.py states it; tests/reference.py holds the numpy
+ * version it reproduces bit for bit on this build): two passes around numpy's arctan2, whose
+ * vectorised implementation C's atan2 does not reproduce.
+ *
+ *   rest_frames(nodes (N+1, 3), D (2N+1, 3, 3), lengths (N,), frames (N, 3, 3),
+ *               w (N+1, 3), s (N+1,), c (N+1,))
+ *       -> the smallest cos(D_mid e3, chord) (align_rotation needs > -1): chords, lengths,
+ *       body frames (align_rotation(D_mid e3, chord) D_mid) and of each joint's rest
+ *       rotation Q = F_{k-1}^T F_k the log's skew vector w, |w| and cos.
+ *   rest_joints(w (N+1, 3), s (N+1,), th (N+1,), phi (N+1, 3), axes (N+1, 3, 3),
+ *               slide (N+1, 3), quat (N+1, 4))
+ *       phi = log Q, the mid-frame exp(-phi/2) transposed (rows: the joint's axes), its
+ *       tangent row, the quaternion of phi.
+ * Operation order as numpy evaluates the same expressions here: 3x3 products as OpenBLAS's
+ * fma(a2, b2, fma(a1, b1, a0 b0)), einsum's 3-dot (x0^2 + x2^2) + x1^2, reductions left to
+ * right. */
+
+static void mat3_mul(const double *a, const double *b, double *c)
+{
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            c[3 * i + j] = fma(a[3 * i + 2], b[6 + j],
+                               fma(a[3 * i + 1], b[3 + j], a[3 * i] * b[j]));
+}
+
+static double rest_frames(Py_ssize_t N, const double *nodes, const double *D, double *len,
+                          double *F, double *w, double *s, double *c)
+{
+    double c_min = 1.0;
+    for (Py_ssize_t k = 0; k < N; k++) {
+        const double *x0 = nodes + 3 * k, *x1 = x0 + 3, *Dm = D + 9 * (2 * k + 1);
+        double t[3], a[3] = {Dm[2], Dm[5], Dm[8]}, V[9], VV[9], R[9];
+        for (int i = 0; i < 3; i++)
+            t[i] = x1[i] - x0[i];
+        len[k] = sqrt((t[0] * t[0] + t[1] * t[1]) + t[2] * t[2]);
+        for (int i = 0; i < 3; i++)
+            t[i] = t[i] / len[k];
+        double v0 = a[1] * t[2] - a[2] * t[1], v1 = a[2] * t[0] - a[0] * t[2];
+        double v2 = a[0] * t[1] - a[1] * t[0];
+        double cc = (a[0] * t[0] + a[1] * t[1]) + a[2] * t[2];
+        c_min = cc < c_min ? cc : c_min;
+        V[0] = 0.0; V[1] = -v2; V[2] = v1;
+        V[3] = v2; V[4] = 0.0; V[5] = -v0;
+        V[6] = -v1; V[7] = v0; V[8] = 0.0;
+        mat3_mul(V, V, VV);
+        double den = 1 + cc;
+        for (int i = 0; i < 9; i++)
+            R[i] = ((i % 4 == 0 ? 1.0 : 0.0) + V[i]) + VV[i] / den;
+        mat3_mul(R, Dm, F + 9 * k);
+    }
+    static const double eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    for (Py_ssize_t k = 0; k <= N; k++) {
+        const double *P = k == 0 ? eye : F + 9 * (k - 1);
+        const double *C = k == N ? D + 9 * (2 * N) : F + 9 * k;
+        double Pt[9], Q[9];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                Pt[3 * i + j] = P[3 * j + i];
+        mat3_mul(Pt, C, Q);
+        double *wk = w + 3 * k;
+        wk[0] = 0.5 * (Q[7] - Q[5]);
+        wk[1] = 0.5 * (Q[2] - Q[6]);
+        wk[2] = 0.5 * (Q[3] - Q[1]);
+        s[k] = sqrt((wk[0] * wk[0] + wk[2] * wk[2]) + wk[1] * wk[1]);
+        c[k] = 0.5 * (((Q[0] + Q[4]) + Q[8]) - 1.0);
+    }
+    return c_min;
+}
+
+static void rest_joints(Py_ssize_t n, const double *w, const double *s, const double *th,
+                        double *phi, double *axes, double *slide, double *quat)
+{
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const double *wk = w + 3 * k;
+        int small = s[k] < 1e-6;
+        double f = small ? 1.0 + th[k] * th[k] / 6.0 : th[k] / s[k];
+        double *p = phi + 3 * k, x[3], R[9];
+        for (int i = 0; i < 3; i++) {
+            p[i] = f * wk[i];
+            x[i] = -0.5 * p[i];
+        }
+        double t2 = (x[0] * x[0] + x[2] * x[2]) + x[1] * x[1];
+        int nz = t2 != 0;
+        double t = sqrt(t2), co = cos(t);
+        double a = sin(t) / (nz ? t : 1.0), b = (1.0 - co) / (nz ? t2 : 1.0);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                R[3 * i + j] = (b * x[i]) * x[j];
+        double ax0 = a * x[0], ax1 = a * x[1], ax2 = a * x[2];
+        R[1] -= ax2; R[3] += ax2; R[2] += ax1; R[6] -= ax1; R[5] -= ax0; R[7] += ax0;
+        R[0] += co; R[4] += co; R[8] += co;
+        double *A = axes + 9 * k;
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                A[3 * i + j] = R[3 * j + i];
+        for (int i = 0; i < 3; i++)
+            slide[3 * k + i] = A[6 + i];
+        double q2 = (p[0] * p[0] + p[1] * p[1]) + p[2] * p[2];
+        int qs = q2 < 1e-8;
+        double ts = sqrt(qs ? 1.0 : q2);
+        double sh = qs ? 0.5 - q2 / 48 : sin(ts / 2) / ts;
+        double *q = quat + 4 * k;
+        q[0] = cos(sqrt(q2) / 2);
+        for (int i = 0; i < 3; i++)
+            q[1 + i] = sh * p[i];
+    }
+}
+
+static PyObject *py_rest_frames(PyObject *self, PyObject *args)
+{
+    PyObject *o[7];
+    Py_ssize_t N;
+    if (!PyArg_ParseTuple(args, "nOOOOOOO", &N, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5],
+                          &o[6]))
+        return NULL;
+    if (N < 1) {
+        PyErr_SetString(PyExc_ValueError, "rest_frames: N >= 1 required");
+        return NULL;
+    }
+    static const char *names[7] = {"nodes", "D", "lengths", "frames", "w", "s", "c"};
+    Py_ssize_t count[7] = {3 * (N + 1), 9 * (2 * N + 1), N, 9 * N, 3 * (N + 1), N + 1, N + 1};
+    Py_buffer v[7];
+    for (int i = 0; i < 7; i++)
+        if (get_buffer(o[i], &v[i], i >= 2, 0, count[i], names[i]) < 0) {
+            release_all(v, i);
+            return NULL;
+        }
+    double c_min = rest_frames(N, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf, v[5].buf,
+                               v[6].buf);
+    release_all(v, 7);
+    return PyFloat_FromDouble(c_min);
+}
+
+static PyObject *py_rest_joints(PyObject *self, PyObject *args)
+{
+    PyObject *o[7];
+    Py_ssize_t n;
+    if (!PyArg_ParseTuple(args, "nOOOOOOO", &n, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5],
+                          &o[6]))
+        return NULL;
+    static const char *names[7] = {"w", "s", "th", "phi", "axes", "slide", "quat"};
+    Py_ssize_t count[7] = {3 * n, n, n, 3 * n, 9 * n, 3 * n, 4 * n};
+    Py_buffer v[7];
+    for (int i = 0; i < 7; i++)
+        if (get_buffer(o[i], &v[i], i >= 3, 0, count[i], names[i]) < 0) {
+            release_all(v, i);
+            return NULL;
+        }
+    rest_joints(n, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf, v[5].buf, v[6].buf);
+    release_all(v, 7);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
+    {"rest_frames", py_rest_frames, METH_VARARGS,
+     "The twin's rest frames and joint logs' parts (see rest_frames)."},
+    {"rest_joints", py_rest_joints, METH_VARARGS,
+     "The twin's joint rotation vectors, axes and quaternions (see rest_joints)."},
     {"magnus", py_magnus, METH_VARARGS, "Rows of the Magnus kernel (module docstring)."},
     {"helix_assemble", py_helix_assemble, METH_VARARGS,
      "The closed-form helix from its numpy parts (see helix_assemble)."},

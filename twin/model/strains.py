@@ -82,13 +82,22 @@ class StrainField:
         updates)."""
         Z = np.ascontiguousarray(np.atleast_1d(np.asarray(Z, dtype=float)))
         if self.uniform:
-            M, nZ = len(self.k), len(Z)
-            theta = self.k[:, None] * Z
-            const = [np.broadcast_to(c[:, None], (M, nZ))
-                     for c in (self.c_zeta, self.c_bend, self.c_twist, self.k)]
-            return Factors(c_zeta=const[0], c_bend=const[1], c_twist=const[2], theta=theta,
-                           theta_rate=const[3])
+            return _uniform_factors(self, Z.tobytes())
         return _tapered_factors(self.arm, Z.tobytes())
+
+
+@lru_cache(maxsize=256)
+def _uniform_factors(field: StrainField, Z_bytes: bytes) -> Factors:
+    """:meth:`StrainField.factors` of a uniform arm (cached per field, an identity key, and
+    grid: the rest updates and step bounds of a twin ask for the same few grids)."""
+    Z = np.frombuffer(Z_bytes, dtype=float)
+    M, nZ = len(field.k), len(Z)
+    theta = field.k[:, None] * Z
+    theta.setflags(write=False)
+    const = [np.broadcast_to(c[:, None], (M, nZ))
+             for c in (field.c_zeta, field.c_bend, field.c_twist, field.k)]
+    return Factors(c_zeta=const[0], c_bend=const[1], c_twist=const[2], theta=theta,
+                   theta_rate=const[3])
 
 
 @lru_cache(maxsize=256)

@@ -50,8 +50,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from twin.lie import align_rotation, exp_so3, log_so3, quat_from_rotvec
 from twin.model.kinematics import intrinsic_shape
+from twin.model.magnus import _kernels
 from twin.model.section import section
 from twin.model.strains import as_coefficients
 from twin.sim.errors import TwinBuildError
@@ -137,26 +137,10 @@ def rest_configuration(
     zh_nodes = np.array(shape.zeta_hat[0::2])
     zh = float(np.max(zh_nodes))
     nodes = shape.r[0::2]
-    D_mid = shape.D[1::2]
     tip_frame = shape.D[-1]
-
-    chord = np.diff(nodes, axis=0)  # (N, 3)
-    lengths = np.linalg.norm(chord, axis=-1)
-    t = chord / lengths[:, None]
-    frames = align_rotation(D_mid[..., 2], t) @ D_mid  # (N, 3, 3), e3 = chord
-
-    # joint k couples body k-1 (the clamp for k = 0) to body k (the tip body for k = N)
-    parents = np.concatenate([np.eye(3)[None], frames], axis=0)
-    children = np.concatenate([frames, tip_frame[None]], axis=0)
-    Q = np.swapaxes(parents, -1, -2) @ children  # rest rotations, in the parent's frame
-    phi = log_so3(Q)
-    mid = exp_so3(-0.5 * phi)  # mid-frame in the child's frame (columns = its axes)
-    hinge_axes = np.swapaxes(mid, -1, -2)  # rows: the three axes
-
-    body_quat = quat_from_rotvec(phi)
+    lengths, frames, body_quat, hinge_axes, slide_axes = rest_geometry(shape.r, shape.D)
     body_pos = np.zeros((N + 1, 3))
     body_pos[1:, 2] = lengths
-    slide_axes = hinge_axes[:, 2].copy()
 
     K_nodes, radii, area_scale, polar_scale = _sections(arm, N)
     stiffness = K_nodes / (zh_nodes * cell_weight)[:, None]
@@ -166,6 +150,33 @@ def rest_configuration(
         stiffness=stiffness, zeta_hat=zh, radii=radii, area_scale=area_scale,
         polar_scale=polar_scale, zeta_nodes=zh_nodes,
     )
+
+
+def rest_geometry(r: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The chain's geometry from the intrinsic centerline ``r (2N+1, 3)`` and frames
+    ``D (2N+1, 3, 3)`` at the nodes (even) and segment midpoints (odd), as the module
+    docstring states it: chord lengths ``(N,)``, body frames ``F_k = align_rotation(D_mid e3,
+    t_k) D_mid (N, 3, 3)``, and of each joint's rest rotation ``Q_k = F_{k-1}^T F_k`` the
+    quaternion ``(N+1, 4)``, the mid-frame axes ``exp(-phi_k / 2)^T (N+1, 3, 3)`` and the slide
+    axes ``(N+1, 3)`` (``phi_k = log Q_k``, :mod:`twin.lie`).
+
+    Compiled (``rest_frames`` and ``rest_joints`` in twin/model/_kernels.c, around numpy's
+    ``arctan2``): the numpy composition of :mod:`twin.lie` it reproduces is
+    ``rest_geometry_reference`` in tests/reference.py (bitwise the same here,
+    tests/sim/test_rest_geometry.py)."""
+    r = np.ascontiguousarray(r, dtype=float)
+    D = np.ascontiguousarray(D, dtype=float)
+    N = (len(r) - 1) // 2
+    nodes = np.ascontiguousarray(r[0::2])
+    lengths, frames = np.empty(N), np.empty((N, 3, 3))
+    w, s, c = np.empty((N + 1, 3)), np.empty(N + 1), np.empty(N + 1)
+    if _kernels.rest_frames(N, nodes, D, lengths, frames, w, s, c) <= -1 + 1e-12:
+        raise ValueError("align_rotation: vectors are antiparallel")
+    th = np.arctan2(s, c)
+    phi, axes, slide = np.empty((N + 1, 3)), np.empty((N + 1, 3, 3)), np.empty((N + 1, 3))
+    quat = np.empty((N + 1, 4))
+    _kernels.rest_joints(N + 1, w, s, th, phi, axes, slide, quat)
+    return lengths, frames, quat, axes, slide
 
 
 #: Joint representations: the springs of one node of the chain (docs/twin.md, "Representation").
