@@ -101,3 +101,30 @@ def test_warm_start_falls_back_with_obstacles(arms):
     cold, warm = settle(tw, GB), settle(tw, GB, warm_start=True)
     assert warm.warm_iterations == 0
     assert warm.steps == cold.steps and np.array_equal(warm.centerline, cold.centerline)
+
+
+def test_warm_start_never_rests_on_an_unstable_equilibrium():
+    """A straight upright column past buckling (si_one_ring, gravity number 8.5; unstable by
+    twin.loop.dynamic.equilibrium_stability, tests/loop/test_stability.py) is an exact
+    equilibrium the Jacobi iteration converges onto from the straight start; the stability
+    probe refuses it, so the warm settle is the cold one bit for bit. Hanging, the same column
+    is stable and the warm start is taken, ending within the settle tolerance of the cold."""
+    from tests.conftest import ROOT
+    from twin.sim import TwinParams
+    from twin.spec.arm import load_arm
+
+    arm = load_arm(ROOT / "models" / "arms" / "si_one_ring.toml")
+    for gravity, taken in (((0.0, 0.0, -9.81), False), ((0.0, 0.0, 9.81), True)):
+        runs = []
+        for warm in (False, True):
+            tw = Twin(arm, TwinParams(n_segments=12, loads=Loads(gravity=gravity,
+                                                                 density=arm.density)))
+            runs.append(settle(tw, np.zeros(3), warm_start=warm))
+        cold, warm = runs
+        assert cold.settled and warm.settled
+        assert (warm.warm_iterations > 0) == taken
+        if taken:
+            assert warm.steps < cold.steps
+            assert np.linalg.norm(warm.tip - cold.tip) <= 1e-6 * arm.length
+        else:
+            assert warm.steps == cold.steps and np.array_equal(warm.tip, cold.tip)

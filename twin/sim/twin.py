@@ -57,6 +57,7 @@ _BAD_WARNINGS = {
     mujoco.mjtWarning.mjWARN_CONTACTFULL: "the contact buffer is full (mjWARN_CONTACTFULL)",
     mujoco.mjtWarning.mjWARN_CNSTRFULL: "the constraint buffer is full (mjWARN_CNSTRFULL)",
 }
+_BAD_INDEX = np.array([int(w) for w in _BAD_WARNINGS])
 _WARNING_NAMES = {int(w): name for name, w in mujoco.mjtWarning.__members__.items()
                   if name != "mjNWARNING"}
 _digits = re.compile(r"\d+")
@@ -419,7 +420,7 @@ class Twin:
             said = self.mujoco_warnings()
             if said:  # e.g. a near-singular inertia before the state blew up
                 reason += f" (MuJoCo warned: {said[0].rstrip('.')})"
-        else:
+        elif d.warning.number[_BAD_INDEX].any():  # one numpy view, not a struct per type
             for w, text in _BAD_WARNINGS.items():
                 if d.warning[w].number > 0:
                     reason = f"{text} (info {d.warning[w].lastinfo})"

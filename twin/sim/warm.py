@@ -19,7 +19,13 @@ number 5, ~25 iterations of ~0.03 ms at ``N = 40`` to round-off). It needs no ma
 Linearised at the fixed point, the iteration matrix is ``I - omega K^-1 (K_t - H)`` (``K_t``
 the springs' tangent stiffness, ``H`` the load stiffness); for conservative loads ``H`` is
 symmetric and convergence (every eigenvalue of ``K^-1 (K_t - H)`` in ``(0, 2 / omega)``) makes
-``K_t - H`` positive definite, so it converges only to stable equilibria.
+``K_t - H`` positive definite, so it converges only to stable equilibria, provided the start
+excites every mode: a start with exact symmetry (a straight column past buckling) can converge
+onto an unstable rest along the symmetric subspace. So the converged state is probed: the
+iteration is run again from it moved by a small generic perturbation (:data:`PROBE`) and must
+come back; if it does not, the warm start is refused and the dynamic settle runs as without it.
+The probe costs about as much as the iteration itself (~0.5 ms at ``N = 40``), far less than
+``twin.loop.dynamic.equilibrium_stability`` (~150 ms there).
 
 The iteration knows nothing about contacts, so it is used only in models where no constraint
 can become active (:func:`twin.sim.constants.constants_matter` is ``False``); it gives up (and
@@ -44,6 +50,11 @@ MIN_CONTRACTION = 0.9
 #: (eigenvalues of ``K^-1 (K_t - H)`` above 2) makes the full update overshoot; half of it
 #: converges (measured: fig2b at gravity number 20 diverges at 1, converges at 0.5).
 RELAXATION = (1.0, 0.5)
+#: The stability probe (:func:`_attracts`): a perturbation of this size (radians, slides over
+#: L) per DOF, well above the iteration's tolerance and well inside its linear range, and how
+#: close (same units) the iteration must come back to the equilibrium it starts next to.
+PROBE = 1e-6
+RETURN_TOL = 1e-10
 
 
 def _dof_stiffness(model: mujoco.MjModel) -> np.ndarray:
@@ -79,10 +90,54 @@ def static_force(model: mujoco.MjModel, data: mujoco.MjData, bodies: np.ndarray)
     return f
 
 
+def _iterate(m, d, k, scale, bodies, omega: float, budget: int) -> tuple[bool, int]:
+    """The relaxed Jacobi iteration from ``d.qpos`` (in place): ``(converged, iterations)``."""
+    prev = np.inf
+    it = 0
+    for it in range(1, budget + 1):
+        dq = static_force(m, d, bodies) / k
+        step = float(np.max(np.abs(dq * scale)))
+        if not np.isfinite(step) or (it > 3 and step > MIN_CONTRACTION * prev):
+            return False, it
+        mujoco.mj_integratePos(m, d.qpos, dq, omega)
+        if step <= STATIC_TOL:
+            return True, it
+        prev = step
+    return False, it
+
+
+def _probe(nv: int) -> np.ndarray:
+    """The stability probe's direction ``(nv,)``: deterministic, every DOF excited with its
+    own sign and size (a fixed quasi-random sequence, unit maximum)."""
+    i = np.arange(1, nv + 1)
+    return np.cos(i * (1.0 + np.sqrt(5.0)) * np.pi)
+
+
+def _attracts(m, d, k, scale, bodies, omega: float, budget: int) -> tuple[bool, int]:
+    """Whether the converged ``d.qpos`` attracts the iteration: started again from it moved by
+    :data:`PROBE` along :func:`_probe`, does it come back (to :data:`RETURN_TOL`)? Linearised,
+    the iteration matrix is ``I - omega K^-1 (K_t - H)``; coming back from a generic
+    perturbation means every eigenvalue of ``K^-1 (K_t - H)`` lies in ``(0, 2 / omega)``, so
+    ``K_t - H`` is positive definite: a stable equilibrium (module docstring), also when the
+    first run converged onto an unstable one whose growing mode it happened not to excite
+    (e.g. a straight column past buckling). ``d.qpos`` ends at the equilibrium either way."""
+    q_star = d.qpos.copy()
+    mujoco.mj_integratePos(m, d.qpos, PROBE * _probe(m.nv) / scale, 1.0)
+    ok, it = _iterate(m, d, k, scale, bodies, omega, budget)
+    if ok:
+        diff = np.zeros(m.nv)
+        mujoco.mj_differentiatePos(m, diff, 1.0, q_star, d.qpos)
+        ok = float(np.max(np.abs(diff * scale))) <= RETURN_TOL
+    d.qpos[:] = q_star
+    return ok, it
+
+
 def static_equilibrium(twin: Twin) -> int | None:
     """Move ``twin`` (at rest, ``qvel = 0``) to the static equilibrium of its chain under its
-    loads (module docstring). Returns the iterations taken, or ``None`` if the iteration did not
-    converge (the state is then restored). The caller runs ``mj_forward`` afterwards."""
+    loads (module docstring), checked to be stable (:func:`_attracts`). Returns the iterations
+    taken (the probe's included), or ``None`` if the iteration did not converge or the
+    equilibrium is not stable (the state is then restored). The caller runs ``mj_forward``
+    afterwards."""
     m, d = twin.model, twin.data
     if np.any(d.qvel != 0):
         raise ValueError("static_equilibrium needs the twin at rest (qvel = 0)")
@@ -94,18 +149,15 @@ def static_equilibrium(twin: Twin) -> int | None:
     q0 = d.qpos.copy()
     total = 0
     for omega in RELAXATION:
-        prev = np.inf
-        for it in range(1, MAX_ITER - total + 1):
-            dq = static_force(m, d, bodies) / k
-            step = float(np.max(np.abs(dq * scale)))
-            if not np.isfinite(step) or (it > 3 and step > MIN_CONTRACTION * prev):
-                break
-            mujoco.mj_integratePos(m, d.qpos, dq, omega)
-            if step <= STATIC_TOL:
-                return total + it
-            prev = step
+        ok, it = _iterate(m, d, k, scale, bodies, omega, MAX_ITER - total)
         total += it
-        d.qpos[:] = q0
+        if ok:  # stable if the probe comes back at this relaxation (a stiffening load can
+            # make the full update overshoot the probe although the rest is stable)
+            stable, it = _attracts(m, d, k, scale, bodies, omega, MAX_ITER)
+            total += it
+            if stable:
+                return total
+        d.qpos[:] = q0  # not converged, or not (yet) shown stable: the dynamic settle decides
         if total >= MAX_ITER:
             break
     return None
