@@ -2,6 +2,13 @@
 
     python scripts/bench_twin.py [--markdown] [--batch 16]
     python scripts/bench_twin.py --issue13 [--compare OLD_TREE] [--rounds 5]
+    python scripts/bench_twin.py --rollout [--batch 16] [--rounds 5]
+
+``--rollout`` (issue 16 item 6): ``--batch`` runs of the default scenario (N = 40) at random
+activations, each from rest and stepped a fixed number of steps (the cold settle's ~27, and
+200), through ``mujoco.rollout`` (twin.sim.segments) and through the threaded serial loop of
+``settle_batch`` (a clone per thread, ``Twin.step``), 2 threads each; and ``settle_batch``
+itself (cold and with ``warm_start=True``). Minimum of ``--rounds``, both in this process.
 
 ``--issue13``: the two twin rows of issue 13 (docs/benchmarks.md "Twin settle and rest update
 (issue 13)"): a settle of the default scenario (models/scenarios/default.toml, N = 40) at
@@ -78,6 +85,56 @@ def issue13() -> dict:
     return out
 
 
+def rollout_bench(batch: int, rounds: int) -> None:
+    """``--rollout``: fixed-activation segments through mujoco.rollout against the threaded
+    serial loop, and settle_batch, on 2 threads (module docstring)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from twin.sim.params import params_from_scenario
+    from twin.sim.segments import rollout_segments, state_parts
+    from twin.spec.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1]
+    sc = load_scenario(root / "models" / "scenarios" / "default.toml")
+    tw = Twin(sc.arm, params_from_scenario(sc))
+    G = np.random.default_rng(0).uniform(-2.0, 0.0, size=(batch, tw.n_gamma))
+
+    def serial(n):
+        blocks = np.array_split(np.arange(batch), 2)
+
+        def work(idx):
+            c = tw.clone()
+            out = []
+            for i in idx:
+                c.reset(G[i], set_const=False)
+                c.step(n)
+                out.append(c.data.qpos.copy())
+            return out
+
+        with ThreadPoolExecutor(max_workers=2) as ex:
+            return [q for part in ex.map(work, blocks) for q in part]
+
+    print(f"nproc {os.cpu_count()}, {_cpu()}, MuJoCo {mujoco.__version__}, load average "
+          f"{os.getloadavg()[0]:.2f}; {batch} runs, default scenario (N = 40), 2 threads, "
+          f"minimum of {rounds}\n")
+    print("| work | serial loop (s) | mujoco.rollout (s) | rollout / serial | bitwise |")
+    print("|---|---:|---:|---:|---|")
+    for n in (27, 200):
+        ref = serial(n)
+        q = state_parts(tw, rollout_segments(tw, G, n, set_const=False))["qpos"][:, -1]
+        same = all(np.array_equal(a, b) for a, b in zip(ref, q, strict=True))
+        t_s = best_of(lambda n=n: serial(n), rounds)
+        t_r = best_of(lambda n=n: rollout_segments(tw, G, n, set_const=False), rounds)
+        print(f"| {batch} runs x {n} steps | {t_s:.3f} | {t_r:.3f} | {t_r / t_s:.2f} | {same} |")
+    t_b = best_of(lambda: settle_batch(tw, G, nthread=2), rounds)
+    t_w = best_of(lambda: settle_batch(tw, G, nthread=2, warm_start=True), rounds)
+    steps = [r.steps for r in settle_batch(tw, G, nthread=2)]
+    wsteps = [r.steps for r in settle_batch(tw, G, nthread=2, warm_start=True)]
+    print(f"| settle_batch, {batch} runs ({min(steps)}-{max(steps)} steps) | {t_b:.3f} | | | |")
+    print(f"| settle_batch, warm_start ({min(wsteps)}-{max(wsteps)} steps) | {t_w:.3f} | | | |")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
 def compare(old_tree: str, rounds: int) -> None:
     """:func:`issue13` under ``old_tree`` and this tree, alternately; minima and ratios."""
     here = str(Path(__file__).resolve().parents[1])
@@ -131,7 +188,12 @@ def main(argv=None):
     ap.add_argument("--compare", metavar="OLD_TREE",
                     help="with --issue13: old tree vs this one, alternately")
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--rollout", action="store_true",
+                    help="fixed-activation segments via mujoco.rollout vs the serial loop")
     args = ap.parse_args(argv)
+    if args.rollout:
+        rollout_bench(args.batch, args.rounds)
+        return
     if args.issue13:
         if args.compare:
             compare(args.compare, args.rounds)
