@@ -3,6 +3,13 @@
     python scripts/bench_twin.py [--markdown] [--batch 16]
     python scripts/bench_twin.py --issue13 [--compare OLD_TREE] [--rounds 5]
     python scripts/bench_twin.py --rollout [--batch 16] [--rounds 5]
+    python scripts/bench_twin.py --warm-study [SCENARIO ...]
+
+``--warm-study``: for shipped scenarios (names under models/scenarios/, default: those without
+obstacles that the warm start applies to), at the scenario's solved activation: steps, wall
+time and the distance of the tip and of the nodes (over L) from a reference cold settle at
+tolerance 1e-10, of the cold settle and of the warm one at the scenario's tolerance; and
+whether the warm start was taken (its iterations, 0: refused).
 
 ``--rollout`` (issue 16 item 6): ``--batch`` runs of the default scenario (N = 40) at random
 activations, each from rest and stepped a fixed number of steps (the cold settle's ~27, and
@@ -135,6 +142,39 @@ def rollout_bench(batch: int, rounds: int) -> None:
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
+WARM_STUDY = ("default", "trunk", "si_two_ring_air", "si_one_ring_water", "si_two_ring_water",
+              "si_octopus_water", "si_one_ring_air", "fig3b_curve")
+
+
+def warm_study(names) -> None:
+    """``--warm-study`` (module docstring)."""
+    from twin.control import solve
+    from twin.sim.params import params_from_scenario, settle_options_from_scenario
+    from twin.spec.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1]
+    print("| scenario | cold steps | cold ms | cold off (L) | warm steps | warm iterations | "
+          "warm ms | warm off (L) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for name in names or WARM_STUDY:
+        sc = load_scenario(root / "models" / "scenarios" / f"{name}.toml")
+        g = np.asarray(solve(sc).gamma, dtype=float)
+        p, opts = params_from_scenario(sc), settle_options_from_scenario(sc)
+        L = sc.arm.length
+        runs = {}
+        for key, kw in (("cold", opts), ("warm", dict(opts, warm_start=True)),
+                        ("ref", dict(tol=1e-10, max_steps=200000))):
+            tw = Twin(sc.arm, p, g)
+            res = settle(tw, g, **kw)
+            ms = 1e3 * best_of(lambda tw=tw, kw=kw, g=g: settle(tw, g, **kw),
+                               3 if key != "ref" else 1)
+            runs[key] = (res, ms, tw.node_positions().copy())
+        off = {k: float(np.max(np.abs(runs[k][2] - runs["ref"][2])) / L) for k in runs}
+        (c, cm, _), (w, wm, _) = runs["cold"], runs["warm"]
+        print(f"| {name} | {c.steps} | {cm:.1f} | {off['cold']:.1e} | {w.steps} | "
+              f"{w.warm_iterations} | {wm:.1f} | {off['warm']:.1e} |", flush=True)
+
+
 def compare(old_tree: str, rounds: int) -> None:
     """:func:`issue13` under ``old_tree`` and this tree, alternately; minima and ratios."""
     here = str(Path(__file__).resolve().parents[1])
@@ -190,7 +230,12 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--rollout", action="store_true",
                     help="fixed-activation segments via mujoco.rollout vs the serial loop")
+    ap.add_argument("--warm-study", nargs="*", metavar="SCENARIO",
+                    help="cold vs warm settles of shipped scenarios against a tight reference")
     args = ap.parse_args(argv)
+    if args.warm_study is not None:
+        warm_study(args.warm_study)
+        return
     if args.rollout:
         rollout_bench(args.batch, args.rounds)
         return
