@@ -89,6 +89,24 @@ def issue13() -> dict:
             t3.apply_rest(rest_configuration(arm3, g, 40), g)
 
     out["rest_update_ms"] = 1e3 * best_of(updates, 7) / len(G)
+    # the settle loop's Python work per step: a settle that never settles (tol 1e-30) minus
+    # the same number of bare mj_step calls from the same reset, process time
+    n = 150
+
+    def bare():
+        tw.reset(GAMMA, set_const=False)
+        for _ in range(n):
+            mujoco.mj_step(tw.model, tw.data)
+
+    def cpu(fn):
+        t = time.process_time()
+        fn()
+        return time.process_time() - t
+
+    t_settle = min(cpu(lambda: settle(tw, GAMMA, tol=1e-30, max_steps=n)) for _ in range(5))
+    t_bare = min(cpu(bare) for _ in range(5))
+    out["python_us_per_step"] = 1e6 * (t_settle - t_bare) / n
+    out["mj_step_us"] = 1e6 * t_bare / n
     return out
 
 
@@ -185,7 +203,7 @@ def compare(old_tree: str, rounds: int) -> None:
             cp = subprocess.run([sys.executable, __file__, "--issue13"], env=env, check=True,
                                 capture_output=True, text=True)
             runs[side].append(json.loads(cp.stdout.strip().splitlines()[-1]))
-    best = {s: {k: min(r[k] for r in v) for k in v[0] if k.endswith("_ms")}
+    best = {s: {k: min(r[k] for r in v) for k in v[0] if k.endswith(("_ms", "_us", "_per_step"))}
             for s, v in runs.items()}
     print(f"nproc {os.cpu_count()}, {_cpu()}, load average {os.getloadavg()[0]:.2f}; "
           f"minimum of {rounds} rounds x 7 repeats\n")
@@ -198,6 +216,10 @@ def compare(old_tree: str, rounds: int) -> None:
         w = runs["new"][0]
         print(f"| settle, `warm_start=True` ({w['warm_steps']} steps) | {o['settle_ms']:.2f} | "
               f"{n['warm_ms']:.2f} | {n['warm_ms'] / o['settle_ms']:.2f} |")
+    if "python_us_per_step" in o:
+        print(f"| settle loop, Python work per step (us; mj_step {n['mj_step_us']:.0f} us) | "
+              f"{o['python_us_per_step']:.1f} | {n['python_us_per_step']:.1f} | "
+              f"{n['python_us_per_step'] / o['python_us_per_step']:.2f} |")
     print(f"| rest update, fig3c, N = 40 | {o['rest_update_ms']:.3f} | "
           f"{n['rest_update_ms']:.3f} | {n['rest_update_ms'] / o['rest_update_ms']:.2f} |")
     same = runs["old"][0]["settle_tip"] == runs["new"][0]["settle_tip"]
