@@ -24,7 +24,7 @@ excites every mode: a start with exact symmetry (a straight column past buckling
 onto an unstable rest along the symmetric subspace. So the converged state is probed: the
 iteration is run again from it moved by a small generic perturbation (:data:`PROBE`) and must
 come back; if it does not, the warm start is refused and the dynamic settle runs as without it.
-The probe costs about as much as the iteration itself (~0.5 ms at ``N = 40``), far less than
+The probe costs about as much as the iteration itself (~0.2 ms at ``N = 40``), far less than
 ``twin.loop.dynamic.equilibrium_stability`` (~150 ms there).
 
 The iteration knows nothing about contacts, so it is used only in models where no constraint
