@@ -54,6 +54,11 @@ from twin.spec.scenario import (
 PATH_Z_SAMPLES = 201
 #: Uniform Z samples for poses whose certificate fails on the coarse grid.
 DENSE_Z_SAMPLES = 2001
+#: SLSQP iterations of an intermediate sub-goal's solve (the last sub-problem gets the
+#: scenario's ``max_iterations``). Against an obstacle, inside the trust region, SLSQP can
+#: wander for all of its 200 iterations while the cost changes by 1e-5 (Fig. 3(c)); the
+#: waypoint only has to be feasible and its segment certified clear.
+SUBGOAL_ITERATIONS = 30
 #: Bisection depth and pose budget of the clearance certificate along one segment.
 MAX_BISECTIONS = 16
 MAX_POSES = 4096
@@ -453,6 +458,14 @@ def _chain(problem: Problem, start, end, final: Objective, *, steps, samples, ma
         hi = np.minimum(problem.upper, warm + radius)
         sub = dataclasses.replace(sub, constraints=dataclasses.replace(
             sub.constraints, gamma_min=tuple(lo), gamma_max=tuple(hi)))
+        if s < 1.0 and sub.settings.max_iterations > SUBGOAL_ITERATIONS:
+            # a sub-goal's pose is a waypoint, not an answer: a short solve that ends
+            # feasible will do (its segment is certified next); else the full solve
+            res = solve(dataclasses.replace(sub, settings=dataclasses.replace(
+                sub.settings, max_iterations=SUBGOAL_ITERATIONS)), method="gradient",
+                starts=1, x0=warm)
+            if res.feasible:
+                return res
         return solve(sub, method="gradient", starts=1, x0=warm)
 
     goals, g_list, w_list = [0.0], [np.asarray(start, dtype=float)], [None]

@@ -117,6 +117,7 @@ class _Plan:
     dzeta: np.ndarray  # (n, nz): d zeta_hat(Zz) / dGamma
     max_step: float | None  # fixed Magnus step (None for the closed form)
     closed: bool
+    directions: np.ndarray | None = None  # (n, M, 3) unit coefficients (Magnus Jacobians)
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,7 +195,8 @@ class Problem:
         max_step = None if closed else STEP_ROTATION / box_rotation_rate_bound(
             field, cons.lower, cons.upper, self.constraints.u_max)
         return _Plan(Zs=Zs, tip_index=tip, terms=terms, cons=cons, Zu=Zu, du=du, Zz=Zz,
-                     dzeta=dzeta, max_step=max_step, closed=closed)
+                     dzeta=dzeta, max_step=max_step, closed=closed,
+                     directions=None if closed else np.ascontiguousarray(unit_coefficients(arm)))
 
     # ------------------------------------------------------------------------------------------
 
@@ -210,9 +212,12 @@ class Problem:
             r, D, dth, eta_v = magnus(strain_field(self.arm),
                                       fourier_coefficients(self.arm, gamma), p.Zs,
                                       max_step=p.max_step,
-                                      directions=unit_coefficients(self.arm) if jac else None)
+                                      directions=p.directions if jac else None)
             d3 = D[..., :, 2]
-            dr = None if eta_v is None else eta_v + cross(dth, r[..., :, None], axis=-2)
+            # dr = eta_v + eta_w x r, the components on axis -2: the same products as
+            # cross(..., axis=-2) on swapped views, without its moveaxis/stack round trip
+            dr = None if eta_v is None else eta_v + cross(
+                np.swapaxes(dth, -1, -2), r[..., None, :]).swapaxes(-1, -2)
         return Kinematics(gamma=gamma, r=r, d3=d3, zeta_hat=1.0 + x @ p.dzeta,
                           u_hat=np.einsum("jcn,bn->bjc", p.du, x), dzeta_hat=p.dzeta,
                           dr=dr, dtheta=dth)
