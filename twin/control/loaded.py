@@ -427,7 +427,8 @@ def solve_loaded(
     else:
         message = (f"goal not reachable under load within the constraints: best feasible "
                    f"deviation {deviations[0]:.6g} ({deviations[0] / L:.4g} L)")
-    tip0 = intrinsic_shape(prob.arm, x, np.array([L]), check=False).r[-1]
+    tip0 = intrinsic_shape(prob.arm, x, np.array([L]), check=False,
+                           strains=False).r[-1]
     zeta = tuple((1.0 + x @ prob.plan.dzeta).tolist())
     return LoadedResult(
         gamma=x.copy(), cost=ev.cost, endpoint=st.r[-1].copy(), endpoint_intrinsic=tip0.copy(),

@@ -141,7 +141,7 @@ def pose_clearance(problem: Problem, gamma: np.ndarray, *, samples: int = PATH_Z
     if problem.plan.closed:
         r, _, zeta, _, _ = helix(gamma_constants(arm), model_input(arm, gamma), Z, frames=False)
     else:
-        shape = intrinsic_shape(arm, gamma, Z, check=False)
+        shape = intrinsic_shape(arm, gamma, Z, check=False, strains=False)
         r, zeta = shape.r, shape.zeta_hat
     return body_clearance(problem.obstacles, r, zeta, arm.outer_radius,
                           arm.length / (samples - 1))
@@ -271,19 +271,21 @@ def _interpolated(problem: Problem, start: np.ndarray, s: float, ref=None) -> Ob
     terms = []
     for term in problem.objective.terms:
         if isinstance(term, EndpointTerm):
-            p0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False).r[-1]
+            p0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False,
+                                 strains=False).r[-1]
             tgt = (1 - s) * p0 + s * np.asarray(term.target)
             terms.append(EndpointTerm(target=tuple(tgt), weight=term.weight))
         elif isinstance(term, ConfigurationTerm):
             Z = np.asarray(term.at, dtype=float)
             order = np.argsort(Z)
             p0 = np.empty((len(Z), 3))
-            p0[order] = intrinsic_shape(arm, start, Z[order], check=False).r
+            p0[order] = intrinsic_shape(arm, start, Z[order], check=False, strains=False).r
             pts = (1 - s) * p0 + s * np.asarray(term.points)
             terms.append(ConfigurationTerm(points=tuple(map(tuple, pts)), at=term.at,
                                            weights=term.weights, weight=term.weight))
         elif isinstance(term, DirectionTerm):
-            d0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False).D[-1, :, 2]
+            d0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False,
+                                 strains=False).D[-1, :, 2]
             d1 = np.asarray(term.direction)
             angle = np.arccos(np.clip(d0 @ d1, -1, 1))
             if angle < 1e-12:
@@ -298,7 +300,7 @@ def _interpolated(problem: Problem, start: np.ndarray, s: float, ref=None) -> Ob
 def _targets_of(problem: Problem, gamma: np.ndarray) -> Objective:
     """The objective with every target replaced by where the pose ``gamma`` has it."""
     arm = problem.arm
-    tip = intrinsic_shape(arm, gamma, np.array([arm.length]), check=False)
+    tip = intrinsic_shape(arm, gamma, np.array([arm.length]), check=False, strains=False)
     terms = []
     for term in problem.objective.terms:
         if isinstance(term, EndpointTerm):
@@ -307,7 +309,7 @@ def _targets_of(problem: Problem, gamma: np.ndarray) -> Objective:
             Z = np.asarray(term.at, dtype=float)
             order = np.argsort(Z)
             p = np.empty((len(Z), 3))
-            p[order] = intrinsic_shape(arm, gamma, Z[order], check=False).r
+            p[order] = intrinsic_shape(arm, gamma, Z[order], check=False, strains=False).r
             terms.append(ConfigurationTerm(points=tuple(map(tuple, p)), at=term.at,
                                            weights=term.weights, weight=term.weight))
         else:

@@ -377,19 +377,19 @@ def constraint_report(problem: Problem, gamma: np.ndarray) -> dict:
     out["zeta_max"] = c.zeta_max
     out["gamma_min"] = list(c.gamma_min)
     out["gamma_max"] = list(c.gamma_max)
-    tip = intrinsic_shape(arm, gamma, np.array([L]), check=False)
+    tip = intrinsic_shape(arm, gamma, np.array([L]), check=False, strains=False)
     if c.direction is not None:
         d3 = tip.D[-1, :, 2]
         out["direction_angle"] = float(np.arccos(np.clip(d3 @ np.asarray(c.direction), -1, 1)))
         out["direction_tolerance"] = c.direction_tolerance
     if problem.obstacles:
         Zd = np.linspace(0, L, CHECK_SAMPLES)
-        dense = intrinsic_shape(arm, gamma, Zd, check=False)
+        dense = intrinsic_shape(arm, gamma, Zd, check=False, strains=False)
         sampled, cert_dense = body_clearance(problem.obstacles, dense.r, dense.zeta_hat,
                                              arm.outer_radius, L / (CHECK_SAMPLES - 1))
         nc = problem.settings.clearance_samples
         Zc = np.linspace(0, L, nc)
-        coarse = intrinsic_shape(arm, gamma, Zc, check=False)
+        coarse = intrinsic_shape(arm, gamma, Zc, check=False, strains=False)
         _, cert_coarse = body_clearance(problem.obstacles, coarse.r, coarse.zeta_hat,
                                         arm.outer_radius, L / (nc - 1))
         out["clearance"] = float(max(cert_dense, cert_coarse))
@@ -448,7 +448,8 @@ def solve(
         hits = [o for o in optima if o.feasible and o.cost <= exact]
         best = min(hits, key=lambda o: float(np.linalg.norm(o.gamma)))
     ev = problem.evaluate(best.gamma, jac=False)
-    tip = intrinsic_shape(problem.arm, best.gamma, np.array([problem.arm.length]), check=False)
+    tip = intrinsic_shape(problem.arm, best.gamma, np.array([problem.arm.length]), check=False,
+                          strains=False)
     report = constraint_report(problem, best.gamma)
     feasible = bool(ev.feasible and report.get("clearance", 0.0) >= -FEASIBILITY_TOLERANCE)
     reached = bool(feasible and problem.reached(ev.deviations))
