@@ -1,7 +1,8 @@
 """Planning rows of issue 13: whole ``twin`` commands, old tree vs this one, paired.
 
 Each command runs as a fresh process (``python -m twin ...``, imports included: what a user
-waits for), alternately with ``PYTHONPATH`` set to the old tree and to this one, ``--rounds``
+waits for) in the old tree and in this one alternately (working directory and ``PYTHONPATH``
+both set to the tree: ``-m`` puts the working directory first on ``sys.path``), ``--rounds``
 times; the table gives each side's minimum and median wall time and the ratio of the minima.
 The JSON answers of the two sides are printed too (verdicts, costs; the loaded cloud's
 ``samples_per_s`` is its own ``time_s``, the pool's start included), so a speed-up that changed
@@ -32,11 +33,11 @@ ROOT = Path(__file__).resolve().parents[1]
 CASES = [
     ("solve fig3a_obstacle", ["solve", "models/scenarios/fig3a_obstacle.toml"],
      ("reached", "feasible", "cost")),
-    ("path fig3c_obstacle", ["path", "models/scenarios/fig3c_obstacle.toml"],
+    ("path fig3c_obstacle", ["path", "models/scenarios/fig3c_obstacle.toml", "--quiet"],
      ("clear", "at_goal", "end_error")),
     ("reach fig2b under loads, 2 workers",
      ["reach", "models/arms/fig2b.toml", "--under-loads", "models/scenarios/default.toml",
-      "--workers", "2", "--out", "OUT"], ("count", "failed", "volume", "samples_per_s")),
+      "--workers", "2", "--out", "OUT", "--quiet"], ("count", "failed", "volume", "samples_per_s")),
 ]
 
 
@@ -45,8 +46,8 @@ def run(tree: Path, args: list[str]) -> tuple[float, dict]:
     with tempfile.TemporaryDirectory() as tmp:
         args = [tmp if x == "OUT" else x for x in args]
         t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-m", "twin", *args, "--json", "--quiet"],
-                             cwd=ROOT, env=env, capture_output=True, text=True)
+        out = subprocess.run([sys.executable, "-m", "twin", *args, "--json"],
+                             cwd=tree, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
     try:
         data = json.loads(out.stdout)

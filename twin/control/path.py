@@ -170,9 +170,11 @@ def segment_speed(problem: Problem, g0: np.ndarray, g1: np.ndarray) -> np.ndarra
     return dzeta * L + zmax * (dzeta * umax + zmax * du) * L * L / 2
 
 
-def _check_segment(problem: Problem, g0, g1, samples: int):
+def _check_segment(problem: Problem, g0, g1, samples: int, *, verdict_only: bool = False):
     """Certify one linear segment: returns ``t``, sampled and certified clearances, and the
-    verdicts ``(clear, collides)``."""
+    verdicts ``(clear, collides)``. ``verdict_only``: stop bisecting as soon as a pose's own
+    dense certificate fails (the segment then cannot be certified: ``clear`` is the same,
+    ``collides`` and the samples are only what was seen so far)."""
     def poses(t):
         return g0 + t[:, None] * (g1 - g0)
 
@@ -187,6 +189,8 @@ def _check_segment(problem: Problem, g0, g1, samples: int):
         if np.any(redo):
             c[redo], cert[redo] = pose_clearance(problem, poses(t[redo]), samples=DENSE_Z_SAMPLES)
             dense_done[redo] = True
+        if verdict_only and np.any(dense_done & (cert < 0)):
+            break  # min(cert) - Lambda / 2 < 0 next to this pose, whatever the bisection finds
         lam = segment_speed(problem, poses(t[:-1]), poses(t[1:]))  # per unit t of each piece
         bound = np.minimum(cert[:-1], cert[1:]) - lam / 2
         bad = np.flatnonzero((bound < 0) & (cert[:-1] >= 0) & (cert[1:] >= 0))
@@ -435,8 +439,12 @@ class _Chain:
 
 
 def clear_segment(problem: Problem, g0, g1, samples: int = 16) -> bool:
-    """Is every pose of the linear segment ``g0 -> g1`` certified clear?"""
-    return check_path(problem, np.array([0.0, 1.0]), np.stack([g0, g1]), samples=samples).clear
+    """Is every pose of the linear segment ``g0 -> g1`` certified clear? (The verdict of
+    :func:`check_path` on it.)"""
+    if not problem.obstacles:
+        return True
+    return _check_segment(problem, np.asarray(g0, dtype=float), np.asarray(g1, dtype=float),
+                          samples, verdict_only=True)[3]
 
 
 def _chain(problem: Problem, start, end, final: Objective, *, steps, samples, max_refinements,

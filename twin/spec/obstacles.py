@@ -96,6 +96,10 @@ class Cylinder:
     def __post_init__(self):
         object.__setattr__(self, "axis", _unit(self.axis, "Cylinder.axis"))
         _positive(self.radius, "Cylinder.radius")
+        # the gradient's fallback on the axis, once (not a field: no part of eq, repr, fields)
+        perpendicular = frame_with_z(np.asarray(self.axis))[:, 0].copy()
+        perpendicular.setflags(write=False)
+        object.__setattr__(self, "_perpendicular", perpendicular)
         if self.length is not None:
             _positive(self.length, "Cylinder.length")
 
@@ -105,7 +109,7 @@ class Cylinder:
         t = q @ a
         radial = q - t[..., None] * a
         # on the axis any perpendicular direction is a valid (one-sided) gradient
-        n_r, rho = _safe_unit(radial, frame_with_z(a)[:, 0])
+        n_r, rho = _safe_unit(radial, self._perpendicular)
         dr = rho - self.radius
         if self.length is None:
             return dr, n_r
