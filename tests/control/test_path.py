@@ -97,3 +97,13 @@ def test_without_obstacles_every_path_is_clear(case):
     P, goal, _ = case
     free = Problem(arm=P.arm, objective=P.objective, constraints=P.constraints)
     assert scaling_path(free, goal.gamma).clear
+
+
+def test_every_waypoint_of_the_chain_is_feasible(case):
+    # intermediate sub-goals are solved with a short SLSQP budget first (SUBGOAL_ITERATIONS),
+    # kept only when that ends feasible: every waypoint meets every constraint
+    from twin.control.constraints import FEASIBILITY_TOLERANCE
+
+    P, _, path = case
+    worst = max(P.evaluate(g, jac=False).violation for g in path.gamma)
+    assert worst <= FEASIBILITY_TOLERANCE
