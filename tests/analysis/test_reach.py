@@ -177,3 +177,23 @@ def test_cli_compare_arms(tmp_path, capsys):
                "--samples", "500", "--out", str(tmp_path), "--quiet"])
     assert rc == 0
     assert "ball frac" in capsys.readouterr().out
+
+
+def test_loaded_chunks_share_one_statics_grid(arms):
+    # _loaded_tips keeps the statics grid of (arm, loads) across chunks (issue 13): each
+    # sample's tip is still solve_statics' own on its rod, bit for bit
+    from twin.analysis.reach import LOADED_STATICS_STEPS, _loaded_grid, _loaded_tips
+    from twin.model.rod import rod_fields
+    from twin.model.statics import solve_statics
+
+    arm = arms["fig2b"]
+    loads = Loads(gravity=(0.0, 0.0, -1e-4), density=1.0)
+    g = np.array([[-1.0, -0.5, -2.0], [-3.0, 0.0, -0.2]])
+    tip, d3, ok = _loaded_tips(arm, g, loads)
+    tip2, _, _ = _loaded_tips(arm, g[::-1].copy(), loads)  # the cached grid, another chunk
+    assert _loaded_grid.cache_info().hits >= 1 and ok.all()
+    np.testing.assert_array_equal(tip, tip2[::-1])
+    for i in range(2):
+        ref = solve_statics(rod_fields(arm, g[i], loads), loads, n_steps=LOADED_STATICS_STEPS)
+        np.testing.assert_allclose(tip[i], ref.r[-1], rtol=0, atol=1e-12 * arm.length)
+        np.testing.assert_allclose(d3[i], ref.D[-1][:, 2], rtol=0, atol=1e-12)

@@ -22,6 +22,7 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ from twin.model.activation import fourier_coefficients
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import rod_fields
 from twin.model.statics import solve_statics_batch
-from twin.model.statics.grid import fine_abscissae
+from twin.model.statics.grid import build_grid, fine_abscissae
 from twin.model.strains import bound_grid, strain_field, u_hat, zeta_hat
 from twin.spec.arm import Arm
 from twin.spec.loads import Loads
@@ -190,8 +191,17 @@ def _loaded_tips(arm: Arm, gamma: np.ndarray, loads: Loads):
     res = solve_statics_batch(
         rod_fields(arm, gamma[0], loads, check=False), loads, zeta_hat(field, coef, Zf),
         u_hat(field, coef, Zf), lambda i: rod_fields(arm, gamma[i], loads, check=False),
-        inextensible=arm.inextensible, n_steps=LOADED_STATICS_STEPS)
+        inextensible=arm.inextensible, n_steps=LOADED_STATICS_STEPS,
+        grid=_loaded_grid(arm, loads))
     return res.tip, res.tip_direction, res.converged
+
+
+@lru_cache(maxsize=8)
+def _loaded_grid(arm: Arm, loads: Loads):
+    # the statics grid of a chunk's rods, once per arm and loads (every chunk of a cloud): its
+    # stiffness and weight do not depend on the activation, its strains are each rod's
+    return build_grid(rod_fields(arm, np.zeros(arm.n_gamma), loads, check=False), loads,
+                      LOADED_STATICS_STEPS, arm.inextensible)
 
 
 def reach_cloud(

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.model.statics.grid import RodFields, build_grid
+from twin.model.statics.grid import Grid, RodFields, build_grid
 from twin.model.statics.solve import _STABILITY_CUTS, StaticsError, solve_statics
 from twin.model.strains import NonPhysicalActivation
 from twin.spec.loads import Loads
@@ -43,7 +43,7 @@ class BatchResult:
 def solve_statics_batch(template: RodFields, loads: Loads, zeta_hat: np.ndarray,
                         u_hat: np.ndarray, fields_of: Callable[[int], RodFields], *,
                         inextensible: bool = False, n_steps: int = 200,
-                        threads: int | None = None) -> BatchResult:
+                        threads: int | None = None, grid: Grid | None = None) -> BatchResult:
     """:func:`solve_statics` (clamp at the origin, identity frame, default options) of ``B``
     rods that differ only in their intrinsic strains, under the same loads: e.g. the
     activations of a loaded reachability cloud.
@@ -54,6 +54,9 @@ def solve_statics_batch(template: RodFields, loads: Loads, zeta_hat: np.ndarray,
             strains at :func:`~twin.model.statics.grid.fine_abscissae` (nodes and midpoints).
         fields_of: ``b -> RodFields`` of rod ``b`` (the same strains as callables), for the
             few solves handed to :func:`solve_statics`.
+        grid: the template's :func:`~twin.model.statics.grid.build_grid` (same loads,
+            ``n_steps``, ``inextensible``), when the caller keeps it across batches (its strain
+            columns are replaced by each rod's).
 
     The load continuations run compiled, in parallel on ``threads`` threads (default
     :func:`twin.model.magnus.default_threads`, the GIL released), each solve on its own
@@ -81,7 +84,8 @@ def solve_statics_batch(template: RodFields, loads: Loads, zeta_hat: np.ndarray,
         raise NonPhysicalActivation(
             f"zeta_hat = {float(np.min(zh)):.6g} <= 0 on the statics grid: the arm would "
             "contract to zero length (docs/physics.md Sec. 3)")
-    grid = build_grid(template, loads, n, inextensible)
+    if grid is None:
+        grid = build_grid(template, loads, n, inextensible)
     tip, d3 = np.full((B, 3), np.nan), np.full((B, 3), np.nan)
     info = np.zeros((B, 5), dtype=np.int64)
     # the rods' grids: the template's with the strains of each (stage_view per rod)
