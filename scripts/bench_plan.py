@@ -79,6 +79,10 @@ def main(argv=None) -> int:
                 wall, data = run(tree, args)
                 times[side].append(wall)
                 answers[side] = _keys(data, keys)
+                if "samples_per_s" in data:  # the best throughput over the rounds
+                    rate = max(data["samples_per_s"], answers.get(side + " best", 0.0))
+                    answers[side + " best"] = rate
+                    answers[side]["samples_per_s"] = rate
         lo, ln = min(times["old"]), min(times["new"])
         rows.append((name, lo, statistics.median(times["old"]), ln,
                      statistics.median(times["new"]), ln / lo, answers))
