@@ -54,6 +54,11 @@ from twin.spec.scenario import (
 PATH_Z_SAMPLES = 201
 #: Uniform Z samples for poses whose certificate fails on the coarse grid.
 DENSE_Z_SAMPLES = 2001
+#: SLSQP iterations of an intermediate sub-goal's solve (the last sub-problem gets the
+#: scenario's ``max_iterations``). Against an obstacle, inside the trust region, SLSQP can
+#: wander for all of its 200 iterations while the cost changes by 1e-5 (Fig. 3(c)); the
+#: waypoint only has to be feasible and its segment certified clear.
+SUBGOAL_ITERATIONS = 30
 #: Bisection depth and pose budget of the clearance certificate along one segment.
 MAX_BISECTIONS = 16
 MAX_POSES = 4096
@@ -136,7 +141,7 @@ def pose_clearance(problem: Problem, gamma: np.ndarray, *, samples: int = PATH_Z
     if problem.plan.closed:
         r, _, zeta, _, _ = helix(gamma_constants(arm), model_input(arm, gamma), Z, frames=False)
     else:
-        shape = intrinsic_shape(arm, gamma, Z, check=False)
+        shape = intrinsic_shape(arm, gamma, Z, check=False, strains=False)
         r, zeta = shape.r, shape.zeta_hat
     return body_clearance(problem.obstacles, r, zeta, arm.outer_radius,
                           arm.length / (samples - 1))
@@ -165,9 +170,11 @@ def segment_speed(problem: Problem, g0: np.ndarray, g1: np.ndarray) -> np.ndarra
     return dzeta * L + zmax * (dzeta * umax + zmax * du) * L * L / 2
 
 
-def _check_segment(problem: Problem, g0, g1, samples: int):
+def _check_segment(problem: Problem, g0, g1, samples: int, *, verdict_only: bool = False):
     """Certify one linear segment: returns ``t``, sampled and certified clearances, and the
-    verdicts ``(clear, collides)``."""
+    verdicts ``(clear, collides)``. ``verdict_only``: stop bisecting as soon as a pose's own
+    dense certificate fails (the segment then cannot be certified: ``clear`` is the same,
+    ``collides`` and the samples are only what was seen so far)."""
     def poses(t):
         return g0 + t[:, None] * (g1 - g0)
 
@@ -182,6 +189,8 @@ def _check_segment(problem: Problem, g0, g1, samples: int):
         if np.any(redo):
             c[redo], cert[redo] = pose_clearance(problem, poses(t[redo]), samples=DENSE_Z_SAMPLES)
             dense_done[redo] = True
+        if verdict_only and np.any(dense_done & (cert < 0)):
+            break  # min(cert) - Lambda / 2 < 0 next to this pose, whatever the bisection finds
         lam = segment_speed(problem, poses(t[:-1]), poses(t[1:]))  # per unit t of each piece
         bound = np.minimum(cert[:-1], cert[1:]) - lam / 2
         bad = np.flatnonzero((bound < 0) & (cert[:-1] >= 0) & (cert[1:] >= 0))
@@ -266,19 +275,21 @@ def _interpolated(problem: Problem, start: np.ndarray, s: float, ref=None) -> Ob
     terms = []
     for term in problem.objective.terms:
         if isinstance(term, EndpointTerm):
-            p0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False).r[-1]
+            p0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False,
+                                 strains=False).r[-1]
             tgt = (1 - s) * p0 + s * np.asarray(term.target)
             terms.append(EndpointTerm(target=tuple(tgt), weight=term.weight))
         elif isinstance(term, ConfigurationTerm):
             Z = np.asarray(term.at, dtype=float)
             order = np.argsort(Z)
             p0 = np.empty((len(Z), 3))
-            p0[order] = intrinsic_shape(arm, start, Z[order], check=False).r
+            p0[order] = intrinsic_shape(arm, start, Z[order], check=False, strains=False).r
             pts = (1 - s) * p0 + s * np.asarray(term.points)
             terms.append(ConfigurationTerm(points=tuple(map(tuple, pts)), at=term.at,
                                            weights=term.weights, weight=term.weight))
         elif isinstance(term, DirectionTerm):
-            d0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False).D[-1, :, 2]
+            d0 = intrinsic_shape(arm, start, np.array([arm.length]), check=False,
+                                 strains=False).D[-1, :, 2]
             d1 = np.asarray(term.direction)
             angle = np.arccos(np.clip(d0 @ d1, -1, 1))
             if angle < 1e-12:
@@ -293,7 +304,7 @@ def _interpolated(problem: Problem, start: np.ndarray, s: float, ref=None) -> Ob
 def _targets_of(problem: Problem, gamma: np.ndarray) -> Objective:
     """The objective with every target replaced by where the pose ``gamma`` has it."""
     arm = problem.arm
-    tip = intrinsic_shape(arm, gamma, np.array([arm.length]), check=False)
+    tip = intrinsic_shape(arm, gamma, np.array([arm.length]), check=False, strains=False)
     terms = []
     for term in problem.objective.terms:
         if isinstance(term, EndpointTerm):
@@ -302,7 +313,7 @@ def _targets_of(problem: Problem, gamma: np.ndarray) -> Objective:
             Z = np.asarray(term.at, dtype=float)
             order = np.argsort(Z)
             p = np.empty((len(Z), 3))
-            p[order] = intrinsic_shape(arm, gamma, Z[order], check=False).r
+            p[order] = intrinsic_shape(arm, gamma, Z[order], check=False, strains=False).r
             terms.append(ConfigurationTerm(points=tuple(map(tuple, p)), at=term.at,
                                            weights=term.weights, weight=term.weight))
         else:
@@ -428,8 +439,12 @@ class _Chain:
 
 
 def clear_segment(problem: Problem, g0, g1, samples: int = 16) -> bool:
-    """Is every pose of the linear segment ``g0 -> g1`` certified clear?"""
-    return check_path(problem, np.array([0.0, 1.0]), np.stack([g0, g1]), samples=samples).clear
+    """Is every pose of the linear segment ``g0 -> g1`` certified clear? (The verdict of
+    :func:`check_path` on it.)"""
+    if not problem.obstacles:
+        return True
+    return _check_segment(problem, np.asarray(g0, dtype=float), np.asarray(g1, dtype=float),
+                          samples, verdict_only=True)[3]
 
 
 def _chain(problem: Problem, start, end, final: Objective, *, steps, samples, max_refinements,
@@ -453,6 +468,14 @@ def _chain(problem: Problem, start, end, final: Objective, *, steps, samples, ma
         hi = np.minimum(problem.upper, warm + radius)
         sub = dataclasses.replace(sub, constraints=dataclasses.replace(
             sub.constraints, gamma_min=tuple(lo), gamma_max=tuple(hi)))
+        if s < 1.0 and sub.settings.max_iterations > SUBGOAL_ITERATIONS:
+            # a sub-goal's pose is a waypoint, not an answer: a short solve that ends
+            # feasible will do (its segment is certified next); else the full solve
+            res = solve(dataclasses.replace(sub, settings=dataclasses.replace(
+                sub.settings, max_iterations=SUBGOAL_ITERATIONS)), method="gradient",
+                starts=1, x0=warm)
+            if res.feasible:
+                return res
         return solve(sub, method="gradient", starts=1, x0=warm)
 
     goals, g_list, w_list = [0.0], [np.asarray(start, dtype=float)], [None]
