@@ -366,6 +366,30 @@ static void release_all(Py_buffer *v, int count)
             PyBuffer_Release(&v[i]);
 }
 
+/* The buffers of one statics state (the stage array, read only; D, m, T, c, dr, de, written)
+ * checked against the grid's n, and a workspace for it: 0, or -1 with an exception set and
+ * nothing held. Shared by the Newton and the continuation entries. */
+static int state_buffers(PyObject **o, Py_ssize_t n, Py_ssize_t want[7], Py_buffer v[7],
+                         st_ws *w)
+{
+    static const char *names[7] = {"stage", "D", "m", "T", "c", "dr", "de"};
+    const Py_ssize_t sizes[7] = {n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3, n * 36, n * 6, n * 3, n};
+    memset(v, 0, 7 * sizeof *v);
+    for (int i = 0; i < 7; i++) {
+        want[i] = sizes[i];
+        if (get_buffer(o[i], &v[i], i >= 1, 0, want[i], names[i]) < 0) {
+            release_all(v, 7);
+            return -1;
+        }
+    }
+    if (st_ws_alloc(w, n) < 0) {
+        release_all(v, 7);
+        PyErr_NoMemory();
+        return -1;
+    }
+    return 0;
+}
+
 static PyObject *py_statics_newton(PyObject *self, PyObject *args)
 {
     PyObject *o[NST], *par;
@@ -382,21 +406,12 @@ static PyObject *py_statics_newton(PyObject *self, PyObject *args)
         return NULL;
     }
     const Py_ssize_t n = g.n;
-    const Py_ssize_t want[7] = {n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3, n * 36, n * 6, n * 3, n};
-    static const char *names[7] = {"stage", "D", "m", "T", "c", "dr", "de"};
+    Py_ssize_t want[7];
     Py_buffer v[7];
-    memset(v, 0, sizeof v);
-    for (int i = 0; i < 7; i++)
-        if (get_buffer(o[i], &v[i], i >= 1, 0, want[i], names[i]) < 0) {
-            release_all(v, 7);
-            return NULL;
-        }
-    g.stage = v[0].buf;
     st_ws w;
-    if (st_ws_alloc(&w, n) < 0) {
-        release_all(v, 7);
-        return PyErr_NoMemory();
-    }
+    if (state_buffers(o, n, want, v, &w) < 0)
+        return NULL;
+    g.stage = v[0].buf;
     int cur = 0;
     st_newton_out r;
     Py_BEGIN_ALLOW_THREADS
@@ -510,21 +525,12 @@ static PyObject *py_statics_continuation(PyObject *self, PyObject *args)
     if (parse_params(par, &g) < 0 || parse_opts(op, &opt) < 0 || check_frame(fr, F) < 0)
         return NULL;
     const Py_ssize_t n = g.n;
-    const Py_ssize_t want[7] = {n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3, n * 36, n * 6, n * 3, n};
-    static const char *names[7] = {"stage", "D", "m", "T", "c", "dr", "de"};
+    Py_ssize_t want[7];
     Py_buffer v[7];
-    memset(v, 0, sizeof v);
-    for (int i = 0; i < 7; i++)
-        if (get_buffer(o[i], &v[i], i >= 1, 0, want[i], names[i]) < 0) {
-            release_all(v, 7);
-            return NULL;
-        }
-    g.stage = v[0].buf;
     st_ws w;
-    if (st_ws_alloc(&w, n) < 0) {
-        release_all(v, 7);
-        return PyErr_NoMemory();
-    }
+    if (state_buffers(o, n, want, v, &w) < 0)
+        return NULL;
+    g.stage = v[0].buf;
     st_cont_out r;
     Py_BEGIN_ALLOW_THREADS
     r = st_continuation(&g, &w, F, &opt);
