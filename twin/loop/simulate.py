@@ -120,7 +120,8 @@ class SimulateResult:
                      time_s=self.wall_s, wall_s=self.wall_s)
             return d
         d.update(tip_twin=res.tip, contacts=res.contacts.as_dict(), settled=res.settled,
-                 steps=res.steps, time_s=self.wall_s, sim_time=res.sim_time,
+                 steps=res.steps, warm_iterations=res.warm_iterations, time_s=self.wall_s,
+                 sim_time=res.sim_time,
                  wall_s=self.wall_s, diagnosis=res.diagnosis, cause=res.cause,
                  mujoco_warnings=list(res.warnings),
                  statics_stable=self.statics_stable, statics_note=self.statics_note,
@@ -171,13 +172,17 @@ def simulate(
     live=None,
     mjcf: str | Path | None = None,
     progress: Callable[[float, float], None] | None = None,
+    warm_start: bool = True,
 ) -> SimulateResult:
     """Settle the scenario's twin at ``gamma (n,)`` (default: the inverse solve's answer).
 
     ``segments``, ``max_steps`` override ``[twin]``; ``statics=False`` skips the loaded-statics
     reference; ``record`` writes the run to MCAP; ``mjcf`` saves the twin's model;
     ``live`` (a :class:`~twin.record.live.LiveServer`) streams the run to Foxglove;
-    ``progress(step, max_steps)`` is called every :data:`PROGRESS_EVERY` steps.
+    ``progress(step, max_steps)`` is called every :data:`PROGRESS_EVERY` steps;
+    ``warm_start`` starts the settle from the chain's static equilibrium
+    (:func:`twin.sim.run.settle`; it falls back to the intrinsic shape by itself where that
+    does not apply, e.g. with obstacles) and records so, for the replay.
     """
     wall0 = time.perf_counter()
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
@@ -204,10 +209,12 @@ def simulate(
             base["recording"] = logger.path
             logger.describe(build_gamma=g, scenario=sc, solver=solver_metadata(sc, sol, g),
                             settle_options=opts)
+            logger.expect_warm_start(warm_start)
             logger.log("info", f"simulate {sc.name} ({arm.name}), N = {params.n_segments}, "
                        f"gravity number {base['gravity_number']:.6g}")
         try:
-            res = settle(twin, g, on_step=_on_step(logger, progress, opts["max_steps"]), **opts)
+            res = settle(twin, g, on_step=_on_step(logger, progress, opts["max_steps"]),
+                         warm_start=warm_start, **opts)
         except TwinUnstable as e:
             if logger is not None:
                 logger.fail(str(e))

@@ -26,6 +26,7 @@ from twin.record.errors import CorruptRecording, EmptyRecording, RecordingError
 from twin.record.metadata import MODEL_ATTACHMENT, params_from_dict, time_ns, versions
 from twin.record.reader import Recording, Source, open_recording
 from twin.sim import Twin, TwinParams, to_mjcf
+from twin.sim.run import reset_twin
 from twin.spec.arm import Arm, arm_from_dict
 
 #: Relative state tolerance of a replay under other versions of twin, MuJoCo or numpy.
@@ -50,6 +51,9 @@ class RunRecording:
     command: str
     resets: tuple[tuple[int, np.ndarray], ...]  # (log_time_ns, gamma)
     outcome: dict[str, str] = field(default_factory=dict)
+    #: per reset: whether it asked for the static warm start (``"warm"`` in ``twin.resets``;
+    #: absent in older recordings: cold)
+    warm: tuple[bool, ...] = ()
 
     @property
     def path(self) -> str:
@@ -89,10 +93,11 @@ def load_run(source: Source | Recording) -> RunRecording:
         p = md["twin.params"]
         params = params_from_dict(json.loads(p["json"]))
         build_gamma = np.asarray(json.loads(p["build_gamma"]), dtype=float)
-        resets = tuple(
-            (int(r["log_time_ns"]), np.asarray(r["gamma"], dtype=float))
-            for r in sorted((json.loads(v) for v in md.get("twin.resets", {}).values()),
-                            key=lambda r: r["log_time_ns"]))
+        records = sorted((json.loads(v) for v in md.get("twin.resets", {}).values()),
+                         key=lambda r: r["log_time_ns"])
+        resets = tuple((int(r["log_time_ns"]), np.asarray(r["gamma"], dtype=float))
+                       for r in records)
+        warm = tuple(bool(r.get("warm", False)) for r in records)
         record_every = int(md.get("twin.run", {}).get("record_every", "1"))
     except (KeyError, ValueError, TypeError, SpecError, SimError) as e:
         raise CorruptRecording(f"{rec.path}: cannot rebuild the run from its metadata: "
@@ -100,7 +105,7 @@ def load_run(source: Source | Recording) -> RunRecording:
     return RunRecording(recording=rec, arm=arm, params=params, build_gamma=build_gamma,
                         versions=dict(md.get("twin.versions", {})), record_every=record_every,
                         command=md.get("twin.run", {}).get("command", ""), resets=resets,
-                        outcome=dict(md.get("twin.outcome", {})))
+                        outcome=dict(md.get("twin.outcome", {})), warm=warm)
 
 
 def check_recoverable(run: RunRecording) -> None:
@@ -192,8 +197,10 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
     twin = run.build_twin()
     attached = next((a for a in rec.attachments if a.name == MODEL_ATTACHMENT), None)
     matches = None if attached is None else attached.data.decode() == to_mjcf(twin.spec)
-    resets = list(run.resets) or [(states[0][0],
-                                   np.asarray(states[0][1]["ctrl"], float)[twin.ctrl_index])]
+    resets = [(t, g, w) for (t, g), w in zip(run.resets, run.warm or (False,) * len(run.resets),
+                                              strict=True)]
+    resets = resets or [(states[0][0],
+                         np.asarray(states[0][1]["ctrl"], float)[twin.ctrl_index], False)]
     offset, p, steps, compared = 0.0, 0, 0, 0
     max_err = max_rel = 0.0
     ok, message = True, ""
@@ -221,7 +228,8 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
             while resets and resets[0][0] <= t:
                 advance_to(resets[0][0])
                 offset += twin.time
-                twin.reset(resets.pop(0)[1])
+                _, gamma, warm = resets.pop(0)
+                reset_twin(twin, gamma, warm_start=warm)  # as settle did (deterministic)
             advance_to(t)
             if now_ns() != t:
                 ok = False

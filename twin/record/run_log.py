@@ -182,6 +182,7 @@ class RunLogger:
         self._global_step = 0
         self._last_sample_step = -1
         self._resets: list[dict[str, Any]] = []
+        self._warm = False  # the resets ask for the static warm start (expect_warm_start)
         self._ends: list[dict[str, Any]] = []  # per waypoint: end time, step, max |qvel|
         self._end: dict[str, Any] | None = None
         self._failure: str | None = None
@@ -261,6 +262,12 @@ class RunLogger:
         """Path parameters of the waypoints to come (one per ``settle``)."""
         self._s_values = [float(s) for s in s_values]
 
+    def expect_warm_start(self, warm: bool = True) -> None:
+        """The resets to come ask ``settle`` for the static warm start
+        (``settle(warm_start=True)``, :func:`twin.sim.run.reset_twin`): recorded as ``"warm":
+        true`` in their ``twin.resets`` record, so that the replay repeats it."""
+        self._warm = bool(warm)
+
     # time ----------------------------------------------------------------------------------
 
     def time_ns(self) -> int:
@@ -294,6 +301,8 @@ class RunLogger:
             self._offset += self._last_time
             self._last_time = 0.0
             reset = {"log_time_ns": self.time_ns(), "gamma": twin.ctrl.tolist()}
+            if self._warm:  # additive: a record without it is a cold reset (older recordings)
+                reset["warm"] = True
             self._resets.append(reset)
             self.recorder.add_metadata("twin.resets",
                                        {str(len(self._resets) - 1): encode_metadata(reset)})

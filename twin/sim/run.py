@@ -261,15 +261,25 @@ def settle(
         return _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start)
 
 
+def reset_twin(twin: Twin, gamma, *, warm_start: bool = False) -> int:
+    """Reset ``twin`` to rest in the intrinsic shape of ``gamma (n_gamma,)`` and, with
+    ``warm_start`` in a model where no constraint can become active, move it to the chain's
+    static equilibrium (:func:`twin.sim.warm.static_equilibrium`). Returns the warm start's
+    iterations, 0 when it started cold (not asked for, a model with constraints, or the
+    iteration refused: the state is then the intrinsic shape's, bit for bit). What
+    :func:`settle` does on ``reset``, and what ``twin replay`` does at a recorded reset
+    (deterministic: the same decision and the same state)."""
+    free = not constants_matter(twin.model)
+    twin.reset(gamma, set_const=not free)
+    return (static_equilibrium(twin) or 0) if warm_start and free else 0
+
+
 def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start):
     warm = 0
     if reset:
-        free = not constants_matter(twin.model)
-        twin.reset(g, set_const=not free)
-        if warm_start and free:
-            warm = static_equilibrium(twin) or 0
-            if warm and on_step is not None:  # a hook sees consistent data; the steps
-                twin.forward()  # recompute it anyway (the same run either way: tested)
+        warm = reset_twin(twin, g, warm_start=warm_start)
+        if warm and on_step is not None:  # a hook sees consistent data; the steps
+            twin.forward()  # recompute it anyway (the same run either way: tested)
     else:
         twin.set_ctrl(g)
     since = twin.warning_mark()
