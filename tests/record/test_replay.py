@@ -31,7 +31,10 @@ def test_committed_sample_replays_and_verifies(capsys):
     assert code == 0, data
     assert data["verified"] is True and data["complete"] is True
     assert data["model_matches_attachment"] is True
-    assert data["steps"] == 26 and data["states_compared"] >= 3
+    # a warm-started settle (twin simulate's default): 5 steps confirm rest, states logged at
+    # the (warm) reset and after step 5; the reset record says it was warm
+    assert data["steps"] == 5 and data["states_compared"] >= 2
+    assert load_run(SAMPLE).warm == (True,)
     if data["bitwise"]:  # the versions the sample was made with
         assert data["max_state_error"] == 0.0
     else:
@@ -71,8 +74,8 @@ def test_inspect_summarises(capsys):
     assert main(["inspect", str(SAMPLE), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["command"] == "simulate" and info["scenario"] == "default"
-    assert info["steps"] == 26 and len(info["activations"]) == 1
-    assert info["channels"]["/twin/activation"]["messages"] == 27
+    assert info["steps"] == 5 and len(info["activations"]) == 1
+    assert info["channels"]["/twin/activation"]["messages"] == 6  # the reset and each step
     assert info["settle"][0]["settled"] is True and info["outcome"]["status"] == "completed"
     assert info["sim_duration"] == info["duration_s"] > 0 and info["segments"] == 40
     assert main(["inspect", str(SAMPLE)]) == 0
