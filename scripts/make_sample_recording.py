@@ -22,8 +22,8 @@ MAX_BYTES = 2 * 1024 * 1024
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "recordings" / "sample_default.mcap"))
-    ap.add_argument("--record-every", type=int, default=5,
-                    help="state/scene rate (default 5: a denser sample than the CLI default)")
+    ap.add_argument("--record-every", type=int, default=1,
+                    help="state/scene rate (default 1: every step of the warm-started settle)")
     args = ap.parse_args(argv)
     from twin.cli import main as twin_main
 

@@ -31,9 +31,9 @@ def test_committed_sample_replays_and_verifies(capsys):
     assert code == 0, data
     assert data["verified"] is True and data["complete"] is True
     assert data["model_matches_attachment"] is True
-    # a warm-started settle (twin simulate's default): 5 steps confirm rest, states logged at
-    # the (warm) reset and after step 5; the reset record says it was warm
-    assert data["steps"] == 5 and data["states_compared"] >= 2
+    # a warm-started settle (twin simulate's default): 5 steps confirm rest, a state logged at
+    # the (warm) reset and after every step (--record-every 1); the reset record says it was warm
+    assert data["steps"] == 5 and data["states_compared"] == 6
     assert load_run(SAMPLE).warm == (True,)
     if data["bitwise"]:  # the versions the sample was made with
         assert data["max_state_error"] == 0.0
