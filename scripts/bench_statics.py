@@ -63,6 +63,8 @@ def main() -> None:
     def loads(number):
         return Loads(gravity=(-number / unit, 0.0, 0.0))
 
+    for number in (1.0, 5.0, 20.0):  # warm-up: the first solves pay for caches and imports
+        solve_statics(fields, loads(number), n_steps=100)
     print(f"{'case':58s} {'best ms':>8s} {'median':>8s} {'iter':>5s} {'steps':>5s}")
     rows = []
     for number in (1.0, 5.0, 20.0):
