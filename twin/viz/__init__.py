@@ -12,3 +12,18 @@ def pyplot():
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError("plotting needs matplotlib: pip install 'twin[plot]'") from e
     return plt
+
+
+def save_figure(fig, path, *, dpi: int, **savefig):
+    """Write ``fig`` to ``path`` (its folder made if needed) and close it; returns the path.
+    Every figure file twin writes goes through here."""
+    from pathlib import Path
+
+    plt = pyplot()
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=dpi, **savefig)
+    finally:
+        plt.close(fig)
+    return path

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.viz import pyplot
+from twin.viz import pyplot, save_figure
 
 
 def save_fit_figure(path, measured: np.ndarray, predicted: np.ndarray, curves: np.ndarray,
@@ -35,8 +35,4 @@ def save_fit_figure(path, measured: np.ndarray, predicted: np.ndarray, curves: n
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

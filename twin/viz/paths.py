@@ -15,7 +15,7 @@ import numpy as np
 from twin.control.problem import Problem
 from twin.lie import frame_with_z
 from twin.spec.obstacles import Box, Cylinder, HalfSpace, Sphere
-from twin.viz import pyplot
+from twin.viz import pyplot, save_figure
 from twin.viz.tube import DEFAULT_VIEW, plot_arm, set_equal_3d
 
 #: Where the paper draws its path poses.
@@ -135,13 +135,6 @@ def plot_path(ax, problem: Problem, s_way, gamma_way, *, at=PAPER_POSES, view=DE
     return gammas
 
 
-def _save(fig, path) -> FilePath:
-    path = FilePath(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    return path
-
-
 def save_path_figure(path, problem: Problem, s_way, gamma_way, *, at=PAPER_POSES,
                      view=DEFAULT_VIEW, title: str | None = None) -> FilePath:
     """PNG of a path: poses at ``at`` (default the paper's ``s = 0, 0.25, 0.5, 0.75, 1``)."""
@@ -149,9 +142,7 @@ def save_path_figure(path, problem: Problem, s_way, gamma_way, *, at=PAPER_POSES
     fig = plt.figure(figsize=(6, 6))
     ax = fig.add_subplot(projection="3d")
     plot_path(ax, problem, s_way, gamma_way, at=at, view=view, title=title)
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=120, bbox_inches="tight")
 
 
 def save_solution_figure(path, problem: Problem, gamma, *, view=DEFAULT_VIEW,

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.analysis.reach import Cloud
-from twin.viz import pyplot
+from twin.viz import pyplot, save_figure
 
 PLOT_MAX_POINTS = 200_000
 
@@ -55,11 +55,7 @@ def plot_cloud(cloud: Cloud, path: str | Path, *, color_by: str = "zeta_hat",
     shown = f" (showing {len(sel):,})" if len(sel) < cloud.count else ""
     fig.suptitle(f"arm {cloud.arm}: {cloud.count:,} tips{shown}, {cloud.rejected:,} rejected "
                  f"(zeta_hat <= 0)" + (", loaded" if cloud.loaded else ""))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=130)
 
 
 def plot_clouds(clouds: list[Cloud], path: str | Path, *, max_points: int = 100_000,
@@ -79,11 +75,7 @@ def plot_clouds(clouds: list[Cloud], path: str | Path, *, max_points: int = 100_
     for h in leg.legend_handles:
         h.set_alpha(1)
     fig.suptitle(title or "reachability clouds: " + ", ".join(c.arm for c in clouds))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=130)
 
 
 __all__ = ["PLOT_MAX_POINTS", "plot_cloud", "plot_clouds"]

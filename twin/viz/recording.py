@@ -30,7 +30,7 @@ from twin.record.replay import RunRecording, load_run, topic_messages
 from twin.sim import to_mjcf
 from twin.spec.obstacles import Box, Cylinder, HalfSpace, Obstacle, Sphere
 from twin.spec.scenario import ConfigurationTerm, DirectionTerm, EndpointTerm, scenario_from_dict
-from twin.viz import pyplot
+from twin.viz import pyplot, save_figure
 
 CENTERLINE_STYLES = {  # topic: (label, colour, line style); None: it depends on the loads
     "/twin/centerline": (None, "C0", "-"),
@@ -384,14 +384,8 @@ def export_png(run: RunRecording, directory: str | os.PathLike, *, render: bool 
         EmptyRecording: no centerline was recorded (checked before anything is written).
     """
     fig = centerline_figure(run)
-    plt = pyplot()
     out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "centerlines.png"
-    try:
-        fig.savefig(path, dpi=100)
-    finally:
-        plt.close(fig)
+    path = save_figure(fig, out / "centerlines.png", dpi=100)
     written = [str(path)]
     if render:
         try:

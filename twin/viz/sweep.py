@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.analysis.sweep import KEY_SCORES, SweepResult, rank_correlation
-from twin.viz import pyplot
+from twin.viz import pyplot, save_figure
 
 
 def plot_sweep(result: SweepResult, path: str | Path) -> Path:
@@ -38,11 +38,7 @@ def plot_sweep(result: SweepResult, path: str | Path) -> Path:
             ax.grid(alpha=0.3)
     fig.suptitle(f"sweep {result.design}: {result.values.shape[0]} designs", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=130)
 
 
 __all__ = ["plot_sweep"]

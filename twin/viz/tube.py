@@ -18,7 +18,7 @@ from twin.model.kinematics import Shape, intrinsic_shape
 from twin.model.section import section
 from twin.model.strains import strain_field
 from twin.spec.arm import Arm
-from twin.viz import pyplot
+from twin.viz import pyplot, save_figure
 
 DEFAULT_VIEW = (22.0, -60.0)  # (elevation, azimuth) in degrees
 
@@ -125,8 +125,4 @@ def save_arm_figure(
     ax.view_init(elev=view[0], azim=view[1])
     ax.set_title(title or f"{arm.name}: gamma = {np.round(np.asarray(gamma), 3).tolist()}",
                  fontsize=9)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=dpi, bbox_inches="tight")
