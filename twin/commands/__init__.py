@@ -88,6 +88,16 @@ def add_option(p: argparse.ArgumentParser, name: str, *, more_help: str = "", **
     p.add_argument(name, **kw)
 
 
+def add_measured_run(p: argparse.ArgumentParser) -> None:
+    """``DATA [--mapping MAP.toml]``: a measured run (docs/formats.md; read by
+    :func:`twin.record.measured.read_measurements`), for ``calibrate`` and ``replay-measured``."""
+    p.add_argument("data", type=input_file,
+                   help="measured run: .csv, or .mcap (twin's /measured/sample channel, or a "
+                        "ROS 2 bag with --mapping)")
+    p.add_argument("--mapping", type=input_file, default=None, metavar="MAP.toml",
+                   help="which ROS 2 topic is what (for a .mcap bag)")
+
+
 def add_record_flags(p: argparse.ArgumentParser) -> None:
     """``--record PATH`` / ``--no-record`` / ``--record-every K``: how ``simulate`` and
     ``validate`` record their run (:class:`twin.loop.RecordOptions`)."""

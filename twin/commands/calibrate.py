@@ -11,8 +11,8 @@ import dataclasses
 
 import numpy as np
 
-from twin.commands import CommandResult, add_option, command_parser
-from twin.commands._args import input_file, number, output_file
+from twin.commands import CommandResult, add_measured_run, add_option, command_parser
+from twin.commands._args import number, output_file
 from twin.commands._work import Progress, check_size
 from twin.errors import UsageError
 
@@ -26,11 +26,7 @@ def register(sub) -> None:
         "statics (the intrinsic model when the run is unloaded), with outlier rejection, "
         "standard errors and an identifiability check. DATA is a .csv or an .mcap (twin's own "
         "channel, or a ROS 2 bag with --mapping); see docs/formats.md.")
-    p.add_argument("data", type=input_file,
-                   help="measured run: .csv, or .mcap (twin's /measured/sample channel, or a "
-                        "ROS 2 bag with --mapping)")
-    p.add_argument("--mapping", type=input_file, default=None, metavar="MAP.toml",
-                   help="which ROS 2 topic is what (for a .mcap bag)")
+    add_measured_run(p)
     p.add_argument("--fit", default=None, metavar="P,P,...",
                    help="parameters to fit: young, helix_angle, gain, offset, density, payload, "
                         "base_pose, or single ones like helix_angle[1], gain[0][2] (default: "

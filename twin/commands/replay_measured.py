@@ -10,8 +10,14 @@ from __future__ import annotations
 
 import argparse
 
-from twin.commands import CommandResult, add_option, command_parser, parse_floats
-from twin.commands._args import input_file, integer, output_file
+from twin.commands import (
+    CommandResult,
+    add_measured_run,
+    add_option,
+    command_parser,
+    parse_floats,
+)
+from twin.commands._args import integer, output_file
 from twin.commands._work import Progress
 from twin.errors import UsageError
 
@@ -24,11 +30,7 @@ def register(sub) -> None:
         description="Every sample's commanded activation and payload is settled in the twin "
         "and solved on the loaded statics (the intrinsic model if unloaded); the distances "
         "to the measured markers are reported per sample and marker.")
-    p.add_argument("data", type=input_file,
-                   help="measured run: .csv, or .mcap (twin's /measured/sample channel, or a "
-                        "ROS 2 bag with --mapping)")
-    p.add_argument("--mapping", type=input_file, default=None, metavar="MAP.toml",
-                   help="which ROS 2 topic is what (for a .mcap bag)")
+    add_measured_run(p)
     p.add_argument("--segments", type=integer(2, 400), default=40, metavar="N",
                    help="twin segments (default 40)")
     p.add_argument("--base-pose", type=parse_floats, default=None, metavar="RX,RY,RZ,X,Y,Z",
