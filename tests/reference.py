@@ -46,6 +46,7 @@ from twin.model.magnus import GAUSS, STEP_ROTATION, step_grid
 from twin.model.statics import Perturbation, RodFields, Sensitivity, StaticsResult
 from twin.model.statics.grid import Grid, Stages, build_grid, eval_field, fine_abscissae
 from twin.model.statics.report import failure_message
+from twin.model.statics.sensitivity import sensitivity_from_jacobians
 from twin.model.statics.solve import Evaluation, StaticsError
 from twin.model.statics.stability import Conjugate
 from twin.model.strains import (
@@ -572,19 +573,9 @@ def statics_jacobi_frames_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray) -> 
 def statics_conjugate_points_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray,
                                    stiffness: np.ndarray | None = None,
                                    length: float = 1.0) -> Conjugate:
-    """The Jacobi conjugate-point test (docs/physics.md Sec. 8.5); see :func:`unstable_modes`.
-
-    ``stiffness`` ``(n+1, 3)``: ``K1, K2, K3`` at the nodes, ``length``: ``L``. With them the
-    frames are written in ``q^ = K^(1/2) q``, ``p^ = L K^(-1/2) p`` (per body axis, node by
-    node): a symplectic change of coordinates (times the constant ``L``), so the frames stay
-    Lagrangian and ``X_q`` keeps its singular points, and the count does not change in exact
-    arithmetic. It makes ``dq^/dZ = p^ / L`` isotropic and dimensionless; in raw units ``U = X_q
-    + i X_p`` of a soft arm is nearly real (moments ``K / L ~ 2e-3`` against angles ~1 for the
-    paper's arms) or one axis dominates (a deep section, ``K1 = 1000 K2``), the eigenvalues of
-    ``W`` then sweep through ``-1`` within a fraction of an interval, and the node-to-node
-    tracking misses crossings (measured: the upright fig2b column at gravity number 20 counted
-    0 unstable modes at 200 intervals, 2 at 400; in these coordinates 2 from 50 to 400).
-    """
+    """The numpy reference of :func:`twin.model.statics.stability.conjugate_points` (the
+    Jacobi conjugate-point test, docs/physics.md Sec. 8.5; its docstring says why the frames
+    are scaled by the stiffness)."""
     n = len(T)
     X = statics_jacobi_frames_numpy(T, D, m)
     if stiffness is not None:
@@ -756,8 +747,8 @@ def statics_sensitivity_numpy(
         if pert.u_hat is not None:
             du = eval_field(pert.u_hat, fine, (3,), "u_hat (perturbation)")
             uh[:, 6 + j] += (1j * _CS) * statics_stage_view_numpy(du)
-        # n(Z) = tip_force + tip_mass g + g W(Z) is linear in the loads.
-        dn_fine = (pert.tip_force + loads.tip_mass * pert.gravity)[None] + (
+        # n(Z) = tip_force + tip_net_mass g + g W(Z) is linear in the loads.
+        dn_fine = (pert.tip_force + loads.tip_net_mass * pert.gravity)[None] + (
             grid.W_fine[:, None] * pert.gravity[None]
         )
         nw[:, 6 + j] += (1j * _CS) * statics_stage_view_numpy(dn_fine)
@@ -776,20 +767,9 @@ def statics_sensitivity_numpy(
     J = np.concatenate([eta, mn.imag / _CS], axis=-1).transpose(1, 2, 0)  # (n, 6, B)
     Rj = (dr.imag / _CS).transpose(1, 2, 0)  # (n, 3, B)
 
-    x = statics_condense_numpy(J[:, :, :6], J[:, :, 6:], dm_tip)  # (n+1, 6, p)
-    dr_steps = Rj[:, :, :6] @ x[:-1] + Rj[:, :, 6:]  # (n, 3, p)
-    d_r = np.concatenate([np.zeros((1, 3, p)), np.cumsum(dr_steps, axis=0)]).transpose(2, 0, 1)
-    xi = x[:, :3].transpose(2, 0, 1)  # body right-perturbations, (p, n+1, 3)
-    rotation = np.einsum("kij,pkj->pki", D, xi)
-    d_m = x[:, 3:].transpose(2, 0, 1)
-    return Sensitivity(
-        r=d_r,
-        rotation=rotation,
-        n=dn_nodes,
-        m=d_m,
-        base_force=dn_nodes[:, 0].copy(),
-        base_moment=d_m[:, 0].copy(),
-    )
+    # the Jacobians are this reference's (complex step); what is made of them is the package's
+    return sensitivity_from_jacobians(J, Rj, D, dm_tip, dn_nodes,
+                                      condense=statics_condense_numpy)
 
 
 def statics_condense_numpy(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray:

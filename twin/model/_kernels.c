@@ -390,6 +390,24 @@ static int state_buffers(PyObject **o, Py_ssize_t n, Py_ssize_t want[7], Py_buff
     return 0;
 }
 
+/* Copy a solved state into the buffers of state_buffers (D, m, T, c, dr, de); T NULL: the
+ * transfer matrices are not valid (a non-finite merit) and are written as NaN. No Python API:
+ * called with the GIL released. */
+static void write_state(Py_buffer v[7], const Py_ssize_t want[7], const st_state *s,
+                        const double *T)
+{
+    memcpy(v[1].buf, s->D, (size_t)want[1] * sizeof(double));
+    memcpy(v[2].buf, s->m, (size_t)want[2] * sizeof(double));
+    if (T)
+        memcpy(v[3].buf, T, (size_t)want[3] * sizeof(double));
+    else
+        for (Py_ssize_t i = 0; i < want[3]; i++)
+            ((double *)v[3].buf)[i] = NAN;
+    memcpy(v[4].buf, s->c, (size_t)want[4] * sizeof(double));
+    memcpy(v[5].buf, s->dr, (size_t)want[5] * sizeof(double));
+    memcpy(v[6].buf, s->de, (size_t)want[6] * sizeof(double));
+}
+
 static PyObject *py_statics_newton(PyObject *self, PyObject *args)
 {
     PyObject *o[NST], *par;
@@ -418,17 +436,7 @@ static PyObject *py_statics_newton(PyObject *self, PyObject *args)
     memcpy(w.s[0].D, v[1].buf, (size_t)want[1] * sizeof(double));
     memcpy(w.s[0].m, v[2].buf, (size_t)want[2] * sizeof(double));
     r = st_newton(&g, &w, &cur, lam, tol, max_iter);
-    const st_state *s = &w.s[cur];
-    memcpy(v[1].buf, s->D, (size_t)want[1] * sizeof(double));
-    memcpy(v[2].buf, s->m, (size_t)want[2] * sizeof(double));
-    if (isfinite(s->merit))
-        memcpy(v[3].buf, w.T, (size_t)want[3] * sizeof(double));
-    else
-        for (Py_ssize_t i = 0; i < want[3]; i++)
-            ((double *)v[3].buf)[i] = NAN;
-    memcpy(v[4].buf, s->c, (size_t)want[4] * sizeof(double));
-    memcpy(v[5].buf, s->dr, (size_t)want[5] * sizeof(double));
-    memcpy(v[6].buf, s->de, (size_t)want[6] * sizeof(double));
+    write_state(v, want, &w.s[cur], isfinite(w.s[cur].merit) ? w.T : NULL);
     Py_END_ALLOW_THREADS
     const st_state *s = &w.s[cur];
     PyObject *res = Py_BuildValue("(Oidd d(ddd))", r.ok ? Py_True : Py_False, r.it, r.best,
@@ -534,15 +542,8 @@ static PyObject *py_statics_continuation(PyObject *self, PyObject *args)
     st_cont_out r;
     Py_BEGIN_ALLOW_THREADS
     r = st_continuation(&g, &w, F, &opt);
-    if (r.status == ST_OK) {
-        const st_state *s = &w.acc;
-        memcpy(v[1].buf, s->D, (size_t)want[1] * sizeof(double));
-        memcpy(v[2].buf, s->m, (size_t)want[2] * sizeof(double));
-        memcpy(v[3].buf, w.Tacc, (size_t)want[3] * sizeof(double));
-        memcpy(v[4].buf, s->c, (size_t)want[4] * sizeof(double));
-        memcpy(v[5].buf, s->dr, (size_t)want[5] * sizeof(double));
-        memcpy(v[6].buf, s->de, (size_t)want[6] * sizeof(double));
-    }
+    if (r.status == ST_OK)
+        write_state(v, want, &w.acc, w.Tacc);
     Py_END_ALLOW_THREADS
     const st_state *s = &w.acc;
     PyObject *res = Py_BuildValue("(iiiiiidddidd(ddd))", r.status, r.unstable, r.neutral,

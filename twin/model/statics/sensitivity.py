@@ -150,6 +150,19 @@ def statics_sensitivity(
     statics_tangents(grid.packed, dstage, grid.params, 1.0, np.ascontiguousarray(D),
                      np.ascontiguousarray(m), J, Rj)
 
+    return sensitivity_from_jacobians(J, Rj, D, dm_tip, dn_nodes)
+
+
+def sensitivity_from_jacobians(J: np.ndarray, Rj: np.ndarray, D: np.ndarray,
+                               dm_tip: np.ndarray, dn_nodes: np.ndarray,
+                               condense=condense) -> Sensitivity:
+    """The tangent from the interval Jacobians of the RKMK4 map, ``J (n, 6, 6 + p)`` (node
+    rotation and moment directions, then the perturbations) and ``Rj (n, 3, 6 + p)`` (their
+    chord increments): the condensed system solved for the node perturbations with the tip
+    moments ``dm_tip (3, p)``, the centerline summed from the clamp, the rotations in the world
+    frame of ``D (n+1, 3, 3)``; ``dn_nodes (p, n+1, 3)`` are the force perturbations.
+    ``condense`` is the one of :mod:`twin.model.statics.solve` (the tests pass the numpy one)."""
+    p = J.shape[2] - 6
     x = condense(J[:, :, :6], J[:, :, 6:], dm_tip)  # (n+1, 6, p)
     dr_steps = Rj[:, :, :6] @ x[:-1] + Rj[:, :, 6:]  # (n, 3, p)
     d_r = np.concatenate([np.zeros((1, 3, p)), np.cumsum(dr_steps, axis=0)]).transpose(2, 0, 1)
