@@ -37,65 +37,36 @@ from twin.spec.arm import read_toml
 from twin.spec.fields import Table
 from twin.spec.measured import Measurements, read_measurements_csv
 
+
+def _msgdef(fields: str, *dependencies: str) -> str:
+    """A message definition in the concatenated form ``ros2 bag record`` stores: its own
+    fields, then each message it uses, after a line of 80 ``=``."""
+    return "".join([fields] + ["\n" + "=" * 80 + "\nMSG: " + d for d in dependencies])
+
+
+_HEADER = "std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id"
+_TIME = "builtin_interfaces/Time\nint32 sec\nuint32 nanosec"
+_XYZ = "float64 x\nfloat64 y\nfloat64 z"
+_POSE = "geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation"
+_POSE_PARTS = (_POSE, "geometry_msgs/Point\n" + _XYZ,
+               "geometry_msgs/Quaternion\n" + _XYZ + "\nfloat64 w")
 #: ROS 2 message definitions (the concatenated form ``ros2 bag record`` stores), for writers.
 MSGDEFS = {
-    "std_msgs/msg/Float64MultiArray": """MultiArrayLayout layout
-float64[] data
-================================================================================
-MSG: std_msgs/MultiArrayLayout
-MultiArrayDimension[] dim
-uint32 data_offset
-================================================================================
-MSG: std_msgs/MultiArrayDimension
-string label
-uint32 size
-uint32 stride""",
-    "geometry_msgs/msg/PointStamped": """std_msgs/Header header
-geometry_msgs/Point point
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z""",
-    "geometry_msgs/msg/PoseArray": """std_msgs/Header header
-geometry_msgs/Pose[] poses
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Pose
-geometry_msgs/Point position
-geometry_msgs/Quaternion orientation
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-================================================================================
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w""",
+    "std_msgs/msg/Float64MultiArray": _msgdef(
+        "MultiArrayLayout layout\nfloat64[] data",
+        "std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\nuint32 data_offset",
+        "std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride"),
+    "geometry_msgs/msg/PointStamped": _msgdef(
+        "std_msgs/Header header\ngeometry_msgs/Point point", _HEADER, _TIME,
+        "geometry_msgs/Point\n" + _XYZ),
+    "geometry_msgs/msg/Vector3Stamped": _msgdef(
+        "std_msgs/Header header\ngeometry_msgs/Vector3 vector", _HEADER, _TIME,
+        "geometry_msgs/Vector3\n" + _XYZ),
+    "geometry_msgs/msg/PoseArray": _msgdef(
+        "std_msgs/Header header\ngeometry_msgs/Pose[] poses", _HEADER, _TIME, *_POSE_PARTS),
+    "geometry_msgs/msg/PoseStamped": _msgdef(
+        "std_msgs/Header header\ngeometry_msgs/Pose pose", _HEADER, _TIME, *_POSE_PARTS),
 }
-MSGDEFS["geometry_msgs/msg/Vector3Stamped"] = MSGDEFS["geometry_msgs/msg/PointStamped"].replace(
-    "geometry_msgs/Point point", "geometry_msgs/Vector3 vector").replace(
-    "MSG: geometry_msgs/Point", "MSG: geometry_msgs/Vector3")
-MSGDEFS["geometry_msgs/msg/PoseStamped"] = MSGDEFS["geometry_msgs/msg/PoseArray"].replace(
-    "geometry_msgs/Pose[] poses", "geometry_msgs/Pose pose")
 
 
 SAMPLE_TOPIC = "/measured/sample"
