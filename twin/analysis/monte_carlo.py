@@ -38,10 +38,10 @@ import numpy as np
 
 from twin.batch import ChunkStore, run_chunks
 from twin.control.loaded import LoadedProblem, solve_loaded
+from twin.control.objectives import plan_error  # the one goal error of a plan
 from twin.control.problem import Problem
 from twin.control.solver import solve
 from twin.lie import exp_so3
-from twin.loop.validate import _model_error  # the one goal error of a plan
 from twin.spec.scenario import MonteCarloSettings, Scenario
 
 #: Samples per chunk.
@@ -167,14 +167,13 @@ def perturbed(sc: Scenario, young: np.ndarray, tip_mass: float, gravity: np.ndar
     gain acts on the model) times its factor in ``gain (n_gamma,)``, the tip mass and gravity
     replaced."""
     arm = sc.arm
-    factors = np.ones(arm.n_gamma) if gain is None else np.asarray(gain, dtype=float)
     rings, j = [], 0
     for r, f in zip(arm.rings, young, strict=True):
-        n = r.sectors.count
-        g = tuple(float(a * b) for a, b in zip(r.per_sector("gain"), factors[j:j + n],
-                                                 strict=True))
-        rings.append(dataclasses.replace(r, young=r.young * float(f),
-                                         gain=g if gain is not None else r.gain))
+        n, ring = r.sectors.count, dataclasses.replace(r, young=r.young * float(f))
+        if gain is not None:
+            ring = dataclasses.replace(ring, gain=tuple(
+                float(a * b) for a, b in zip(r.per_sector("gain"), gain[j:j + n], strict=True)))
+        rings.append(ring)
         j += n
     core = None if arm.core_young is None else arm.core_young * float(young[0])
     arm = dataclasses.replace(arm, rings=tuple(rings), core_young=core)
@@ -191,7 +190,7 @@ def sample_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: 
     for k in range(out.size):
         problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k], gain[k])
         ev = LoadedProblem(problem, loads).evaluate(gamma, jac=False)
-        err = _model_error(problem, ev) if ev.statics is not None else None
+        err = plan_error(problem, ev) if ev.statics is not None else None
         out[k] = np.inf if err is None or not np.isfinite(err) else err
     return (out,)
 

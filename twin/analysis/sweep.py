@@ -156,9 +156,9 @@ def goal_scenario(sc: Scenario, arm: Arm, starts: int | None) -> Scenario:
 
 def _goal_scores(sc: Scenario, under_loads: bool) -> list[float]:
     from twin.control.loaded import solve_loaded
+    from twin.control.objectives import plan_error  # the one goal error of a plan
     from twin.control.problem import Problem
     from twin.control.solver import solve
-    from twin.loop.validate import _model_error  # the one goal error of a plan
     from twin.model.statics import StaticsError
 
     problem = Problem.from_scenario(sc)
@@ -168,7 +168,7 @@ def _goal_scores(sc: Scenario, under_loads: bool) -> list[float]:
             res = solve_loaded(sc, intrinsic=res)
         except StaticsError:  # no loaded equilibrium near the plan: not reached
             return [0.0, 0.0, float("nan")]
-    err = _model_error(problem, res)
+    err = plan_error(problem, res)
     return [float(bool(res.reached)), float(bool(res.feasible)),
             float("nan") if err is None else float(err)]
 

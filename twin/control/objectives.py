@@ -127,5 +127,14 @@ def goal_error(errors: list[dict]) -> float | None:
     return max(pos) if pos else None
 
 
+def plan_error(problem, result) -> float | None:
+    """A plan's own goal error, a fraction of ``L``: the worst position term's deviation of a
+    solve's ``result`` (intrinsic or loaded: its ``deviations``, one per term of
+    ``problem.plan``), the measure of :func:`goal_error` (``None``: only direction terms)."""
+    L = problem.arm.length
+    return goal_error([{"error": d / L} for t, d in zip(problem.plan.terms, result.deviations,
+                                                         strict=True) if t.kind != "direction"])
+
+
 __all__ = ["CompiledTerm", "compile_objective", "goal_error", "objective_residuals",
-           "objective_value", "term_errors"]
+           "objective_value", "plan_error", "term_errors"]

@@ -37,7 +37,7 @@ import numpy as np
 
 from twin.control.loaded import solve_loaded
 from twin.control.loaded_path import loaded_path
-from twin.control.objectives import goal_error, term_errors
+from twin.control.objectives import goal_error, plan_error, term_errors
 from twin.control.path import obstacle_aware_path
 from twin.control.problem import Problem
 from twin.control.solver import solve
@@ -186,15 +186,6 @@ def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
     return problem, goal, path
 
 
-def _model_error(problem: Problem, goal) -> float | None:
-    """The plan's own goal error at its goal, a fraction of ``L``: the worst position term's
-    deviation of the goal solve (intrinsic, or on the loaded statics with ``under_loads``),
-    the measure of :func:`~twin.control.objectives.term_errors`."""
-    L = problem.arm.length
-    return goal_error([{"error": d / L} for t, d in zip(problem.plan.terms, goal.deviations,
-                                                         strict=True) if t.kind != "direction"])
-
-
 def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
           model_error: float | None, contacts: int, loaded: bool,
           diagnosis: str = "", planned_under_load: bool = False) -> tuple[str, str]:
@@ -266,7 +257,7 @@ def validate(
     opts = settle_options_from_scenario(sc)
     problem, goal, path = _plan(sc, steps, under_loads, say)
     S, G = np.asarray(path.s, dtype=float), np.asarray(path.gamma, dtype=float)
-    model_error = _model_error(problem, goal)
+    model_error = plan_error(problem, goal)
     base = dict(scenario=sc, goal=goal, path_method=path.method, path_clear=bool(path.clear),
                 segments=params.n_segments, n_waypoints=len(S), model_error=model_error,
                 path_at_goal=bool(path.at_goal), path_certified=bool(path.certified_segments))

@@ -35,6 +35,18 @@ INTEGRATORS = {
 }
 
 
+def _parsed(items, from_dict, name: str) -> tuple:
+    """``TwinParams.<name>`` as spec objects (dicts parsed by ``from_dict``, objects checked),
+    a :class:`TwinBuildError` naming the entry otherwise."""
+    out = []
+    for i, o in enumerate(items):
+        try:
+            out.append(from_dict(o, f"TwinParams.{name}[{i}]"))
+        except SpecError as e:
+            raise TwinBuildError(str(e)) from None
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class TwinParams:
     """Physical and numerical parameters of the twin (units: the arm's, plus seconds).
@@ -128,13 +140,8 @@ class TwinParams:
             bad("friction", "expected >= 0")
         if self.representation != "auto" and self.representation not in REPRESENTATIONS:
             bad("representation", f"expected 'auto' or one of {REPRESENTATIONS}")
-        obstacles = []
-        for i, o in enumerate(self.obstacles):
-            try:
-                obstacles.append(obstacle_from_dict(o, f"TwinParams.obstacles[{i}]"))
-            except SpecError as e:
-                raise TwinBuildError(str(e)) from None
-        object.__setattr__(self, "obstacles", tuple(obstacles))
+        object.__setattr__(self, "obstacles", _parsed(self.obstacles, obstacle_from_dict,
+                                                      "obstacles"))
         self._check_objects()
 
     def _check_objects(self) -> None:
@@ -143,13 +150,8 @@ class TwinParams:
                                  "or neither")
         if self.host is not None and not self.prefix:
             raise TwinBuildError("TwinParams.prefix: a twin in a host needs a name prefix")
-        objects = []
-        for i, o in enumerate(self.objects):
-            try:
-                objects.append(free_object_from_dict(o, f"TwinParams.objects[{i}]"))
-            except SpecError as e:
-                raise TwinBuildError(str(e)) from None
-        object.__setattr__(self, "objects", tuple(objects))
+        object.__setattr__(self, "objects", _parsed(self.objects, free_object_from_dict,
+                                                    "objects"))
 
     def bounds(self, n_gamma: int) -> tuple[np.ndarray, np.ndarray] | None:
         """``gamma_range`` broadcast to ``(n_gamma,)`` arrays (``None`` if unbounded)."""
