@@ -450,8 +450,8 @@ def clear_segment(problem: Problem, g0, g1, samples: int = 16) -> bool:
 def _chain(problem: Problem, start, end, final: Objective, *, steps, samples, max_refinements,
            interpolation) -> _Chain:
     """March from ``start`` towards the pose ``end`` through sub-problems; the last one has
-    the objective ``final``. Each step is trust-region limited and its segment certified clear;
-    a step whose segment is not clear is halved (sub-goal and trust radius)."""
+    the objective ``final``. Each step is trust-region limited, its sub-solve feasible and its
+    segment certified clear; a step that is not is halved (sub-goal and trust radius)."""
     span = float(np.max(problem.upper - problem.lower))
     trust = max(0.05 * span, 1.5 * float(np.max(np.abs(end - start))) / steps)
     final_problem = problem.with_objective(final)
@@ -489,7 +489,9 @@ def _chain(problem: Problem, start, end, final: Objective, *, steps, samples, ma
         for _ in range(max_refinements + 1):
             budget -= 1
             res = sub_solve(s_next, g_cur, radius)
-            if clear_segment(problem, g_cur, res.gamma, samples):
+            # a waypoint honours every constraint (the certificate checks only the obstacles,
+            # and exactly, not the curvature bound or the solver's clearance margin)
+            if res.feasible and clear_segment(problem, g_cur, res.gamma, samples):
                 ok = True
                 break
             s_next, radius = 0.5 * (s_cur + s_next), radius / 2  # split the step
