@@ -321,8 +321,6 @@ def helix_numpy(constants, x, Z, *, frames: bool = True):
 
 
 def _helix_slice(U0, dzeta, k, x, Z, frames):
-    from twin.model.helix import _coefficients
-
     z = 1.0 + x @ dzeta
     w = z[:, None] * (x @ U0.T)
     w[:, 2] += k
@@ -330,7 +328,7 @@ def _helix_slice(U0, dzeta, k, x, Z, frames):
     W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
     W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
     WW = W @ W
-    a, b, c = _coefficients((Z * Z) * np.sum(w * w, axis=-1)[:, None], 3)
+    a, b, c = jl_coefficients((Z * Z) * np.sum(w * w, axis=-1)[:, None])[:3]
     We3, WWe3 = W[:, None, :, 2], WW[:, None, :, 2]
     Je3 = (b * Z)[..., None] * We3 + (c * Z * Z)[..., None] * WWe3
     Je3[..., 2] += 1.0

@@ -20,7 +20,7 @@ from twin.model import _kernels
 from twin.model.activation import fourier_coefficients
 from twin.model.helix import coefficient_constants, helix
 from twin.model.kinematics import intrinsic_shape
-from twin.model.magnus import PARALLEL_WORK, STEP_ROTATION, magnus
+from twin.model.magnus import PARALLEL_WORK, ROW_SLICE, STEP_ROTATION, magnus
 from twin.model.strains import gamma_constants, rotation_rate_bound, strain_field, unit_coefficients
 from twin.spec.arm import load_arm
 
@@ -210,25 +210,52 @@ def test_kernel_checks_its_buffers():
 
 
 @pytest.mark.parametrize("name", ["fig2a", "fig2b", "fig2d"])
-def test_helix_assembly_is_the_numpy_formula_bit_for_bit(name):
-    """The closed form's compiled assembly performs numpy's operations in numpy's order, so the
-    shapes are the ones the numpy formula gave (recordings made with it replay bitwise), in one
-    call and through intrinsic_shape's slices of a large batch."""
+def test_compiled_helix_is_the_numpy_formula_to_rounding(name):
+    """The compiled closed form (_kernels.helix_rows) against the numpy array formula it
+    replaced (tests/reference.py), series regime included: the same formula, so the two differ
+    by rounding only. The frames are sin and cos of ``t = Z |w|``, whose argument carries a
+    relative rounding of ~eps, so the bound is a few eps times ``1 + t`` (and ``L`` for r).
+    Each row's values are its own sequence of operations: the same bits with and without the
+    derivatives, in any slicing and on any number of threads."""
     arm = arm_named(name)
+    eps = np.finfo(float).eps
     for Z in (np.linspace(0, arm.length, 7), np.array([0.3, 1.0]) * arm.length):
-        # with Z = 0 some rotations take the series; at the two points (fig2b, fig2d) none do
         for constants, x in ((gamma_constants(arm), RNG.uniform(-6, 0, (50, arm.n_gamma))),
                              (coefficient_constants(arm), RNG.uniform(-2, 2, (20, 3)))):
             x[0] = 0.0
             x[1] = 1e-6 * x[1]  # rotations in the series regime
+            U0, dzeta, k = constants
+            w = (1.0 + x @ dzeta)[:, None] * (x @ U0.T)
+            w[:, 2] += k
+            t = Z.max() * np.linalg.norm(w, axis=-1)[:, None, None]
             for frames in (True, False):
                 r, D, z, _, _ = helix(constants, x, Z, frames=frames)
                 r0, D0 = helix_numpy(constants, x, Z, frames=frames)
-                assert np.array_equal(r, r0) and np.array_equal(D, D0)
-                assert np.array_equal(z, 1.0 + x @ constants[1])
-            jac = helix(constants, x, Z, jac=True)
+                assert np.all(abs(r - r0) <= 16 * eps * arm.length * (1 + t))
+                assert np.all(abs(D - D0).reshape(len(x), len(Z), -1) <= 16 * eps * (1 + t))
+                assert np.all(abs(z - (1.0 + x @ dzeta)) <= 4 * eps * (1 + abs(x) @ abs(dzeta)))
+            jac = helix(constants, x, Z, jac=True, slice_rows=7)
             assert np.array_equal(jac[0], r) and np.array_equal(jac[1][..., 2], D)
-        g = RNG.uniform(-6, 0, (3000, arm.n_gamma))  # slices of 8192 // len(Z) activations
+        g = RNG.uniform(-6, 0, (3 * ROW_SLICE + 5, arm.n_gamma))  # several threads' slices
         shape = intrinsic_shape(arm, g, Z)
-        r0, D0 = helix_numpy(gamma_constants(arm), g, Z)
-        assert np.array_equal(shape.r, r0) and np.array_equal(shape.D, D0)
+        for threads in (1, 2):
+            r, D, _, _, _ = helix(gamma_constants(arm), g, Z, threads=threads)
+            assert np.array_equal(shape.r, r) and np.array_equal(shape.D, D)
+        one = helix(gamma_constants(arm), g[-3:], Z)
+        assert np.array_equal(one[0], shape.r[-3:]) and np.array_equal(one[1], shape.D[-3:])
+
+
+def test_helix_kernel_refuses_mismatched_buffers():
+    arm = arm_named("fig2b")
+    U0, dzeta, k = gamma_constants(arm)
+    x, Z = RNG.uniform(-1, 0, (4, arm.n_gamma)), np.array([0.5, 1.0])
+    ck, sk = np.cos(k * Z), np.sin(k * Z)
+    r, D, z = np.empty((4, 2, 3)), np.empty((4, 2, 3, 3)), np.empty(4)
+    _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, None, None, None, 0, 4)
+    with pytest.raises(ValueError, match="rows"):
+        _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, None, None, None, 0, 5)
+    with pytest.raises(ValueError, match="r: expected 24"):
+        _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r[:3], D, z, None, None, None, 0, 4)
+    with pytest.raises(ValueError, match="all None or all given"):
+        _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, np.empty((4, 3)), None, None,
+                            0, 4)

@@ -1,6 +1,7 @@
 /* twin.model._kernels: the compiled sixth-order Magnus integrator of the intrinsic shape, its
  * exact tangent map (twin/model/magnus.py states the scheme; this is its one implementation),
- * and the entry-by-entry assembly of the closed-form helix (helix_assemble below), for the
+ * the closed-form helix of one-rate arms (helix_rows below), the loaded statics
+ * (_statics_core.h) and the twin's rest geometry, for the
  * CPython C API and the buffer protocol only (no numpy headers).
  *
  *   magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n, row0, row1, variant)
@@ -171,40 +172,78 @@ done:
     return result;
 }
 
-/* helix_assemble(z, W, WW, co, Z, ck, sk, r, D, Je3, trig): the closed-form helix's centerline
- * and frames from numpy's parts (twin/model/helix.py, _slice): zeta z (B,), W = [w]_x and W^2
- * (B, 3, 3), the Rodrigues coefficients co (>= 3, B, nZ) (trig = 1: t^2, t, sin t, cos t,
- * (4, B, nZ), none of t^2 below 1, and the closed forms here) and cos, sin (k Z) (nZ,). Writes
- * r (B, nZ, 3), D (B, nZ, 3, 3), or d3 (B, nZ, 3) when D has that size, and (if not None)
- * J(Z w) e3 (B, nZ, 3). Every entry is the same sequence of IEEE operations numpy's array
- * expressions of the formula perform (products, sums, in their order), so the values are
- * those numpy computed, bit for bit, without its temporaries. */
-static void helix_assemble(Py_ssize_t B, Py_ssize_t nZ, int frames, int trig, const double *z,
-                           const double *W, const double *WW, const double *co,
-                           const double *Z, const double *ck, const double *sk, double *r,
-                           double *D, double *Je3)
+/* helix_rows: the closed-form helix of a uniform one-rate arm (twin/model/helix.py) for rows
+ * [row0, row1) of inputs x (B, n), entry by entry: zeta = 1 + dzeta . x, u0 = U0 x (U0 (3, n)),
+ * w = zeta u0 + k e3, and at each Z (t^2 = Z^2 |w|^2, a, b, c (d, e) its Rodrigues and
+ * left-Jacobian coefficients)
+ *     J e3 = e3 + b Z W e3 + c Z^2 W^2 e3,   r = zeta Z J e3,
+ *     D = (I + a Z W + b Z^2 W^2) R_e3(-k Z),
+ * with W e3 = w x e3 = (w1, -w0, 0) and W^2 = w w^T - |w|^2 I (its diagonal -(w_j^2 + w_k^2),
+ * without the cancellation of w_i^2 - |w|^2). The coefficients are the Magnus kernel's
+ * (_kernels_core.h): its series up to t^2 = SERIES_BELOW (a = 2 cos(t/2) sin(t/2)/t, b = 2
+ * (sin(t/2)/t)^2), the closed forms above. Writes r (B, nZ, 3), D (B, nZ, 3, 3) (or d3
+ * (B, nZ, 3) when frames = 0), zeta (B,) and, when u0 is given (the derivatives), u0 (B, 3),
+ * co (5, B, nZ) = a, b, c, d, e and J e3 (B, nZ, 3). Each row is its own sequence of IEEE
+ * operations, so a row's values do not depend on the batch, its split or the outputs asked. */
+static void helix_rows(Py_ssize_t B, Py_ssize_t n, Py_ssize_t nZ, int frames, const double *x,
+                       const double *U0, const double *dz, double k, const double *Z,
+                       const double *ck, const double *sk, double *r, double *D, double *zo,
+                       double *u0o, double *co, double *Je3, Py_ssize_t row0, Py_ssize_t row1)
 {
     const Py_ssize_t N = B * nZ;
-    for (Py_ssize_t i = 0; i < B; i++) {
-        const double *Wi = W + 9 * i, *Vi = WW + 9 * i;
+    for (Py_ssize_t i = row0; i < row1; i++) {
+        const double *xi = x + n * i;
+        double z = 1.0, u[3] = {0.0, 0.0, 0.0};
+        for (Py_ssize_t j = 0; j < n; j++) {
+            z += dz[j] * xi[j];
+            for (int l = 0; l < 3; l++)
+                u[l] += U0[n * l + j] * xi[j];
+        }
+        zo[i] = z;
+        if (u0o)
+            for (int l = 0; l < 3; l++)
+                u0o[3 * i + l] = u[l];
+        const double w0 = z * u[0], w1 = z * u[1], w2 = z * u[2] + k;
+        const double s0 = w0 * w0, s1 = w1 * w1, s2 = w2 * w2, n2 = s0 + s1 + s2;
+        const double W[3][3] = {{0.0, -w2, w1}, {w2, 0.0, -w0}, {-w1, w0, 0.0}};
+        const double V[3][3] = {{-(s1 + s2), w0 * w1, w0 * w2},
+                                {w0 * w1, -(s0 + s2), w1 * w2},
+                                {w0 * w2, w1 * w2, -(s0 + s1)}};
         for (Py_ssize_t m = 0; m < nZ; m++) {
             const Py_ssize_t o = i * nZ + m;
-            double ao, bo, c_;
-            if (trig) { /* co = (t^2, t, sin t, cos t): helix._coefficients' closed forms */
-                const double t2 = co[o], t = co[N + o], st = co[2 * N + o], ct = co[3 * N + o];
-                ao = st / t;
-                bo = (1.0 - ct) / t2;
-                c_ = (t - st) / (t2 * t);
-            } else { /* co = (a, b, c, ...) */
-                ao = co[o];
-                bo = co[N + o];
-                c_ = co[2 * N + o];
+            const double Zm = Z[m], t2 = Zm * Zm * n2;
+            double a, b, c, d = 0.0, e = 0.0;
+            if (t2 <= SERIES_BELOW) {
+                const double h = series_ch_generic(t2), s = series_s_generic(t2);
+                a = 2.0 * h * s;
+                b = 2.0 * s * s;
+                c = series_c_generic(t2);
+                if (co) {
+                    d = series_d_generic(t2);
+                    e = series_e_generic(t2);
+                }
+            } else {
+                const double t = sqrt(t2), st = sin(t), ct = cos(t);
+                a = st / t;
+                b = (1.0 - ct) / t2;
+                c = (t - st) / (t2 * t);
+                if (co) {
+                    d = (0.5 - b) / t2;
+                    e = (2.0 * t - 3.0 * st + t * ct) / (2.0 * t2 * t2 * t);
+                }
             }
-            const double Zm = Z[m], bZ = bo * Zm, cZZ = c_ * Zm * Zm, zZ = z[i] * Zm;
-            const double aZ = ao * Zm, bZZ = bo * Zm * Zm;
+            if (co) {
+                co[o] = a;
+                co[N + o] = b;
+                co[2 * N + o] = c;
+                co[3 * N + o] = d;
+                co[4 * N + o] = e;
+            }
+            const double bZ = b * Zm, cZZ = c * Zm * Zm, zZ = z * Zm;
+            const double aZ = a * Zm, bZZ = b * Zm * Zm;
             double j[3], re[3][3];
             for (int l = 0; l < 3; l++)
-                j[l] = bZ * Wi[3 * l + 2] + cZZ * Vi[3 * l + 2];
+                j[l] = bZ * W[l][2] + cZZ * V[l][2];
             j[2] += 1.0;
             for (int l = 0; l < 3; l++) {
                 r[3 * o + l] = zZ * j[l];
@@ -213,7 +252,7 @@ static void helix_assemble(Py_ssize_t B, Py_ssize_t nZ, int frames, int trig, co
             }
             for (int l = 0; l < 3; l++)
                 for (int q = 0; q < 3; q++)
-                    re[l][q] = aZ * Wi[3 * l + q] + bZZ * Vi[3 * l + q];
+                    re[l][q] = aZ * W[l][q] + bZZ * V[l][q];
             for (int l = 0; l < 3; l++)
                 re[l][l] += 1.0;
             if (!frames) {
@@ -230,57 +269,68 @@ static void helix_assemble(Py_ssize_t B, Py_ssize_t nZ, int frames, int trig, co
     }
 }
 
-static PyObject *py_helix_assemble(PyObject *self, PyObject *args)
+#define HBUF 12
+
+/* helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, row0, row1): see helix_rows;
+ * u0, co and Je3 all None (values only) or all given. */
+static PyObject *py_helix_rows(PyObject *self, PyObject *args)
 {
-    PyObject *o[10];
-    int trig;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOp", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
-                          &o[7], &o[8], &o[9], &trig))
+    PyObject *o[HBUF];
+    double k;
+    Py_ssize_t row0, row1;
+    if (!PyArg_ParseTuple(args, "OOOdOOOOOOOOOnn", &o[0], &o[1], &o[2], &k, &o[3], &o[4], &o[5],
+                          &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &row0, &row1))
         return NULL;
-    Py_buffer v[10];
+    Py_buffer v[HBUF];
     memset(v, 0, sizeof v);
     PyObject *result = NULL;
-    Py_ssize_t B, nZ, ncoef, nD;
+    Py_ssize_t B, n, nZ, nD;
     {
         Py_buffer t;
-        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
+        if (PyObject_GetBuffer(o[2], &t, PyBUF_SIMPLE) < 0)
+            return NULL;
+        n = t.len / 8;
+        PyBuffer_Release(&t);
+        if (PyObject_GetBuffer(o[8], &t, PyBUF_SIMPLE) < 0)
             return NULL;
         B = t.len / 8;
         PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[4], &t, PyBUF_SIMPLE) < 0)
+        if (PyObject_GetBuffer(o[3], &t, PyBUF_SIMPLE) < 0)
             return NULL;
         nZ = t.len / 8;
         PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[3], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        ncoef = B * nZ != 0 ? t.len / 8 / (B * nZ) : 3;
-        PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[8], &t, PyBUF_SIMPLE) < 0)
+        if (PyObject_GetBuffer(o[7], &t, PyBUF_SIMPLE) < 0)
             return NULL;
         nD = t.len / 8;
         PyBuffer_Release(&t);
     }
-    const int frames = nD == 9 * B * nZ;
-    const Py_ssize_t want[10] = {B, 9 * B, 9 * B, ncoef * B * nZ, nZ, nZ, nZ, 3 * B * nZ,
-                                 (frames ? 9 : 3) * B * nZ, 3 * B * nZ};
-    static const char *names[10] = {"z", "W", "WW", "co", "Z", "ck", "sk", "r", "D", "Je3"};
-    for (int i = 0; i < 10; i++) {
-        if (i == 9 && o[i] == Py_None)
+    const int frames = nD == 9 * B * nZ, jac = o[9] != Py_None;
+    const Py_ssize_t want[HBUF] = {B * n, 3 * n, n, nZ, nZ, nZ, 3 * B * nZ,
+                                 (frames ? 9 : 3) * B * nZ, B, 3 * B, 5 * B * nZ, 3 * B * nZ};
+    static const char *names[HBUF] = {"x", "U0", "dzeta", "Z", "ck", "sk", "r", "D", "z", "u0",
+                                    "co", "Je3"};
+    if ((o[10] != Py_None) != jac || (o[11] != Py_None) != jac) {
+        PyErr_SetString(PyExc_ValueError, "u0, co and Je3: all None or all given");
+        return NULL;
+    }
+    for (int i = 0; i < HBUF; i++) {
+        if (i >= 9 && !jac)
             continue;
-        if (get_buffer(o[i], &v[i], i >= 7, 0, want[i], names[i]) < 0)
+        if (get_buffer(o[i], &v[i], i >= 6, 0, want[i], names[i]) < 0)
             goto done;
     }
-    if (ncoef < (trig ? 4 : 3)) {
-        PyErr_SetString(PyExc_ValueError, "co: a, b, c (trig: t^2, t, sin t, cos t) required");
+    if (n < 1 || row0 < 0 || row1 > B || row0 > row1) {
+        PyErr_SetString(PyExc_ValueError, "n >= 1 inputs and rows in range required");
         goto done;
     }
     Py_BEGIN_ALLOW_THREADS
-    helix_assemble(B, nZ, frames, trig, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf, v[5].buf,
-                   v[6].buf, v[7].buf, v[8].buf, v[9].obj ? v[9].buf : NULL);
+    helix_rows(B, n, nZ, frames, v[0].buf, v[1].buf, v[2].buf, k, v[3].buf, v[4].buf, v[5].buf,
+               v[6].buf, v[7].buf, v[8].buf, jac ? v[9].buf : NULL, jac ? v[10].buf : NULL,
+               jac ? v[11].buf : NULL, row0, row1);
     Py_END_ALLOW_THREADS
     result = Py_NewRef(Py_None);
 done:
-    for (int i = 0; i < 10; i++)
+    for (int i = 0; i < HBUF; i++)
         if (v[i].obj)
             PyBuffer_Release(&v[i]);
     return result;
@@ -873,8 +923,8 @@ static PyMethodDef methods[] = {
     {"rest_joints", py_rest_joints, METH_VARARGS,
      "The twin's joint rotation vectors, axes and quaternions (see rest_joints)."},
     {"magnus", py_magnus, METH_VARARGS, "Rows of the Magnus kernel (module docstring)."},
-    {"helix_assemble", py_helix_assemble, METH_VARARGS,
-     "The closed-form helix from its numpy parts (see helix_assemble)."},
+    {"helix_rows", py_helix_rows, METH_VARARGS,
+     "Rows of the closed-form one-rate helix (see helix_rows)."},
     {"exp_coefficients", py_exp_coefficients, METH_O,
      "(cos(t/2), sin(t/2)/t, b, c, d, e) of t^2 as the kernel evaluates them."},
     {"statics_newton", py_statics_newton, METH_VARARGS, "Newton on one loaded statics grid."},
