@@ -1,4 +1,5 @@
-"""A warm-started ``twin simulate`` (the default) records its warm start and replays bit for bit."""
+"""Warm-started ``twin simulate`` and ``twin validate`` (the defaults) record their warm start
+and replay bit for bit."""
 
 import dataclasses
 import json
@@ -8,7 +9,10 @@ import numpy as np
 
 from twin.loop.recording import RecordOptions
 from twin.loop.simulate import simulate
+from twin.loop.validate import validate
 from twin.record.replay import load_run, replay
+from twin.sim import Twin, settle
+from twin.sim.params import params_from_scenario, settle_options_from_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "models" / "scenarios" / "default.toml"
@@ -45,3 +49,22 @@ def test_warm_started_simulate_replays_bitwise(tmp_path):
     tol = sc.twin.settle_speed * sc.arm.length
     assert np.max(np.abs(warm.settle.centerline - cold.settle.centerline)) < tol
     assert warm.settle.steps < cold.settle.steps
+
+
+def test_validate_starts_its_path_warm_and_replays_bitwise(tmp_path):
+    """``twin validate`` starts the first waypoint from its static equilibrium (the rest pose
+    under the scenario's gravity) and records so: one reset, marked warm, and the replay
+    reproduces every logged state bit for bit. The first waypoint then needs only the settle's
+    confirmation steps, fewer than the cold start's from the straight intrinsic shape."""
+    out = validate(DEFAULT, steps=2, record=RecordOptions(path=tmp_path / "v.mcap", every=1))
+    run = load_run(out.recording)
+    assert run.warm == (True,)
+    res = replay(run)
+    assert res.verified and res.bitwise and res.max_state_error == 0.0
+    sc = out.scenario
+    g0 = out.waypoints[0].gamma
+    cold = settle(Twin(sc.arm, params_from_scenario(sc), g0), g0,
+                  **settle_options_from_scenario(sc))
+    assert out.waypoints[0].settled and out.waypoints[0].steps < cold.steps
+    tol = sc.twin.settle_speed * sc.arm.length
+    assert np.max(np.abs(out.waypoints[0].tip_twin - cold.tip)) < tol

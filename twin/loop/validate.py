@@ -282,10 +282,11 @@ def validate(
             logger.describe(build_gamma=G[0], scenario=sc, solver=solver_metadata(sc, goal),
                             settle_options=opts)
             logger.expect_path(S)
+            logger.expect_warm_start(True)
             logger.log("info", f"validate {sc.name} ({arm.name}): {len(S)} waypoints "
                        f"({path.method}), N = {params.n_segments}")
         try:
-            res = play_path(twin, G, on_step=on_step, **opts)
+            res = play_path(twin, G, on_step=on_step, warm_start=True, **opts)
         except TwinUnstable as e:
             if logger is not None:
                 logger.fail(str(e))

@@ -482,18 +482,21 @@ def _more_steps(watch: _Watch, motion: float, tol: float) -> int | None:
     return max(1, math.ceil(math.log(max(motion, tol) / tol) / -slope))
 
 
-def play_path(twin: Twin, gammas, *, reset: bool = True, **settle_kw) -> PathResult:
+def play_path(twin: Twin, gammas, *, reset: bool = True, warm_start: bool = False,
+              **settle_kw) -> PathResult:
     """Settle each waypoint of a quasi-static path ``gammas (K, n_gamma)`` in turn, in one
     continuous simulation (the state carries over from one waypoint to the next).
 
-    ``reset`` starts from rest at the first waypoint; ``settle_kw`` go to :func:`settle`.
+    ``reset`` starts from rest at the first waypoint, ``warm_start`` from its static
+    equilibrium there (:func:`settle`); ``settle_kw`` go to :func:`settle`.
     """
     G = np.asarray(gammas, dtype=float)
     if G.ndim != 2 or G.shape[1] != twin.n_gamma:
         raise ValueError(f"gammas must have shape (K, {twin.n_gamma}), got {G.shape}")
     out = []
     for i, g in enumerate(G):
-        out.append(settle(twin, g, reset=reset and i == 0, **settle_kw))
+        first = reset and i == 0
+        out.append(settle(twin, g, reset=first, warm_start=warm_start and first, **settle_kw))
     return PathResult(waypoints=tuple(out))
 
 
