@@ -107,6 +107,23 @@ def test_gradient_matches_finite_differences_and_distance_is_1_lipschitz(ob):
                   + 1e-12)
 
 
+@pytest.mark.parametrize("ob", SHAPES, ids=lambda o: type(o).__name__)
+def test_distance_without_gradient_is_the_same_distance_bit_for_bit(ob):
+    """The certificates ask for ``phi`` alone (``gradient=False``): it is the same number as
+    with the gradient, bit for bit, also on the axis and at the centre (the fallbacks), for
+    one point and for a batch of any shape."""
+    c = np.asarray(getattr(ob, "center", (0, 0, 0)), dtype=float)
+    x = rng.normal(size=(7, 40, 3)) * 1.5 + c
+    x[0, 0] = c
+    if isinstance(ob, Cylinder):
+        x[0, 1] = c + 0.3 * np.asarray(ob.axis)
+    phi, g = ob.signed_distance(x)
+    phi0, g0 = ob.signed_distance(x, gradient=False)
+    assert g0 is None and g.shape == x.shape
+    assert np.array_equal(phi0, phi)
+    assert ob.signed_distance(x[0, 0], gradient=False)[0] == phi[0, 0]
+
+
 def test_invalid_obstacles_are_rejected():
     with pytest.raises(SpecError, match="radius"):
         Sphere(center=(0, 0, 0), radius=0.0)

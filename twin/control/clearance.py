@@ -21,7 +21,7 @@ def clearance(obstacles, x: np.ndarray, body_radius: float = 0.0):
     best = np.full(x.shape[:-1], np.inf)
     which = np.full(x.shape[:-1], -1)
     for i, ob in enumerate(obstacles):
-        phi, _ = ob.signed_distance(x)
+        phi, _ = ob.signed_distance(x, gradient=False)
         closer = phi - body_radius < best
         best = np.where(closer, phi - body_radius, best)
         which = np.where(closer, i, which)

@@ -111,7 +111,7 @@ def constraint_values(cc: CompiledConstraints, kin, *, jac: bool):
         else:  # obstacle i: the margin uses the fastest the centerline moves along the arm
             ob = cc.obstacles[int(name.split()[1])]
             x = kin.r[:, cc.clearance_index]  # (B, nc, 3)
-            phi, grad = ob.signed_distance(x)
+            phi, grad = ob.signed_distance(x, gradient=jac)
             j = np.argmax(np.abs(kin.zeta_hat), axis=-1)
             zj = kin.zeta_hat[np.arange(B), j]
             g[:, sl] = phi - cc.body_radius - lipschitz_margin(zj, cc.spacing)[:, None]

@@ -290,7 +290,7 @@ def loaded_report(lp: LoadedProblem, gamma: np.ndarray, st: StaticsResult) -> di
         out["direction_angle"] = float(np.arccos(cosang))
         out["direction_tolerance"] = c.direction_tolerance
     if prob.obstacles:
-        phis = [ob.signed_distance(st.r)[0] for ob in prob.obstacles]
+        phis = [ob.signed_distance(st.r, gradient=False)[0] for ob in prob.obstacles]
         sampled = float(np.min(np.min(np.stack(phis), axis=0) - prob.arm.outer_radius))
         h = prob.arm.length / st.n_steps
         out["clearance_sampled"] = sampled

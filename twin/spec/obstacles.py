@@ -3,7 +3,9 @@
 Each obstacle is a frozen dataclass with ``signed_distance(x) -> (phi, grad)`` for points
 ``x (..., 3)``: ``phi (...)`` is the exact Euclidean signed distance (negative inside) and
 ``grad (..., 3)`` its gradient (a unit vector wherever ``phi`` is differentiable; a valid
-one-sided choice on the medial set). Exact signed distances are 1-Lipschitz,
+one-sided choice on the medial set); ``signed_distance(x, gradient=False)`` returns
+``(phi, None)``, the same ``phi`` bit for bit, without the gradient's work (the clearance
+certificates need only ``phi``). Exact signed distances are 1-Lipschitz,
 ``|phi(x) - phi(y)| <= |x - y|``, which is what makes the clearance certificate of
 :mod:`twin.control.clearance` rigorous. The planner, the MuJoCo twin (its static geoms) and the
 recordings (their scene) all read these same objects.
@@ -55,8 +57,14 @@ def _positive(value: float, what: str) -> None:
         raise SpecError(what, f"got {value!r}, expected a finite number > 0")
 
 
+def _norm(v: np.ndarray) -> np.ndarray:
+    """``|v|`` along the last axis (every distance's one norm: the same bits with and without
+    the gradient)."""
+    return np.linalg.norm(v, axis=-1)
+
+
 def _safe_unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n = np.linalg.norm(v, axis=-1)
+    n = _norm(v)
     ok = n > 1e-300
     u = np.where(ok[..., None], v / np.where(ok, n, 1.0)[..., None], fallback)
     return u, n
@@ -73,8 +81,10 @@ class Sphere:
     def __post_init__(self):
         _positive(self.radius, "Sphere.radius")
 
-    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, x: np.ndarray, gradient: bool = True):
         q = np.asarray(x, dtype=float) - np.asarray(self.center)
+        if not gradient:
+            return _norm(q) - self.radius, None
         n, d = _safe_unit(q, np.array([0.0, 0.0, 1.0]))
         return d - self.radius, n
 
@@ -103,20 +113,23 @@ class Cylinder:
         if self.length is not None:
             _positive(self.length, "Cylinder.length")
 
-    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, x: np.ndarray, gradient: bool = True):
         a = np.asarray(self.axis)
         q = np.asarray(x, dtype=float) - np.asarray(self.center)
         t = q @ a
         radial = q - t[..., None] * a
         # on the axis any perpendicular direction is a valid (one-sided) gradient
-        n_r, rho = _safe_unit(radial, self._perpendicular)
+        n_r, rho = (_safe_unit(radial, self._perpendicular) if gradient
+                    else (None, _norm(radial)))
         dr = rho - self.radius
         if self.length is None:
             return dr, n_r
         da = np.abs(t) - self.length / 2
-        n_a = np.where(t[..., None] >= 0, a, -a)
         outside = np.hypot(np.maximum(dr, 0), np.maximum(da, 0))
         phi = np.minimum(np.maximum(dr, da), 0.0) + outside
+        if not gradient:
+            return phi, None
+        n_a = np.where(t[..., None] >= 0, a, -a)
         w = np.where(outside > 0, 1.0 / np.where(outside > 0, outside, 1.0), 0.0)
         g_out = (np.maximum(dr, 0) * w)[..., None] * n_r + (np.maximum(da, 0) * w)[..., None] * n_a
         g_in = np.where((dr >= da)[..., None], n_r, n_a)
@@ -144,15 +157,17 @@ class Box:
                             f"got {R.tolist()}, expected a proper rotation matrix")
         object.__setattr__(self, "rotation", tuple(tuple(float(c) for c in row) for row in R))
 
-    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, x: np.ndarray, gradient: bool = True):
         R = np.asarray(self.rotation)
         p = (np.asarray(x, dtype=float) - np.asarray(self.center)) @ R  # box-frame coordinates
-        s = np.where(p >= 0, 1.0, -1.0)
         q = np.abs(p) - np.asarray(self.half_sizes)
         qp = np.maximum(q, 0.0)
-        outside = np.linalg.norm(qp, axis=-1)
+        outside = _norm(qp)
         inside = np.max(q, axis=-1)
         phi = outside + np.minimum(inside, 0.0)
+        if not gradient:
+            return phi, None
+        s = np.where(p >= 0, 1.0, -1.0)
         w = np.where(outside > 0, 1.0 / np.where(outside > 0, outside, 1.0), 0.0)
         g_out = qp * w[..., None] * s
         g_in = (np.arange(3) == np.argmax(q, axis=-1)[..., None]) * s
@@ -174,10 +189,10 @@ class HalfSpace:
     def __post_init__(self):
         object.__setattr__(self, "normal", _unit(self.normal, "HalfSpace.normal"))
 
-    def signed_distance(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(self, x: np.ndarray, gradient: bool = True):
         n = np.asarray(self.normal)
         q = np.asarray(x, dtype=float) - np.asarray(self.point)
-        return q @ n, np.broadcast_to(n, q.shape)
+        return q @ n, np.broadcast_to(n, q.shape) if gradient else None
 
 
 Obstacle = Union[Sphere, Cylinder, Box, HalfSpace]  # noqa: UP007 (a runtime alias)
@@ -257,7 +272,7 @@ def check_base_clear(obstacles, R0: float, *, source: str | None = None) -> None
     every obstacle: otherwise no activation is feasible and no twin can be built, so the spec is
     refused here with the obstacle named, for every command alike."""
     for i, ob in enumerate(obstacles):
-        d = float(ob.signed_distance(np.zeros(3))[0])
+        d = float(ob.signed_distance(np.zeros(3), gradient=False)[0])
         if d < R0:
             raise SpecError(f"obstacles[{i}]", f"{ob.name or type(ob).__name__} intersects the "
                             f"clamped base (the clamp point is {d:.6g} from its surface, less "
