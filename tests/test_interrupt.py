@@ -115,3 +115,28 @@ def test_interrupted_validate_finishes_its_recording(tmp_path):
     assert run.recording.complete
     assert run.outcome["status"] == "interrupted"
     assert "KeyboardInterrupt" in run.outcome["reason"]
+
+
+_TERMINATE_AND_EXIT = """
+import time
+from twin.batch.run import LocalPool
+pool = LocalPool(2)
+futures = [pool.submit(time.sleep, 5) for _ in range(6)]
+time.sleep(0.3)
+pool.terminate()
+"""
+
+
+def test_a_terminated_pool_exits_without_a_traceback():
+    """An interrupted run terminates its pool and exits at once. CPython 3.11's exit hook of
+    ``concurrent.futures`` writes to the pool's wake-up pipe while the pool's manager thread
+    may be closing it: ``OSError: Bad file descriptor`` printed after "terminated" in about 1
+    exit in 13 before ``LocalPool.terminate`` waited for that thread (measured: 3 of 40; none
+    of 100 after). Ten exits, two at a time: each must be silent and clean."""
+    for _ in range(5):
+        procs = [subprocess.Popen([sys.executable, "-c", _TERMINATE_AND_EXIT], cwd=ROOT,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for _ in range(2)]
+        for p in procs:
+            out, err = p.communicate(timeout=30)
+            assert p.returncode == 0 and err == "", err

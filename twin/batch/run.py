@@ -121,13 +121,19 @@ class LocalPool(Executor):
         return [p.pid for p in getattr(self._pool, "_processes", {}).values()]
 
     def terminate(self) -> None:
-        """Cancel the queued chunks and terminate the workers at once."""
-        procs = list(getattr(self._pool, "_processes", {}).values())
+        """Cancel the queued chunks and terminate the workers at once, then wait for the
+        pool's manager thread to wind down: it closes the pool's wake-up pipe, which
+        ``concurrent.futures``' exit hook writes to otherwise, racing the close (CPython
+        3.11: ``OSError: Bad file descriptor`` printed at exit; fixed upstream by gh-125451)."""
+        procs = list((getattr(self._pool, "_processes", None) or {}).values())
+        manager = getattr(self._pool, "_executor_manager_thread", None)
         self._pool.shutdown(wait=False, cancel_futures=True)
         for proc in procs:
             proc.terminate()
         for proc in procs:
             proc.join(timeout=2.0)
+        if manager is not None:
+            manager.join(timeout=2.0)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
