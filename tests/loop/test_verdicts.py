@@ -1,9 +1,12 @@
 """The validate verdict names the first cause that applies, and says "under load" only when
 there is a load (twin.loop.validate.judge, the rule of its module docstring)."""
 
+from types import SimpleNamespace
+
 import pytest
 
 from twin.loop.validate import VERDICTS, judge
+from twin.sim.run import PathResult
 
 BASE = dict(settled=True, twin_error=0.05, tolerance=0.02, path_at_goal=True,
             model_error=1e-9, contacts=0, loaded=False)
@@ -36,3 +39,16 @@ def test_a_loaded_plan_that_misses_does_not_suggest_planning_under_load():
     assert "--under-loads" not in cause and "loaded statics plan reaches it" in cause
     _, cause = judge(**{**BASE, "loaded": True})
     assert "--under-loads" in cause
+
+
+def test_an_unsettled_path_names_the_waypoint_that_did_not_settle():
+    """A path settles waypoint by waypoint: the cause names the first one that did not (the
+    path's diagnosis), not "the last waypoint", which may well have settled."""
+    def w(settled, diagnosis=""):  # the two fields of a SettleResult the path reads
+        return SimpleNamespace(settled=settled, diagnosis=diagnosis)
+
+    path = PathResult(waypoints=(w(True), w(False, "contact chatter"), w(True)))
+    assert not path.settled and path.diagnosis == "waypoint 2 of 3: contact chatter"
+    v, cause = judge(**{**BASE, "settled": False, "diagnosis": path.diagnosis})
+    assert v == "not_settled"
+    assert cause == "the twin did not settle at waypoint 2 of 3: contact chatter"

@@ -196,8 +196,8 @@ def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_
 
     where = " under load" if loaded else ""
     if not settled:
-        return "not_settled", ("the twin did not settle at the last waypoint"
-                               + (f": {diagnosis}" if diagnosis else ""))
+        return "not_settled", ("the twin did not settle"
+                               + (f" at {diagnosis}" if diagnosis else ""))
     if twin_error is None or twin_error <= tolerance:
         return "met", f"goal MET{where}: error {e(twin_error)}, tolerance {tolerance:g} L"
     miss = f"goal NOT met: twin error {e(twin_error)}, tolerance {tolerance:g} L"
@@ -309,7 +309,7 @@ def validate(
         verdict, cause = judge(settled=res.settled, twin_error=tip_error, tolerance=tol,
                                path_at_goal=path.at_goal, model_error=model_error,
                                contacts=last.contacts.count, loaded=loaded,
-                               diagnosis=last.diagnosis, planned_under_load=under_loads)
+                               diagnosis=res.diagnosis, planned_under_load=under_loads)
         verdict, cause, stability = _refine(verdict, cause, twin, sc, path, res, under_loads,
                                             model_error)
         goal_met = verdict == "met"

@@ -157,10 +157,11 @@ class PathResult:
 
     @property
     def diagnosis(self) -> str:
-        """The first waypoint that did not settle and its diagnosis (``""`` if all settled)."""
+        """The first waypoint that did not settle (counted from 1, as the progress lines
+        count them) and its diagnosis (``""`` if all settled)."""
         for i, w in enumerate(self.waypoints):
             if not w.settled:
-                return f"waypoint {i}: {w.diagnosis}"
+                return f"waypoint {i + 1} of {len(self.waypoints)}: {w.diagnosis}"
         return ""
 
 
