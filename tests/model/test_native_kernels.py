@@ -22,12 +22,14 @@ from twin.model.helix import coefficient_constants, helix
 from twin.model.kinematics import intrinsic_shape
 from twin.model.magnus import PARALLEL_WORK, ROW_SLICE, STEP_ROTATION, magnus
 from twin.model.strains import gamma_constants, rotation_rate_bound, strain_field, unit_coefficients
-from twin.spec.arm import load_arm
+from twin.spec.arm import Arm, Ring, Sectors, load_arm
 
 RNG = np.random.default_rng(2024)
 
 
 def arm_named(name):
+    if name.startswith("random"):
+        return random_one_rate_arm(int(name[6:]))
     if name == "taper":
         return linear_arm(beta=0.1)
     if name == "table":
@@ -209,7 +211,29 @@ def test_kernel_checks_its_buffers():
         _kernels.magnus(*bad, 0, 2, 0)
 
 
-@pytest.mark.parametrize("name", ["fig2a", "fig2b", "fig2d"])
+def random_one_rate_arm(seed):
+    """A random uniform arm whose rings share one helix rate ``k = tan(alpha2) / R2``: one
+    ring, or two rings whose helix angles give the same rate (random radii, moduli, sector
+    counts, widths and offsets)."""
+    rng = np.random.default_rng(seed)
+    k = rng.uniform(-4.0, 4.0)
+    rings, inner = [], rng.uniform(0.05, 0.2)
+    for _ in range(1 + seed % 2):
+        outer = inner + rng.uniform(0.05, 0.2)
+        rings.append(Ring(inner_radius=inner, outer_radius=outer,
+                          helix_angle=float(np.arctan(k * outer)),
+                          young=rng.uniform(0.5, 2.0),
+                          sectors=Sectors(count=int(rng.integers(2, 6)),
+                                          width=rng.uniform(0.2, 1.0),
+                                          offset=rng.uniform(-1, 1))))
+        inner = outer
+    arm = Arm(length=rng.uniform(2.0, 12.0), rings=tuple(rings), name=f"random{seed}")
+    assert strain_field(arm).single_rate
+    return arm
+
+
+@pytest.mark.parametrize("name", ["fig2a", "fig2b", "fig2d", "random0", "random1", "random2",
+                                  "random3"])
 def test_compiled_helix_is_the_numpy_formula_to_rounding(name):
     """The compiled closed form (_kernels.helix_rows) against the numpy array formula it
     replaced (tests/reference.py), series regime included: the same formula, so the two differ
@@ -221,7 +245,7 @@ def test_compiled_helix_is_the_numpy_formula_to_rounding(name):
     eps = np.finfo(float).eps
     for Z in (np.linspace(0, arm.length, 7), np.array([0.3, 1.0]) * arm.length):
         for constants, x in ((gamma_constants(arm), RNG.uniform(-6, 0, (50, arm.n_gamma))),
-                             (coefficient_constants(arm), RNG.uniform(-2, 2, (20, 3)))):
+                             (coefficient_constants(arm), RNG.uniform(-2, 2, (20, 3 * len(arm.rings))))):
             x[0] = 0.0
             x[1] = 1e-6 * x[1]  # rotations in the series regime
             U0, dzeta, k = constants
@@ -237,7 +261,7 @@ def test_compiled_helix_is_the_numpy_formula_to_rounding(name):
             jac = helix(constants, x, Z, jac=True, slice_rows=7)
             assert np.array_equal(jac[0], r) and np.array_equal(jac[1][..., 2], D)
         g = RNG.uniform(-6, 0, (3 * ROW_SLICE + 5, arm.n_gamma))  # several threads' slices
-        shape = intrinsic_shape(arm, g, Z)
+        shape = intrinsic_shape(arm, g, Z, check=False)  # zeta_hat <= 0 is not the point
         for threads in (1, 2):
             r, D, _, _, _ = helix(gamma_constants(arm), g, Z, threads=threads)
             assert np.array_equal(shape.r, r) and np.array_equal(shape.D, D)
