@@ -244,8 +244,9 @@ def test_compiled_helix_is_the_numpy_formula_to_rounding(name):
     arm = arm_named(name)
     eps = np.finfo(float).eps
     for Z in (np.linspace(0, arm.length, 7), np.array([0.3, 1.0]) * arm.length):
+        K = 3 * len(arm.rings)  # Fourier coefficients
         for constants, x in ((gamma_constants(arm), RNG.uniform(-6, 0, (50, arm.n_gamma))),
-                             (coefficient_constants(arm), RNG.uniform(-2, 2, (20, 3 * len(arm.rings))))):
+                             (coefficient_constants(arm), RNG.uniform(-2, 2, (20, K)))):
             x[0] = 0.0
             x[1] = 1e-6 * x[1]  # rotations in the series regime
             U0, dzeta, k = constants
