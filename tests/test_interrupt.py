@@ -140,3 +140,58 @@ def test_a_terminated_pool_exits_without_a_traceback():
         for p in procs:
             out, err = p.communicate(timeout=30)
             assert p.returncode == 0 and err == "", err
+
+
+class _SignalInDel:
+    """Delivers SIGTERM's handler inside ``__del__``, where Python drops the exception it
+    raises (as it does in a fork's at-fork hooks): the case the stop request is there for."""
+
+    def __del__(self):
+        from twin import cli
+
+        cli._on_signal(signal.SIGTERM, None)
+
+
+def test_an_interrupt_lost_in_a_hook_still_ends_the_command(monkeypatch, capsys):
+    """The handler's exception is swallowed (``__del__`` during the command); the command
+    finishes, and main still reports the signal: exit 143, "terminated", no result printed,
+    and no "Exception ignored" traceback. The stop request is cleared for the next call."""
+    import twin.commands.forward as forward
+    from twin import cli
+    from twin.batch.run import stop_requested
+
+    real = forward.load_arm
+
+    def load_and_signal(path):
+        _SignalInDel()  # collected at once: its __del__ runs here, inside the command
+        return real(path)
+
+    monkeypatch.setattr(forward, "load_arm", load_and_signal)
+    code = cli.main(["forward", ARM, "--gamma=-1,-0.5,-2", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 143 and out == ""
+    assert err.strip() == "twin forward: terminated"
+    assert not stop_requested()
+    monkeypatch.setattr(forward, "load_arm", real)
+    assert cli.main(["forward", ARM, "--gamma=-1,-0.5,-2", "--json"]) == 0
+
+
+def test_an_error_a_signal_caused_is_not_reported_as_a_bug(monkeypatch, capsys):
+    """A signal that lands in a C extension's module init makes the import fail
+    (``ImportError: initialization failed``, seen in a stress loop of SIGTERMs): with a stop
+    requested, main reports the signal (143), not an internal error (70)."""
+    import twin.commands.forward as forward
+    from twin import cli
+
+    def broken_by_the_signal(path):
+        _SignalInDel()
+        raise ImportError("initialization failed")
+
+    monkeypatch.setattr(forward, "load_arm", broken_by_the_signal)
+    code = cli.main(["forward", ARM, "--gamma=-1,-0.5,-2", "--json"])
+    _, err = capsys.readouterr()
+    assert code == 143 and err.strip() == "twin forward: terminated"
+    monkeypatch.setattr(forward, "load_arm", lambda path: (_ for _ in ()).throw(
+        ImportError("initialization failed")))
+    assert cli.main(["forward", ARM, "--gamma=-1,-0.5,-2"]) == cli.EXIT_INTERNAL  # a real bug
+    assert "internal error" in capsys.readouterr().err

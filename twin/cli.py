@@ -9,7 +9,11 @@ names the file that holds the traceback; ``TWIN_TRACEBACK=1`` prints it instead)
 
 SIGTERM is turned into :class:`Terminated`, a ``KeyboardInterrupt``, so both signals unwind
 the same way: ``with`` blocks close recordings (marked as interrupted) and shut worker pools
-down (their processes are terminated, none is left behind).
+down (their processes are terminated, none is left behind). The handlers also ask
+:mod:`twin.batch.run` to stop: its wait for chunks ends the run even when the signal landed
+where Python drops exceptions (a fork's at-fork hooks as a pool starts, a ``__del__``; the
+swallowed interrupt is then not printed), and a command that finished anyway still reports
+the signal.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import numpy as np
 
 import twin
 import twin.commands
+from twin.batch.run import request_stop, stop_requested
 from twin.commands import CommandResult
 from twin.errors import TwinError
 
@@ -42,8 +47,33 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised where the main thread is, so it unwinds like Ctrl-C."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+#: The signal that asked the running command to stop (set by :func:`_on_signal`).
+_signalled: dict[str, int] = {}
+
+
+def _on_signal(signum, frame):
+    """SIGINT and SIGTERM: record which, ask the batch loop to stop (the exception raised here
+    is lost where Python drops exceptions: twin.batch.run's module docstring), unwind."""
+    _signalled["signum"] = signum
+    request_stop()
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _unraisable(info) -> None:
+    """``sys.unraisablehook`` during a command: an interrupt that a hook swallowed is carried
+    on by the stop request, so it is not printed as a traceback; anything else is."""
+    if isinstance(info.exc_value, KeyboardInterrupt) and stop_requested():
+        return
+    sys.__unraisablehook__(info)
+
+
+def _install_handlers() -> dict | None:
+    """Install :func:`_on_signal` for SIGINT and SIGTERM; the previous handlers, or None when
+    this is not the main thread (``main()`` called from a library user's thread)."""
+    try:
+        return {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:
+        return None
 
 
 def _to_json(obj):
@@ -83,27 +113,38 @@ def _internal_error(command: str, error: BaseException) -> int:
     return EXIT_INTERNAL
 
 
+def _interrupted(command: str, terminated: bool) -> int:
+    """Exit of a command a signal stopped: 143 for SIGTERM, 130 for SIGINT."""
+    term = terminated or _signalled.get("signum") == signal.SIGTERM
+    print(f"twin {command}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
+    return EXIT_SIGTERM if term else EXIT_SIGINT
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not the main thread (main() called from a library user's thread)
-        previous = None
+    request_stop(False)
+    _signalled.clear()
+    previous = _install_handlers()
+    hook, sys.unraisablehook = sys.unraisablehook, _unraisable
     try:
         result: CommandResult = args.run(args)
+        if stop_requested():  # a signal whose exception was lost where nothing polled for it
+            raise KeyboardInterrupt
     except TwinError as e:
         print(f"twin {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as e:
-        term = isinstance(e, Terminated)
-        print(f"twin {args.command}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
-        return EXIT_SIGTERM if term else EXIT_SIGINT
+        return _interrupted(args.command, isinstance(e, Terminated))
     except Exception as e:  # anything else is a bug, shown as one
+        if stop_requested():  # unless a signal broke it (e.g. a module init it interrupted)
+            return _interrupted(args.command, False)
         return _internal_error(args.command, e)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in (previous or {}).items():
+            signal.signal(sig, handler)
+        sys.unraisablehook = hook
+        request_stop(False)
     try:
         if getattr(args, "json", False):
             print(json.dumps(result.data, default=_to_json, allow_nan=False))

@@ -4,6 +4,8 @@ retry of its chunk, finished chunks are read back instead of recomputed."""
 import os
 import subprocess
 import sys
+import threading
+import time
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -12,7 +14,7 @@ import pytest
 
 from twin.analysis.reach import reach_cloud
 from twin.batch import ChunkStore, fingerprint, open_executor, process_pool, run_chunks
-from twin.batch.run import parse_scheduler
+from twin.batch.run import STOP_POLL_S, parse_scheduler, request_stop, stop_requested
 from twin.spec.arm import load_arm
 
 ARMS = Path(__file__).resolve().parents[2] / "models" / "arms"
@@ -63,6 +65,33 @@ def test_order_is_chunk_order_on_a_pool():
         assert np.array_equal(r[1], np.arange(k + 1.0) ** 2)
     # progress counts every chunk once, monotonically, up to the total
     assert [d for d, _ in seen] == list(range(1, 13)) and {t for _, t in seen} == {12}
+
+
+def sleep_chunk(k, seconds):
+    time.sleep(seconds)
+    return (np.asarray(k),)
+
+
+def test_a_stop_request_ends_the_wait_for_chunks():
+    """The CLI's SIGTERM handler raises ``Terminated`` and also asks the batch loop to stop:
+    the exception is lost when the signal lands in a hook Python runs with exceptions
+    ignored (a fork's at-fork handlers as the pool starts). Here the request alone, from
+    another thread, ends a run of 5 s chunks within the poll interval (plus the workers'
+    termination), and the queued chunks never run."""
+    chunks = [(k, 5.0) for k in range(6)]
+    timer = threading.Timer(0.5, request_stop)
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(KeyboardInterrupt, match="stop requested"), process_pool(2) as ex:
+            timer.start()
+            run_chunks(sleep_chunk, chunks, executor=ex)
+        assert stop_requested()
+    finally:
+        timer.cancel()
+        request_stop(False)
+    assert time.monotonic() - t0 < 0.5 + STOP_POLL_S + 2.0
+    assert not stop_requested()
+    assert len(run_chunks(square_chunk, [(0, 1.0)])) == 1  # cleared: the next run runs
 
 
 def test_a_dead_local_worker_costs_a_retry(tmp_path):

@@ -17,7 +17,10 @@ evaluates them
 
 A chunk function returns a tuple of numpy arrays (scalars allowed): what a ``.npz`` holds.
 Ctrl-C (``KeyboardInterrupt``) cancels the queued chunks; the executor's context manager
-terminates the workers.
+terminates the workers. A stop asked for by :func:`request_stop` (the CLI's SIGTERM handler)
+ends the wait for chunks with a ``KeyboardInterrupt`` too: the exception the handler raises is
+lost when the signal lands inside a hook Python runs with exceptions ignored (a fork's
+at-fork handlers, as a local pool starts its workers, or a ``__del__``).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import contextlib
 import dataclasses
 import hashlib
 import os
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -47,6 +51,23 @@ WORKER_ENV = {"TWIN_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
               "MALLOC_TRIM_THRESHOLD_": str(1 << 31), "MALLOC_MMAP_THRESHOLD_": str(1 << 30)}
 #: The one line that says how to get Dask.
 CLUSTER_HINT = 'pip install -e ".[cluster]"'
+#: How often :func:`run_chunks` looks for a stop request while it waits for chunks (s).
+STOP_POLL_S = 0.2
+_stop = threading.Event()
+
+
+def request_stop(stop: bool = True) -> None:
+    """Ask the running :func:`run_chunks` to stop at its next look (``stop=False`` clears
+    the request)."""
+    if stop:
+        _stop.set()
+    else:
+        _stop.clear()
+
+
+def stop_requested() -> bool:
+    """Whether a stop was asked for (:func:`request_stop`) and not cleared."""
+    return _stop.is_set()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -388,7 +409,9 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
     tries = dict.fromkeys(todo, 0)
     try:
         while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            finished, _ = wait(pending, timeout=STOP_POLL_S, return_when=FIRST_COMPLETED)
+            if _stop.is_set():
+                raise KeyboardInterrupt("stop requested")
             for fut in sorted(finished, key=pending.get):
                 i = pending.pop(fut)
                 exc = fut.exception()
@@ -407,5 +430,5 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
 
 
 __all__ = ["CLUSTER_HINT", "ChunkError", "ChunkStore", "DEFAULT_RETRIES", "LocalPool",
-           "fingerprint", "import_distributed", "open_executor", "parse_scheduler", "process_pool",
-           "run_chunks", "tune_worker"]
+           "STOP_POLL_S", "fingerprint", "import_distributed", "open_executor", "parse_scheduler",
+           "process_pool", "request_stop", "run_chunks", "stop_requested", "tune_worker"]
