@@ -33,6 +33,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from twin.lie import hat
 from twin.model.activation import activation_shift
 from twin.model.magnus import _kernels, map_rows  # the kernels (imported there, or a build hint)
 from twin.model.strains import (
@@ -126,10 +127,7 @@ def _slice_with_derivatives(U0, dzeta, k, x, Z, rot, out):
     _kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, u0, co, Je3, 0, B)
     w = z[:, None] * u0  # the kernel's w = zeta u0 + k e3, the same two roundings
     w[:, 2] += k
-    W = np.zeros(w.shape + (3,))
-    W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
-    _derivatives(U0, dzeta, z, u0, W, co, Z, Je3, r, out[3], out[4])
+    _derivatives(U0, dzeta, z, u0, hat(w), co, Z, Je3, r, out[3], out[4])
 
 
 def _derivatives(U0, dzeta, z, u0, W, co, Z, Je3, r, dr_out, dtheta_out):
