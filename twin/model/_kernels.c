@@ -226,11 +226,7 @@ static void helix_rows(Py_ssize_t B, Py_ssize_t n, Py_ssize_t nZ, int frames, co
                 const double t = sqrt(t2), st = sin(t), ct = cos(t);
                 a = st / t;
                 b = (1.0 - ct) / t2;
-                c = (t - st) / (t2 * t);
-                if (co) {
-                    d = (0.5 - b) / t2;
-                    e = (2.0 * t - 3.0 * st + t * ct) / (2.0 * t2 * t2 * t);
-                }
+                closed_cde_generic(t2, t, st, ct, &c, co ? &d : NULL, &e);
             }
             if (co) {
                 co[o] = a;

@@ -85,6 +85,18 @@ static inline double SFX(series_e)(double x)
         + x * (7.0 / 355687428096000.0 + x * (-8.0 / 121645100408832000.0)))))));
 }
 
+/* The closed forms of c, d and e above the series, from t = sqrt(x), sin t and cos t (d and e
+ * only when asked for: d NULL), for the Magnus kernel and the one-rate helix alike. */
+static inline void SFX(closed_cde)(double x, double t, double st, double ct, double *c,
+                                   double *d, double *e)
+{
+    *c = (t - st) / (x * t);
+    if (d) {
+        *d = (0.5 - (1.0 - ct) / x) / x;
+        *e = (2.0 * t - 3.0 * st + t * ct) / (2.0 * x * x * t);
+    }
+}
+
 /* The same coefficients for any x: the series up to SERIES_BELOW, the closed forms above it
  * (where they lose at most ~300 ulp to cancellation, as twin.lie.jl_coefficients does). */
 static void SFX(coefficients)(double x, double *co)
@@ -99,9 +111,7 @@ static void SFX(coefficients)(double x, double *co)
         const double t = sqrt(x), st = sin(t), ct = cos(t);
         co[0] = cos(0.5 * t);
         co[1] = sin(0.5 * t) / t;
-        co[3] = (t - st) / (x * t);
-        co[4] = (0.5 - (1.0 - ct) / x) / x;
-        co[5] = (2.0 * t - 3.0 * st + t * ct) / (2.0 * x * x * t);
+        SFX(closed_cde)(x, t, st, ct, &co[3], &co[4], &co[5]);
     }
     co[2] = 2.0 * co[1] * co[1];
 }
