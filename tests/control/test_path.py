@@ -24,12 +24,18 @@ ROOT = Path(__file__).resolve().parents[2]
 POST = Cylinder(center=(1.5, 1.0, 0.0), axis=(0.0, 0.0, 1.0), radius=0.4)
 
 
+def post_problem() -> Problem:
+    """The Fig. 2(b) arm reaching past a post: the planner tests' problem."""
+    arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
+    return Problem(arm=arm, objective=Objective(terms=(EndpointTerm(target=(10 / 3,) * 3),)),
+                   constraints=Constraints(gamma_min=(-8.0,) * 3, gamma_max=(0.0,) * 3,
+                                           u_max=2.2),
+                   obstacles=(POST,), settings=SolverSettings(starts=8))
+
+
 @pytest.fixture(scope="module")
 def case():
-    arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
-    P = Problem(arm=arm, objective=Objective(terms=(EndpointTerm(target=(10 / 3,) * 3),)),
-                constraints=Constraints(gamma_min=(-8.0,) * 3, gamma_max=(0.0,) * 3, u_max=2.2),
-                obstacles=(POST,), settings=SolverSettings(starts=8))
+    P = post_problem()
     goal = solve(P)
     return P, goal, obstacle_aware_path(P, goal=goal, steps=4)
 

@@ -2,29 +2,19 @@
 bisecting once a pose's own certificate fails, and a Cylinder computes its on-axis gradient
 fallback once (the short sub-goal solves: tests/control/test_path.py)."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from tests.control.test_path import post_problem
 from twin.control.path import check_path, clear_segment
-from twin.control.problem import Problem
 from twin.control.solver import solve
 from twin.lie import frame_with_z
-from twin.spec.arm import load_arm
 from twin.spec.obstacles import Cylinder
-from twin.spec.scenario import Constraints, EndpointTerm, Objective, SolverSettings
-
-ROOT = Path(__file__).resolve().parents[2]
-POST = Cylinder(center=(1.5, 1.0, 0.0), axis=(0.0, 0.0, 1.0), radius=0.4)
 
 
 @pytest.fixture(scope="module")
 def case():
-    arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
-    P = Problem(arm=arm, objective=Objective(terms=(EndpointTerm(target=(10 / 3,) * 3),)),
-                constraints=Constraints(gamma_min=(-8.0,) * 3, gamma_max=(0.0,) * 3, u_max=2.2),
-                obstacles=(POST,), settings=SolverSettings(starts=8))
+    P = post_problem()
     return P, solve(P)
 
 
