@@ -324,9 +324,7 @@ def _helix_slice(U0, dzeta, k, x, Z, frames):
     z = 1.0 + x @ dzeta
     w = z[:, None] * (x @ U0.T)
     w[:, 2] += k
-    W = np.zeros(w.shape + (3,))
-    W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    W = hat(w)
     WW = W @ W
     a, b, c = jl_coefficients((Z * Z) * np.sum(w * w, axis=-1)[:, None])[:3]
     We3, WWe3 = W[:, None, :, 2], WW[:, None, :, 2]
