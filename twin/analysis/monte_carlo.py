@@ -42,6 +42,8 @@ from twin.control.objectives import plan_error  # the one goal error of a plan
 from twin.control.problem import Problem
 from twin.control.solver import solve
 from twin.lie import exp_so3
+from twin.loop.closed_loop import ControlSettings, closed_loop, tilt_axes
+from twin.loop.plant import StaticsPlant
 from twin.spec.scenario import MonteCarloSettings, Scenario
 
 #: Samples per chunk.
@@ -75,10 +77,36 @@ class MonteCarloResult:
     nominal_error: float | None
     time_s: float
     mode: str = "statics"  # "statics" or "twin" (module docstring)
+    #: closed loop (``closed_loop=``): measurements used per sample, the loop's own verdict
+    #: per sample, and the controller's largest work per measurement (s) per sample
+    measurements: np.ndarray | None = None
+    loop_met: np.ndarray | None = None
+    controller_s: np.ndarray | None = None
+    control: dict | None = None  # the loop's settings and noise
 
     @property
     def met(self) -> int:
-        return int(np.sum(self.errors <= self.tolerance))
+        return int(np.sum(self._met()))
+
+    def _met(self, within: int | None = None) -> np.ndarray:
+        ok = self.errors <= self.tolerance
+        if self.loop_met is not None:  # the loop said met and the plant confirms it
+            ok &= self.loop_met
+            if within is not None:
+                ok &= self.measurements <= within
+        return ok
+
+    def by_measurements(self) -> list[dict]:
+        """P(goal met within m measurements) with its interval, m = 1 .. iterations."""
+        if self.loop_met is None:
+            return []
+        out = []
+        for m in range(1, int(self.control["iterations"]) + 1):
+            k = int(np.sum(self._met(m)))
+            lo, hi = clopper_pearson(k, self.samples, self.settings.confidence)
+            out.append({"measurements": m, "met": k, "probability": k / self.samples,
+                        "ci_low": lo, "ci_high": hi})
+        return out
 
     @property
     def failed(self) -> int:
@@ -117,6 +145,15 @@ class MonteCarloResult:
                        if np.isfinite(e[worst]) else None},
              "perturbations": dataclasses.asdict(self.settings), "time_s": self.time_s,
              "mode": self.mode}
+        if self.loop_met is not None:
+            c = self.controller_s
+            d["closed_loop"] = {
+                **self.control, "loop_met": int(np.sum(self.loop_met)),
+                "measurements_mean": float(np.mean(self.measurements)),
+                "measurements_max": int(np.max(self.measurements)),
+                "controller_ms_max": 1e3 * float(np.max(c)),
+                "controller_ms_median": 1e3 * float(np.median(c)),
+                "by_measurements": self.by_measurements()}
         if draws is not None:
             d["worst"].update(tip_mass=float(draws.tip_mass[worst]),
                               young_factors=draws.young[worst].tolist(),
@@ -149,12 +186,9 @@ def draw(sc: Scenario, samples: int, seed: int) -> Draws:
     g = np.asarray(sc.loads.gravity, dtype=float)
     tilt = math.radians(mc.gravity_direction_spread) * rng.standard_normal((K, 2))
     gravity = np.tile(g, (K, 1))
-    norm = np.linalg.norm(g)
-    if norm > 0:
-        # two axes perpendicular to g: the tilt's rotation vector lies in their plane
-        e1 = np.cross(g / norm, [1.0, 0.0, 0.0] if abs(g[0]) < 0.9 * norm else [0.0, 1.0, 0.0])
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(g / norm, e1)
+    axes = tilt_axes(g)  # two axes perpendicular to g: the tilt's rotation vector's plane
+    if axes is not None:
+        e1, e2 = axes
         R = exp_so3(tilt[:, :1] * e1 + tilt[:, 1:] * e2)
         gravity = np.einsum("kij,j->ki", R, g)
     return Draws(tip_mass=tip_mass, young=young, gain=gain, gravity=gravity)
@@ -193,6 +227,29 @@ def sample_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: 
         err = plan_error(problem, ev) if ev.statics is not None else None
         out[k] = np.inf if err is None or not np.isfinite(err) else err
     return (out,)
+
+
+def loop_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
+                gain: np.ndarray, gravity: np.ndarray, index: np.ndarray, settings,
+                noise: float, seed: int) -> tuple[np.ndarray, ...]:
+    """A chunk of the closed loop (``--closed-loop``): each sample's plant is the loaded statics
+    of its perturbed arm (:class:`twin.loop.plant.StaticsPlant`, noise ``noise`` seeded by
+    ``(seed, sample index)``), the controller the nominal scenario's
+    (:func:`twin.loop.closed_loop.closed_loop` from the plan ``gamma``). Returns the final
+    command's goal error / L on the noise-free plant (``inf``: no equilibrium), the
+    measurements used, the loop's verdict and its largest work per measurement (s)."""
+    K = tip_mass.shape[0]
+    err, used, met, work = np.full(K, np.inf), np.zeros(K, int), np.zeros(K, bool), np.zeros(K)
+    for k in range(K):
+        problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k], gain[k])
+        plant = StaticsPlant(problem.arm, loads, noise=noise, seed=(int(seed), int(index[k])))
+        res = closed_loop(sc, plant, settings, gamma0=gamma)
+        used[k], met[k] = res.iterations, res.goal_met
+        work[k] = float(np.max(res.controller_s)) if res.history else 0.0
+        check = LoadedProblem(problem, loads).evaluate(res.gamma, jac=False)  # independent
+        e = plan_error(problem, check) if check.statics is not None else None
+        err[k] = np.inf if e is None or not np.isfinite(e) else e
+    return err, used, met, work
 
 
 def twin_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
@@ -235,17 +292,38 @@ def plan(sc: Scenario, under_loads: bool) -> np.ndarray:
 def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
                 under_loads: bool = False, gamma: np.ndarray | None = None, executor=None,
                 store: ChunkStore | None = None, progress=None, in_twin: bool = False,
-                segments: int | None = None) -> tuple[MonteCarloResult, Draws]:
+                segments: int | None = None, closed_loop: ControlSettings | None = None,
+                noise: float = 0.0) -> tuple[MonteCarloResult, Draws]:
     """Check the plan on ``samples`` perturbed arms (module docstring); ``seed`` overrides
     ``[monte_carlo] seed``; ``gamma`` the plan (default :func:`plan`); ``in_twin`` settles
-    each sample in the twin (``segments`` overrides ``[twin] segments``)."""
+    each sample in the twin (``segments`` overrides ``[twin] segments``); ``closed_loop``
+    runs the loop of :mod:`twin.loop.closed_loop` with these settings on each sample
+    (:func:`loop_errors`, measurement noise ``noise`` in length units) instead of the
+    open-loop plan alone."""
     t0 = time.perf_counter()
     seed = sc.monte_carlo.seed if seed is None else int(seed)
     gamma = plan(sc, under_loads) if gamma is None else np.asarray(gamma, dtype=float)
     d = draw(sc, samples, seed)
     nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
            np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
-    if in_twin:
+    extra = {}
+    if closed_loop is not None:
+        if in_twin:
+            raise ValueError("the closed-loop Monte Carlo runs on the loaded statics only")
+        nominal = sample_errors(sc, gamma, *nom)[0][0]
+        sl = [slice(s, s + CHUNK) for s in range(0, int(samples), CHUNK)]
+        idx = np.arange(int(samples))
+        chunks = [(sc, gamma, d.tip_mass[s], d.young[s], d.gain[s], d.gravity[s], idx[s],
+                   closed_loop, float(noise), seed) for s in sl]
+        res = run_chunks(loop_errors, chunks, executor=executor, progress=progress,
+                         sizes=[c[2].shape[0] for c in chunks], store=store)
+        errors = np.concatenate([r[0] for r in res])
+        extra = dict(measurements=np.concatenate([r[1] for r in res]),
+                     loop_met=np.concatenate([r[2] for r in res]),
+                     controller_s=np.concatenate([r[3] for r in res]),
+                     control={**closed_loop.to_dict(), "noise": float(noise),
+                              "plant": "loaded statics"})
+    elif in_twin:
         nominal = twin_errors(sc, gamma, *nom, segments=segments)[0]
         errors = twin_errors(sc, gamma, d.tip_mass, d.young, d.gain, d.gravity,
                              segments=segments, executor=executor, store=store,
@@ -262,10 +340,10 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
         planned_under_loads=bool(under_loads), tolerance=float(sc.twin.tolerance),
         settings=sc.monte_carlo, errors=errors,
         nominal_error=float(nominal) if np.isfinite(nominal) else None,
-        time_s=time.perf_counter() - t0, mode="twin" if in_twin else "statics")
+        time_s=time.perf_counter() - t0, mode="twin" if in_twin else "statics", **extra)
     return out, d
 
 
 __all__ = ["CHUNK", "Draws", "MonteCarloResult", "QUANTILES",
-           "clopper_pearson", "draw", "monte_carlo", "perturbed", "plan", "sample_errors",
-           "twin_errors"]
+           "clopper_pearson", "draw", "loop_errors", "monte_carlo", "perturbed", "plan",
+           "sample_errors", "twin_errors"]

@@ -1,0 +1,553 @@
+"""The closed loop: the model inside a quasi-static controller of a plant that is not the model
+(docs/control.md; ``twin control``).
+
+Method. The controller plans under load (:func:`twin.control.loaded.solve_loaded`, as ``twin
+validate --under-loads``), commands the plan, lets the plant settle and measures it
+(:mod:`twin.loop.plant`). With the measured residual ``e_m`` of the objective (docs/physics.md
+Sec. 6, the residuals of Eq. 8 read off the measured tip and markers) and the model's own
+``e(Gamma)`` at the command, the plant is modelled as the model plus an output offset
+``b = e_m - e(Gamma_k)`` (constant near the goal: the quasi-static plant's mismatch varies
+slowly with ``Gamma``). The next command solves ``e(Gamma) + b = 0`` by bounded Gauss-Newton
+steps (``scipy.optimize.lsq_linear`` within the activation bounds) through the loaded
+statics' exact sensitivity ``de/dGamma`` (docs/physics.md Sec. 8.4,
+:func:`twin.model.statics.statics_sensitivity`): a first step is ``dGamma = -(de/dGamma)^+
+e_m``. Near the goal the error contracts by about ``|I - J_plant J_model^+|`` per measurement
+(a 3 % gain error: by about 0.03).
+
+Estimation (``estimate``: groups of :data:`ESTIMATE_GROUPS`). An extended Kalman filter over
+the arm's parameters (Young's moduli, helix angles, sector gains, the calibrate spec keys of
+docs/calibration.md; the payload; the tilt of gravity) with the measured positions (tip and
+markers) as its measurement, the prior from the scenario's ``[monte_carlo]`` spreads, and the
+measurement noise ``noise``. Its Jacobian ``df/dtheta`` is by forward differences of the loaded
+statics (the parameters change the arm's spec, as in :mod:`twin.control.calibrate`). After
+each update the controller's model is the estimated arm and loads, so both the offset and the
+sensitivity of the next step are the estimated model's.
+
+Safety. Every command is inside the *certified set*: within the activation bounds, the
+curvature bound on ``u_hat`` and the extension limits, and (with obstacles) the loaded pose's
+certified clearance (:func:`twin.control.loaded.loaded_report`) and the linear move from the
+previous command certified clear (:func:`twin.control.path.clear_segment`, the planner's
+segment certificate on the intrinsic shapes). A correction that leaves the set is halved
+until it is inside (``cut_backs``), or not made at all.
+
+Determinism. The commands depend only on the scenario, the options and the measurements, so a
+recorded run's measurements fed to a new :class:`Controller` give the same commands, bit for
+bit (``twin replay``, :func:`replay_commands`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from twin.control.loaded import LoadedProblem, loaded_report, solve_loaded
+from twin.control.objectives import goal_error, objective_residuals, term_errors
+from twin.control.path import clear_segment
+from twin.control.problem import Kinematics, Problem
+from twin.control.solver import solve
+from twin.errors import LoopError
+from twin.lie import exp_so3
+from twin.loop.plant import Measurement, Plant, PlantError
+from twin.model.section import section
+from twin.spec.scenario import Scenario
+
+#: Parameter groups the filter can estimate (``--estimate``).
+ESTIMATE_GROUPS = ("young", "helix_angle", "gain", "payload", "tilt")
+#: Default measurements (``--iterations``).
+ITERATIONS = 6
+#: Gauss-Newton steps on the offset model per measurement.
+INNER_STEPS = 3
+#: Halvings of a correction before it is given up (``2^-6``: 1.6 % of the step).
+MAX_CUT_BACKS = 6
+#: Prior standard deviations where the scenario's [monte_carlo] gives none: relative modulus,
+#: helix angle (rad), relative gain, payload (arm masses), gravity tilt (degrees).
+PRIOR_SD = {"young": 0.05, "helix_angle": 0.02, "gain": 0.05, "payload": 0.01, "tilt": 5.0}
+#: Relative step of the filter's forward differences (scaled parameters of order one).
+FD_STEP = 1e-6
+#: The noise the filter assumes when none is given, a fraction of L.
+DEFAULT_NOISE = 1e-3
+#: The goal counts as met when the measured error is within tolerance by this many standard
+#: deviations of the stated noise (the error of a measured distance is about one component of
+#: the noise: 3 sigma leaves 0.13 % of noise-made verdicts).
+MET_SIGMAS = 3.0
+
+
+def tilt_axes(g) -> tuple[np.ndarray, np.ndarray] | None:
+    """Two unit axes perpendicular to gravity ``g``: a tilt of the mount is the rotation
+    ``exp(t1 e1 + t2 e2)`` of ``g`` (as the Monte Carlo draws it); ``None`` without gravity."""
+    g = np.asarray(g, dtype=float)
+    norm = float(np.linalg.norm(g))
+    if norm == 0:
+        return None
+    e1 = np.cross(g / norm, [1.0, 0.0, 0.0] if abs(g[0]) < 0.9 * norm else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(g / norm, e1)
+
+
+@dataclass(frozen=True)
+class Estimated:
+    """One estimated parameter: ``value = nominal + scale * x`` with ``x ~ N(0, sd^2)`` a
+    priori; ``lower`` bounds the value (a modulus, a gain stay positive)."""
+
+    name: str
+    nominal: float
+    scale: float
+    sd: float
+    lower: float = -math.inf
+
+
+def estimate_parameters(sc: Scenario, groups) -> tuple[Estimated, ...]:
+    """The parameters of ``groups`` (names of :data:`ESTIMATE_GROUPS`) for ``sc``, priors from
+    its ``[monte_carlo]`` spreads (else :data:`PRIOR_SD`); a :class:`LoopError` names an
+    unknown group or one without effect (the tilt without gravity)."""
+    mc, arm, out = sc.monte_carlo, sc.arm, []
+    for gname in groups:
+        if gname not in ESTIMATE_GROUPS:
+            raise LoopError(f"--estimate: unknown parameter {gname!r} (one or more of "
+                            f"{', '.join(ESTIMATE_GROUPS)}, comma separated)")
+    for gname in ESTIMATE_GROUPS:  # a fixed order, whatever the order asked
+        if gname not in groups:
+            continue
+        if gname == "young":
+            sd = mc.modulus_spread or PRIOR_SD["young"]
+            out += [Estimated(f"young[{i}]", r.young, r.young, sd, 0.05 * r.young)
+                    for i, r in enumerate(arm.rings)]
+        elif gname == "helix_angle":
+            out += [Estimated(f"helix_angle[{i}]", r.helix_angle, 1.0, PRIOR_SD["helix_angle"],
+                              -1.5) for i, r in enumerate(arm.rings)]
+        elif gname == "gain":
+            sd = mc.gain_spread or PRIOR_SD["gain"]
+            out += [Estimated(f"gain[{i}][{j}]", g, 1.0, sd, 0.05)
+                    for i, r in enumerate(arm.rings) for j, g in enumerate(r.per_sector("gain"))]
+        elif gname == "payload":
+            rho = sc.loads.density if sc.loads.density is not None else arm.density
+            if not rho:
+                raise LoopError("--estimate payload: the scenario's [loads] has no density, so "
+                                "a payload's scale (the arm's mass) is unknown")
+            m_ref = rho * section(arm).area * arm.length
+            lo_hi = mc.payload
+            sd = ((lo_hi[1] - lo_hi[0]) / math.sqrt(12) / m_ref if lo_hi is not None
+                  and lo_hi[1] > lo_hi[0] else PRIOR_SD["payload"])
+            nominal = (float(sc.loads.tip_mass) if lo_hi is None else 0.5 * (lo_hi[0] + lo_hi[1]))
+            out.append(Estimated("payload", nominal, m_ref, sd, 0.0))
+        elif gname == "tilt":
+            if tilt_axes(sc.loads.gravity) is None:
+                raise LoopError("--estimate tilt: the scenario's [loads] has no gravity to tilt")
+            sd = math.radians(mc.gravity_direction_spread or PRIOR_SD["tilt"])
+            out += [Estimated(f"tilt[{k}]", 0.0, 1.0, sd) for k in range(2)]
+    return tuple(out)
+
+
+def estimated_system(sc: Scenario, params: tuple[Estimated, ...], values) -> tuple:
+    """``(arm, loads)`` of ``sc`` with the estimated ``values`` substituted (arm keys as
+    :func:`twin.control.calibrate.apply`; the payload replaces the tip mass; the tilt rotates
+    gravity about :func:`tilt_axes`)."""
+    from twin.control.calibrate import Parameter, apply
+
+    arm_p = [(Parameter(p.name, p.nominal, p.scale), v) for p, v in zip(params, values,
+                                                                         strict=True)
+             if re.sub(r"\[.*", "", p.name) in ("young", "helix_angle", "gain")]
+    arm = sc.arm
+    if arm_p:
+        arm, _ = apply(arm, [p for p, _ in arm_p], [v for _, v in arm_p])
+        if arm.core_young is not None and any(p.name == "young[0]" for p, _ in arm_p):
+            f = dict((p.name, v) for p, v in arm_p)["young[0]"] / sc.arm.rings[0].young
+            arm = dataclasses.replace(arm, core_young=sc.arm.core_young * f)  # as perturbed()
+    loads = sc.loads
+    named = {p.name: v for p, v in zip(params, values, strict=True)}
+    if "payload" in named:
+        loads = dataclasses.replace(loads, tip_mass=float(named["payload"]))
+    if "tilt[0]" in named:
+        e1, e2 = tilt_axes(loads.gravity)
+        R = exp_so3(named["tilt[0]"] * e1 + named["tilt[1]"] * e2)
+        loads = dataclasses.replace(loads, gravity=tuple(float(x) for x in
+                                                         R @ np.asarray(loads.gravity)))
+    return arm, loads
+
+
+def plan_command(sc: Scenario) -> np.ndarray:
+    """The open-loop command: the scenario's goal solved on the loaded statics (from the
+    intrinsic solve), as ``twin validate --under-loads`` plans it."""
+    prob = Problem.from_scenario(sc)
+    return np.asarray(solve_loaded(sc, intrinsic=solve(prob)).gamma, dtype=float)
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """Options of the loop (``twin control``'s flags)."""
+
+    iterations: int = ITERATIONS  # measurements at most
+    tolerance: float | None = None  # fraction of L; default the scenario's [twin] tolerance
+    estimate: tuple[str, ...] = ()  # groups of ESTIMATE_GROUPS
+    noise: float | None = None  # measurement noise the filter assumes (length); None: 1e-3 L
+    markers: tuple[float, ...] = ()  # extra marker Z asked of the plant (recorded, estimated)
+
+    def __post_init__(self):
+        if not (isinstance(self.iterations, int) and self.iterations >= 1):
+            raise LoopError(f"--iterations: got {self.iterations!r}, expected an integer >= 1")
+        if self.tolerance is not None and not self.tolerance > 0:
+            raise LoopError(f"tolerance: got {self.tolerance!r}, expected > 0")
+        if self.noise is not None and not (math.isfinite(self.noise) and self.noise >= 0):
+            raise LoopError(f"--noise: got {self.noise!r}, expected a length >= 0")
+
+    def to_dict(self) -> dict:
+        return {"iterations": self.iterations, "tolerance": self.tolerance,
+                "estimate": list(self.estimate), "noise": self.noise,
+                "markers": list(self.markers)}
+
+
+@dataclass(frozen=True, eq=False)
+class ControlStep:
+    """One command and its measurement."""
+
+    gamma: np.ndarray  # the command sent
+    measured: Measurement
+    error: float  # measured goal error / L
+    estimates: dict  # the filter's values after this measurement
+    predicted: np.ndarray  # the controller's model tip at gamma, before this measurement
+    cut_backs: int  # halvings the correction that made gamma needed (0: none)
+    certified: bool  # gamma (and the move to it) inside the certified set
+    controller_s: float  # the controller's work after this measurement (s)
+
+    def to_dict(self) -> dict:
+        return {"gamma": self.gamma.tolist(), "measured": self.measured.to_dict(),
+                "error": self.error, "estimates": dict(self.estimates),
+                "predicted": self.predicted.tolist(), "cut_backs": self.cut_backs,
+                "certified": self.certified, "controller_s": self.controller_s}
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopResult:
+    """What :func:`closed_loop` did; :meth:`to_dict` is ``twin control --json``."""
+
+    goal_met: bool
+    history: tuple[ControlStep, ...]
+    gamma: np.ndarray  # the final command (the last one measured)
+    planned: np.ndarray  # the open-loop command
+    estimates: dict
+    tolerance: float
+    length: float
+    cause: str
+    time_s: float
+    settings: ControlSettings = field(default_factory=ControlSettings)
+    threshold: float | None = None  # measured error / L at which the goal counts as met
+
+    @property
+    def iterations(self) -> int:
+        return len(self.history)
+
+    @property
+    def open_loop_error(self) -> float | None:
+        return self.history[0].error if self.history else None
+
+    @property
+    def error(self) -> float | None:
+        return self.history[-1].error if self.history else None
+
+    @property
+    def verdict(self) -> str:
+        return "met" if self.goal_met else "not_met"
+
+    @property
+    def controller_s(self) -> np.ndarray:
+        return np.array([s.controller_s for s in self.history])
+
+    def to_dict(self) -> dict:
+        c = self.controller_s
+        return {"goal_met": self.goal_met, "iterations": self.iterations,
+                "open_loop_error": self.open_loop_error, "error": self.error,
+                "gamma": self.gamma.tolist(), "planned": self.planned.tolist(),
+                "history": [s.to_dict() for s in self.history], "estimates": self.estimates,
+                "verdict": self.verdict, "cause": self.cause, "tolerance": self.tolerance,
+                "met_threshold": self.threshold,
+                "controller_ms": {"max": 1e3 * float(c.max()) if c.size else None,
+                                  "mean": 1e3 * float(c.mean()) if c.size else None},
+                "settings": self.settings.to_dict(), "time_s": self.time_s}
+
+
+class Controller:
+    """The controller of the module docstring, one measurement at a time:
+    :attr:`command` is the next command; :meth:`update` takes its measurement and returns the
+    next command (or ``None`` when the goal is met or the correction was cut back to
+    nothing: :attr:`cause` says which)."""
+
+    def __init__(self, sc: Scenario, settings: ControlSettings = ControlSettings(), *,
+                 gamma0=None):
+        self.sc, self.settings = sc, settings
+        self.problem = Problem.from_scenario(sc)
+        p = self.problem.plan
+        self.L = sc.arm.length
+        self.tolerance = (float(sc.twin.tolerance) if settings.tolerance is None
+                          else float(settings.tolerance))
+        if any(t.kind == "direction" for t in p.terms):
+            self._need_orientation = True
+        else:
+            self._need_orientation = False
+        at = sorted({float(z) for t in p.terms if t.kind != "direction" for z in p.Zs[t.index]
+                     if abs(z - self.L) > 1e-12 * self.L})
+        self.markers = tuple(sorted(set(at) | {float(z) for z in settings.markers}))
+        for z in self.markers:
+            if not 0.0 <= z <= self.L:
+                raise LoopError(f"--markers: Z = {z:g} is outside [0, L = {self.L:g}]")
+        self.params = estimate_parameters(sc, settings.estimate)
+        self.x = np.zeros(len(self.params))
+        self.P = np.diag([p.sd**2 for p in self.params])
+        self.sigma = (DEFAULT_NOISE * self.L if settings.noise is None
+                      else max(float(settings.noise), 1e-4 * self.L))
+        #: the measured error at which the goal counts as met (fraction of L)
+        self.threshold = self.tolerance - MET_SIGMAS * (settings.noise or 0.0) / self.L
+        if self.threshold <= 0:
+            raise LoopError(f"--noise {settings.noise:g}: {MET_SIGMAS:g} standard deviations "
+                            f"of it exceed the tolerance {self.tolerance:g} L, so no measurement "
+                            "can show that the goal is met")
+        self.lp = LoadedProblem(self.problem, sc.loads)
+        self.planned = np.asarray(plan_command(sc) if gamma0 is None else gamma0, dtype=float)
+        if self.planned.shape != (self.problem.n,):
+            raise LoopError(f"gamma0: got shape {self.planned.shape}, expected "
+                            f"({self.problem.n},)")
+        self.command = self.planned.copy()
+        self.cut_backs = 0
+        self.certified, self.why = self.certify(None, self.command)
+        self.cause = ""
+        self.goal_met = False
+
+    # -- the model ------------------------------------------------------------------------
+
+    @property
+    def values(self) -> np.ndarray:
+        """The estimated parameter values (nominal + scale x)."""
+        return np.array([p.nominal + p.scale * x for p, x in zip(self.params, self.x,
+                                                                 strict=True)])
+
+    @property
+    def estimates(self) -> dict:
+        return {p.name: float(v) for p, v in zip(self.params, self.values, strict=True)}
+
+    def _loaded(self, values) -> LoadedProblem:
+        arm, loads = estimated_system(self.sc, self.params, values)
+        problem = dataclasses.replace(self.problem, arm=arm) if arm is not self.sc.arm \
+            else self.problem
+        return LoadedProblem(problem, loads)
+
+    def predict(self, lp: LoadedProblem, gamma) -> np.ndarray:
+        """Positions ``(1 + m, 3)`` the model predicts for the measurement (tip, markers)."""
+        from twin.control.calibrate import _hermite
+
+        st = lp.statics(gamma)
+        Z = np.asarray(self.markers, dtype=float)
+        mk = _hermite(st, Z) if Z.size else np.zeros((0, 3))
+        return np.vstack([st.r[-1][None], mk])
+
+    # -- measured residuals ---------------------------------------------------------------
+
+    def residuals(self, m: Measurement) -> tuple[np.ndarray, float]:
+        """The objective's residuals ``e_m`` and goal error / L of a measurement."""
+        p = self.problem.plan
+        r = np.full((len(p.Zs), 3), np.nan)
+        d3 = np.full_like(r, np.nan)
+        for t in p.terms:
+            for i in t.index:
+                z = float(p.Zs[i])
+                if abs(z - self.L) <= 1e-12 * self.L:
+                    r[i] = m.tip
+                    if m.orientation is not None:
+                        d3[i] = m.orientation[:, 2]
+                else:
+                    k = np.flatnonzero(np.abs(m.Z - z) <= 1e-9 * self.L)
+                    if k.size == 0:
+                        raise PlantError(f"the measurement has no marker at Z = {z:g}, which "
+                                         "the objective needs")
+                    r[i] = m.markers[k[0]]
+        if self._need_orientation and m.orientation is None:
+            raise PlantError("the objective has a direction term but the measurement has no "
+                             "orientation")
+        n = self.problem.n
+        kin = Kinematics(gamma=np.full((1, n), np.nan), r=r[None], d3=d3[None],
+                         zeta_hat=np.full((1, len(p.Zz)), np.nan),
+                         u_hat=np.full((1, len(p.Zu), 3), np.nan), dzeta_hat=p.dzeta)
+        e, _ = objective_residuals(p.terms, kin, jac=False)
+        err = goal_error(term_errors(p.terms, kin, self.L))
+        return e[0], (0.0 if err is None else float(err))
+
+    # -- the certified set ----------------------------------------------------------------
+
+    def certify(self, g0, g1) -> tuple[bool, str]:
+        """Is ``g1`` in the certified set (module docstring), and the move from ``g0`` (if
+        given) a certified segment? With the reason when not."""
+        lp, prob = self.lp, self.problem
+        g1 = np.asarray(g1, dtype=float)
+        if np.any(g1 < prob.lower) or np.any(g1 > prob.upper):
+            return False, "outside the activation bounds"
+        ev = lp.evaluate(g1, jac=False)
+        if ev.statics is None:
+            return False, "no loaded equilibrium in the model"
+        if not ev.feasible:
+            return False, f"a constraint is violated by {ev.violation:.3g} (curvature, " \
+                          "extension or clearance)"
+        if prob.obstacles:
+            rep = loaded_report(lp, g1, ev.statics)
+            if rep["clearance"] < 0:
+                return False, f"loaded pose clearance not certified ({rep['clearance']:.3g})"
+            if g0 is not None and not clear_segment(prob, g0, g1):
+                return False, "the move from the previous command is not certified clear"
+        return True, ""
+
+    # -- one measurement ------------------------------------------------------------------
+
+    def _filter(self, gamma, m: Measurement) -> None:
+        """One extended Kalman filter update of the parameters on measurement ``m``."""
+        if not self.params:
+            return
+        y = np.vstack([m.tip[None], self._markers_of(m)]).reshape(-1)
+        v0 = self.values
+        f0 = self.predict(self._loaded(v0), gamma).reshape(-1)
+        H = np.empty((y.size, v0.size))
+        for j, p in enumerate(self.params):
+            v = v0.copy()
+            v[j] += p.scale * FD_STEP
+            H[:, j] = (self.predict(self._loaded(v), gamma).reshape(-1) - f0) / FD_STEP
+        S = H @ self.P @ H.T + self.sigma**2 * np.eye(y.size)
+        K = np.linalg.solve(S, H @ self.P).T
+        self.x = self.x + K @ (y - f0)
+        lower = np.array([(p.lower - p.nominal) / p.scale for p in self.params])
+        self.x = np.maximum(self.x, lower)
+        A = np.eye(v0.size) - K @ H
+        self.P = A @ self.P @ A.T + self.sigma**2 * K @ K.T  # Joseph form: stays symmetric PSD
+        self.lp = self._loaded(self.values)
+
+    def _markers_of(self, m: Measurement) -> np.ndarray:
+        out = np.empty((len(self.markers), 3))
+        for k, z in enumerate(self.markers):
+            i = np.flatnonzero(np.abs(m.Z - z) <= 1e-9 * self.L)
+            if i.size == 0:
+                raise PlantError(f"the measurement has no marker at Z = {z:g}")
+            out[k] = m.markers[i[0]]
+        return out
+
+    def update(self, m: Measurement) -> np.ndarray | None:
+        """Take the measurement of :attr:`command`; returns the next command or ``None``."""
+        g = self.command
+        e_m, err = self.residuals(m)
+        if err <= self.threshold:
+            self.goal_met = True
+            self.cause = ""
+            return None
+        self._filter(g, m)
+        lp, prob = self.lp, self.problem
+        ev = lp.evaluate(g, jac=True)
+        if ev.statics is None:
+            self.cause = "the controller's model has no equilibrium at the command"
+            return None
+        b = e_m - ev.e  # the plant's output offset from the model, held constant
+        x = g.copy()
+        for i in range(INNER_STEPS):
+            if i:
+                ev = lp.evaluate(x, jac=True)
+                if ev.statics is None:
+                    break
+            sol = lsq_linear(ev.de, -(ev.e + b), bounds=(prob.lower - x, prob.upper - x))
+            x = np.clip(x + sol.x, prob.lower, prob.upper)
+            if np.max(np.abs(sol.x)) <= 1e-12 * (1.0 + float(np.max(np.abs(x)))):
+                break
+        step = x - g
+        for k in range(MAX_CUT_BACKS + 1):
+            cand = g + step * 0.5**k
+            ok, why = self.certify(g, cand)
+            if ok:
+                self.command, self.cut_backs, self.certified = cand, k, True
+                return cand
+        self.cause = (f"the correction leaves the certified set ({why}) even cut back "
+                      f"{MAX_CUT_BACKS} times; measured error {err:.4g} L > tolerance "
+                      f"{self.tolerance:g} L")
+        return None
+
+
+def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlSettings(), *,
+                gamma0=None, logger=None, progress=None) -> ClosedLoopResult:
+    """Run the loop on ``plant`` (module docstring) until the measured goal error is within
+    tolerance or ``settings.iterations`` measurements are spent. ``gamma0`` is the open-loop
+    command (default :func:`plan_command`); ``logger`` (a
+    :class:`twin.record.control_log.ControlLogger`) records every command, measurement and
+    estimate; ``progress(k, step)`` is called after each measurement."""
+    t0 = time.perf_counter()
+    ctl = Controller(sc, settings, gamma0=gamma0)
+    if not ctl.certified:
+        raise LoopError(f"the planned command is not in the certified set: {ctl.why}")
+    if logger is not None:
+        logger.start(ctl)
+    history: list[ControlStep] = []
+    cause = ""
+    while True:
+        g, cut_backs, certified = ctl.command, ctl.cut_backs, ctl.certified
+        w_pred = time.perf_counter()
+        predicted = ctl.predict(ctl.lp, g)[0]
+        w_pred = time.perf_counter() - w_pred
+        try:
+            m = plant.measure(g, ctl.markers)
+        except PlantError as e:
+            cause = f"plant: {e}"
+            break
+        w0 = time.perf_counter()
+        nxt = None
+        try:
+            _, err = ctl.residuals(m)
+            if err <= ctl.threshold:
+                ctl.goal_met = True
+            elif len(history) + 1 < settings.iterations:
+                nxt = ctl.update(m)
+        except PlantError as e:
+            cause = f"plant: {e}"
+            break
+        work = time.perf_counter() - w0 + w_pred
+        step = ControlStep(gamma=g.copy(), measured=m, error=err, estimates=ctl.estimates,
+                           predicted=predicted, cut_backs=cut_backs, certified=certified,
+                           controller_s=work)
+        history.append(step)
+        if logger is not None:
+            logger.step(len(history), step, nxt)
+        if progress is not None:
+            progress(len(history), step)
+        if ctl.goal_met:
+            break
+        if nxt is None:
+            cause = ctl.cause or (f"measurement budget spent: measured error {err:.4g} L > "
+                                  f"{ctl.threshold:.4g} L (tolerance {ctl.tolerance:g} L less "
+                                  f"{MET_SIGMAS:g} sigma of noise) after {len(history)} "
+                                  "measurements")
+            break
+    met = bool(ctl.goal_met)
+    out = ClosedLoopResult(goal_met=met, history=tuple(history),
+                           gamma=history[-1].gamma if history else ctl.command.copy(),
+                           planned=ctl.planned.copy(), estimates=ctl.estimates,
+                           tolerance=ctl.tolerance, length=ctl.L, cause="" if met else cause,
+                           time_s=time.perf_counter() - t0, settings=settings,
+                           threshold=ctl.threshold)
+    if logger is not None:
+        logger.finish(out)
+    return out
+
+
+def replay_commands(sc: Scenario, settings: ControlSettings, planned, measurements) -> list:
+    """The commands a new :class:`Controller` sends on recorded ``measurements`` (the first
+    is ``planned``): what ``twin replay`` compares, bit for bit, with the recorded ones."""
+    ctl = Controller(sc, settings, gamma0=planned)
+    out = [ctl.command.copy()]
+    for k, m in enumerate(measurements):
+        if k + 1 >= settings.iterations:
+            break
+        nxt = ctl.update(m)
+        if nxt is None:
+            break
+        out.append(nxt.copy())
+    return out
+
+
+__all__ = ["ESTIMATE_GROUPS", "ClosedLoopResult", "ControlSettings", "ControlStep",
+           "Controller", "Estimated", "closed_loop", "estimate_parameters", "estimated_system",
+           "plan_command", "replay_commands", "tilt_axes"]
