@@ -59,8 +59,11 @@ def user_error(run, error: Exception) -> RecordingError:
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    from twin.record.control_log import is_control_run
     from twin.record.replay import replay
 
+    if is_control_run(args.recording):
+        return _replay_control(args)
     rec = open_run(args.recording)
     try:
         res = replay(rec, tolerance=args.tolerance)
@@ -74,4 +77,22 @@ def run(args: argparse.Namespace) -> CommandResult:
             f"{res.max_state_error:.3g}"
             + ("" if res.complete else " (recording truncated: replayed what it holds)")
             + (f"\n  {res.message}" if res.message else ""))
+    return CommandResult(data=data, text=text, exit_code=0 if res.verified else 1)
+
+
+def _replay_control(args: argparse.Namespace) -> CommandResult:
+    """A ``twin control`` run: the controller re-run on the recorded measurements, its
+    commands compared bit for bit (:func:`twin.loop.closed_loop.replay_control_run`)."""
+    from twin.loop.closed_loop import replay_control_run
+    from twin.record.control_log import read_control_run
+
+    res = replay_control_run(read_control_run(args.recording))
+    data = {"recording": args.recording, "kind": "control", **res.to_dict()}
+    text = (f"{args.recording}: control run {'verified' if res.verified else 'NOT verified'} "
+            f"(bitwise): {res.replayed} of {res.commands} commands re-computed from the "
+            f"recorded measurements" + ("" if res.first_mismatch is None else
+                                        f", first mismatch at command {res.first_mismatch} "
+                                        f"(max difference {res.max_difference:.3g})")
+            + f"; re-planning {'gives' if res.plan_verified else 'does NOT give'} the "
+            "recorded first command")
     return CommandResult(data=data, text=text, exit_code=0 if res.verified else 1)

@@ -335,14 +335,29 @@ class Controller:
             else self.problem
         return LoadedProblem(problem, loads)
 
-    def predict(self, lp: LoadedProblem, gamma) -> np.ndarray:
-        """Positions ``(1 + m, 3)`` the model predicts for the measurement (tip, markers)."""
+    def positions(self, st) -> np.ndarray:
+        """Positions ``(1 + m, 3)`` of an equilibrium where the plant measures (tip, markers;
+        cubic Hermite between nodes, as :class:`~twin.loop.plant.StaticsPlant`)."""
         from twin.control.calibrate import _hermite
 
-        st = lp.statics(gamma)
         Z = np.asarray(self.markers, dtype=float)
         mk = _hermite(st, Z) if Z.size else np.zeros((0, 3))
         return np.vstack([st.r[-1][None], mk])
+
+    def predict(self, lp: LoadedProblem, gamma) -> np.ndarray:
+        """Positions ``(1 + m, 3)`` the model ``lp`` predicts for the measurement."""
+        return self.positions(lp.statics(gamma))
+
+    def _equilibrium(self, values, gamma, warm):
+        """The loaded equilibrium of the arm with parameter ``values`` at ``gamma``, started
+        from ``warm`` (a nearby arm's: a finite-difference neighbour needs no continuation)."""
+        from twin.model.rod import rod_fields
+        from twin.model.statics import solve_statics
+
+        arm, loads = estimated_system(self.sc, self.params, values)
+        return solve_statics(rod_fields(arm, gamma, loads, check=False), loads,
+                             inextensible=arm.inextensible, n_steps=self.lp.n_steps,
+                             load_steps=4, warm_start=warm)
 
     # -- measured residuals ---------------------------------------------------------------
 
@@ -404,14 +419,22 @@ class Controller:
         """One extended Kalman filter update of the parameters on measurement ``m``."""
         if not self.params:
             return
+        from twin.model.statics import StaticsError
+        from twin.model.strains import NonPhysicalActivation
+
         y = np.vstack([m.tip[None], self._markers_of(m)]).reshape(-1)
         v0 = self.values
-        f0 = self.predict(self._loaded(v0), gamma).reshape(-1)
         H = np.empty((y.size, v0.size))
-        for j, p in enumerate(self.params):
-            v = v0.copy()
-            v[j] += p.scale * FD_STEP
-            H[:, j] = (self.predict(self._loaded(v), gamma).reshape(-1) - f0) / FD_STEP
+        try:
+            st0 = self.lp.statics(gamma)  # self.lp is the model at v0
+            f0 = self.positions(st0).reshape(-1)
+            for j, p in enumerate(self.params):
+                v = v0.copy()
+                v[j] += p.scale * FD_STEP
+                H[:, j] = (self.positions(self._equilibrium(v, gamma, st0)).reshape(-1)
+                           - f0) / FD_STEP
+        except (StaticsError, NonPhysicalActivation):
+            return  # no update where the model has no equilibrium: keep the estimate
         S = H @ self.P @ H.T + self.sigma**2 * np.eye(y.size)
         K = np.linalg.solve(S, H @ self.P).T
         self.x = self.x + K @ (y - f0)
@@ -548,6 +571,48 @@ def replay_commands(sc: Scenario, settings: ControlSettings, planned, measuremen
     return out
 
 
+
+
+@dataclass(frozen=True)
+class ControlReplay:
+    """What :func:`replay_control_run` found (``twin replay`` of a control run)."""
+
+    verified: bool  # every command re-computed bit for bit, and as many of them
+    commands: int  # recorded
+    replayed: int  # re-computed
+    first_mismatch: int | None  # 1-based number of the first command that differs
+    max_difference: float  # largest |difference| over the commands compared
+    plan_verified: bool  # re-planning the scenario gives the recorded first command bitwise
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def replay_control_run(run) -> ControlReplay:
+    """Re-run the controller of a recorded closed-loop run
+    (:class:`twin.record.control_log.ControlRun`) on its recorded measurements and compare its
+    commands with the recorded ones, bit for bit."""
+    from twin.spec.scenario import scenario_from_dict
+
+    sc = scenario_from_dict(run.scenario, source=f"{run.path} (twin.control scenario)")
+    s = run.settings
+    settings = ControlSettings(iterations=int(s["iterations"]), tolerance=s["tolerance"],
+                               estimate=tuple(s["estimate"]), noise=s["noise"],
+                               markers=tuple(s["markers"]))
+    meas = [Measurement.from_dict(m) for m in run.measurements]
+    got = replay_commands(sc, settings, run.planned, meas)
+    rec = list(run.commands)
+    n = min(len(got), len(rec))
+    diff = [float(np.max(np.abs(a - b))) if a.shape == b.shape else math.inf
+            for a, b in zip(got[:n], rec[:n], strict=True)]
+    bad = [k for k in range(n) if not np.array_equal(got[k], rec[k])]
+    plan_ok = bool(np.array_equal(plan_command(sc), run.planned))
+    return ControlReplay(verified=not bad and len(got) == len(rec), commands=len(rec),
+                         replayed=len(got), first_mismatch=bad[0] + 1 if bad else None,
+                         max_difference=max(diff) if diff else 0.0, plan_verified=plan_ok)
+
+
 __all__ = ["ESTIMATE_GROUPS", "ClosedLoopResult", "ControlSettings", "ControlStep",
-           "Controller", "Estimated", "closed_loop", "estimate_parameters", "estimated_system",
-           "plan_command", "replay_commands", "tilt_axes"]
+           "ControlReplay", "Controller", "Estimated", "closed_loop", "estimate_parameters",
+           "estimated_system", "plan_command", "replay_commands", "replay_control_run",
+           "tilt_axes"]

@@ -1,0 +1,159 @@
+"""``twin control SCENARIO.toml (--plant PLANT.toml | --live [HOST:]PORT)``: the closed loop
+(:func:`twin.loop.closed_loop.closed_loop`, docs/control.md). Exit 0 when the goal is met, 1
+when not (with its cause), 2 for a user error."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from twin.commands import CommandResult, add_option, command_parser, parse_floats
+from twin.commands._args import input_file, integer, number, output_file
+from twin.record.layout import DEFAULT_DIRECTORY, RECORD_DIR_ENV
+
+
+def _groups(text: str) -> tuple[str, ...]:
+    from twin.loop.closed_loop import ESTIMATE_GROUPS
+
+    out = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [t for t in out if t not in ESTIMATE_GROUPS]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(
+            f"got {text!r}, expected one or more of {', '.join(ESTIMATE_GROUPS)}, comma "
+            "separated")
+    return out
+
+
+def register(sub) -> None:
+    p = command_parser(
+        sub, "control", run, input="scenario",
+        help="close the loop: plan under load, command a plant, correct from its measurements",
+        description="Quasi-static closed loop (docs/control.md): plan under the scenario's "
+        "loads, command the plant, wait for it to settle, measure, correct the command "
+        "through the model's exact sensitivity (and re-estimate parameters with --estimate) "
+        "until the goal is met within [twin] tolerance or K measurements are spent. Exit 0 "
+        "met, 1 not met.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--plant", type=input_file, metavar="PLANT.toml", default=None,
+                     help="the physical system: a scenario whose arm, [loads] and obstacles "
+                     "are the plant's (its objective is ignored), simulated by --plant-model")
+    src.add_argument("--live", metavar="[HOST:]PORT", default=None,
+                     help="a real rig: listen on HOST:PORT (default host 127.0.0.1; port 0: "
+                     "any free one, printed on stderr) for a rig speaking the line JSON "
+                     "protocol of docs/control.md")
+    p.add_argument("--plant-model", choices=("twin", "statics"), default="twin",
+                   help="--plant: settle it in the MuJoCo twin (default) or solve its loaded "
+                   "statics (fast)")
+    p.add_argument("--iterations", type=integer(1, 1000), default=6, metavar="K",
+                   help="measurements at most (default 6; the first is the open-loop plan's)")
+    p.add_argument("--noise", type=number(ge=0.0), default=None, metavar="SIGMA",
+                   help="measurement noise, length units: added to a --plant's measurements "
+                   "(seeded by --seed), and what the controller assumes (a --live rig's own)")
+    p.add_argument("--seed", type=integer(0), default=0, metavar="S",
+                   help="seed of the --plant's noise (default 0)")
+    p.add_argument("--markers", type=parse_floats, default=None, metavar="Z1,Z2,...",
+                   help="also measure markers at these reference arclengths (recorded, and "
+                   "used by --estimate)")
+    p.add_argument("--estimate", type=_groups, default=(), metavar="PARAMS",
+                   help="re-estimate these parameters (extended Kalman filter): young, "
+                   "helix_angle, gain, payload, tilt (comma separated)")
+    p.add_argument("--live-timeout", type=number(gt=0.0), default=120.0, metavar="S",
+                   help="--live: seconds to wait for the rig to connect and for each "
+                   "measurement (default 120)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--record", metavar="PATH.mcap", default=None, type=output_file(".mcap"),
+                   help="write the run to this MCAP (default: control_<scenario>_<time>.mcap "
+                   f"in ${RECORD_DIR_ENV} or {DEFAULT_DIRECTORY}/)")
+    g.add_argument("--no-record", action="store_true", help="do not record the run")
+    add_option(p, "--segments", more_help="; --plant with the twin")
+    add_option(p, "--quiet")
+
+
+def _plant(args, sc):
+    from twin.errors import UsageError
+    from twin.loop.plant import PROTOCOL, LivePlant, StaticsPlant, TwinPlant, parse_address
+    from twin.spec.scenario import load_scenario
+
+    if args.live is not None:
+        host, port = parse_address(args.live)
+        c = sc.constraints
+        info = {"n_gamma": sc.arm.n_gamma, "gamma_min": list(c.gamma_min),
+                "gamma_max": list(c.gamma_max), "length": sc.arm.length,
+                "units": sc.arm.units, "scenario": sc.name}
+        plant = LivePlant(host, port, timeout=args.live_timeout, info=info)
+        print(f"twin control: waiting for a rig on {plant.address[0]}:{plant.address[1]} "
+              f"(protocol {PROTOCOL})", file=sys.stderr, flush=True)
+        return plant, f"live {plant.address[0]}:{plant.address[1]}"
+    psc = load_scenario(args.plant)
+    if psc.arm.n_gamma != sc.arm.n_gamma:
+        raise UsageError(f"--plant {args.plant}: its arm has {psc.arm.n_gamma} activations, "
+                         f"the scenario's {sc.arm.n_gamma}")
+    noise = 0.0 if args.noise is None else args.noise
+    if args.plant_model == "statics":
+        return (StaticsPlant(psc.arm, psc.loads, noise=noise, seed=args.seed),
+                f"statics of {args.plant}")
+    return (TwinPlant(psc, noise=noise, seed=args.seed, segments=args.segments),
+            f"twin of {args.plant}")
+
+
+def run(args: argparse.Namespace) -> CommandResult:
+    import numpy as np
+
+    from twin.loop.closed_loop import ControlSettings, closed_loop
+    from twin.record.control_log import ControlLogger
+    from twin.record.run_log import default_recording_path
+    from twin.spec.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    settings = ControlSettings(iterations=args.iterations, estimate=tuple(args.estimate),
+                               noise=args.noise, markers=tuple(args.markers or ()))
+    plant, kind = _plant(args, sc)
+    path = None
+    if not args.no_record:
+        import os
+
+        path = args.record or str(default_recording_path(
+            "control", sc.name, os.environ.get(RECORD_DIR_ENV) or DEFAULT_DIRECTORY))
+    quiet = args.quiet or args.json
+
+    def progress(k, step):
+        if not quiet:
+            print(f"twin control: measurement {k}: error {step.error:.4g} L, controller "
+                  f"{1e3 * step.controller_s:.1f} ms", file=sys.stderr, flush=True)
+
+    logger = ControlLogger(path, plant=kind, command=" ".join(sys.argv[1:])) if path else None
+    try:
+        with plant:
+            if hasattr(plant, "accept"):
+                plant.accept()
+            res = closed_loop(sc, plant, settings, logger=logger, progress=progress)
+            if hasattr(plant, "accept"):
+                plant.close({"goal_met": res.goal_met, "gamma": res.gamma.tolist()})
+    finally:
+        if logger is not None:
+            logger.close()
+    data = res.to_dict()
+    data.update(scenario=sc.name, plant=kind, recording=path)
+
+    def pct(v):
+        return "n/a" if v is None else f"{v:.4g} L"
+
+    lines = [f"twin control {sc.name} on the {kind}: {res.iterations} measurement(s), "
+             f"open-loop error {pct(res.open_loop_error)}, final {pct(res.error)} "
+             f"(tolerance {res.tolerance:g} L)"]
+    for k, s in enumerate(res.history, 1):
+        lines.append(f"  {k}: gamma {np.array2string(s.gamma, precision=5, separator=', ')} "
+                     f"error {s.error:.4g} L" + (f" (cut back {s.cut_backs}x)"
+                                                 if s.cut_backs else ""))
+    if res.estimates:
+        lines.append("  estimates: " + ", ".join(f"{k} = {v:.5g}"
+                                                 for k, v in res.estimates.items()))
+    c = res.controller_s
+    if c.size:
+        lines.append(f"  controller work per measurement: max {1e3 * c.max():.1f} ms, "
+                     f"mean {1e3 * c.mean():.1f} ms")
+    lines.append(f"goal MET: measured error {res.error:.4g} L <= {res.threshold:.4g} L"
+                 if res.goal_met else f"goal NOT met: {res.cause}")
+    if path:
+        lines.append(f"recording {path}")
+    return CommandResult(data=data, text="\n".join(lines), exit_code=0 if res.goal_met else 1)

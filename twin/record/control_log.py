@@ -1,0 +1,177 @@
+"""Recordings of closed-loop runs (``twin control``; docs/control.md, docs/formats.md).
+
+One MCAP per run, every message at log time ``seq`` seconds (the measurement's number: the
+loop is quasi-static, so its clock is the count of measurements; the plant's own time stamp is
+in each measurement):
+
+* ``/control/command`` (``twin.ControlCommand``): every command sent, with the model's
+  predicted tip, its cut-backs and whether it was certified;
+* ``/control/measurement`` (``twin.ControlMeasurement``): the plant's settled measurement and
+  its goal error / L;
+* ``/control/estimate`` (``twin.ControlEstimate``): the filter's estimates after it;
+* ``/control/scene`` (``foxglove.SceneUpdate``): target, commanded (predicted) and measured
+  tips, the measured markers;
+* ``/log``: one line per measurement and the verdict.
+
+Metadata ``twin.control`` holds what a replay needs to rebuild the controller: the scenario
+(with its arm inline), the settings, the planned command, the plant's kind, the versions.
+:func:`read_control_run` reads it all back; ``twin replay`` re-runs the controller on the
+recorded measurements and compares its commands bit for bit
+(:func:`twin.loop.closed_loop.replay_commands`).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.record import foxglove
+from twin.record.metadata import arm_to_dict, encode_metadata, versions
+from twin.record.reader import open_recording
+from twin.record.writer import Recorder
+
+COMMAND_TOPIC = "/control/command"
+MEASUREMENT_TOPIC = "/control/measurement"
+ESTIMATE_TOPIC = "/control/estimate"
+SCENE_TOPIC = "/control/scene"
+METADATA = "twin.control"
+_SCHEMAS = {COMMAND_TOPIC: "twin.ControlCommand", MEASUREMENT_TOPIC: "twin.ControlMeasurement",
+            ESTIMATE_TOPIC: "twin.ControlEstimate", SCENE_TOPIC: "foxglove.SceneUpdate"}
+_NS = 1_000_000_000
+#: colours of the scene: target (green), commanded / predicted (blue), measured (orange)
+TARGET_RGBA, COMMAND_RGBA, MEASURED_RGBA = (0.1, 0.8, 0.2, 0.8), (0.2, 0.4, 1.0, 0.8), \
+    (1.0, 0.5, 0.0, 0.9)
+
+
+def plot_name(name: str) -> str:
+    """``gain[0][2]`` -> ``gain_0_2`` (a key a Foxglove plot path can name)."""
+    return re.sub(r"\[(\d+)\]", r"_\1", name)
+
+
+def scenario_document(sc) -> dict:
+    """The scenario's parsed TOML with its arm inline, so that
+    :func:`twin.spec.scenario.scenario_from_dict` rebuilds it without the arm file."""
+    doc = dict(sc.raw)
+    doc["arm"] = arm_to_dict(sc.arm)
+    return doc
+
+
+class ControlLogger:
+    """Writes a closed-loop run (module docstring); :func:`twin.loop.closed_loop.closed_loop`
+    calls :meth:`start`, :meth:`step` per measurement and :meth:`finish`."""
+
+    def __init__(self, path: str | Path, *, plant: str = "", command: str = ""):
+        self.path = str(path)
+        Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+        self.rec = Recorder(self.path)
+        for topic, schema in _SCHEMAS.items():
+            self.rec.channel(topic, schema)
+        self.plant, self.command = plant, command
+        self._target = None
+        self._d = 0.02
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        if not self.rec.finished:
+            self.rec.finish()
+
+    def start(self, ctl) -> None:
+        """Metadata of the run, from the :class:`~twin.loop.closed_loop.Controller`."""
+        sc = ctl.sc
+        self._d = 2.0 * sc.arm.outer_radius
+        tips = [t.target[0] for t in ctl.problem.plan.terms if t.kind == "endpoint"]
+        self._target = None if not tips else np.asarray(tips[0], dtype=float)
+        self.rec.add_metadata(METADATA, {
+            "scenario": encode_metadata(scenario_document(sc)), "name": sc.name,
+            "source": str(sc.path or ""), "settings": encode_metadata(ctl.settings.to_dict()),
+            "planned": encode_metadata(ctl.planned.tolist()), "plant": self.plant,
+            "command": self.command, "markers": encode_metadata(list(ctl.markers)),
+            "tolerance": encode_metadata(ctl.tolerance),
+            "versions": encode_metadata(versions())})
+        plan = np.array2string(ctl.planned, precision=6, separator=", ")
+        self.rec.log("info", f"control {sc.name}: plan {plan} on plant {self.plant}", 0)
+
+    def step(self, k: int, step, next_command) -> None:
+        """Measurement ``k`` (from 1) of ``step`` (a ControlStep)."""
+        t = k * _NS
+        m = step.measured
+        self.rec.write(COMMAND_TOPIC, {"seq": k, "gamma": step.gamma.tolist(),
+                                       "predicted_tip": step.predicted.tolist(),
+                                       "cut_backs": int(step.cut_backs),
+                                       "certified": bool(step.certified)}, t)
+        self.rec.write(MEASUREMENT_TOPIC, {"seq": k, **m.to_dict(), "error": step.error}, t)
+        names = list(step.estimates)
+        self.rec.write(ESTIMATE_TOPIC, {"seq": k, "names": names,
+                                        "values": [step.estimates[n] for n in names],
+                                        "by_name": {plot_name(n): step.estimates[n]
+                                                    for n in names}}, t)
+        spheres = [foxglove.sphere(step.predicted, self._d, COMMAND_RGBA),
+                   foxglove.sphere(m.tip, self._d, MEASURED_RGBA)]
+        spheres += [foxglove.sphere(p, 0.7 * self._d, MEASURED_RGBA) for p in m.markers]
+        if self._target is not None:
+            spheres.append(foxglove.sphere(self._target, self._d, TARGET_RGBA))
+        self.rec.write(SCENE_TOPIC, foxglove.scene_update([foxglove.scene_entity(
+            "control", "world", t, spheres=spheres)]), t)
+        self.rec.log("info", f"measurement {k}: error {step.error:.4g} L"
+                     + ("" if next_command is None else ", next command "
+                        + np.array2string(np.asarray(next_command), precision=6,
+                                          separator=", ")), t)
+
+    def finish(self, result) -> None:
+        t = (len(result.history) + 1) * _NS
+        text = (f"goal met: measured error {result.error:.4g} L" if result.goal_met else
+                f"goal NOT met: {result.cause}")
+        self.rec.log("info" if result.goal_met else "warning", text, t)
+        self.rec.add_metadata("twin.control.result", {
+            "goal_met": encode_metadata(result.goal_met), "cause": result.cause,
+            "iterations": encode_metadata(result.iterations),
+            "gamma": encode_metadata(result.gamma.tolist())})
+
+
+@dataclass(frozen=True, eq=False)
+class ControlRun:
+    """A recorded closed-loop run (:func:`read_control_run`)."""
+
+    path: str
+    scenario: dict  # the scenario document (arm inline)
+    settings: dict
+    planned: np.ndarray
+    commands: tuple[np.ndarray, ...]  # as sent, in order
+    measurements: tuple[dict, ...]  # as received (twin.ControlMeasurement messages)
+    metadata: dict
+
+
+def is_control_run(path: str | Path) -> bool:
+    """Does the MCAP at ``path`` hold a closed-loop run?"""
+    return METADATA in open_recording(path).metadata
+
+
+def read_control_run(path: str | Path) -> ControlRun:
+    """The run at ``path``: its metadata, commands and measurements (floats bit for bit: the
+    writer writes ``repr``)."""
+    rec = open_recording(path)
+    md = rec.metadata[METADATA]
+    cmds, meas = [], []
+    for msg in rec.messages([COMMAND_TOPIC, MEASUREMENT_TOPIC]):
+        if msg.topic == COMMAND_TOPIC:
+            cmds.append(np.asarray(msg.data["gamma"], dtype=float))
+        else:
+            meas.append(msg.data)
+    return ControlRun(path=str(path), scenario=json.loads(md["scenario"]),
+                      settings=json.loads(md["settings"]),
+                      planned=np.asarray(json.loads(md["planned"]), dtype=float),
+                      commands=tuple(cmds), measurements=tuple(meas), metadata=dict(md))
+
+
+__all__ = ["COMMAND_TOPIC", "ESTIMATE_TOPIC", "MEASUREMENT_TOPIC", "METADATA", "SCENE_TOPIC",
+           "ControlLogger", "ControlRun", "is_control_run", "plot_name", "read_control_run",
+           "scenario_document"]
