@@ -6,9 +6,22 @@ from __future__ import annotations
 import argparse
 
 from twin.commands import CommandResult
-from twin.commands._args import integer
+from twin.commands._args import integer, number
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
 from twin.commands._work import Progress, check_size
+
+
+def estimate_groups(text: str) -> tuple[str, ...]:
+    """``--estimate young,gain``: groups of :data:`twin.loop.closed_loop.ESTIMATE_GROUPS`."""
+    from twin.loop.closed_loop import ESTIMATE_GROUPS
+
+    out = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [t for t in out if t not in ESTIMATE_GROUPS]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(
+            f"got {text!r}, expected one or more of {', '.join(ESTIMATE_GROUPS)}, comma "
+            "separated")
+    return out
 
 
 def add_monte_carlo_options(p: argparse.ArgumentParser) -> None:
@@ -20,6 +33,18 @@ def add_monte_carlo_options(p: argparse.ArgumentParser) -> None:
                    help="--monte-carlo: settle each perturbed arm in the MuJoCo twin (batch "
                    "settles, [twin] segments or --segments) instead of solving its loaded "
                    "statics; same summary fields, measured on the twin (docs/sweeps.md)")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="--monte-carlo: run the closed loop of twin control on each perturbed "
+                   "arm (its loaded statics as the plant, docs/control.md) instead of the "
+                   "open-loop plan alone; P(goal met) by number of measurements")
+    p.add_argument("--iterations", type=integer(1, 1000), default=6, metavar="K",
+                   help="--closed-loop: measurements at most per sample (default 6)")
+    p.add_argument("--noise", type=number(ge=0.0), default=0.0, metavar="SIGMA",
+                   help="--closed-loop: measurement noise, length units (default 0; seeded "
+                   "by the sample)")
+    p.add_argument("--estimate", type=estimate_groups, default=(), metavar="PARAMS",
+                   help="--closed-loop: re-estimate these parameters (young, helix_angle, "
+                   "gain, payload, tilt)")
     p.add_argument("--seed", type=integer(0), default=None, metavar="S",
                    help="--monte-carlo: seed of the draws (default [monte_carlo] seed)")
     p.add_argument("--workers", type=integer(1), default=1, metavar="N",
@@ -47,10 +72,26 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
 
     import numpy as np
 
-    from twin.analysis.monte_carlo import monte_carlo, plan, sample_errors, twin_errors
+    from twin.analysis.monte_carlo import (
+        loop_errors,
+        monte_carlo,
+        plan,
+        sample_errors,
+        twin_errors,
+    )
+    from twin.errors import UsageError
+    from twin.loop.closed_loop import ControlSettings
     from twin.spec.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
+    loop = None
+    if args.closed_loop:
+        if getattr(args, "in_twin", False):
+            raise UsageError("--closed-loop runs on each perturbed arm's loaded statics; "
+                             "--in-twin is not available with it (twin control --plant "
+                             "PLANT.toml runs the loop on one twin)")
+        loop = ControlSettings(iterations=args.iterations, estimate=tuple(args.estimate),
+                               noise=args.noise)
     workers = (int(args.scheduler.removeprefix("local:")) if args.scheduler
                and args.scheduler.startswith("local:") else args.workers)
     gamma = plan(sc, args.under_loads)
@@ -59,7 +100,9 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
     t0 = time.perf_counter()  # one sample (the nominal one) for the estimate
     nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
            np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
-    if in_twin:
+    if loop is not None:
+        loop_errors(sc, gamma, *nom, np.zeros(1, int), loop, args.noise, 0)
+    elif in_twin:
         twin_errors(sc, gamma, *nom, segments=segments)
     else:
         sample_errors(sc, gamma, *nom)
@@ -70,7 +113,7 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
         res, draws = monte_carlo(sc, args.monte_carlo, seed=args.seed, gamma=gamma,
                                  under_loads=args.under_loads, executor=ex,
                                  store=chunk_store(args), in_twin=in_twin,
-                                 segments=segments,
+                                 segments=segments, closed_loop=loop, noise=args.noise,
                                  progress=Progress("validate", f"{sc.name} Monte Carlo",
                                                    "samples", args.quiet))
     mc = res.to_dict(draws)
@@ -95,6 +138,17 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
         f"{'not settled' if in_twin else 'without equilibrium'}; "
         f"tolerance {res.tolerance:g} L",
         f"  {verdict}"])
+    if loop is not None:
+        cl = mc["closed_loop"]
+        text += "\n" + "\n".join(
+            [f"  closed loop ({args.iterations} measurements at most, noise {args.noise:g}, "
+             f"estimating {', '.join(args.estimate) or 'nothing'}): the loop said met in "
+             f"{cl['loop_met']}/{res.samples}, confirmed on the noise-free plant in "
+             f"{res.met}; {cl['measurements_mean']:.2f} measurements on average; controller "
+             f"work per measurement median {cl['controller_ms_median']:.1f} ms, max "
+             f"{cl['controller_ms_max']:.1f} ms"]
+            + [f"    within {b['measurements']} measurement(s): P = {b['probability']:.3f} "
+               f"[{b['ci_low']:.3f}, {b['ci_high']:.3f}]" for b in cl["by_measurements"]])
     data = {"scenario": sc.name, "arm": sc.arm.name, "monte_carlo": mc, "workers": workers,
             "scheduler": args.scheduler, "time_s": res.time_s, "goal_met": None,
             "verdict": "robust" if res.robust else "not_robust"}

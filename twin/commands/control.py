@@ -107,6 +107,12 @@ def run(args: argparse.Namespace) -> CommandResult:
     sc = load_scenario(args.scenario)
     settings = ControlSettings(iterations=args.iterations, estimate=tuple(args.estimate),
                                noise=args.noise, markers=tuple(args.markers or ()))
+    from twin.errors import LoopError
+    from twin.loop.closed_loop import Controller
+
+    first = Controller(sc, settings)  # plans and checks the options before any plant is up
+    if not first.certified:
+        raise LoopError(f"the planned command is not in the certified set: {first.why}")
     plant, kind = _plant(args, sc)
     path = None
     if not args.no_record:
@@ -126,7 +132,8 @@ def run(args: argparse.Namespace) -> CommandResult:
         with plant:
             if hasattr(plant, "accept"):
                 plant.accept()
-            res = closed_loop(sc, plant, settings, logger=logger, progress=progress)
+            res = closed_loop(sc, plant, settings, gamma0=first.planned, logger=logger,
+                              progress=progress)
             if hasattr(plant, "accept"):
                 plant.close({"goal_met": res.goal_met, "gamma": res.gamma.tolist()})
     finally:

@@ -73,6 +73,11 @@ def run(args: argparse.Namespace) -> CommandResult:
 
         raise UsageError("--in-twin needs --monte-carlo K (without it validate plays the "
                          "plan in the twin anyway)")
+    if args.closed_loop:
+        from twin.errors import UsageError
+
+        raise UsageError("--closed-loop needs --monte-carlo K (twin control runs the loop "
+                         "on one plant)")
     record = record_options(args)
     sc = load_scenario(args.scenario)
     n = args.segments or sc.twin.segments
