@@ -67,6 +67,19 @@ def _record(path: str, res, data: dict, text: str) -> str:
     return path
 
 
+def _loop_text(args, res, cl: dict) -> str:
+    """The closed loop's lines of the summary: P(goal met) by number of measurements."""
+    return "\n".join(
+        [f"  closed loop ({args.iterations} measurements at most, noise {args.noise:g}, "
+         f"estimating {', '.join(args.estimate) or 'nothing'}): the loop said met in "
+         f"{cl['loop_met']}/{res.samples}, confirmed on the noise-free plant in "
+         f"{res.met}; {cl['measurements_mean']:.2f} measurements on average; controller "
+         f"work per measurement median {cl['controller_ms_median']:.1f} ms, max "
+         f"{cl['controller_ms_max']:.1f} ms"]
+        + [f"    within {b['measurements']} measurement(s): P = {b['probability']:.3f} "
+           f"[{b['ci_low']:.3f}, {b['ci_high']:.3f}]" for b in cl["by_measurements"]])
+
+
 def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
     import time
 
@@ -139,16 +152,7 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
         f"tolerance {res.tolerance:g} L",
         f"  {verdict}"])
     if loop is not None:
-        cl = mc["closed_loop"]
-        text += "\n" + "\n".join(
-            [f"  closed loop ({args.iterations} measurements at most, noise {args.noise:g}, "
-             f"estimating {', '.join(args.estimate) or 'nothing'}): the loop said met in "
-             f"{cl['loop_met']}/{res.samples}, confirmed on the noise-free plant in "
-             f"{res.met}; {cl['measurements_mean']:.2f} measurements on average; controller "
-             f"work per measurement median {cl['controller_ms_median']:.1f} ms, max "
-             f"{cl['controller_ms_max']:.1f} ms"]
-            + [f"    within {b['measurements']} measurement(s): P = {b['probability']:.3f} "
-               f"[{b['ci_low']:.3f}, {b['ci_high']:.3f}]" for b in cl["by_measurements"]])
+        text += "\n" + _loop_text(args, res, mc["closed_loop"])
     data = {"scenario": sc.name, "arm": sc.arm.name, "monte_carlo": mc, "workers": workers,
             "scheduler": args.scheduler, "time_s": res.time_s, "goal_met": None,
             "verdict": "robust" if res.robust else "not_robust"}
