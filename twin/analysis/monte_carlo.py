@@ -231,23 +231,46 @@ def sample_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: 
 
 def loop_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
                 gain: np.ndarray, gravity: np.ndarray, index: np.ndarray, settings,
-                noise: float, seed: int) -> tuple[np.ndarray, ...]:
+                noise: float, seed: int, in_twin: bool = False,
+                segments: int | None = None) -> tuple[np.ndarray, ...]:
     """A chunk of the closed loop (``--closed-loop``): each sample's plant is the loaded statics
-    of its perturbed arm (:class:`twin.loop.plant.StaticsPlant`, noise ``noise`` seeded by
-    ``(seed, sample index)``), the controller the nominal scenario's
-    (:func:`twin.loop.closed_loop.closed_loop` from the plan ``gamma``). Returns the final
-    command's goal error / L on the noise-free plant (``inf``: no equilibrium), the
-    measurements used, the loop's verdict and its largest work per measurement (s)."""
+    of its perturbed arm (:class:`twin.loop.plant.StaticsPlant`), or with ``in_twin`` its
+    MuJoCo twin (:class:`twin.loop.plant.TwinPlant`, ``segments`` overriding ``[twin]``),
+    with noise ``noise`` seeded by ``(seed, sample index)``; the controller is the nominal
+    scenario's (:func:`twin.loop.closed_loop.closed_loop` from the plan ``gamma``). Returns the
+    final command's goal error / L on the noise-free plant, settled anew (``inf``: no
+    equilibrium, or not settled), the measurements used, the loop's verdict and its largest
+    work per measurement (s)."""
+    from twin.loop.plant import PlantError, TwinPlant
+
     K = tip_mass.shape[0]
     err, used, met, work = np.full(K, np.inf), np.zeros(K, int), np.zeros(K, bool), np.zeros(K)
     for k in range(K):
         problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k], gain[k])
-        plant = StaticsPlant(problem.arm, loads, noise=noise, seed=(int(seed), int(index[k])))
+        rng_seed = (int(seed), int(index[k]))
+        if in_twin:
+            psc = dataclasses.replace(sc, arm=problem.arm, loads=loads)
+            plant = TwinPlant(psc, noise=noise, seed=rng_seed, segments=segments)
+        else:
+            plant = StaticsPlant(problem.arm, loads, noise=noise, seed=rng_seed)
         res = closed_loop(sc, plant, settings, gamma0=gamma)
         used[k], met[k] = res.iterations, res.goal_met
         work[k] = float(np.max(res.controller_s)) if res.history else 0.0
-        check = LoadedProblem(problem, loads).evaluate(res.gamma, jac=False)  # independent
-        e = plan_error(problem, check) if check.statics is not None else None
+        if in_twin:  # a new twin of the plant, settled at the final command from its start
+            from twin.control.objectives import goal_error, term_errors
+
+            again = TwinPlant(psc, segments=segments)
+            try:
+                again.exact(res.gamma)
+            except PlantError:
+                continue
+            st = again.last
+            kin = problem.pose_kinematics(st.centerline, st.tip_frame)
+            e = goal_error(term_errors(problem.plan.terms, kin, sc.arm.length)) \
+                if st.settled else None
+        else:
+            check = LoadedProblem(problem, loads).evaluate(res.gamma, jac=False)  # independent
+            e = plan_error(problem, check) if check.statics is not None else None
         err[k] = np.inf if e is None or not np.isfinite(e) else e
     return err, used, met, work
 
@@ -307,14 +330,13 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
     nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
            np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
     extra = {}
-    if closed_loop is not None:
-        if in_twin:
-            raise ValueError("the closed-loop Monte Carlo runs on the loaded statics only")
-        nominal = sample_errors(sc, gamma, *nom)[0][0]
+    if closed_loop is not None:  # the nominal arm's open-loop error on the same kind of plant
+        nominal = (twin_errors(sc, gamma, *nom, segments=segments)[0] if in_twin else
+                   sample_errors(sc, gamma, *nom)[0][0])
         sl = [slice(s, s + CHUNK) for s in range(0, int(samples), CHUNK)]
         idx = np.arange(int(samples))
         chunks = [(sc, gamma, d.tip_mass[s], d.young[s], d.gain[s], d.gravity[s], idx[s],
-                   closed_loop, float(noise), seed) for s in sl]
+                   closed_loop, float(noise), seed, in_twin, segments) for s in sl]
         res = run_chunks(loop_errors, chunks, executor=executor, progress=progress,
                          sizes=[c[2].shape[0] for c in chunks], store=store)
         errors = np.concatenate([r[0] for r in res])
@@ -322,7 +344,7 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
                      loop_met=np.concatenate([r[2] for r in res]),
                      controller_s=np.concatenate([r[3] for r in res]),
                      control={**closed_loop.to_dict(), "noise": float(noise),
-                              "plant": "loaded statics"})
+                              "plant": "twin" if in_twin else "loaded statics"})
     elif in_twin:
         nominal = twin_errors(sc, gamma, *nom, segments=segments)[0]
         errors = twin_errors(sc, gamma, d.tip_mass, d.young, d.gain, d.gravity,

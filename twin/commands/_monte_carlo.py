@@ -35,8 +35,9 @@ def add_monte_carlo_options(p: argparse.ArgumentParser) -> None:
                    "statics; same summary fields, measured on the twin (docs/sweeps.md)")
     p.add_argument("--closed-loop", action="store_true",
                    help="--monte-carlo: run the closed loop of twin control on each perturbed "
-                   "arm (its loaded statics as the plant, docs/control.md) instead of the "
-                   "open-loop plan alone; P(goal met) by number of measurements")
+                   "arm (its loaded statics as the plant, or its twin with --in-twin; "
+                   "docs/control.md) instead of the open-loop plan alone; P(goal met) by "
+                   "number of measurements")
     p.add_argument("--iterations", type=integer(1, 1000), default=6, metavar="K",
                    help="--closed-loop: measurements at most per sample (default 6)")
     p.add_argument("--noise", type=number(ge=0.0), default=0.0, metavar="SIGMA",
@@ -92,17 +93,12 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
         sample_errors,
         twin_errors,
     )
-    from twin.errors import UsageError
     from twin.loop.closed_loop import ControlSettings
     from twin.spec.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     loop = None
     if args.closed_loop:
-        if getattr(args, "in_twin", False):
-            raise UsageError("--closed-loop runs on each perturbed arm's loaded statics; "
-                             "--in-twin is not available with it (twin control --plant "
-                             "PLANT.toml runs the loop on one twin)")
         loop = ControlSettings(iterations=args.iterations, estimate=tuple(args.estimate),
                                noise=args.noise)
     workers = (int(args.scheduler.removeprefix("local:")) if args.scheduler
@@ -114,7 +110,7 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
     nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
            np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
     if loop is not None:
-        loop_errors(sc, gamma, *nom, np.zeros(1, int), loop, args.noise, 0)
+        loop_errors(sc, gamma, *nom, np.zeros(1, int), loop, args.noise, 0, in_twin, segments)
     elif in_twin:
         twin_errors(sc, gamma, *nom, segments=segments)
     else:
