@@ -82,6 +82,7 @@ class MonteCarloResult:
     measurements: np.ndarray | None = None
     loop_met: np.ndarray | None = None
     controller_s: np.ndarray | None = None
+    controller_cpu_s: np.ndarray | None = None  # the same in process CPU time
     control: dict | None = None  # the loop's settings and noise
 
     @property
@@ -153,6 +154,8 @@ class MonteCarloResult:
                 "measurements_max": int(np.max(self.measurements)),
                 "controller_ms_max": 1e3 * float(np.max(c)),
                 "controller_ms_median": 1e3 * float(np.median(c)),
+                "controller_cpu_ms_max": 1e3 * float(np.max(self.controller_cpu_s)),
+                "controller_cpu_ms_median": 1e3 * float(np.median(self.controller_cpu_s)),
                 "by_measurements": self.by_measurements()}
         if draws is not None:
             d["worst"].update(tip_mass=float(draws.tip_mass[worst]),
@@ -244,7 +247,8 @@ def loop_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np
     from twin.loop.plant import PlantError, TwinPlant
 
     K = tip_mass.shape[0]
-    err, used, met, work = np.full(K, np.inf), np.zeros(K, int), np.zeros(K, bool), np.zeros(K)
+    err, used, met = np.full(K, np.inf), np.zeros(K, int), np.zeros(K, bool)
+    work, cpu = np.zeros(K), np.zeros(K)
     for k in range(K):
         problem, loads = perturbed(sc, young[k], tip_mass[k], gravity[k], gain[k])
         rng_seed = (int(seed), int(index[k]))
@@ -256,6 +260,7 @@ def loop_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np
         res = closed_loop(sc, plant, settings, gamma0=gamma)
         used[k], met[k] = res.iterations, res.goal_met
         work[k] = float(np.max(res.controller_s)) if res.history else 0.0
+        cpu[k] = float(np.max(res.controller_cpu_s)) if res.history else 0.0
         if in_twin:  # a new twin of the plant, settled at the final command from its start
             from twin.control.objectives import goal_error, term_errors
 
@@ -272,7 +277,7 @@ def loop_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np
             check = LoadedProblem(problem, loads).evaluate(res.gamma, jac=False)  # independent
             e = plan_error(problem, check) if check.statics is not None else None
         err[k] = np.inf if e is None or not np.isfinite(e) else e
-    return err, used, met, work
+    return err, used, met, work, cpu
 
 
 def twin_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
@@ -343,6 +348,7 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
         extra = dict(measurements=np.concatenate([r[1] for r in res]),
                      loop_met=np.concatenate([r[2] for r in res]),
                      controller_s=np.concatenate([r[3] for r in res]),
+                     controller_cpu_s=np.concatenate([r[4] for r in res]),
                      control={**closed_loop.to_dict(), "noise": float(noise),
                               "plant": "twin" if in_twin else "loaded statics"})
     elif in_twin:

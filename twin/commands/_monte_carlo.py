@@ -76,7 +76,8 @@ def _loop_text(args, res, cl: dict) -> str:
          f"{cl['loop_met']}/{res.samples}, confirmed on the noise-free plant in "
          f"{res.met}; {cl['measurements_mean']:.2f} measurements on average; controller "
          f"work per measurement median {cl['controller_ms_median']:.1f} ms, max "
-         f"{cl['controller_ms_max']:.1f} ms"]
+         f"{cl['controller_ms_max']:.1f} ms (CPU {cl['controller_cpu_ms_median']:.1f} / "
+         f"{cl['controller_cpu_ms_max']:.1f} ms)"]
         + [f"    within {b['measurements']} measurement(s): P = {b['probability']:.3f} "
            f"[{b['ci_low']:.3f}, {b['ci_high']:.3f}]" for b in cl["by_measurements"]])
 

@@ -157,8 +157,9 @@ def run(args: argparse.Namespace) -> CommandResult:
                                                  for k, v in res.estimates.items()))
     c = res.controller_s
     if c.size:
+        cpu = res.controller_cpu_s
         lines.append(f"  controller work per measurement: max {1e3 * c.max():.1f} ms, "
-                     f"mean {1e3 * c.mean():.1f} ms")
+                     f"mean {1e3 * c.mean():.1f} ms (CPU: max {1e3 * cpu.max():.1f} ms)")
     lines.append(f"goal MET: measured error {res.error:.4g} L <= {res.threshold:.4g} L"
                  if res.goal_met else f"goal NOT met: {res.cause}")
     if path:

@@ -119,13 +119,16 @@ class ControlStep:
     predicted: np.ndarray  # the controller's model tip at gamma, before this measurement
     cut_backs: int  # halvings the correction that made gamma needed (0: none)
     certified: bool  # gamma (and the move to it) inside the certified set
-    controller_s: float  # the controller's work after this measurement (s)
+    controller_s: float  # the controller's work after this measurement (s, wall clock)
+    controller_cpu_s: float = 0.0  # the same in process CPU time (s): what a busy machine
+    #                                does not inflate
 
     def to_dict(self) -> dict:
         return {"gamma": self.gamma.tolist(), "measured": self.measured.to_dict(),
                 "error": self.error, "estimates": dict(self.estimates),
                 "predicted": self.predicted.tolist(), "cut_backs": self.cut_backs,
-                "certified": self.certified, "controller_s": self.controller_s}
+                "certified": self.certified, "controller_s": self.controller_s,
+                "controller_cpu_s": self.controller_cpu_s}
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,8 +167,12 @@ class ClosedLoopResult:
     def controller_s(self) -> np.ndarray:
         return np.array([s.controller_s for s in self.history])
 
+    @property
+    def controller_cpu_s(self) -> np.ndarray:
+        return np.array([s.controller_cpu_s for s in self.history])
+
     def to_dict(self) -> dict:
-        c = self.controller_s
+        c, cpu = self.controller_s, self.controller_cpu_s
         return {"goal_met": self.goal_met, "iterations": self.iterations,
                 "open_loop_error": self.open_loop_error, "error": self.error,
                 "gamma": self.gamma.tolist(), "planned": self.planned.tolist(),
@@ -173,7 +180,9 @@ class ClosedLoopResult:
                 "verdict": self.verdict, "cause": self.cause, "tolerance": self.tolerance,
                 "met_threshold": self.threshold,
                 "controller_ms": {"max": 1e3 * float(c.max()) if c.size else None,
-                                  "mean": 1e3 * float(c.mean()) if c.size else None},
+                                  "mean": 1e3 * float(c.mean()) if c.size else None,
+                                  "cpu_max": 1e3 * float(cpu.max()) if c.size else None,
+                                  "cpu_mean": 1e3 * float(cpu.mean()) if c.size else None},
                 "settings": self.settings.to_dict(), "time_s": self.time_s}
 
 
@@ -414,15 +423,15 @@ def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlS
     cause = ""
     while True:
         g, cut_backs, certified = ctl.command, ctl.cut_backs, ctl.certified
-        w_pred = time.perf_counter()
+        w_pred, c_pred = time.perf_counter(), time.process_time()
         predicted = ctl.predict(ctl.lp, g)[0]
-        w_pred = time.perf_counter() - w_pred
+        w_pred, c_pred = time.perf_counter() - w_pred, time.process_time() - c_pred
         try:
             m = plant.measure(g, ctl.markers)
         except PlantError as e:
             cause = f"plant: {e}"
             break
-        w0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         nxt = None
         try:
             _, err = ctl.residuals(m)
@@ -434,9 +443,10 @@ def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlS
             cause = f"plant: {e}"
             break
         work = time.perf_counter() - w0 + w_pred
+        cpu = time.process_time() - c0 + c_pred
         step = ControlStep(gamma=g.copy(), measured=m, error=err, estimates=ctl.estimates,
                            predicted=predicted, cut_backs=cut_backs, certified=certified,
-                           controller_s=work)
+                           controller_s=work, controller_cpu_s=cpu)
         history.append(step)
         if logger is not None:
             logger.step(len(history), step, nxt)
