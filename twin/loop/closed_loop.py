@@ -9,7 +9,7 @@ Sec. 6, the residuals of Eq. 8 read off the measured tip and markers) and the mo
 ``b = e_m - e(Gamma_k)`` (constant near the goal: the quasi-static plant's mismatch varies
 slowly with ``Gamma``). The next command solves ``e(Gamma) + b = 0`` by bounded Gauss-Newton
 steps (``scipy.optimize.lsq_linear`` within the activation bounds) through the loaded
-statics' exact sensitivity ``de/dGamma`` (docs/physics.md Sec. 8.4,
+statics' exact sensitivity ``de/dGamma`` (docs/physics.md Sec. 8.6,
 :func:`twin.model.statics.statics_sensitivity`): a first step is ``dGamma = -(de/dGamma)^+
 e_m``. Near the goal the error contracts by about ``|I - J_plant J_model^+|`` per measurement
 (a 3 % gain error: by about 0.03).
@@ -357,7 +357,9 @@ class Controller:
         self.x = np.maximum(self.x, lower)
         A = np.eye(v0.size) - K @ H
         self.P = A @ self.P @ A.T + self.sigma**2 * K @ K.T  # Joseph form: stays symmetric PSD
-        self.lp = self._loaded(self.values)
+        lp = self._loaded(self.values)
+        lp.warm_starts.update(self.lp.warm_starts)  # a nearby arm's equilibria: no continuation
+        self.lp = lp
 
     def _markers_of(self, m: Measurement) -> np.ndarray:
         out = np.empty((len(self.markers), 3))
