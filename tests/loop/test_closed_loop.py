@@ -186,6 +186,25 @@ def test_recorded_run_replays_bitwise_and_a_changed_one_does_not(sc, plant_sc, p
         assert np.array_equal(a, s.gamma)
     rep = replay_control_run(run)
     assert rep.verified and rep.max_difference == 0.0 and rep.plan_verified
+    # every message validates against its channel's schema; the scene shows the target, the
+    # commanded (predicted) and the measured tip of each measurement
+    from twin.record.reader import open_recording
+    from twin.record.schemas import validate
+
+    recording = open_recording(path)
+    chans = {c.topic: c.schema_name for c in recording.channels.values()}
+    seen = set()
+    for msg in recording.messages():
+        validate(msg.data, chans[msg.topic])
+        seen.add(msg.topic)
+    assert {"/control/command", "/control/measurement", "/control/estimate",
+            "/control/scene", "/log"} <= seen
+    scene = [m.data for m in recording.messages(["/control/scene"])]
+    spheres = scene[-1]["entities"][0]["spheres"]
+    tips = {tuple(round(sp["pose"]["position"][k], 12) for k in "xyz") for sp in spheres}
+    last = res.history[-1]
+    assert tuple(np.round(last.measured.tip, 12)) in tips
+    assert tuple(np.round(last.predicted, 12)) in tips
     # one measurement off by 1e-9: the commands after it are no longer the recorded ones
     meas = [dict(m) for m in run.measurements]
     meas[0]["tip"] = [x + 1e-9 for x in meas[0]["tip"]]

@@ -17,15 +17,16 @@ FOXGLOVE = ["foxglove.FrameTransform", "foxglove.FrameTransforms", "foxglove.Log
 TWIN = ["twin.Activation", "twin.Centerline", "twin.Contacts", "twin.Segments", "twin.Settle",
         "twin.State"]  # fmt: skip
 MEASURED = ["twin.MeasuredSample"]  # measured runs (tests/calib), not in a twin run recording
+CONTROL = ["twin.ControlCommand", "twin.ControlEstimate", "twin.ControlMeasurement"]  # twin control
 
 
 def test_shipped_schema_names():
-    assert schemas.schema_names() == tuple(sorted(FOXGLOVE + TWIN + MEASURED))
+    assert schemas.schema_names() == tuple(sorted(FOXGLOVE + TWIN + MEASURED + CONTROL))
     source = resources.files("twin.record").joinpath("schemas", "SOURCE.md").read_text()
     assert "@foxglove/schemas" in source and "2.1.0" in source and "MIT" in source
 
 
-@pytest.mark.parametrize("name", FOXGLOVE + TWIN + MEASURED)
+@pytest.mark.parametrize("name", FOXGLOVE + TWIN + MEASURED + CONTROL)
 def test_schema_is_valid_self_contained_and_foxglove_parsable(name):
     schema = schemas.load_schema(name)
     jsonschema.Draft202012Validator.check_schema(schema)

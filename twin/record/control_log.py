@@ -8,7 +8,8 @@ in each measurement):
   predicted tip, its cut-backs and whether it was certified;
 * ``/control/measurement`` (``twin.ControlMeasurement``): the plant's settled measurement and
   its goal error / L;
-* ``/control/estimate`` (``twin.ControlEstimate``): the filter's estimates after it;
+* ``/control/estimate`` (``twin.ControlEstimate``): the filter's estimates after it, as
+  ``{name, value}`` pairs (names with brackets as underscores: ``gain_0_2``);
 * ``/control/scene`` (``foxglove.SceneUpdate``): target, commanded (predicted) and measured
   tips, the measured markers;
 * ``/log``: one line per measurement and the verdict.
@@ -50,6 +51,31 @@ TARGET_RGBA, COMMAND_RGBA, MEASURED_RGBA = (0.1, 0.8, 0.2, 0.8), (0.2, 0.4, 1.0,
 def plot_name(name: str) -> str:
     """``gain[0][2]`` -> ``gain_0_2`` (a key a Foxglove plot path can name)."""
     return re.sub(r"\[(\d+)\]", r"_\1", name)
+
+
+def _xyz(p) -> dict:
+    return {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}
+
+
+def measurement_message(k: int, m, error: float) -> dict:
+    """``/control/measurement`` of measurement ``m`` (a :class:`twin.loop.plant.Measurement`):
+    Foxglove-plottable fields (``tip.x``, ``markers[i].z``)."""
+    return {"seq": k, "tip": _xyz(m.tip), "t": float(m.t),
+            "markers": [{"Z": float(z), **_xyz(p)} for z, p in zip(m.Z, m.markers,
+                                                                   strict=True)],
+            "orientation": [] if m.orientation is None else m.orientation.reshape(-1).tolist(),
+            "settled": bool(m.settled), "error": float(error)}
+
+
+def measurement_dict(msg: dict) -> dict:
+    """A ``/control/measurement`` message as the plant's measurement dict
+    (:meth:`twin.loop.plant.Measurement.from_dict`), bit for bit."""
+    o = msg["orientation"]
+    return {"tip": [msg["tip"][k] for k in "xyz"], "t": msg["t"],
+            "Z": [p["Z"] for p in msg["markers"]],
+            "markers": [[p[k] for k in "xyz"] for p in msg["markers"]],
+            "orientation": [o[0:3], o[3:6], o[6:9]] if o else None,
+            "settled": msg["settled"]}
 
 
 def scenario_document(sc) -> dict:
@@ -105,15 +131,12 @@ class ControlLogger:
         t = k * _NS
         m = step.measured
         self.rec.write(COMMAND_TOPIC, {"seq": k, "gamma": step.gamma.tolist(),
-                                       "predicted_tip": step.predicted.tolist(),
+                                       "predicted_tip": _xyz(step.predicted),
                                        "cut_backs": int(step.cut_backs),
                                        "certified": bool(step.certified)}, t)
-        self.rec.write(MEASUREMENT_TOPIC, {"seq": k, **m.to_dict(), "error": step.error}, t)
-        names = list(step.estimates)
-        self.rec.write(ESTIMATE_TOPIC, {"seq": k, "names": names,
-                                        "values": [step.estimates[n] for n in names],
-                                        "by_name": {plot_name(n): step.estimates[n]
-                                                    for n in names}}, t)
+        self.rec.write(MEASUREMENT_TOPIC, measurement_message(k, m, step.error), t)
+        self.rec.write(ESTIMATE_TOPIC, {"seq": k, "estimates": [
+            {"name": plot_name(n), "value": float(v)} for n, v in step.estimates.items()]}, t)
         spheres = [foxglove.sphere(step.predicted, self._d, COMMAND_RGBA),
                    foxglove.sphere(m.tip, self._d, MEASURED_RGBA)]
         spheres += [foxglove.sphere(p, 0.7 * self._d, MEASURED_RGBA) for p in m.markers]
@@ -146,7 +169,7 @@ class ControlRun:
     settings: dict
     planned: np.ndarray
     commands: tuple[np.ndarray, ...]  # as sent, in order
-    measurements: tuple[dict, ...]  # as received (twin.ControlMeasurement messages)
+    measurements: tuple[dict, ...]  # as received (measurement dicts, :func:`measurement_dict`)
     metadata: dict
 
 
@@ -165,7 +188,7 @@ def read_control_run(path: str | Path) -> ControlRun:
         if msg.topic == COMMAND_TOPIC:
             cmds.append(np.asarray(msg.data["gamma"], dtype=float))
         else:
-            meas.append(msg.data)
+            meas.append(measurement_dict(msg.data))
     return ControlRun(path=str(path), scenario=json.loads(md["scenario"]),
                       settings=json.loads(md["settings"]),
                       planned=np.asarray(json.loads(md["planned"]), dtype=float),
@@ -173,5 +196,5 @@ def read_control_run(path: str | Path) -> ControlRun:
 
 
 __all__ = ["COMMAND_TOPIC", "ESTIMATE_TOPIC", "MEASUREMENT_TOPIC", "METADATA", "SCENE_TOPIC",
-           "ControlLogger", "ControlRun", "is_control_run", "plot_name", "read_control_run",
-           "scenario_document"]
+           "ControlLogger", "ControlRun", "is_control_run", "measurement_dict",
+           "measurement_message", "plot_name", "read_control_run", "scenario_document"]
