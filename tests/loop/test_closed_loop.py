@@ -170,6 +170,12 @@ def test_callable_plant_and_its_mistakes(sc, plant_sc, planned):
     bad = closed_loop(sc, CallablePlant(lambda g, markers: [1.0, float("nan"), 0.0]),
                       ControlSettings(), gamma0=planned)
     assert not bad.goal_met and bad.iterations == 0 and bad.cause.startswith("plant:")
+    # an arm that is not at rest gives no verdict, even at the goal itself
+    goal = np.asarray(sc.objective.terms[0].target)
+    moving = closed_loop(sc, CallablePlant(lambda g, markers: {"tip": goal.tolist(),
+                                                                "settled": False}),
+                         ControlSettings(), gamma0=planned)
+    assert not moving.goal_met and moving.iterations == 1 and "did not settle" in moving.cause
 
 
 def test_recorded_run_replays_bitwise_and_a_changed_one_does_not(sc, plant_sc, planned,

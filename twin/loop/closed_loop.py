@@ -437,7 +437,10 @@ def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlS
         nxt = None
         try:
             _, err = ctl.residuals(m)
-            if err <= ctl.threshold:
+            if not m.settled:  # not quasi-static: neither a verdict nor a correction from it
+                cause = (f"plant: the arm did not settle at command {len(history) + 1} (the "
+                         "loop is quasi-static: it measures an arm at rest)")
+            elif err <= ctl.threshold:
                 ctl.goal_met = True
             elif len(history) + 1 < settings.iterations:
                 nxt = ctl.update(m)
@@ -454,7 +457,7 @@ def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlS
             logger.step(len(history), step, nxt)
         if progress is not None:
             progress(len(history), step)
-        if ctl.goal_met:
+        if ctl.goal_met or cause:
             break
         if nxt is None:
             cause = ctl.cause or (f"measurement budget spent: measured error {err:.4g} L > "
