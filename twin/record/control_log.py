@@ -174,8 +174,19 @@ class ControlRun:
 
 
 def is_control_run(path: str | Path) -> bool:
-    """Does the MCAP at ``path`` hold a closed-loop run?"""
-    return METADATA in open_recording(path).metadata
+    """Does the MCAP at ``path`` hold a closed-loop run? (``False`` for a file that cannot be
+    read: the caller's own reader reports why, once.)"""
+    import warnings
+
+    from twin.errors import RecordingError
+    from twin.record.errors import RecordingWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RecordingWarning)
+        try:
+            return METADATA in open_recording(path).metadata
+        except RecordingError:
+            return False
 
 
 def read_control_run(path: str | Path) -> ControlRun:
