@@ -280,3 +280,17 @@ def test_closed_loop_monte_carlo_beats_the_open_loop(sc):
     assert np.all(closed.errors <= closed.tolerance)
     d = closed.to_dict()
     assert d["closed_loop"]["measurements_max"] <= 6
+
+
+def test_closed_loop_monte_carlo_in_the_twin(sc):
+    """``--in-twin``: each sample's plant is its perturbed arm's twin; a met sample's final
+    command is settled again on a new twin of that arm, and must be within tolerance there."""
+    from twin.analysis.monte_carlo import monte_carlo
+
+    L = sc.arm.length
+    res, _ = monte_carlo(sc, 4, under_loads=True, in_twin=True, segments=20,
+                         closed_loop=ControlSettings(noise=1e-3 * L), noise=1e-3 * L)
+    d = res.to_dict()
+    assert d["mode"] == "twin" and d["closed_loop"]["plant"] == "twin"
+    assert res.met == 4 and np.all(res.errors <= res.tolerance)
+    assert np.all(res.measurements >= 1) and np.all(res.measurements <= 6)
