@@ -205,14 +205,16 @@ def columns(design: Design) -> tuple[str, ...]:
 def gravity_loads(arm: Arm, G: float, base: Loads | None = None) -> Loads:
     """``base`` (default: no loads) scaled to gravity number ``G`` of ``arm``
     (:func:`twin.model.rod.gravity_number`, docs/physics.md Sec. 8): when ``base`` has a
-    gravity number ``G0 > 0`` its gravity is scaled by ``G / G0`` (the arm's and a tip mass's
-    weight alike; densities, dead tip loads and the fluid kept); otherwise
+    gravity number ``G0 != 0`` its gravity is scaled by ``G / |G0|`` (the arm's and a tip
+    mass's weight alike; densities, dead tip loads and the fluid kept): ``G`` is the size of
+    the number, its sign stays the base's, so an arm lighter than its fluid (``G0 < 0``) stays
+    buoyant and is scored at ``-G``; otherwise
     :func:`twin.model.rod.loads_for_gravity_number` (``|g| = 1`` along ``-y``, the density
     that makes it ``G``) with ``base``'s tip loads."""
     base = base or Loads()
     G0 = gravity_number(arm, base) if np.linalg.norm(base.gravity) > 0 else 0.0
-    if G0 > 0:
-        return dataclasses.replace(base, gravity=tuple(float(x) * float(G) / G0
+    if G0 != 0:
+        return dataclasses.replace(base, gravity=tuple(float(x) * float(G) / abs(G0)
                                                        for x in base.gravity))
     new = loads_for_gravity_number(arm, G)
     return dataclasses.replace(base, gravity=new.gravity, density=new.density)

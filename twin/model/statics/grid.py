@@ -47,8 +47,10 @@ class RodFields:
         u_hat: ``Z -> (n, 3)`` intrinsic body strains ``u_hat`` per unit grown length.
         stiffness: ``Z -> (n, 4)`` section stiffnesses ``K0`` (axial ``EA``), ``K1``, ``K2``
             (bending ``EI``), ``K3`` (torsion ``GJ``); all ``> 0``.
-        weight: ``Z -> (n,)`` mass per unit reference length ``rho A(Z)`` (``>= 0``); it does not
-            change with stretch (docs/physics.md Sec. 8).
+        weight: ``Z -> (n,)`` net mass per unit reference length ``(rho - rho_f) A(Z)``, of
+            either sign: negative for an arm lighter than a surrounding fluid, whose weight then
+            acts against gravity (buoyancy, docs/physics.md Sec. 8); it does not change with
+            stretch.
     """
 
     length: float
@@ -128,14 +130,13 @@ def fine_abscissae(L: float, n_steps: int) -> np.ndarray:
 
 def weight_integral(fields: RodFields, n_steps: int) -> np.ndarray:
     """``integral_Z^L weight`` ``(2n+1,)`` at every node and midpoint: Gauss-Legendre on each
-    half-interval (exact for quintic weight profiles), then a reverse cumulative sum."""
+    half-interval (exact for quintic weight profiles), then a reverse cumulative sum. The weight
+    may be negative (a buoyant arm): ``n(Z)`` then points against gravity, nothing else changes."""
     fine = fine_abscissae(float(fields.length), n_steps)
     half = 0.5 * (fine[1] - fine[0])
     centres = 0.5 * (fine[:-1] + fine[1:])
     pts = (centres[:, None] + half * _GL_X[None, :]).ravel()
     w_pts = eval_field(fields.weight, pts, (), "weight").reshape(-1, 3)
-    if np.any(w_pts < 0):
-        raise ValueError("RodFields.weight must be >= 0 on [0, L]")
     pieces = half * (w_pts @ _GL_W)
     return np.concatenate([np.cumsum(pieces[::-1])[::-1], [0.0]])
 
