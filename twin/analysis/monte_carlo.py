@@ -20,7 +20,9 @@ is not run per sample: the loaded statics are the fast path (milliseconds a samp
 perturbed loads in the MuJoCo twin instead, as batch settles (:mod:`twin.batch.settle`, one
 job per sample), and measures the same goal error on the settled pose
 (:meth:`~twin.control.problem.Problem.pose_kinematics`, as ``twin validate`` does); a sample
-that does not settle (or goes unstable) misses the goal and counts as ``failed``. The two
+that does not settle (or goes unstable), or settles inside an obstacle
+(:func:`twin.loop.rest_checks.pose_penetration`, the check of every settle), misses the goal
+and counts as ``failed`` (the penetrated ones also as ``penetrated``). The two
 modes agree within the twin's discretisation error (docs/twin.md) where the statics'
 equilibrium is the one the twin settles on; the twin also checks what the statics do not:
 contact with obstacles and that the arm comes to rest there from the intrinsic shape.
@@ -75,6 +77,7 @@ class MonteCarloResult:
     nominal_error: float | None
     time_s: float
     mode: str = "statics"  # "statics" or "twin" (module docstring)
+    penetrated: int = 0  # samples the twin settled inside an obstacle (mode "twin")
 
     @property
     def met(self) -> int:
@@ -116,7 +119,7 @@ class MonteCarloResult:
              "worst": {"sample": worst, "tip_error": float(e[worst])
                        if np.isfinite(e[worst]) else None},
              "perturbations": dataclasses.asdict(self.settings), "time_s": self.time_s,
-             "mode": self.mode}
+             "mode": self.mode, "penetrated": self.penetrated}
         if draws is not None:
             d["worst"].update(tip_mass=float(draws.tip_mass[worst]),
                               young_factors=draws.young[worst].tolist(),
@@ -197,11 +200,14 @@ def sample_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: 
 
 def twin_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
                 gain: np.ndarray, gravity: np.ndarray, *, segments: int | None = None,
-                executor=None, store: ChunkStore | None = None, progress=None) -> np.ndarray:
+                executor=None, store: ChunkStore | None = None, progress=None,
+                penetrated: list | None = None) -> np.ndarray:
     """The goal error / L of each sample settled in the twin (module docstring; ``inf`` where
-    it did not settle), as batch settles on ``executor``; ``segments`` overrides ``[twin]``."""
+    it did not settle or settled inside an obstacle, whose indices are appended to
+    ``penetrated``), as batch settles on ``executor``; ``segments`` overrides ``[twin]``."""
     from twin.batch.settle import SettleJob, batch_settle
     from twin.control.objectives import goal_error, term_errors
+    from twin.loop.rest_checks import pose_penetration
     from twin.sim.params import params_from_scenario, settle_options_from_scenario
 
     over = {} if segments is None else {"n_segments": int(segments)}
@@ -216,7 +222,11 @@ def twin_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np
     out = np.full(len(jobs), np.inf)
     L = sc.arm.length
     for k, problem in enumerate(problems):
-        if res.settled[k]:
+        if res.settled[k] and pose_penetration(problem.arm, np.asarray(res.centerline[k]),
+                                               sc.obstacles) is not None:
+            if penetrated is not None:
+                penetrated.append(k)
+        elif res.settled[k]:
             kin = problem.pose_kinematics(res.centerline[k], res.tip_frame[k])
             err = goal_error(term_errors(problem.plan.terms, kin, L))
             out[k] = np.inf if err is None or not np.isfinite(err) else err
@@ -245,11 +255,12 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
     d = draw(sc, samples, seed)
     nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
            np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
+    pens: list[int] = []
     if in_twin:
         nominal = twin_errors(sc, gamma, *nom, segments=segments)[0]
         errors = twin_errors(sc, gamma, d.tip_mass, d.young, d.gain, d.gravity,
                              segments=segments, executor=executor, store=store,
-                             progress=progress)
+                             progress=progress, penetrated=pens)
     else:
         nominal = sample_errors(sc, gamma, *nom)[0][0]
         sl = [slice(s, s + CHUNK) for s in range(0, int(samples), CHUNK)]
@@ -262,7 +273,8 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
         planned_under_loads=bool(under_loads), tolerance=float(sc.twin.tolerance),
         settings=sc.monte_carlo, errors=errors,
         nominal_error=float(nominal) if np.isfinite(nominal) else None,
-        time_s=time.perf_counter() - t0, mode="twin" if in_twin else "statics")
+        time_s=time.perf_counter() - t0, mode="twin" if in_twin else "statics",
+        penetrated=len(pens))
     return out, d
 
 

@@ -68,8 +68,7 @@ def run(args: argparse.Namespace) -> CommandResult:
     data = res.to_dict()
     if res.settle is None:
         return CommandResult(data=data, text=f"twin {sc.name}: {res.error}", exit_code=1)
-    return CommandResult(data=data, text=_text(res, data),
-                         exit_code=0 if res.settled else 1)
+    return CommandResult(data=data, text=_text(res, data), exit_code=0 if res.ok else 1)
 
 
 def _text(res, data) -> str:
@@ -97,6 +96,8 @@ def _text(res, data) -> str:
                      f"{sc.twin.tolerance:g} L)")
     if not s.settled and s.diagnosis:
         lines.append(f"  not settled: {s.diagnosis}")
+    if s.settled and not res.ok:
+        lines.append(f"  {res.verdict.upper().replace('_', ' ')}: {res.verdict_cause}")
     for w in s.warnings:
         lines.append(f"  MuJoCo warning: {w}")
     if res.recording is not None:

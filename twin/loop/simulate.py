@@ -20,7 +20,14 @@ import numpy as np
 
 from twin.control.solver import SolveResult, solve
 from twin.errors import LoopError
+from twin.loop.dynamic import Stability
 from twin.loop.recording import RecordOptions, open_logger
+from twin.loop.rest_checks import (
+    Penetration,
+    PenetrationWatch,
+    rest_stability,
+    unstable_rest_cause,
+)
 from twin.model.activation import check_bounds
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import equilibrium, gravity_number
@@ -90,10 +97,21 @@ class SimulateResult:
     recording: str | None = None
     mjcf: str | None = None
     wall_s: float = 0.0
+    stability: Stability | None = None  # of the settled rest (under loads)
+    penetration: Penetration | None = None  # the arm inside / through an obstacle
+    verdict: str = "settled"  # one of SIMULATE_VERDICTS
+    verdict_cause: str = ""  # the verdict in words, one line (empty when settled)
 
     @property
     def settled(self) -> bool:
+        """The twin came to rest (the settle's own test; :attr:`verdict` says whether that
+        rest is one: not inside an obstacle, not unstable)."""
         return self.settle is not None and self.settle.settled
+
+    @property
+    def ok(self) -> bool:
+        """The verdict is ``settled``: at rest, clear of the obstacles, stable."""
+        return self.verdict == "settled"
 
     @property
     def target(self) -> np.ndarray | None:
@@ -115,10 +133,15 @@ class SimulateResult:
         if self.recording is not None:
             d["recording"] = self.recording
         res = self.settle
+        d.update(verdict=self.verdict, verdict_cause=self.verdict_cause)
         if res is None:
             d.update(settled=False, error=self.error, tip_twin=None, tip_statics=None,
                      time_s=self.wall_s, wall_s=self.wall_s)
             return d
+        if self.stability is not None:
+            d["stability"] = self.stability.to_dict()
+        if self.penetration is not None:
+            d["penetration"] = self.penetration.to_dict()
         d.update(tip_twin=res.tip, contacts=res.contacts.as_dict(), settled=res.settled,
                  steps=res.steps, warm_iterations=res.warm_iterations, time_s=self.wall_s,
                  sim_time=res.sim_time,
@@ -140,7 +163,12 @@ class SimulateResult:
 
 
 _SUMMARY_KEYS = ("tip_model", "tip_twin", "tip_statics", "settled", "steps", "sag_over_L",
-                 "target_error_twin_over_L", "reached_under_load")
+                 "target_error_twin_over_L", "reached_under_load", "verdict")
+
+#: ``simulate``'s verdicts (``"verdict"`` in the JSON), the first that applies: the twin went
+#: unstable, did not settle, settled inside or through an obstacle (:mod:`twin.loop.rest_checks`),
+#: settled on an unstable equilibrium; else ``settled``. Every one but ``settled`` exits 1.
+SIMULATE_VERDICTS = ("settled", "unstable", "not_settled", "penetrated", "unstable_equilibrium")
 
 
 #: Settle steps between two progress calls.
@@ -212,17 +240,20 @@ def simulate(
             logger.expect_warm_start(warm_start)
             logger.log("info", f"simulate {sc.name} ({arm.name}), N = {params.n_segments}, "
                        f"gravity number {base['gravity_number']:.6g}")
+        watch = PenetrationWatch(twin, _on_step(logger, progress, opts["max_steps"]))
         try:
-            res = settle(twin, g, on_step=_on_step(logger, progress, opts["max_steps"]),
-                         warm_start=warm_start, **opts)
+            res = settle(twin, g, on_step=watch, warm_start=warm_start, **opts)
         except TwinUnstable as e:
             if logger is not None:
                 logger.fail(str(e))
             return SimulateResult(settle=None, error=str(e),
-                                  wall_s=time.perf_counter() - wall0, **base)
+                                  wall_s=time.perf_counter() - wall0, verdict="unstable",
+                                  verdict_cause=f"the twin went unstable: {e}", **base)
         if logger is not None:
             logger.settle_results([res])
-        tip_statics = statics_error = stable = None
+        pen = watch.verdict() if res.settled else None
+        stability = rest_stability(twin, sc.loads) if res.settled and pen is None else None
+        tip_statics = statics_error = stable = ref = None
         note = ""
         if res.contacts.count == 0 and statics:
             try:
@@ -238,13 +269,39 @@ def simulate(
                     logger.statics(ref.r)
                     if note:
                         logger.log("warning", f"loaded statics: {note}")
+        verdict, why = _verdict(res, pen, stability, ref, arm)
+        if logger is not None and why:
+            logger.log("warning", why)
         out = SimulateResult(settle=res, tip_statics=tip_statics, statics_error=statics_error,
                              statics_stable=stable, statics_note=note,
-                             wall_s=time.perf_counter() - wall0, **base)
+                             wall_s=time.perf_counter() - wall0, stability=stability,
+                             penetration=pen, verdict=verdict, verdict_cause=why, **base)
         if logger is not None:
             data = out.to_dict()
             logger.summary("twin.result", {k: data[k] for k in _SUMMARY_KEYS if k in data})
     return out
 
 
-__all__ = ["SimulateResult", "check_gamma", "endpoint_target", "simulate", "solver_metadata"]
+def _verdict(res: SettleResult, pen: Penetration | None, stability: Stability | None, ref,
+             arm) -> tuple[str, str]:
+    """``(verdict, cause)`` of a settle (:data:`SIMULATE_VERDICTS`); ``ref`` the loaded
+    statics' equilibrium (``None``: not computed), which names the stable neighbour of an
+    unstable rest."""
+    if not res.settled:
+        return "not_settled", "the twin did not settle" + (
+            f" at {res.diagnosis}" if res.diagnosis else "")
+    if pen is not None:
+        return "penetrated", pen.describe(arm.outer_radius, arm.length)
+    if stability is not None and not stability.stable:
+        neighbour = "the loaded statics found no stable neighbour"
+        if ref is not None and ref.stable:
+            gap = float(np.linalg.norm(ref.r[-1] - res.tip)) / arm.length
+            neighbour = (f"its stable neighbour (loaded statics): tip "
+                         f"{np.array2string(np.asarray(ref.r[-1]), precision=4)}, {gap:.3g} L "
+                         "from the twin's rest")
+        return "unstable_equilibrium", unstable_rest_cause(stability, "", neighbour)
+    return "settled", ""
+
+
+__all__ = ["SIMULATE_VERDICTS", "SimulateResult", "check_gamma", "endpoint_target", "simulate",
+           "solver_metadata"]

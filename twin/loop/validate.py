@@ -11,7 +11,9 @@ position term of the objective within ``[twin] tolerance`` (a fraction of ``L``)
 every verdict uses, docs/physics.md Sec. 6).
 
 When it is not met, the verdict names the first cause that applies (:data:`VERDICTS`): the twin
-went unstable or did not settle; the path stops short of the goal; the goal is out of reach of
+went unstable or did not settle; a waypoint settled inside an obstacle or passed through one
+(``penetrated``, :mod:`twin.loop.rest_checks`: the spec's signed distance of every settled
+pose); the path stops short of the goal; the goal is out of reach of
 the plan's own model (the solve's error over the tolerance); the twin is held off by contact;
 the loads move it off the plan (only when there is a load); or, with none of these, the twin
 disagrees with the model (its discretisation). A goal met under a load is checked for the
@@ -46,11 +48,16 @@ from twin.loop.dynamic import (
     MaxSpeed,
     Stability,
     TimedPlay,
-    equilibrium_stability,
     max_speed,
     play_timed,
 )
 from twin.loop.recording import RecordOptions, open_logger
+from twin.loop.rest_checks import (
+    Penetration,
+    PenetrationWatch,
+    rest_stability,
+    unstable_rest_cause,
+)
 from twin.loop.simulate import endpoint_target, solver_metadata
 from twin.model.kinematics import intrinsic_shape
 from twin.sim import (
@@ -68,7 +75,7 @@ Progress = Callable[[str], None]
 
 #: The verdict keys of :class:`ValidateResult` (``"verdict"`` in the JSON), in the order the
 #: causes are tested.
-VERDICTS = ("met", "unstable", "not_settled", "stops_short", "unreachable",
+VERDICTS = ("met", "unstable", "not_settled", "penetrated", "stops_short", "unreachable",
             "blocked_by_contact", "missed_under_load", "twin_disagrees", "unstable_equilibrium")
 
 
@@ -84,12 +91,16 @@ class Waypoint:
     contacts: ContactSummary
     settled: bool
     steps: int
+    penetration: Penetration | None = None  # the settled arm inside / through an obstacle
 
     def to_dict(self) -> dict:
-        return {"s": self.s, "gamma": self.gamma, "tip_model": self.tip_model,
-                "tip_twin": self.tip_twin, "deviation": self.deviation,
-                "contacts": self.contacts.as_dict(), "settled": self.settled,
-                "steps": self.steps}
+        d = {"s": self.s, "gamma": self.gamma, "tip_model": self.tip_model,
+             "tip_twin": self.tip_twin, "deviation": self.deviation,
+             "contacts": self.contacts.as_dict(), "settled": self.settled,
+             "steps": self.steps}
+        if self.penetration is not None:
+            d["penetration"] = self.penetration.to_dict()
+        return d
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,9 +199,11 @@ def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
 
 def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
           model_error: float | None, contacts: int, loaded: bool,
-          diagnosis: str = "", planned_under_load: bool = False) -> tuple[str, str]:
+          diagnosis: str = "", planned_under_load: bool = False,
+          penetrated: str = "") -> tuple[str, str]:
     """``(verdict, cause)`` of a played path: the first cause in :data:`VERDICTS` that applies
-    (module docstring). Errors are fractions of ``L``."""
+    (module docstring). Errors are fractions of ``L``; ``penetrated`` describes a waypoint
+    that settled inside or through an obstacle (:mod:`twin.loop.rest_checks`)."""
     def e(x):
         return "n/a" if x is None else f"{x:.4g} L"
 
@@ -198,6 +211,8 @@ def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_
     if not settled:
         return "not_settled", ("the twin did not settle"
                                + (f" at {diagnosis}" if diagnosis else ""))
+    if penetrated:
+        return "penetrated", penetrated
     if twin_error is None or twin_error <= tolerance:
         return "met", f"goal MET{where}: error {e(twin_error)}, tolerance {tolerance:g} L"
     miss = f"goal NOT met: twin error {e(twin_error)}, tolerance {tolerance:g} L"
@@ -285,8 +300,9 @@ def validate(
             logger.expect_warm_start(True)
             logger.log("info", f"validate {sc.name} ({arm.name}): {len(S)} waypoints "
                        f"({path.method}), N = {params.n_segments}")
+        watch = PenetrationWatch(twin, on_step)
         try:
-            res = play_path(twin, G, on_step=on_step, warm_start=True, **opts)
+            res = play_path(twin, G, on_step=watch, warm_start=True, **opts)
         except TwinUnstable as e:
             if logger is not None:
                 logger.fail(str(e))
@@ -294,13 +310,16 @@ def validate(
                                   settled=False, sim_time=twin.time, error=str(e),
                                   wall_s=time.perf_counter() - wall0, verdict="unstable",
                                   cause=f"the twin went unstable: {e}", **base)
+        watch.close()
+        pens = watch.waypoints if watch.obstacles else [None] * len(S)
         waypoints = []
-        for s, g, w in zip(S, G, res.waypoints, strict=True):
+        for s, g, w, pen in zip(S, G, res.waypoints, pens, strict=True):
             tip_model = intrinsic_shape(arm, g, np.array([0.0, L])).r[-1]
             waypoints.append(Waypoint(
                 s=float(s), gamma=g, tip_model=tip_model, tip_twin=w.tip,
                 deviation=float(np.linalg.norm(w.tip - tip_model)) / L, contacts=w.contacts,
-                settled=w.settled, steps=w.steps))
+                settled=w.settled, steps=w.steps,
+                penetration=pen if w.settled else None))
         last = res.waypoints[-1]
         terms = term_errors(problem.plan.terms, problem.pose_kinematics(last.centerline,
                                                                         last.tip_frame), L)
@@ -309,7 +328,8 @@ def validate(
         verdict, cause = judge(settled=res.settled, twin_error=tip_error, tolerance=tol,
                                path_at_goal=path.at_goal, model_error=model_error,
                                contacts=last.contacts.count, loaded=loaded,
-                               diagnosis=res.diagnosis, planned_under_load=under_loads)
+                               diagnosis=res.diagnosis, planned_under_load=under_loads,
+                               penetrated=_penetrated(waypoints, arm))
         verdict, cause, stability = _refine(verdict, cause, twin, sc, path, res, under_loads,
                                             model_error)
         goal_met = verdict == "met"
@@ -329,11 +349,20 @@ def validate(
     return out
 
 
+def _penetrated(waypoints, arm) -> str:
+    """The first waypoint that settled inside or through an obstacle, in words ("": none)."""
+    for i, w in enumerate(waypoints):
+        if w.penetration is not None:
+            return (f"waypoint {i + 1}/{len(waypoints)} (s = {w.s:.3g}): "
+                    + w.penetration.describe(arm.outer_radius, arm.length))
+    return ""
+
+
 def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
     """``(verdict, cause, stability)``: a success is only reported on a stable rest (checked
     when met under a load; unloaded, the elastic energy is positive definite); a loaded plan
     missed says why (:func:`_branch_departure`)."""
-    stability = (equilibrium_stability(twin) if verdict == "met" and sc.loads.any else None)
+    stability = rest_stability(twin, sc.loads) if verdict == "met" else None
     if stability is not None and not stability.stable:
         verdict, cause = _unstable_rest(stability, cause)
     if verdict in ("missed_under_load", "unreachable") and under_loads:
@@ -345,10 +374,8 @@ def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
 def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
     """The verdict when the twin settled on an unstable equilibrium: whatever the goal error
     says, the arm would not rest there (docs/physics.md Sec. 8.5, 11)."""
-    return "unstable_equilibrium", (
-        f"the twin rests on an UNSTABLE equilibrium at the last waypoint ({stab.growing_modes} "
-        f"growing mode(s), growth {stab.growth:.4g} per step): a real arm falls off it (e.g. a "
-        f"straight column past buckling); not a verdict on the goal ({cause})")
+    return "unstable_equilibrium", unstable_rest_cause(
+        stab, "at the last waypoint", f"not a verdict on the goal ({cause})")
 
 
 def _branch_departure(sc: Scenario, path, tips, tol: float, model_error) -> str:

@@ -205,11 +205,44 @@ def time_scale(arm: Arm, params: TwinParams) -> float:
     return math.sqrt(L**3 * (0.24267 * mu * L + params.loads.tip_mass) / (3 * K1))
 
 
+#: With static obstacles under gravity, one step's free fall from rest ``a h^2`` is at most
+#: this many ``R0`` (docs/contact.md, "Heavy arms on thin props"): contacts exist only at the
+#: start of a step, so a step that moves the arm by more than its own thickness can carry it
+#: through a thin prop, or so deep into it that the soft contact throws it off. Measured on the
+#: SI arms at G = 8.5 to 51: through at a h^2 = 1.2 - 3.7 R0, resting at 0.14 - 0.82 R0.
+FALL_PER_STEP = 0.25
+
+
+def load_acceleration(arm: Arm, params: TwinParams) -> float:
+    """``a``: the acceleration the loads give the arm from rest, ``|g|`` times the net weight
+    over the mass of the arm (``|rho - rho_f| / rho``, buoyancy included) or of a payload,
+    whichever is larger (dead tip forces and moments are resisted by the springs at once and
+    are not counted)."""
+    loads = params.loads
+    g = float(np.linalg.norm(loads.gravity))
+    if g == 0:
+        return 0.0
+    rho = density_of(arm, loads)
+    frac = abs(rho - loads.fluid_density) / rho
+    if loads.tip_mass > 0:
+        frac = max(frac, abs(loads.tip_net_mass) / loads.tip_mass)
+    return g * frac
+
+
 def resolved(arm: Arm, params: TwinParams) -> dict[str, float]:
-    """The defaults filled in: ``timestep``, ``damping``, ``contact_timeconst``, ``tau1``."""
+    """The defaults filled in: ``timestep``, ``damping``, ``contact_timeconst``, ``tau1``.
+
+    The default step is ``tau1 / 2`` (a statics setting), ``tau1 / 20`` with free objects (they
+    fall, slide and roll: a dynamics step, docs/contact.md), and with static obstacles no
+    longer than ``sqrt(FALL_PER_STEP R0 / a)`` (:data:`FALL_PER_STEP`,
+    :func:`load_acceleration`), so a heavy arm cannot step through a thin prop."""
     tau1 = time_scale(arm, params)
-    # free objects fall, slide and roll: they need a dynamics step (docs/contact.md)
-    h = params.timestep if params.timestep is not None else tau1 / (20 if params.objects else 2)
+    h = params.timestep
+    if h is None:
+        h = tau1 / (20 if params.objects else 2)
+        a = load_acceleration(arm, params) if params.obstacles else 0.0
+        if a > 0:
+            h = min(h, math.sqrt(FALL_PER_STEP * arm.outer_radius / a))
     return {
         "tau1": tau1,
         "timestep": h,
@@ -302,7 +335,8 @@ def settle_options_from_scenario(scenario: Scenario) -> dict[str, Any]:
             "max_steps": int(scenario.twin.settle_max_steps)}
 
 
-__all__ = ["INTEGRATORS", "MassSection", "STEPS_PER_PERIOD", "TwinParams", "axial_rate",
+__all__ = ["FALL_PER_STEP", "INTEGRATORS", "MassSection", "STEPS_PER_PERIOD", "TwinParams",
+           "axial_rate", "load_acceleration",
            "mass_section", "physical_params", "physical_timestep",
            "params_for_gravity_number", "params_from_scenario", "resolved",
            "settle_options_from_scenario", "time_scale"]
