@@ -90,6 +90,55 @@ def test_the_check_catches_a_backward_import():
     assert not violations(Path("loop/probe.py"), "from twin.record import Recorder\n")
 
 
+def module_graph(stage: str) -> dict[str, set[str]]:
+    """``{module: modules of the same stage it imports}`` for the modules of ``stage`` (every
+    import: top-level, function-level and ``TYPE_CHECKING`` ones; a package's ``__init__``
+    is left out, it re-exports)."""
+    root = PACKAGE / stage
+    names = {p.stem for p in root.glob("*.py") if p.stem != "__init__"}
+    graph = {}
+    for name in names:
+        rel = (root / f"{name}.py").relative_to(PACKAGE)
+        graph[name] = set()
+        for _, dotted in imports(rel, (root / f"{name}.py").read_text()):
+            parts = dotted.split(".")
+            if parts[:2] == ["twin", stage] and len(parts) > 2 and parts[2] in names:
+                graph[name].add(parts[2])
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every import circle of ``graph`` (one path per circle found by depth-first search)."""
+    out, state = [], {}
+
+    def visit(node, path):
+        state[node] = "open"
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == "open":
+                out.append(path[path.index(nxt):] + [nxt])
+            elif nxt not in state:
+                visit(nxt, path + [nxt])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    return out
+
+
+@pytest.mark.parametrize("stage", sorted(p.name for p in PACKAGE.iterdir() if p.is_dir()
+                                            and (p / "__init__.py").exists()))
+def test_no_import_circle_inside_a_stage(stage):
+    # a circle (even a lazy or TYPE_CHECKING one) means two modules are one room split in two
+    assert not cycles(module_graph(stage))
+
+
+def test_the_circle_check_catches_a_circle():
+    assert cycles({"build": {"host"}, "host": {"build"}, "rest": set()}) == [
+        ["build", "host", "build"]]
+    assert not cycles({"twin": {"springs", "build"}, "springs": {"build"}, "build": set()})
+
+
 def test_no_lazy_exports():
     # the old control/__init__ resolved names on attribute access, so that `from twin.control
     # import solve` could be the module or the function; every package now exports eagerly

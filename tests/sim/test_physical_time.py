@@ -14,7 +14,6 @@ from twin.errors import SpecError
 from twin.model.section import section
 from twin.sim import Twin, TwinParams, settle
 from twin.sim.params import axial_rate, physical_params, physical_timestep, time_scale
-from twin.sim.springs import drive_by_springs
 from twin.spec.arm import load_arm
 from twin.spec.loads import Loads
 
@@ -96,7 +95,7 @@ def test_spring_drive_has_the_pose_drives_equilibria(arms):
     for loads in (Loads(), loads_for_gravity_number(arm, 1.0, (0.0, -1.0, 0.0))):
         a = Twin(arm, TwinParams(n_segments=n, loads=loads))
         assert settle(a, np.zeros(3), tol=1e-8).settled
-        drive_by_springs(a, True)
+        a.drive_by_springs(True)
         assert settle(a, g, reset=False, tol=1e-8, max_steps=20000).settled
         b = Twin(arm, TwinParams(n_segments=n, loads=loads))
         assert settle(b, g, tol=1e-8).settled
@@ -105,7 +104,7 @@ def test_spring_drive_has_the_pose_drives_equilibria(arms):
             Z = np.linspace(0, arm.length, n + 1)
             ref = intrinsic_shape(arm, g, Z).r
             assert np.max(np.abs(a.node_positions() - ref)) / arm.length < 1e-6
-        drive_by_springs(a, False)  # back to the pose rest: the model as built
+        a.drive_by_springs(False)  # back to the pose rest: the model as built
         fresh = Twin(arm, TwinParams(n_segments=n, loads=loads))
         np.testing.assert_array_equal(a.model.qpos_spring, fresh.model.qpos_spring)
 

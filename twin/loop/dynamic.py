@@ -3,7 +3,7 @@
 :func:`play_timed` plays a quasi-static path in the twin in ``T`` of simulated time with the
 arm's physical damping (docs/physics.md Sec. 11: the material's retardation time, the timestep
 (11.3)), the activation driving the springs' rest positions
-(:func:`twin.sim.springs.drive_by_springs`, (11.5)) so that the arm follows it through its
+(:meth:`twin.sim.twin.Twin.drive_by_springs`, (11.5)) so that the arm follows it through its
 inertia, and reports per waypoint the **dynamic deviation**: the tip's distance, over ``L``,
 from the waypoint's quasi-static pose (the twin settled there under the same loads) at the
 instant the activation passes the waypoint; and the largest deviation along the way, over the
@@ -15,7 +15,7 @@ Time law (11.6): the waypoint index ``u`` runs as ``u(t) = (K - 1) phi(t / T)`` 
 minimum-jerk ``phi(x) = 10 x^3 - 15 x^4 + 6 x^5`` (at rest at both ends, no jump in velocity or
 acceleration), and the activation is the monotone cubic (PCHIP) interpolant of the waypoints'
 activations in ``u`` (``C^1``; it never overshoots the waypoints, so it stays within the
-bounds), applied at every step: the springs' rest (:func:`twin.sim.springs.spring_state`) is
+bounds), applied at every step: the springs' rest (:meth:`twin.sim.twin.Twin.spring_state`) is
 computed at :data:`SUBSTEPS` points per waypoint interval and a cubic spline through them
 gives it at every step (exact at the grid points, ``C^2``: no kinks to excite vibrations).
 The waypoint ``i`` is passed at ``t_i = T phi^-1(i / (K - 1))``; the tip there is interpolated
@@ -40,7 +40,6 @@ from scipy.interpolate import CubicSpline, PchipInterpolator
 from twin.sim import Twin, TwinParams, settle
 from twin.sim.params import physical_params, time_scale
 from twin.sim.rest import rest_configuration
-from twin.sim.springs import drive_by_springs, spring_state, write_spring_state
 from twin.spec.arm import Arm
 
 #: Stop window after the end of a timed play, in first bending periods ``2 pi tau1``.
@@ -126,7 +125,7 @@ def _start(arm: Arm, params: TwinParams, phys: TwinParams, g0: np.ndarray,
     tw.data.qpos[:] = statics.data.qpos
     tw.data.qvel[:] = 0.0
     tw.forward()
-    drive_by_springs(tw, True)
+    tw.drive_by_springs(True)
     return tw
 
 
@@ -163,7 +162,7 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     n = int(math.ceil((duration + stop) / h))
     grid = np.linspace(0.0, K - 1, SUBSTEPS * (K - 1) + 1)
     gg = tw.clip_to_bounds(interp(grid))  # PCHIP stays within the bounds; clip round-off
-    states = [spring_state(tw, rest_configuration(arm, g, tw.n_segments)) for g in gg]
+    states = [tw.spring_state(rest_configuration(arm, g, tw.n_segments)) for g in gg]
     splines = {key: CubicSpline(grid, np.stack([st[key] for st in states]), axis=0)
                for key in states[0]}
     tips = np.empty((n + 1, 3))
@@ -173,7 +172,7 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
         # there); the springs' rest a cubic spline through the grid's states
         u = (K - 1) * float(phi(min(k * h, duration) / duration))
         tw.data.ctrl[:] = tw.clip_to_bounds(interp(u))
-        write_spring_state(tw, {key: sp(u) for key, sp in splines.items()}, tw.activation())
+        tw.write_spring_state({key: sp(u) for key, sp in splines.items()}, tw.activation())
         tw.step()
         tips[k] = tw.tip_position()
         if on_step is not None:

@@ -49,13 +49,12 @@ def arm_contact_loads(twin: Twin) -> ArmContactLoads:
     """Every active contact that involves an arm capsule, as a force on the arm (after
     :meth:`Twin.forward`)."""
     m = twin.model
-    first = twin._layout.geom.start
-    n = twin.n_segments
+    lay = twin.layout
     body, point, force = [], [], []
     for c in active_contacts(m, twin.data):
         for geom, sign in ((c.geom1, -1.0), (c.geom2, 1.0)):
-            if first <= geom < first + n:
-                body.append(geom - first)
+            if lay.is_arm_geom(geom):
+                body.append(geom - lay.geom.start)
                 point.append(c.position)
                 force.append(sign * c.force)
     return ArmContactLoads(np.array(body, dtype=int), np.array(point).reshape(-1, 3),
@@ -86,7 +85,7 @@ class ForceBalance:
 def _body_wrenches(twin: Twin, loads: ArmContactLoads) -> np.ndarray:
     """``(N + 1, 6)`` force and torque about each arm body's centre of mass."""
     out = np.zeros((twin.n_segments + 1, 6))
-    xipos = twin.data.xipos[twin._layout.chain]
+    xipos = twin.data.xipos[twin.layout.chain]
     for b, p, f in zip(loads.body, loads.point, loads.force, strict=True):
         out[b, :3] += f
         out[b, 3:] += np.cross(p - xipos[b], f)
@@ -111,7 +110,7 @@ def force_balance(twin: Twin, *, tol: float = 1e-9, max_steps: int = 20000,
     x_twin = twin.node_positions()
     g = twin.rest_gamma
     free = Twin(twin.arm, dataclasses.replace(twin.params, obstacles=(), objects=()), g)
-    free.data.xfrc_applied[free._layout.chain] += _body_wrenches(twin, loads)
+    free.data.xfrc_applied[free.layout.chain] += _body_wrenches(twin, loads)
     # start from the contact state: the same shape, at rest
     free.data.qpos[:] = twin.data.qpos[: free.model.nq]
     mujoco.mj_forward(free.model, free.data)

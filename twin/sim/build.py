@@ -28,6 +28,8 @@ import numpy as np
 from twin.lie import frame_with_z
 from twin.model.activation import check_activation
 from twin.model.section import section
+from twin.sim.errors import TwinBuildError
+from twin.sim.loads import TwinLoads
 from twin.sim.params import INTEGRATORS, MassSection, TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
@@ -145,10 +147,9 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
         NonPhysicalActivation: ``gamma`` gives ``zeta_hat <= 0``.
     """
     params = params or TwinParams()
-    if params.host is not None:  # the arm inside a user's model (twin.sim.host)
-        from twin.sim.host import hosted_spec
-
-        return hosted_spec(arm, params, gamma)
+    if params.host is not None:
+        raise TwinBuildError("build_spec builds the standalone twin; a twin in a host model "
+                             "is built by twin.sim.host.twin_spec")
     g = np.zeros(arm.n_gamma) if gamma is None else check_activation(arm, gamma)
     R0 = arm.outer_radius
     L = arm.length
@@ -163,9 +164,8 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     opt.timestep = res["timestep"]
     opt.integrator = INTEGRATORS[params.integrator]
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    opt.gravity = np.asarray(params.loads.gravity)
     opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
-    _set_fluid(opt, params)
+    TwinLoads(params.loads).set_options(opt)  # gravity and the fluid (twin.sim.loads)
     if params.obstacles or params.objects or params.host is not None:
         # only contacts make constraints: without any the solver never runs, and the model
         # (and the MJCF of recordings made before) stays MuJoCo's default
@@ -269,15 +269,6 @@ def _add_tip_fluid_geom(tip, R0: float) -> None:
                      rgba=[0, 0, 0, 0], group=4)
     g.fluid_ellipsoid = 1.0
     g.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]
-
-
-def _set_fluid(opt, params: TwinParams) -> None:
-    """The surrounding fluid's density and viscosity (docs/physics.md Sec. 10): MuJoCo's fluid
-    drag on the segments (:func:`fluid_coefficients`). MuJoCo adds no buoyancy of its own (the
-    twin applies it, :meth:`twin.sim.twin.Twin._buoyancy`), so it is counted once."""
-    if params.loads.fluid:
-        opt.density = params.loads.fluid_density
-        opt.viscosity = params.loads.fluid_viscosity
 
 
 def _add_actuators(spec: mujoco.MjSpec, arm: Arm, params: TwinParams) -> None:

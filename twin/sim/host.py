@@ -25,7 +25,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from twin.sim.build import (
+    CCD_TOLERANCE,
+    add_obstacle,
+    build_spec,
+    contact_parameters,
+    solver_tolerance,
+)
 from twin.sim.errors import TwinBuildError
+from twin.sim.loads import TwinLoads
 
 
 def load_host(host) -> mujoco.MjSpec:
@@ -71,16 +79,16 @@ _OPTIONS = ("timestep", "integrator", "solver", "tolerance", "ccd_tolerance",
             "noslip_iterations", "noslip_tolerance")
 
 
+def twin_spec(arm, params, gamma) -> mujoco.MjSpec:
+    """The twin's spec: standalone (:func:`twin.sim.build.build_spec`), or attached to the host
+    model of ``params.host`` (:func:`hosted_spec`)."""
+    if params.host is None:
+        return build_spec(arm, params, gamma)
+    return hosted_spec(arm, params, gamma)
+
+
 def hosted_spec(arm, params, gamma) -> mujoco.MjSpec:
     """The host's spec with the twin attached at ``params.mount`` (module docstring)."""
-    from twin.sim.build import (
-        CCD_TOLERANCE,
-        add_obstacle,
-        build_spec,
-        contact_parameters,
-        solver_tolerance,
-    )
-
     prefix = params.prefix
     host = load_host(params.host)
     site_pos, site_quat, p0, R = mount_pose(host, params.mount)
@@ -95,7 +103,7 @@ def hosted_spec(arm, params, gamma) -> mujoco.MjSpec:
     own.option.tolerance = solver_tolerance(arm, params)  # a host has contacts of its own
     own.option.ccd_tolerance = CCD_TOLERANCE * arm.outer_radius
     # the twin's options, also in its own spec: the attach finds no conflict to warn about
-    own.option.gravity = R @ np.asarray(params.loads.gravity, dtype=float)
+    TwinLoads(params.loads, R).set_options(own.option)  # gravity in the host's world
     if (host.option.density or host.option.viscosity) and not params.loads.fluid:
         raise TwinBuildError(
             f"[twin] host: the host model has a fluid (density {host.option.density:g}, "
@@ -120,4 +128,4 @@ def hosted_spec(arm, params, gamma) -> mujoco.MjSpec:
     return host
 
 
-__all__ = ["hosted_spec", "load_host", "mount_pose"]
+__all__ = ["hosted_spec", "load_host", "mount_pose", "twin_spec"]

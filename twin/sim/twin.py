@@ -41,12 +41,15 @@ import numpy as np
 
 from twin.model.activation import check_activation, check_bounds
 from twin.model.section import section
-from twin.sim.build import build_spec, segment_inertials
-from twin.sim.errors import TwinUnstable, capture_mujoco_warnings
+from twin.sim.build import segment_inertials
+from twin.sim.errors import TwinBuildError, TwinUnstable, capture_mujoco_warnings
+from twin.sim.host import twin_spec
+from twin.sim.layout import Layout
+from twin.sim.loads import TwinLoads
 from twin.sim.params import TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
+from twin.sim.springs import SpringDrive
 from twin.spec.arm import Arm
-from twin.spec.loads import density_of
 
 _BAD_WARNINGS = {
     mujoco.mjtWarning.mjWARN_BADQACC: "MuJoCo detected a bad acceleration (mjWARN_BADQACC) and "
@@ -63,59 +66,6 @@ _WARNING_NAMES = {int(w): name for name, w in mujoco.mjtWarning.__members__.item
 _digits = re.compile(r"\d+")
 _EXPLODE_FACTOR = 1e3  # kinetic energy above this many energy scales is an instability
 _RUNAWAY_FACTOR = 3.0  # a node farther than this many arm lengths from the clamp
-
-
-class _Layout:
-    """Model addresses of the chain, resolved once by name."""
-
-    def __init__(self, model: mujoco.MjModel, n: int, representation: str, prefix: str = ""):
-        def ids(obj, names):
-            out = np.array([mujoco.mj_name2id(model, obj, prefix + nm) for nm in names])
-            if np.any(out < 0):
-                raise RuntimeError(f"twin model is missing {names[int(np.argmin(out))]!r}")
-            return out
-
-        B, J, G = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_GEOM
-        bodies = ids(B, [f"seg{k}" for k in range(n)] + ["tip"])
-        if np.any(np.diff(bodies) != 1):
-            raise RuntimeError("twin bodies are not contiguous")
-        self.seg = slice(int(bodies[0]), int(bodies[0]) + n)  # segment bodies
-        self.chain = slice(int(bodies[0]), int(bodies[0]) + n + 1)  # segments and tip
-        self.tip = int(bodies[-1])
-        geoms = ids(G, [f"seg{k}" for k in range(n)])
-        self.geom = slice(int(geoms[0]), int(geoms[0]) + n)
-        if np.any(np.diff(geoms) != 1):
-            raise RuntimeError("twin geoms are not contiguous")
-        if np.any(model.body_bvhnum[bodies[:-1]] != 1):
-            raise RuntimeError("twin segments must have one bounding volume each")
-        self.bvh = model.body_bvhadr[bodies[:-1]].copy()
-        joints = range(n + 1)  # joint k in body k; joint n in the tip body
-        self.joints: dict[str, np.ndarray] = {"slide": ids(J, [f"slide{k}" for k in joints])}
-        if representation == "hinges":
-            for kind in ("bend1_", "bend2_"):
-                self.joints[kind[:-1]] = ids(J, [f"{kind}{k}" for k in joints])
-        else:
-            self.joints["ball"] = ids(J, [f"bend{k}" for k in joints])
-        if representation != "ball":
-            self.joints["twist"] = ids(J, [f"twist{k}" for k in joints])
-        self.dofs = {}
-        for kind, jid in self.joints.items():
-            adr = model.jnt_dofadr[jid]
-            self.dofs[kind] = (adr[:, None] + np.arange(3)) if kind == "ball" else adr
-        self.axis_field = {"slide": None, "bend1": 0, "bend2": 1, "twist": 2}
-        self.parent = int(model.body_parentid[self.seg.start])  # world, or a host's mount
-        self._own_state(model, prefix)
-
-    def _own_state(self, model: mujoco.MjModel, prefix: str) -> None:
-        """The twin's own actuators and qpos/qvel ranges (all of them without a host)."""
-        acts = [i for i in range(model.nu) if model.actuator(i).name.startswith(prefix + "gamma")]
-        self.ctrl = slice(acts[0], acts[-1] + 1) if acts else slice(0, 0)
-        jnt = np.concatenate(list(self.joints.values()))
-        lo, hi = int(np.min(jnt)), int(np.max(jnt))
-        self.qpos = slice(int(model.jnt_qposadr[lo]),
-                          int(model.jnt_qposadr[hi]) + (4 if model.jnt_type[hi] == 1 else 1))
-        self.qvel = slice(int(model.jnt_dofadr[lo]),
-                          int(model.jnt_dofadr[hi]) + (3 if model.jnt_type[hi] == 1 else 1))
 
 
 class Twin:
@@ -137,7 +87,7 @@ class Twin:
         self.arm = arm
         self.params = params or TwinParams()
         g0 = np.zeros(arm.n_gamma) if gamma is None else check_activation(arm, gamma)
-        self.spec = build_spec(arm, self.params, g0)
+        self.spec = twin_spec(arm, self.params, g0)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self._init_constants()
@@ -148,8 +98,9 @@ class Twin:
         arm, p, m = self.arm, self.params, self.model
         self.n_segments = int(p.n_segments)
         self.representation = choose_representation(section(arm).K, p.representation)
-        self._layout = _Layout(m, self.n_segments, self.representation,
-                               p.prefix if p.host is not None else "")
+        self.layout = Layout(m, self.n_segments, self.representation,
+                             p.prefix if p.host is not None else "")
+        self.springs: SpringDrive | None = None
         self._resolved = resolved(arm, p)
         self._mass = mass_section(arm, p)
         self._dZ = arm.length / self.n_segments
@@ -158,15 +109,14 @@ class Twin:
         self._act_adr = m.actuator_actadr.copy() if self._has_act else None
         self._ctrl_lo = np.where(m.actuator_ctrllimited > 0, m.actuator_ctrlrange[:, 0], -np.inf)
         self._ctrl_hi = np.where(m.actuator_ctrllimited > 0, m.actuator_ctrlrange[:, 1], np.inf)
-        self._tip_force = np.asarray(p.loads.tip_force, dtype=float)
-        self._tip_moment = np.asarray(p.loads.tip_moment, dtype=float)
+        self.loads = TwinLoads(p.loads)
         K1 = float(section(arm).K[1])
         L = arm.length
         total_mass = float(np.sum(m.body_mass))
         g = float(np.linalg.norm(p.loads.gravity))
         self._energy_scale = (K1 / L * (2 * math.pi) ** 2 + total_mass * g * L
-                              + float(np.linalg.norm(self._tip_force)) * L
-                              + float(np.linalg.norm(self._tip_moment)))
+                              + float(np.linalg.norm(self.loads.tip_force)) * L
+                              + float(np.linalg.norm(self.loads.tip_moment)))
         self.total_mass = total_mass
         self._init_host()
 
@@ -174,7 +124,7 @@ class Twin:
         """In a host model (:mod:`twin.sim.host`): only the twin's own actuators, and the tip
         loads rotated from the arm's frame into the host's world by the mount's pose at
         ``qpos0`` (as the host's gravity is)."""
-        m, lay = self.model, self._layout
+        m, lay = self.model, self.layout
         self._ctrl = lay.ctrl
         self.hosted = self.params.host is not None
         if not self.hosted:
@@ -188,8 +138,7 @@ class Twin:
         mujoco.mj_kinematics(m, d)
         R = d.xmat[lay.parent].reshape(3, 3)  # the mount's frame is the arm's
         self.mount_rotation = R.copy()
-        self._tip_force = R @ self._tip_force
-        self._tip_moment = R @ self._tip_moment
+        self.loads = TwinLoads(self.params.loads, R.copy())
 
     @property
     def ctrl_index(self) -> slice:
@@ -274,17 +223,16 @@ class Twin:
         g = self.activation()
         if np.array_equal(g, self._rest_gamma):
             return False
-        if getattr(self, "_spring_drive", None) is not None:  # physical actuation (11.5)
-            from twin.sim.springs import apply_rest_springs
-
-            apply_rest_springs(self, rest_configuration(self.arm, g, self.n_segments), g)
-            return True
-        self.apply_rest(rest_configuration(self.arm, g, self.n_segments), g)
+        rest = rest_configuration(self.arm, g, self.n_segments)
+        if self.springs is not None:  # physical actuation (11.5)
+            self.write_spring_state(self.springs.state(rest), g, rest)
+        else:
+            self.apply_rest(rest, g)
         return True
 
     def apply_rest(self, rest: RestConfig, gamma) -> None:
         """Write a rest configuration (computed for activation ``gamma``) into the model."""
-        m, lay = self.model, self._layout
+        m, lay = self.model, self.layout
         if rest.n_segments != self.n_segments:
             raise ValueError(f"rest configuration has {rest.n_segments} segments, the twin "
                              f"{self.n_segments}")
@@ -293,10 +241,7 @@ class Twin:
         springs = joint_springs(rest.stiffness, self.representation)
         tau_d = self._resolved["damping"]
         for kind, jid in lay.joints.items():
-            k = springs[kind]
-            m.jnt_stiffness[jid] = k
-            dofs = lay.dofs[kind]
-            m.dof_damping[dofs] = tau_d * (k[:, None] if dofs.ndim == 2 else k)
+            lay.write_damping(m, kind, springs[kind], tau_d)
             if kind == "slide":
                 m.jnt_axis[jid] = rest.slide_axes
             elif kind != "ball":
@@ -313,6 +258,49 @@ class Twin:
         m.bvh_aabb[lay.bvh, 2] = half - com
         m.bvh_aabb[lay.bvh, 5] = half + self._R0
         self._rest = rest
+        self._rest_gamma = np.array(gamma, dtype=float)
+
+    # -- physical actuation: the spring drive (docs/physics.md (11.5)) ---------------------
+
+    def drive_by_springs(self, on: bool = True) -> None:
+        """Actuate through the springs' rest positions instead of the bodies' rest poses
+        (docs/physics.md (11.5)). By default a new activation rewrites ``body_quat`` and
+        ``body_pos`` (the arm is moved to its new rest at once: right for statics, kinematic in
+        time). Driven by springs (:attr:`springs`, a :class:`~twin.sim.springs.SpringDrive`),
+        the bodies' rest poses stay those of the last :meth:`reset` and the activation writes
+        the joints' spring references ``qpos_spring`` (and the stiffness and damping of the new
+        rest), so the arm follows its activation through its elastic forces, with inertia and
+        damping: the physical dynamics of a played path. ``drive_by_springs(False)`` restores
+        the model of the pose rest; :meth:`reset` the state after it (and only after it)."""
+        if on and self.representation == "hinges":
+            raise TwinBuildError("drive_by_springs: the 'hinges' representation (nu < 0) has no "
+                                 "ball joint to take the rest rotation; not supported")
+        if on and self.springs is None:
+            self.springs = SpringDrive(self.model, self.layout, self.representation, self._mass,
+                                       self._dZ, self._resolved["damping"], self._rest,
+                                       self._rest_gamma)
+        elif not on and self.springs is not None:
+            drive, self.springs = self.springs, None
+            drive.release(self.model)
+            self.apply_rest(drive.base, drive.base_gamma)
+
+    def spring_state(self, rest: RestConfig) -> dict[str, np.ndarray]:
+        """The model arrays that make ``rest`` the springs' rest
+        (:meth:`twin.sim.springs.SpringDrive.state`); needs :meth:`drive_by_springs`."""
+        if self.springs is None:
+            raise RuntimeError("spring_state needs drive_by_springs(True)")
+        return self.springs.state(rest)
+
+    def write_spring_state(self, state: dict[str, np.ndarray], gamma,
+                           rest: RestConfig | None = None) -> None:
+        """Write a :meth:`spring_state` (or an interpolation of two) into the model, as the
+        rest of activation ``gamma`` (so that :meth:`sync` leaves it while ``ctrl`` is
+        ``gamma``); ``rest``: the configuration it came from, if one (else the last stays)."""
+        if self.springs is None:
+            raise RuntimeError("write_spring_state needs drive_by_springs(True)")
+        self.springs.write(self.model, state)
+        if rest is not None:
+            self._rest = rest
         self._rest_gamma = np.array(gamma, dtype=float)
 
     # -- stepping ---------------------------------------------------------------------------
@@ -352,25 +340,9 @@ class Twin:
         d.ctrl[self._ctrl] = g
         if self._has_act:
             d.act[self._act_adr] = g
-        d.xfrc_applied[self._layout.chain, :3] = self._buoyancy()
-        d.xfrc_applied[self._layout.tip, :3] += self._tip_force
-        d.xfrc_applied[self._layout.tip, 3:] = self._tip_moment
+        d.xfrc_applied[self.layout.chain] = self.loads.wrenches(
+            self.arm, m.body_mass[self.layout.chain], m.opt.gravity)
         mujoco.mj_forward(m, d)
-
-    def _buoyancy(self) -> np.ndarray:
-        """Buoyancy of each arm body ``(N + 1, 3)``: ``-fluid_density / rho`` times its arm mass
-        times gravity, applied at its centre of mass (the centroid of a uniform segment; the
-        payload displaces ``tip_volume``), so the weight per length is ``(rho - fluid_density) A g``
-        as in the statics (docs/physics.md Sec. 8)."""
-        loads = self.params.loads
-        if loads.fluid_density == 0.0:
-            return np.zeros((self.n_segments + 1, 3))
-        mass = np.array(self.model.body_mass[self._layout.chain])
-        mass[-1] -= loads.tip_mass
-        ratio = loads.fluid_density / density_of(self.arm, loads)
-        displaced = ratio * mass  # the arm's; the payload's own volume at the tip
-        displaced[-1] += loads.fluid_density * loads.tip_volume
-        return -displaced[:, None] * np.array(self.model.opt.gravity)[None, :]
 
     def _host_state(self) -> dict[str, np.ndarray]:
         d = self.data
@@ -380,7 +352,7 @@ class Twin:
     def _restore_host_state(self, saved: dict[str, np.ndarray]) -> None:
         """After ``mj_resetData``: the host's own state as it was (the twin resets only its
         ``qpos``/``qvel`` slices, ``ctrl`` and ``act`` entries)."""
-        d, lay = self.data, self._layout
+        d, lay = self.data, self.layout
         keep_q = np.ones(self.model.nq, bool)
         keep_q[lay.qpos] = False
         keep_v = np.ones(self.model.nv, bool)
@@ -436,7 +408,7 @@ class Twin:
                 reason = (f"kinetic energy {ke:.3g} exceeds {_EXPLODE_FACTOR:g} x the energy "
                           f"scale {self._energy_scale:.3g} of the arm and its loads")
             else:
-                x = d.xpos[self._layout.chain]
+                x = d.xpos[self.layout.chain]
                 reach = float(np.max(np.linalg.norm(
                     x - self.clamp_position() if self.hosted else x, axis=-1)))
                 limit = _RUNAWAY_FACTOR * self.arm.length * max(1.0, self._rest.zeta_hat)
@@ -491,7 +463,7 @@ class Twin:
         M = self._mass.mass_per_length * L
         mt = float(self.params.loads.tip_mass)
         g = float(np.linalg.norm(self.params.loads.gravity))
-        torque = g * (M * L / 2 + mt * L) + float(np.linalg.norm(self._tip_force)) * L
+        torque = g * (M * L / 2 + mt * L) + float(np.linalg.norm(self.loads.tip_force)) * L
         inertia = M * L**2 / 3 + mt * L**2
         if not (torque > 0 and inertia > 0):
             return math.inf
@@ -504,11 +476,11 @@ class Twin:
             # fastest modes: the tip body's axial spring on a quarter segment, and the internal
             # twist/ball motion held by the twist hinge's armature
             m = self.model
-            jid = self._layout.joints["slide"][-1]
-            w = math.sqrt(m.jnt_stiffness[jid] / m.body_mass[self._layout.tip])
-            if "twist" in self._layout.joints and "ball" in self._layout.joints:
-                t = self._layout.joints["twist"]
-                b = self._layout.joints["ball"]
+            jid = self.layout.joints["slide"][-1]
+            w = math.sqrt(m.jnt_stiffness[jid] / m.body_mass[self.layout.tip])
+            if "twist" in self.layout.joints and "ball" in self.layout.joints:
+                t = self.layout.joints["twist"]
+                b = self.layout.joints["ball"]
                 arm_t = m.dof_armature[m.jnt_dofadr[t]]
                 w = max(w, float(np.max(np.sqrt((m.jnt_stiffness[t] + m.jnt_stiffness[b])
                                                 / arm_t))))
@@ -533,7 +505,7 @@ class Twin:
     def node_positions(self) -> np.ndarray:
         """Centerline ``(N+1, 3)`` from the last kinematics: the clamp, the origins of segments
         ``1..N-1`` (joints) and the tip."""
-        x = self.data.xpos[self._layout.chain].copy()
+        x = self.data.xpos[self.layout.chain].copy()
         x[0] = self.clamp_position()
         return x
 
@@ -542,7 +514,7 @@ class Twin:
         frame's axes in the world). The world for the standalone twin; the mount in a host."""
         if not self.hosted:
             return np.zeros(3), np.eye(3)
-        par = self._layout.parent
+        par = self.layout.parent
         return self.clamp_position(), self.data.xmat[par].reshape(3, 3).copy()
 
     def to_arm_frame(self, x: np.ndarray) -> np.ndarray:
@@ -554,22 +526,22 @@ class Twin:
     def clamp_position(self) -> np.ndarray:
         """The clamp (the base of the arm) in the world: the origin of the standalone twin,
         the mount's current position in a host."""
-        p = self.model.body_pos[self._layout.seg.start]
+        p = self.model.body_pos[self.layout.seg.start]
         if not self.hosted:
             return p.copy()
-        par = self._layout.parent
+        par = self.layout.parent
         return self.data.xpos[par] + self.data.xmat[par].reshape(3, 3) @ p
 
     def tip_position(self) -> np.ndarray:
-        return self.data.xpos[self._layout.tip].copy()
+        return self.data.xpos[self.layout.tip].copy()
 
     def tip_frame(self) -> np.ndarray:
         """Tip frame ``(3, 3)`` (columns ``d1 d2 d3``; ``D(L)`` when unloaded)."""
-        return self.data.xmat[self._layout.tip].reshape(3, 3).copy()
+        return self.data.xmat[self.layout.tip].reshape(3, 3).copy()
 
     def segment_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Segment origins ``(N, 3)`` and orientations ``(N, 4)`` (``w, x, y, z``), world."""
-        s = self._layout.seg
+        s = self.layout.seg
         return self.data.xpos[s].copy(), self.data.xquat[s].copy()
 
     def clone(self) -> Twin:
@@ -579,7 +551,7 @@ class Twin:
         other.arm, other.params, other.spec = self.arm, self.params, self.spec
         other.model = copy.copy(self.model)
         other.data = mujoco.MjData(other.model)
-        other._init_constants()
+        other._init_constants()  # a fresh layout, no spring drive
         other._mj_messages = []
         other._rest, other._rest_gamma = self._rest, self._rest_gamma.copy()
         other.reset(self._rest_gamma)
