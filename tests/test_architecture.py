@@ -1,5 +1,11 @@
 """The package's shape: every stage imports only the stages before it, the physics core imports
-neither MuJoCo nor MCAP, and modules and functions stay small enough to read whole.
+neither MuJoCo nor MCAP, and no two modules of a stage import each other in a circle.
+
+There is no cap on the length of modules or functions any more: the 600- and 80-line caps cut
+rooms in the wrong places (the twin's spring drive became module functions taking ``self``,
+private state was shared across modules to stay under them, a ten-argument helper existed only
+for the count). Size is a matter for review, cohesion first; what is checked here is what a
+review cannot see at a glance: the direction of every import and the absence of circles.
 
 The order is the pipeline (README "Layout"): errors and lie (the kit every stage uses) -> spec
 -> model -> control -> sim -> record -> loop -> batch -> analysis -> viz -> commands -> cli.
@@ -24,8 +30,6 @@ FORBIDDEN = {"spec": ("mujoco", "mcap", "matplotlib"), "model": ("mujoco", "mcap
              "control": ("mujoco", "mcap", "matplotlib"), "sim": ("mcap", "matplotlib"),
              "record": ("matplotlib",), "loop": ("matplotlib",), "analysis": ("matplotlib",),
              "batch": ("matplotlib",)}
-MAX_MODULE_LINES = 600
-MAX_FUNCTION_LINES = 80  # lines of code, docstring, comments and blank lines aside
 
 
 def modules():
@@ -146,24 +150,3 @@ def test_no_lazy_exports():
         tree = ast.parse(path.read_text())
         names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
         assert "__getattr__" not in names, path
-
-
-def _code_lines(src_lines, node) -> int:
-    body = node.body
-    start = body[0].lineno
-    if (isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
-            and isinstance(body[0].value.value, str)):
-        start = body[0].end_lineno + 1
-    return sum(1 for ln in src_lines[start - 1:node.end_lineno]
-               if ln.strip() and not ln.strip().startswith("#"))
-
-
-@pytest.mark.parametrize("path", modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
-def test_modules_and_functions_are_small(path):
-    src = path.read_text()
-    assert src.count("\n") <= MAX_MODULE_LINES, f"{path}: {src.count(chr(10))} lines"
-    lines = src.split("\n")
-    long = [f"{n.name}: {_code_lines(lines, n)}" for n in ast.walk(ast.parse(src))
-            if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
-            and _code_lines(lines, n) > MAX_FUNCTION_LINES]
-    assert not long, f"{path}: functions over {MAX_FUNCTION_LINES} lines of code: {long}"

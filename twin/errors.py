@@ -15,6 +15,8 @@ stage              base                    raised for
 ``twin.sim``       :class:`SimError`       a twin that cannot be built, or went unstable
 ``twin.record``    :class:`RecordingError` unreadable or inconsistent recordings
 ``twin.loop``      :class:`LoopError`      runs that combine planning with the twin
+``twin.batch``     :class:`BatchError`     a chunk's deliberate error that could not cross
+                                           a process boundary as itself
 ``twin.commands``  :class:`UsageError`     command-line arguments
 =================  ======================  =================================================
 
@@ -65,9 +67,13 @@ class LoopError(TwinError):
     """A run that combines planning with the twin cannot go on."""
 
 
+class BatchError(TwinError):
+    """Root of the errors raised by ``twin.batch`` (a chunk's own errors keep their type)."""
+
+
 class UsageError(TwinError, ValueError):
     """A command-line argument is not usable (the message names the option)."""
 
 
-__all__ = ["ControlError", "LoopError", "ModelError", "RecordingError", "SimError", "SpecError",
-           "TwinError", "UsageError"]
+__all__ = ["BatchError", "ControlError", "LoopError", "ModelError", "RecordingError", "SimError",
+           "SpecError", "TwinError", "UsageError"]

@@ -15,6 +15,7 @@ import pytest
 from twin.analysis.reach import reach_cloud
 from twin.batch import ChunkStore, fingerprint, open_executor, process_pool, run_chunks
 from twin.batch.run import STOP_POLL_S, parse_scheduler, request_stop, stop_requested
+from twin.errors import SpecError, TwinError
 from twin.spec.arm import load_arm
 
 ARMS = Path(__file__).resolve().parents[2] / "models" / "arms"
@@ -31,17 +32,33 @@ class _Unpicklable(RuntimeError):
         self.code = code
 
 
+class _UnpicklableSpecError(SpecError):
+    def __init__(self, k, *, code):  # as above: pickle cannot rebuild it
+        super().__init__(f"chunk{k}", "bad value")
+        self.code = code
+
+
 def fail_unpicklably(k):
     raise _Unpicklable(f"chunk {k} failed", code=k)
 
 
+def refuse_unpicklably(k):
+    raise _UnpicklableSpecError(k, code=k)
+
+
 def test_an_unpicklable_chunk_error_is_named_not_a_dead_worker():
     """Without the wrapper the parent fails to unpickle the exception, the pool reports a dead
-    worker, and the chunk is retried until BrokenProcessPool hides the cause."""
-    from twin.batch import ChunkError
+    worker, and the chunk is retried until BrokenProcessPool hides the cause. A bug stays a bug
+    (ChunkCrash, not a TwinError); a deliberate error stays one (ChunkError, a TwinError)."""
+    from twin.batch import ChunkCrash, ChunkError
 
-    with process_pool(1) as ex, pytest.raises(ChunkError, match="_Unpicklable: chunk 0"):
-        run_chunks(fail_unpicklably, [(0,)], executor=ex)
+    with process_pool(1) as ex:
+        with pytest.raises(ChunkCrash, match="_Unpicklable: chunk 0") as bug:
+            run_chunks(fail_unpicklably, [(0,)], executor=ex)
+        assert not isinstance(bug.value, TwinError)
+        with pytest.raises(ChunkError, match="_UnpicklableSpecError: chunk1: bad value") as e:
+            run_chunks(refuse_unpicklably, [(1,)], executor=ex)
+        assert isinstance(e.value, TwinError)
     with pytest.raises(_Unpicklable):  # in this process it is the chunk's own exception
         run_chunks(fail_unpicklably, [(0,)])
 

@@ -5,6 +5,7 @@ directory, a local process pool by default and a Dask cluster with ``--scheduler
 from twin.batch.run import (
     CLUSTER_HINT,
     DEFAULT_RETRIES,
+    ChunkCrash,
     ChunkError,
     ChunkStore,
     LocalPool,
@@ -17,6 +18,6 @@ from twin.batch.run import (
     tune_worker,
 )
 
-__all__ = ["CLUSTER_HINT", "ChunkError", "ChunkStore", "DEFAULT_RETRIES", "LocalPool",
+__all__ = ["CLUSTER_HINT", "ChunkCrash", "ChunkError", "ChunkStore", "DEFAULT_RETRIES", "LocalPool",
            "fingerprint", "import_distributed", "open_executor", "parse_scheduler", "process_pool",
            "run_chunks", "tune_worker"]

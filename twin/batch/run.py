@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.errors import UsageError
+from twin.errors import BatchError, TwinError, UsageError
 
 Progress = Callable[[int, int], None]  # (done, total), weighted by the chunk sizes
 
@@ -340,14 +340,21 @@ class ChunkStore:
 # running chunks
 
 
-class ChunkError(RuntimeError):
-    """A chunk's exception that cannot cross a process boundary (it does not survive pickling),
-    re-raised with its type and message."""
+class ChunkError(BatchError, RuntimeError):
+    """A chunk's deliberate error (a :class:`~twin.errors.TwinError`) that cannot cross a
+    process boundary (it does not survive pickling), re-raised with its type and message: still
+    a one-line error for the user."""
+
+
+class ChunkCrash(RuntimeError):
+    """A chunk's other exception (a bug) that cannot cross a process boundary, re-raised with
+    its type and message; not a :class:`~twin.errors.TwinError`, so a bug stays a bug."""
 
 
 def _portable(fn: Callable, *args):
     """``fn(*args)`` in a worker; an exception that would not unpickle in the parent (which a
-    process pool then reports as a dead worker) is raised as :class:`ChunkError` instead."""
+    process pool then reports as a dead worker) is raised as :class:`ChunkError` (a deliberate
+    error) or :class:`ChunkCrash` (a bug) instead."""
     import pickle
 
     try:
@@ -357,11 +364,12 @@ def _portable(fn: Callable, *args):
             pickle.loads(pickle.dumps(e))
         except Exception:
             message = f"{type(e).__module__}.{type(e).__name__}: {e}"
+            deliberate = isinstance(e, TwinError)
         else:
             raise
     # raised outside the handler, so without a __context__ (which a pickler such as tblib's,
     # installed by dask.distributed, would carry along)
-    raise ChunkError(message)
+    raise (ChunkError if deliberate else ChunkCrash)(message)
 
 
 def _retriable(exc: BaseException) -> bool:
@@ -429,6 +437,6 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
     return results
 
 
-__all__ = ["CLUSTER_HINT", "ChunkError", "ChunkStore", "DEFAULT_RETRIES", "LocalPool",
+__all__ = ["CLUSTER_HINT", "ChunkCrash", "ChunkError", "ChunkStore", "DEFAULT_RETRIES", "LocalPool",
            "STOP_POLL_S", "fingerprint", "import_distributed", "open_executor", "parse_scheduler",
            "process_pool", "request_stop", "run_chunks", "stop_requested", "tune_worker"]
