@@ -59,6 +59,26 @@ def fluid_coefficients(radius: float, length: float, drag: float = CYLINDER_DRAG
     return [float(drag * length / (math.pi * (length / 2 + radius))), 0.0, 0.0, 0.0, 0.0]
 
 
+#: Drag coefficients ``C_D`` (on the frontal area) of the free objects' shapes in the ellipsoid
+#: model (docs/physics.md Sec. 10.1): a smooth sphere at 1e3 < Re < 2e5 (White, *Fluid
+#: Mechanics*, Fig. 7.16), a cube and a short cylinder face-on (Hoerner, *Fluid-Dynamic Drag*):
+#: the sphere's ellipsoid is the sphere itself; a box's or a cylinder's is MuJoCo's equivalent
+#: inertia ellipsoid, so theirs is an estimate.
+OBJECT_DRAG = {"Sphere": 0.47, "Box": 1.05, "Cylinder": 0.82}
+#: Angular drag of a free object in the ellipsoid model (MuJoCo's default): a spinning
+#: object in a fluid slows down.
+OBJECT_ANGULAR_DRAG = 1.5
+
+
+def object_fluid_coefficients(shape) -> list:
+    """MuJoCo ``fluidcoef`` ``[blunt, slender, angular, Kutta, Magnus]`` of a free object: the
+    ellipsoid model's quadratic drag ``rho_f C_blunt A |v| v`` is ``(1/2) rho_f C_D A v^2`` with
+    ``C_blunt = C_D / 2`` (:data:`OBJECT_DRAG`; ``A`` the ellipsoid's frontal area, ``pi r^2``
+    for a sphere), angular drag :data:`OBJECT_ANGULAR_DRAG`, no slender, Kutta or Magnus
+    terms; the viscous term is MuJoCo's Stokes drag ``6 pi beta r_D v`` (exact for a sphere)."""
+    return [OBJECT_DRAG[type(shape).__name__] / 2, 0.0, OBJECT_ANGULAR_DRAG, 0.0, 0.0]
+
+
 #: Constraint-solver residual, relative to the arm's moment scale ``K1 / L`` (see
 #: :func:`solver_tolerance`): far above round-off (~1e-16), far below any contact force of interest.
 SOLVER_RESIDUAL = 1e-10
@@ -366,13 +386,18 @@ def _add_free_object(world, i, ob: FreeObject, params: TwinParams, solref, solim
                   friction=[params.friction, 0.005, 1e-4], solref=solref, solimp=solimp,
                   condim=_condim(params), rgba=[0.35, 0.6, 0.35, 1], mass=ob.mass)
     if isinstance(sh, Sphere):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sh.radius, 0, 0], **common)
+        geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sh.radius, 0, 0],
+                             **common)
     elif isinstance(sh, Cylinder):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[sh.radius, sh.length / 2, 0],
-                      quat=_quat_of(frame_with_z(np.asarray(sh.axis))), **common)
+        geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                             size=[sh.radius, sh.length / 2, 0],
+                             quat=_quat_of(frame_with_z(np.asarray(sh.axis))), **common)
     else:
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(sh.half_sizes),
-                      quat=_quat_of(np.asarray(sh.rotation)), **common)
+        geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(sh.half_sizes),
+                             quat=_quat_of(np.asarray(sh.rotation)), **common)
+    if params.loads.fluid:  # the drag of the arm's model (buoyancy: Twin's xfrc_applied)
+        geom.fluid_ellipsoid = 1.0
+        geom.fluid_coefs = object_fluid_coefficients(sh)
 
 
 def to_mjcf(spec: mujoco.MjSpec) -> str:
@@ -393,6 +418,7 @@ def save_mjcf(spec: mujoco.MjSpec, path) -> str:
     return str(p)
 
 
-__all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "SOLVER_RESIDUAL", "add_obstacle", "build_spec",
+__all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "OBJECT_ANGULAR_DRAG", "OBJECT_DRAG",
+           "SOLVER_RESIDUAL", "add_obstacle", "build_spec", "object_fluid_coefficients",
            "contact_parameters",
            "inertia_trace", "save_mjcf", "segment_inertials", "solver_tolerance", "to_mjcf"]

@@ -10,6 +10,8 @@ load                   how the twin carries it (:class:`TwinLoads`)
 ``tip_volume``,        buoyancy: ``xfrc_applied`` on every arm body at its centre of mass
 ``fluid_density``      (:meth:`TwinLoads.wrenches`); and ``opt.density`` for the drag
 ``fluid_viscosity``    ``opt.viscosity`` (MuJoCo's ellipsoid fluid model on the capsules)
+(free objects)         buoyancy ``-fluid_density V g`` (:meth:`TwinLoads.object_buoyancy`),
+                       drag: the ellipsoid model (``build.object_fluid_coefficients``)
 ``tip_force``,         ``xfrc_applied`` on the tip body, rotated into a host's world
 ``tip_moment``
 =====================  ====================================================================
@@ -80,6 +82,15 @@ class TwinLoads:
         displaced = ratio * mass  # the arm's; the payload's own volume at the tip
         displaced[-1] += loads.fluid_density * loads.tip_volume
         return -displaced[:, None] * np.asarray(gravity)[None, :]
+
+    def object_buoyancy(self, volumes, gravity: np.ndarray) -> np.ndarray:
+        """``(K, 6)`` ``xfrc_applied`` rows of the free objects (:class:`~twin.spec.obstacles.
+        FreeObject`, volumes ``V (K,)``): ``-fluid_density V g`` at each centre of mass, the
+        centroid of a uniform object (docs/physics.md Sec. 10.1); zero in air."""
+        V = np.asarray(volumes, dtype=float)
+        out = np.zeros((len(V), 6))
+        out[:, :3] = -self.loads.fluid_density * V[:, None] * np.asarray(gravity)[None, :]
+        return out
 
     def wrenches(self, arm: Arm, body_mass: np.ndarray, gravity: np.ndarray) -> np.ndarray:
         """``(N + 1, 6)`` the forces and torques the twin applies to its chain's bodies

@@ -342,7 +342,16 @@ class Twin:
             d.act[self._act_adr] = g
         d.xfrc_applied[self.layout.chain] = self.loads.wrenches(
             self.arm, m.body_mass[self.layout.chain], m.opt.gravity)
+        if self.params.objects and self.params.loads.fluid_density:
+            d.xfrc_applied[self._object_ids()] = self.loads.object_buoyancy(
+                [ob.volume for ob in self.params.objects], m.opt.gravity)
         mujoco.mj_forward(m, d)
+
+    def _object_ids(self) -> np.ndarray:
+        """Body ids of the free objects (``object{i}``, prefixed in a host)."""
+        prefix = self.params.prefix if self.hosted else ""
+        return np.array([self.model.body(f"{prefix}object{i}").id
+                         for i in range(len(self.params.objects))], dtype=int)
 
     def _host_state(self) -> dict[str, np.ndarray]:
         d = self.data
