@@ -111,6 +111,13 @@ class RestConfig:
         return len(self.lengths)
 
 
+#: The axial springs of an ``inextensible`` arm are this many times ``K0``'s: the statics'
+#: ``zeta = zeta_hat`` (docs/physics.md (8.3)) to a relative stretch ``|n| / (1e6 K0)``, below
+#: 1e-8 for the shipped arms at gravity number 50, far under the chain's discretisation error;
+#: the 'discrete' integrator is implicit in the springs, so it stays stable at any timestep.
+INEXTENSIBLE_AXIAL = 1.0e6
+
+
 def rest_configuration(
     arm: Arm,
     gamma=None,
@@ -144,6 +151,8 @@ def rest_configuration(
 
     K_nodes, radii, area_scale, polar_scale = _sections(arm, N)
     stiffness = K_nodes / (zh_nodes * cell_weight)[:, None]
+    if arm.inextensible:  # zeta = zeta_hat (docs/physics.md (8.3)): stiff axial springs
+        stiffness[:, 0] *= INEXTENSIBLE_AXIAL
     return RestConfig(
         Z=shape.Z[0::2], nodes=nodes, frames=frames, tip_frame=tip_frame, lengths=lengths,
         body_pos=body_pos, body_quat=body_quat, hinge_axes=hinge_axes, slide_axes=slide_axes,
