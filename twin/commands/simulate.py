@@ -15,6 +15,7 @@ from twin.commands import (
     record_options,
 )
 from twin.commands._args import integer, output_file
+from twin.commands._host import say_host_options
 from twin.commands._live import add_live_flag, start_live
 from twin.commands._work import Progress, check_size
 
@@ -66,6 +67,7 @@ def run(args: argparse.Namespace) -> CommandResult:
         if live is not None:
             live.stop()
     data = res.to_dict()
+    say_host_options("simulate", res.host_options)
     if res.settle is None:
         return CommandResult(data=data, text=f"twin {sc.name}: {res.error}", exit_code=1)
     return CommandResult(data=data, text=_text(res, data), exit_code=0 if res.ok else 1)
@@ -96,6 +98,9 @@ def _text(res, data) -> str:
                      f"{sc.twin.tolerance:g} L)")
     if not s.settled and s.diagnosis:
         lines.append(f"  not settled: {s.diagnosis}")
+    if s.host_moving:
+        lines.append(f"  the host's own joints still moving (not the arm's verdict): "
+                     f"{', '.join(s.host_moving)}")
     if s.settled and not res.ok:
         lines.append(f"  {res.verdict.upper().replace('_', ' ')}: {res.verdict_cause}")
     for w in s.warnings:

@@ -15,6 +15,7 @@ from twin.commands import (
     command_parser,
     record_options,
 )
+from twin.commands._host import say_host_options
 from twin.commands._live import add_live_flag, start_live
 from twin.commands._monte_carlo import add_monte_carlo_options, run_monte_carlo
 from twin.commands._work import check_size
@@ -98,6 +99,7 @@ def run(args: argparse.Namespace) -> CommandResult:
         if live is not None:
             live.stop()
     data = res.to_dict()
+    say_host_options("validate", res.host_options)
     if res.error is not None:
         return CommandResult(data=data, text=f"twin validate {sc.name}: {res.cause}",
                              exit_code=1)

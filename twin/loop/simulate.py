@@ -101,6 +101,7 @@ class SimulateResult:
     penetration: Penetration | None = None  # the arm inside / through an obstacle
     verdict: str = "settled"  # one of SIMULATE_VERDICTS
     verdict_cause: str = ""  # the verdict in words, one line (empty when settled)
+    host_options: tuple = ()  # twin.sim.host.HostOption: the host's options the twin changed
 
     @property
     def settled(self) -> bool:
@@ -134,6 +135,8 @@ class SimulateResult:
             d["recording"] = self.recording
         res = self.settle
         d.update(verdict=self.verdict, verdict_cause=self.verdict_cause)
+        if self.host_options:
+            d["host_options"] = [o._asdict() for o in self.host_options]
         if res is None:
             d.update(settled=False, error=self.error, tip_twin=None, tip_statics=None,
                      time_s=self.wall_s, wall_s=self.wall_s)
@@ -142,6 +145,8 @@ class SimulateResult:
             d["stability"] = self.stability.to_dict()
         if self.penetration is not None:
             d["penetration"] = self.penetration.to_dict()
+        if res.host_moving:
+            d["host_moving"] = list(res.host_moving)
         d.update(tip_twin=res.tip, contacts=res.contacts.as_dict(), settled=res.settled,
                  steps=res.steps, warm_iterations=res.warm_iterations, time_s=self.wall_s,
                  sim_time=res.sim_time,
@@ -230,7 +235,8 @@ def simulate(
     base = dict(scenario=sc, gamma=g, solve=sol, segments=params.n_segments,
                 gravity_number=gravity_number(arm, sc.loads),
                 representation=twin.representation, timestep=twin.timestep,
-                tip_model=tip_model, mjcf=None if mjcf is None else save_mjcf(twin.spec, mjcf))
+                tip_model=tip_model, mjcf=None if mjcf is None else save_mjcf(twin.spec, mjcf),
+                host_options=twin.host_options)
     logger = open_logger(record, "simulate", sc.name, twin, endpoint_target(sc), live=live)
     with logger or nullcontext():
         if logger is not None:

@@ -131,6 +131,7 @@ class ValidateResult:
     stability: Stability | None = None  # of the last waypoint's settled state
     dynamic: TimedPlay | None = None  # the path played in `duration` (twin.loop.dynamic)
     max_speed: MaxSpeed | None = None  # the shortest duration within the tolerance
+    host_options: tuple = ()  # twin.sim.host.HostOption: the host's options the twin changed
 
     @property
     def dynamic_ok(self) -> bool:
@@ -160,6 +161,8 @@ class ValidateResult:
                      "waypoints": self.n_waypoints, "at_goal": self.path_at_goal,
                      "certified_segments": self.path_certified},
             "verdict": self.verdict, "cause": self.cause, "model_error": self.model_error}
+        if self.host_options:
+            d["host_options"] = [o._asdict() for o in self.host_options]
         if self.recording is not None:
             d["recording"] = self.recording
         if self.error is not None:
@@ -278,6 +281,7 @@ def validate(
                 path_at_goal=bool(path.at_goal), path_certified=bool(path.certified_segments))
     loaded = bool(sc.loads.any)
     twin = Twin(arm, params, G[0])
+    base["host_options"] = twin.host_options
     logger = open_logger(record, "validate", sc.name, twin, endpoint_target(sc), live=live)
     count = {"i": -1, "t0": time.perf_counter()}
 

@@ -249,6 +249,10 @@ class RunLogger:
             "representation": tw.representation, "n_segments": str(tw.n_segments),
             "timestep": repr(tw.timestep),
             "settle_json": encode_metadata(dict(settle_options or {}))})
+        if getattr(tw, "host_options", ()):  # the host's values and the twin's, both kept
+            rec.add_metadata("twin.host_options", {
+                o.name: encode_metadata({"host": o.host, "twin": o.twin, "why": o.why})
+                for o in tw.host_options})
         rec.add_attachment(MODEL_ATTACHMENT, to_mjcf(tw.spec).encode(), "application/xml")
 
     def fail(self, reason: str) -> None:

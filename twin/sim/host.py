@@ -11,8 +11,11 @@ Frames: everything the scenario gives in the arm's frame (obstacles, free object
 gravity and tip loads; the clamp at the origin, ``d3 = +z``) is placed in the host's world by
 the mount's pose at the host's ``qpos0``: obstacles are static geoms of a body
 ``{prefix}scene``, free objects free bodies ``{prefix}object{i}``, and the host's gravity is
-the scenario's rotated into the world. The twin sets the host's simulation options to its own
-(timestep, integrator, solver and tolerances: :func:`twin.sim.build.build_spec`); it writes only
+the scenario's rotated into the world. The twin sets the host's simulation options it needs to
+its own (:data:`NEEDED_OPTIONS`: timestep, integrator, solver and tolerances,
+:func:`twin.sim.build.build_spec`; the no-slip pass only with free objects) and keeps the
+host's others; every option it changed is reported (:func:`host_option_changes`: stderr, the
+run's result, the recording's ``twin.host_options``). It writes only
 its own fields at run time (:class:`twin.sim.twin.Twin`): its ``ctrl``/``act`` entries, its
 bodies' and joints' rest fields, and on reset its own ``qpos``/``qvel``.
 """
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -75,8 +79,61 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return q
 
 
-_OPTIONS = ("timestep", "integrator", "solver", "tolerance", "ccd_tolerance",
-            "noslip_iterations", "noslip_tolerance")
+#: The host's simulation options the twin needs its own values of, and why (everything else
+#: of the host's ``<option>`` stays as the host has it). The no-slip pass only with free
+#: objects (docs/contact.md).
+NEEDED_OPTIONS = {
+    "timestep": "the twin's quasi-static step (docs/twin.md): an arm settles in tens of steps",
+    "integrator": "implicit in the arm's joint springs, stable at that step",
+    "solver": "Newton, for contact forces to the arm's own tolerance (docs/contact.md)",
+    "tolerance": "the constraint solver's residual relative to the arm's K1 / L "
+                 "(docs/contact.md)",
+    "ccd_tolerance": "convex collision to 2.5e-6 R0 (docs/contact.md)",
+}
+NOSLIP_OPTIONS = {"noslip_iterations": "the no-slip pass free objects need (docs/contact.md)",
+                  "noslip_tolerance": "the no-slip pass free objects need (docs/contact.md)"}
+
+
+class HostOption(NamedTuple):
+    """One of the host's simulation options the twin changed: its ``name``, the ``host``'s
+    value, the ``twin``'s and ``why`` (recorded and reported once per run)."""
+
+    name: str
+    host: float | int | str
+    twin: float | int | str
+    why: str
+
+    def describe(self) -> str:
+        return f"{self.name} {self.host} -> {self.twin} ({self.why})"
+
+
+def _needed(params) -> dict[str, str]:
+    return {**NEEDED_OPTIONS, **(NOSLIP_OPTIONS if params.objects else {})}
+
+
+def _value(opt, name: str):
+    v = getattr(opt, name)
+    if name == "integrator":
+        return mujoco.mjtIntegrator(int(v)).name
+    if name == "solver":
+        return mujoco.mjtSolver(int(v)).name
+    return float(v) if isinstance(v, float) else int(v)
+
+
+def host_option_changes(params, model: mujoco.MjModel) -> tuple[HostOption, ...]:
+    """The options of ``params.host`` that the twin's model ``model`` runs with other values
+    of (:data:`NEEDED_OPTIONS`): what the run reports (stderr, its result, the recording)."""
+    host = load_host(params.host)
+    out = []
+    for name, why in _needed(params).items():
+        a, b = _value(host.option, name), _value(model.opt, name)
+        if a != b:
+            out.append(HostOption(name, a, b, why))
+    a, b = (tuple(float(x) for x in o.gravity) for o in (host.option, model.opt))
+    if not np.allclose(a, b, rtol=1e-12, atol=0.0):
+        out.append(HostOption("gravity", a, b, "the scenario's [loads] gravity, rotated into "
+                              "the host's world"))
+    return tuple(out)
 
 
 def twin_spec(arm, params, gamma) -> mujoco.MjSpec:
@@ -109,8 +166,16 @@ def hosted_spec(arm, params, gamma) -> mujoco.MjSpec:
             f"[twin] host: the host model has a fluid (density {host.option.density:g}, "
             f"viscosity {host.option.viscosity:g}) but [loads] has none: set fluid_density and "
             "fluid_viscosity, so that the arm's buoyancy and drag are the host's fluid's")
-    # one fluid for the scene: the scenario's (the arm's buoyancy and drag come from it)
-    for name in _OPTIONS + ("gravity", "density", "viscosity"):
+    # one fluid for the scene: the scenario's (the arm's buoyancy and drag come from it); of
+    # the rest only what the twin needs (NEEDED_OPTIONS): the host keeps its other options
+    needed = _needed(params)
+    for name in ("timestep", "integrator", "solver", "tolerance", "ccd_tolerance",
+                 "noslip_iterations", "noslip_tolerance"):
+        if name in needed:
+            setattr(host.option, name, getattr(own.option, name))
+        else:
+            setattr(own.option, name, getattr(host.option, name))
+    for name in ("gravity", "density", "viscosity"):
         setattr(host.option, name, getattr(own.option, name))
     host.option.enableflags |= own.option.enableflags
     own.option.enableflags = host.option.enableflags
@@ -128,4 +193,5 @@ def hosted_spec(arm, params, gamma) -> mujoco.MjSpec:
     return host
 
 
-__all__ = ["hosted_spec", "load_host", "mount_pose", "twin_spec"]
+__all__ = ["NEEDED_OPTIONS", "NOSLIP_OPTIONS", "HostOption", "host_option_changes",
+           "hosted_spec", "load_host", "mount_pose", "twin_spec"]

@@ -111,6 +111,9 @@ class SettleResult:
         warnings: MuJoCo's warnings during the run (their text; MuJoCo writes no log file).
         warm_iterations: iterations of the static warm start (``settle(warm_start=True)``,
             :mod:`twin.sim.warm`); 0 when the run started from rest in the intrinsic shape.
+        host_moving: in a host model, the host's joints still moving at the end (its own
+            mechanisms: an undamped pendulum, a driven cart); they do not decide ``settled``,
+            which is the arm's own motion in its mount's frame.
     """
 
     gamma: np.ndarray
@@ -132,6 +135,7 @@ class SettleResult:
     stopped_early: bool = False
     warnings: tuple[str, ...] = ()
     warm_iterations: int = 0
+    host_moving: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -171,7 +175,7 @@ def contact_summary(twin: Twin) -> ContactSummary:
 
 
 def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verdict=None,
-            stopped_early=False, warm=0) -> SettleResult:
+            stopped_early=False, warm=0, tol=None) -> SettleResult:
     twin.forward()
     pos, quat = twin.segment_poses()
     cause, diagnosis, more = verdict if verdict is not None else ("", "", None)
@@ -190,10 +194,20 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verd
         contacts=contact_summary(twin), settled=bool(settled), steps=int(steps),
         sim_time=float(twin.time - t0), wall_s=_time.perf_counter() - wall0,
         motion=float(motion),
-        kinetic_energy=float(twin.data.energy[1]),
+        kinetic_energy=twin.kinetic_energy(),
         cause=cause, diagnosis=diagnosis, more_steps=more, stopped_early=bool(stopped_early),
-        warnings=warned, warm_iterations=int(warm),
+        warnings=warned, warm_iterations=int(warm), host_moving=_host_moving(twin, tol),
     )
+
+
+def _host_moving(twin: Twin, tol: float | None) -> tuple[str, ...]:
+    """The host's joints still moving at the end of a settle, faster than the settle's own
+    speed bound ``tol L / tau_v`` (slides; ``tol / tau_v`` for rotations)."""
+    if not twin.hosted or tol is None:
+        return ()
+    h = twin.timestep
+    tau_v = max(twin.tau1, twin.damping_time, h)
+    return twin.host_motion(tol * twin.arm.length / tau_v, tol / tau_v)
 
 
 def _rotate_quats(R: np.ndarray, quat: np.ndarray) -> np.ndarray:
@@ -292,16 +306,21 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
     tau1, tau_d = twin.tau1, twin.damping_time
     cv = max(tau1, tau_d, h) / h
     ca = (max(tau1, h) / h) ** 2
-    ke_max = 0.5 * twin.total_mass * (tol * L / (cv * h)) ** 2  # speed bound tol L / tau_v
+    # speed bound tol L / tau_v on the arm's own mass (a host's bodies are judged apart)
+    ke_max = 0.5 * twin.arm_mass * (tol * L / (cv * h)) ** 2
     act_tol = tol * max(1.0, float(np.max(np.abs(g))))
     target = twin.clip_to_bounds(g)
     window = max(_WINDOW_MIN, math.ceil(_WINDOW_TAU * cv))
     watch = _Watch(window, max_steps)
     hist: deque[np.ndarray] = deque(maxlen=3)
     streak, motion, steps = 0, np.inf, 0
+    # the arm's own motion: in a host, in the mount's frame (a carriage or a pendulum that
+    # carries the arm is the host's mechanism, reported apart: SettleResult.host_moving)
+    nodes = ((lambda: twin.to_arm_frame(twin.node_positions())) if twin.hosted
+             else twin.node_positions)
     for steps in range(1, max_steps + 1):
         twin.step()
-        hist.append(twin.node_positions())
+        hist.append(nodes())
         if on_step is not None:
             on_step(twin, steps)
         if len(hist) < 3:
@@ -310,12 +329,13 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
         d1 = float(np.max(np.abs(x2 - x1)))
         d2 = float(np.max(np.abs(x2 - 2 * x1 + x0)))
         motion = (cv * d1 + ca * d2) / L
-        ok = motion <= tol and float(twin.data.energy[1]) <= ke_max
+        ok = motion <= tol and twin.kinetic_energy() <= ke_max
         if ok and twin.has_activation_dynamics:
             ok = float(np.max(np.abs(twin.activation() - target))) <= act_tol
         streak = streak + 1 if ok else 0
         if streak >= patience:
-            return _result(twin, g, True, steps, t0, wall0, motion, since=since, warm=warm)
+            return _result(twin, g, True, steps, t0, wall0, motion, since=since, warm=warm,
+                           tol=tol)
         # the early-stop test every 5 blocks (a quarter window): ~1 us per step
         if (watch.add(steps, motion, x2[-1], twin.data.ncon) and steps >= 3 * window
                 and len(watch.ends) % 5 == 0):
@@ -323,11 +343,11 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
             if thrash is not None:
                 verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
                 return _result(twin, g, False, steps, t0, wall0, motion, since=since,
-                               verdict=verdict, stopped_early=True, warm=warm)
+                               verdict=verdict, stopped_early=True, warm=warm, tol=tol)
     thrash = watch.thrashing(L, tol, None)
     verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
     return _result(twin, g, False, steps, t0, wall0, motion, since=since, verdict=verdict,
-                   warm=warm)
+                   warm=warm, tol=tol)
 
 
 class _Watch:

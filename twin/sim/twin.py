@@ -43,7 +43,7 @@ from twin.model.activation import check_activation, check_bounds
 from twin.model.section import section
 from twin.sim.build import segment_inertials
 from twin.sim.errors import TwinBuildError, TwinUnstable, capture_mujoco_warnings
-from twin.sim.host import twin_spec
+from twin.sim.host import HostOption, host_option_changes, twin_spec
 from twin.sim.layout import Layout
 from twin.sim.loads import TwinLoads
 from twin.sim.params import TwinParams, mass_section, resolved
@@ -127,8 +127,16 @@ class Twin:
         m, lay = self.model, self.layout
         self._ctrl = lay.ctrl
         self.hosted = self.params.host is not None
+        #: the host's options the twin changed (twin.sim.host.host_option_changes)
+        self.host_options: tuple[HostOption, ...] = ()
+        chain = slice(lay.chain.start, lay.chain.stop)
+        self.arm_mass = float(np.sum(m.body_mass[chain]))
         if not self.hosted:
             return
+        self.host_options = host_option_changes(self.params, m)
+        own = np.zeros(m.nv, bool)
+        own[lay.qvel] = True
+        self._arm_dofs = own
         a = lay.ctrl
         self._has_act = bool(np.any(m.actuator_actadr[a] >= 0))
         self._act_adr = m.actuator_actadr[a].copy() if self._has_act else None
@@ -412,7 +420,7 @@ class Twin:
                         reason += f": MuJoCo: {said[0].rstrip('.')}"
                     break
         if reason is None:
-            ke = float(d.energy[1])
+            ke = self.kinetic_energy()
             if not ke <= _EXPLODE_FACTOR * self._energy_scale:
                 reason = (f"kinetic energy {ke:.3g} exceeds {_EXPLODE_FACTOR:g} x the energy "
                           f"scale {self._energy_scale:.3g} of the arm and its loads")
@@ -427,6 +435,42 @@ class Twin:
             raise TwinUnstable(step=self.steps, time=float(d.time) if time is None else time,
                                reason=reason, hint=self._hint(),
                                warnings=self.mujoco_warnings())
+
+    def kinetic_energy(self) -> float:
+        """The arm's own kinetic energy: MuJoCo's (``energy[1]``) for the standalone twin; in a
+        host that of the arm's own joint velocities, ``v_a^T M v_a / 2`` (the host's mechanisms
+        and the mount's motion are the host's, judged apart: :meth:`host_motion`)."""
+        if not self.hosted:
+            return float(self.data.energy[1])
+        v = np.where(self._arm_dofs, self.data.qvel, 0.0)
+        Mv = np.zeros(self.model.nv)
+        mujoco.mj_mulM(self.model, self.data, Mv, v)
+        return 0.5 * float(v @ Mv)
+
+    def host_motion(self, speed: float, rate: float) -> tuple[str, ...]:
+        """The host's joints moving faster than ``speed`` (slides, length per time) or
+        ``rate`` (hinges, balls and free joints' rotations, radians per time): the names of the
+        host's mechanisms that have not settled (empty for the standalone twin)."""
+        if not self.hosted:
+            return ()
+        m, d = self.model, self.data
+        out = []
+        for j in range(m.njnt):
+            adr = int(m.jnt_dofadr[j])
+            if self._arm_dofs[adr]:
+                continue
+            kind = int(m.jnt_type[j])
+            n = {0: 6, 1: 3, 2: 1, 3: 1}[kind]
+            v = d.qvel[adr:adr + n]
+            if kind == 0:  # free: translation, then rotation
+                moving = np.linalg.norm(v[:3]) > speed or np.linalg.norm(v[3:]) > rate
+            elif kind == 2:  # slide
+                moving = abs(float(v[0])) > speed
+            else:
+                moving = float(np.linalg.norm(v)) > rate
+            if moving:
+                out.append(m.joint(j).name or f"joint {j}")
+        return tuple(out)
 
     def capture_warnings(self):
         """Context manager: MuJoCo's warnings raised on this thread go to this twin
