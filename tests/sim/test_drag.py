@@ -155,7 +155,8 @@ def test_bent_arm_released_in_water_decays_like_an_independent_integration():
     its static deflection under a tip force (2% and 5% of L), with its retardation time:
     the twin's tip peaks over 2.5 periods match a 3-mode Galerkin integration of the
     Euler-Bernoulli cantilever with Kelvin-Voigt damping, the cylinder's quadratic drag
-    rho_f C_D r |w_t| w_t and the Stokes term per length (scipy, tight tolerances) within 3%
+    rho_f C_D r |w_t| w_t and slender-body Stokes drag per length (scipy, tight tolerances)
+    within 3%
     (measured <= 1.1%: the twin's N = 20 frequency is 0.35% low). Drag matters here: without
     it the peaks are ~50% higher after 2.5 periods. (Before the tip body had a zero-coefficient
     fluid geom, MuJoCo's inertia-box model dragged it too: 20% more drag, 8% off here.)"""
@@ -172,7 +173,8 @@ def test_bent_arm_released_in_water_decays_like_an_independent_integration():
     x = np.linspace(0, 1, 801)
     betas, P = _cantilever_modes(3, x)
     w = betas**2 * math.sqrt(K1 / (rho_a * L**4))
-    stokes = 6 * math.pi * (3 * r + L / n / 2) / 3 * MU / (L / n)  # per length, (10.1)
+    # the twin's linear drag per length: slender-body theory's (10.5), at every N
+    stokes = 4 * math.pi * MU / (math.log(L / r) + 0.5)
     for amp in (0.02, 0.05):
         loads = Loads(tip_force=(amp * 3 * K1 / L**2, 0, 0), density=arm.density,
                       fluid_density=RHO_F, fluid_viscosity=MU)
@@ -207,3 +209,29 @@ def test_bent_arm_released_in_water_decays_like_an_independent_integration():
         zeta1 = w1 * arm.retardation_time / 2
         kelvin_voigt_only = xs[0] * math.exp(-5 * math.pi * zeta1)  # 2.5 periods, no drag
         assert np.max(np.abs(xs[ts > 4.5 * half])) < 0.8 * kelvin_voigt_only
+
+
+@pytest.mark.parametrize("N", [20, 40, 80])
+def test_linear_drag_per_length_is_slender_body_theory_at_every_N(N):
+    """The arm turned rigidly about its clamp at a tiny rate omega (normal velocity omega z)
+    in a viscous fluid without density (Stokes drag alone): the fluid's moment about the
+    clamp is ``c_n omega L^3 / 3`` with slender-body theory's ``c_n = 4 pi beta / (ln(L/R0)
+    + 1/2)`` (docs/physics.md (10.5)), within the chain's sum over segments (1/N^2) and the tip
+    sphere's own drag. It was 6x / 11x / 22x that at N = 20 / 40 / 80 (issue 24, finding 6)."""
+    import mujoco
+
+    from twin.sim.build import slender_body_drag
+    from twin.spec.arm import load_arm
+
+    arm = load_arm("models/arms/si_one_ring.toml")
+    tw = Twin(arm, TwinParams(n_segments=N, loads=Loads(fluid_viscosity=MU)))
+    m, d = tw.model, tw.data
+    assert m.opt.density == 0
+    omega = 1e-6
+    d.qvel[:] = 0.0
+    d.qvel[m.joint("bend0").dofadr[0]] = omega  # the clamp's ball joint, about x
+    mujoco.mj_forward(m, d)
+    moment = -float(d.qfrc_fluid[m.joint("bend0").dofadr[0]])
+    L = arm.length
+    expect = slender_body_drag(arm, MU) * omega * L**3 / 3
+    assert moment == pytest.approx(expect, rel=0.02)  # measured +1.3% / +1.2% / +1.1%

@@ -98,6 +98,8 @@ def _text(res, data) -> str:
                      f"{sc.twin.tolerance:g} L)")
     if not s.settled and s.diagnosis:
         lines.append(f"  not settled: {s.diagnosis}")
+    if res.drag_note:
+        lines.append(f"  note: {res.drag_note}")
     if s.host_moving:
         lines.append(f"  the host's own joints still moving (not the arm's verdict): "
                      f"{', '.join(s.host_moving)}")

@@ -41,6 +41,7 @@ from twin.sim import (
     settle,
     settle_options_from_scenario,
 )
+from twin.sim.build import drag_note
 from twin.spec.scenario import EndpointTerm, Scenario, load_scenario
 
 
@@ -102,6 +103,7 @@ class SimulateResult:
     verdict: str = "settled"  # one of SIMULATE_VERDICTS
     verdict_cause: str = ""  # the verdict in words, one line (empty when settled)
     host_options: tuple = ()  # twin.sim.host.HostOption: the host's options the twin changed
+    drag_note: str = ""  # the twin's viscous drag is not slender-body theory's (build.drag_note)
 
     @property
     def settled(self) -> bool:
@@ -137,6 +139,8 @@ class SimulateResult:
         d.update(verdict=self.verdict, verdict_cause=self.verdict_cause)
         if self.host_options:
             d["host_options"] = [o._asdict() for o in self.host_options]
+        if self.drag_note:
+            d["drag_note"] = self.drag_note
         if res is None:
             d.update(settled=False, error=self.error, tip_twin=None, tip_statics=None,
                      time_s=self.wall_s, wall_s=self.wall_s)
@@ -236,7 +240,7 @@ def simulate(
                 gravity_number=gravity_number(arm, sc.loads),
                 representation=twin.representation, timestep=twin.timestep,
                 tip_model=tip_model, mjcf=None if mjcf is None else save_mjcf(twin.spec, mjcf),
-                host_options=twin.host_options)
+                host_options=twin.host_options, drag_note=drag_note(arm, params))
     logger = open_logger(record, "simulate", sc.name, twin, endpoint_target(sc), live=live)
     with logger or nullcontext():
         if logger is not None:
@@ -246,6 +250,8 @@ def simulate(
             logger.expect_warm_start(warm_start)
             logger.log("info", f"simulate {sc.name} ({arm.name}), N = {params.n_segments}, "
                        f"gravity number {base['gravity_number']:.6g}")
+            if base["drag_note"]:
+                logger.log("warning", base["drag_note"])
         watch = PenetrationWatch(twin, _on_step(logger, progress, opts["max_steps"]))
         try:
             res = settle(twin, g, on_step=watch, warm_start=warm_start, **opts)

@@ -48,6 +48,44 @@ _TWIST_ARMATURE = 0.01  # twist-hinge armature, in units of a segment's polar in
 CYLINDER_DRAG = 1.2
 
 
+def slender_body_drag(arm: Arm, viscosity: float) -> float:
+    """Slender-body (Stokes) normal drag per unit length of the arm, ``c_n = 4 pi beta /
+    (ln(L / R0) + 1/2)`` (Cox 1970; docs/physics.md (10.5); ``R0`` at the clamp)."""
+    return 4 * math.pi * viscosity / (math.log(arm.length / arm.outer_radius) + 0.5)
+
+
+def model_viscosity(arm: Arm, params: TwinParams) -> float:
+    """``opt.viscosity`` of the twin's model: MuJoCo's ellipsoid model drags every body with
+    a sphere's Stokes force ``6 pi beta r_D v`` (``r_D = r + l/6`` for a segment), so with the
+    fluid's ``beta`` the chain's linear drag per length, ``6 pi beta (r / l + 1/6)``, grows
+    like ``N`` (6x / 11x / 22x slender-body theory at N = 20 / 40 / 80 on si_one_ring,
+    docs/physics.md Sec. 10.2). The twin scales ``beta`` so that it is slender-body theory's
+    :func:`slender_body_drag` per length at every ``N``; with free objects or a host in the
+    scene (their bodies need the true ``beta``: one viscosity for the model) it keeps ``beta``
+    and says so
+    (:func:`drag_note`)."""
+    beta = params.loads.fluid_viscosity
+    if beta == 0 or params.objects or params.host is not None:
+        return beta
+    l = arm.length / params.n_segments
+    return slender_body_drag(arm, beta) * l / (6 * math.pi * (arm.outer_radius + l / 6))
+
+
+def drag_note(arm: Arm, params: TwinParams) -> str:
+    """A warning when the twin's linear (viscous) drag is not slender-body theory's (the
+    fluid's viscosity kept for free objects, :func:`model_viscosity`), else ``""``."""
+    beta = params.loads.fluid_viscosity
+    if beta == 0 or not (params.objects or params.host is not None):
+        return ""
+    l = arm.length / params.n_segments
+    ratio = 6 * math.pi * beta * (arm.outer_radius / l + 1 / 6) / slender_body_drag(arm, beta)
+    return (f"with free objects or a host the fluid's viscosity is kept for their bodies, so "
+            f"the arm's viscous "
+            f"drag per length is {ratio:.3g} x slender-body theory at N = {params.n_segments} "
+            "(it grows like N; docs/physics.md Sec. 10.2): small-amplitude decay in the fluid "
+            "is too fast; quasi-static answers are not affected")
+
+
 def fluid_coefficients(radius: float, length: float, drag: float = CYLINDER_DRAG) -> list:
     """MuJoCo ``fluidcoef`` ``[blunt, slender, angular, Kutta, Magnus]`` of one capsule segment
     (radius ``r``, chord ``l``) so that the ellipsoid model's cross-flow drag per unit length is a
@@ -186,6 +224,8 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
     TwinLoads(params.loads).set_options(opt)  # gravity and the fluid (twin.sim.loads)
+    if params.loads.fluid_viscosity:  # linear drag per length independent of N
+        opt.viscosity = model_viscosity(arm, params)
     if params.obstacles or params.objects or params.host is not None:
         # only contacts make constraints: without any the solver never runs, and the model
         # (and the MJCF of recordings made before) stays MuJoCo's default
@@ -419,6 +459,7 @@ def save_mjcf(spec: mujoco.MjSpec, path) -> str:
 
 
 __all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "OBJECT_ANGULAR_DRAG", "OBJECT_DRAG",
-           "SOLVER_RESIDUAL", "add_obstacle", "build_spec", "object_fluid_coefficients",
+           "SOLVER_RESIDUAL", "add_obstacle", "build_spec", "drag_note", "model_viscosity",
+           "object_fluid_coefficients", "slender_body_drag",
            "contact_parameters",
            "inertia_trace", "save_mjcf", "segment_inertials", "solver_tolerance", "to_mjcf"]
