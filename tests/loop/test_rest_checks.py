@@ -66,6 +66,20 @@ def test_simulate_judges_the_stability_of_its_rest(G, verdict):
         assert res.to_dict()["verdict"] == "unstable_equilibrium"
 
 
+@pytest.mark.parametrize("G, stable", [(5.0, True), (12.0, False)])
+def test_a_buoyant_column_is_judged_like_a_heavy_one(G, stable):
+    """A light arm pointing along gravity in a denser fluid is pushed back onto its clamp:
+    Greenhill's column again (the buoyancy enters the cheap stiffness test as scaled gravity,
+    rest_checks.rest_stability)."""
+    sc = column(G)
+    rho = sc.loads.density
+    loads = dataclasses.replace(sc.loads, fluid_density=2 * rho, gravity=(0.0, 0.0, 1.0))
+    res = simulate(dataclasses.replace(sc, loads=loads), np.zeros(3), segments=20)
+    assert res.settled and res.stability.method == "stiffness"
+    assert res.stability.stable == stable
+    assert res.verdict == ("settled" if stable else "unstable_equilibrium")
+
+
 def heavy_prop_scenario(radius=0.02, **twin):
     """Issue 24's repro: si_one_ring held sideways over a cylinder along x touching its
     underside at Z = 0.2 m (G = 8.5)."""

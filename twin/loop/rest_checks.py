@@ -214,8 +214,43 @@ class PenetrationWatch:
 
 def rest_stability(twin, loads) -> Stability | None:
     """The stability of the twin's settled rest under ``loads``, or ``None`` without loads
-    (the elastic energy alone is positive definite: the rest is stable)."""
-    return equilibrium_stability(twin) if loads.any else None
+    (the elastic energy alone is positive definite: the rest is stable).
+
+    :func:`~twin.loop.dynamic.equilibrium_stability` takes its cheap stiffness test (``nv``
+    inverse-dynamics calls) unless the twin carries an applied force or a contact; then the
+    transition test (``2 nv`` steps and a ``2 nv`` eigenproblem: seconds at ``N = 40`` in
+    water). The arm's buoyancy is the one applied force it need not see as such: on the arm's
+    own bodies it is ``-(rho_f / rho)`` times their weight, the same generalized forces as
+    gravity scaled by ``1 - rho_f / rho``, so without contacts, tip loads, payload, free
+    objects or a host the stiffness test runs on the model with that gravity and no applied
+    force and no fluid (at rest it exerts nothing; the same equilibrium, the same stiffness),
+    then everything is restored."""
+    if not loads.any:
+        return None
+    m, d = twin.model, twin.data
+    plain = (loads.fluid_density > 0 and d.ncon == 0 and not twin.hosted
+             and not twin.params.objects and loads.tip_mass == 0 and loads.tip_volume == 0
+             and not np.any(loads.tip_force) and not np.any(loads.tip_moment))
+    if not plain:
+        return equilibrium_stability(twin)
+    import mujoco
+
+    from twin.spec.loads import density_of
+
+    gravity, applied = m.opt.gravity.copy(), d.xfrc_applied.copy()
+    fluid = float(m.opt.density), float(m.opt.viscosity)
+    try:
+        m.opt.gravity[:] = gravity * (1.0 - loads.fluid_density / density_of(twin.arm, loads))
+        d.xfrc_applied[:] = 0.0
+        # at rest the fluid's forces and their derivatives in q vanish: not computed
+        m.opt.density, m.opt.viscosity = 0.0, 0.0
+        mujoco.mj_forward(m, d)
+        return equilibrium_stability(twin, "stiffness")
+    finally:
+        m.opt.gravity[:] = gravity
+        m.opt.density, m.opt.viscosity = fluid
+        d.xfrc_applied[:] = applied
+        mujoco.mj_forward(m, d)
 
 
 def unstable_rest_cause(stab: Stability, where: str, neighbour: str = "") -> str:
