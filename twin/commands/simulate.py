@@ -84,6 +84,10 @@ def _text(res, data) -> str:
     if res.tip_statics is not None:
         lines.append(f"  tip_statics {fmt(res.tip_statics)}   (twin - statics "
                      f"{data['twin_vs_statics_over_L']:.2g} L)")
+        if not data["twin_vs_statics_within_tolerance"]:
+            lines.append(f"  twin - statics {data['twin_vs_statics_over_L']:.2g} L exceeds the "
+                         f"scenario's tolerance {sc.twin.tolerance:g} L (another equilibrium, or "
+                         "raise [twin] segments)")
         if res.statics_note:
             lines.append(f"  statics: {res.statics_note}")
     elif res.statics_error is not None:

@@ -162,7 +162,9 @@ class SimulateResult:
         if self.statics_error is not None:
             d["statics_error"] = self.statics_error
         if self.tip_statics is not None:
-            d["twin_vs_statics_over_L"] = float(np.linalg.norm(res.tip - self.tip_statics)) / L
+            gap = float(np.linalg.norm(res.tip - self.tip_statics)) / L
+            d["twin_vs_statics_over_L"] = gap
+            d["twin_vs_statics_within_tolerance"] = bool(gap <= sc.twin.tolerance)
         if self.target is not None:
             err = float(np.linalg.norm(res.tip - self.target)) / L
             d.update(target=self.target, target_error_model_over_L=float(
