@@ -76,8 +76,10 @@ def run(args: argparse.Namespace) -> CommandResult:
 def _text(res, data) -> str:
     sc, s = res.scenario, res.settle
     fmt = lambda v: np.array2string(np.asarray(v), precision=4)  # noqa: E731
+    state = "NOT settled" if not s.settled else "settled" if res.ok else (
+        "at rest but " + res.verdict.upper().replace("_", " "))
     lines = [f"twin {sc.name} ({sc.arm.name}, N = {res.segments}, gravity number "
-             f"{res.gravity_number:.3g}): {'settled' if s.settled else 'NOT settled'} "
+             f"{res.gravity_number:.3g}): {state} "
              f"in {s.steps} steps ({s.wall_s * 1e3:.0f} ms)",
              f"  tip_model   {fmt(res.tip_model)}",
              f"  tip_twin    {fmt(s.tip)}   (sag {data['sag_over_L']:.3g} L)"]
