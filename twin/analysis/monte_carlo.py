@@ -20,7 +20,9 @@ is not run per sample: the loaded statics are the fast path (milliseconds a samp
 perturbed loads in the MuJoCo twin instead, as batch settles (:mod:`twin.batch.settle`, one
 job per sample), and measures the same goal error on the settled pose
 (:meth:`~twin.control.problem.Problem.pose_kinematics`, as ``twin validate`` does); a sample
-that does not settle (or goes unstable) misses the goal and counts as ``failed``. The two
+that does not settle (or goes unstable), or settles inside an obstacle
+(:func:`twin.loop.rest_checks.pose_penetration`, the check of every settle), misses the goal
+and counts as ``failed`` (the penetrated ones also as ``penetrated``). The two
 modes agree within the twin's discretisation error (docs/twin.md) where the statics'
 equilibrium is the one the twin settles on; the twin also checks what the statics do not:
 contact with obstacles and that the arm comes to rest there from the intrinsic shape.
@@ -77,6 +79,7 @@ class MonteCarloResult:
     nominal_error: float | None
     time_s: float
     mode: str = "statics"  # "statics" or "twin" (module docstring)
+    penetrated: int = 0  # samples the twin settled inside an obstacle (mode "twin")
     #: closed loop (``closed_loop=``): measurements used per sample, the loop's own verdict
     #: per sample, and the controller's largest work per measurement (s) per sample
     measurements: np.ndarray | None = None
@@ -145,7 +148,7 @@ class MonteCarloResult:
              "worst": {"sample": worst, "tip_error": float(e[worst])
                        if np.isfinite(e[worst]) else None},
              "perturbations": dataclasses.asdict(self.settings), "time_s": self.time_s,
-             "mode": self.mode}
+             "mode": self.mode, "penetrated": self.penetrated}
         if self.loop_met is not None:
             c = self.controller_s
             d["closed_loop"] = {
@@ -282,11 +285,14 @@ def loop_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np
 
 def twin_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np.ndarray,
                 gain: np.ndarray, gravity: np.ndarray, *, segments: int | None = None,
-                executor=None, store: ChunkStore | None = None, progress=None) -> np.ndarray:
+                executor=None, store: ChunkStore | None = None, progress=None,
+                penetrated: list | None = None) -> np.ndarray:
     """The goal error / L of each sample settled in the twin (module docstring; ``inf`` where
-    it did not settle), as batch settles on ``executor``; ``segments`` overrides ``[twin]``."""
+    it did not settle or settled inside an obstacle, whose indices are appended to
+    ``penetrated``), as batch settles on ``executor``; ``segments`` overrides ``[twin]``."""
     from twin.batch.settle import SettleJob, batch_settle
     from twin.control.objectives import goal_error, term_errors
+    from twin.loop.rest_checks import pose_penetration
     from twin.sim.params import params_from_scenario, settle_options_from_scenario
 
     over = {} if segments is None else {"n_segments": int(segments)}
@@ -301,7 +307,11 @@ def twin_errors(sc: Scenario, gamma: np.ndarray, tip_mass: np.ndarray, young: np
     out = np.full(len(jobs), np.inf)
     L = sc.arm.length
     for k, problem in enumerate(problems):
-        if res.settled[k]:
+        if res.settled[k] and pose_penetration(problem.arm, np.asarray(res.centerline[k]),
+                                               sc.obstacles) is not None:
+            if penetrated is not None:
+                penetrated.append(k)
+        elif res.settled[k]:
             kin = problem.pose_kinematics(res.centerline[k], res.tip_frame[k])
             err = goal_error(term_errors(problem.plan.terms, kin, L))
             out[k] = np.inf if err is None or not np.isfinite(err) else err
@@ -335,6 +345,7 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
     nom = (np.array([sc.loads.tip_mass]), np.ones((1, len(sc.arm.rings))),
            np.ones((1, sc.arm.n_gamma)), np.array([sc.loads.gravity], dtype=float))
     extra = {}
+    pens: list[int] = []
     if closed_loop is not None:  # the nominal arm's open-loop error on the same kind of plant
         nominal = (twin_errors(sc, gamma, *nom, segments=segments)[0] if in_twin else
                    sample_errors(sc, gamma, *nom)[0][0])
@@ -355,7 +366,7 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
         nominal = twin_errors(sc, gamma, *nom, segments=segments)[0]
         errors = twin_errors(sc, gamma, d.tip_mass, d.young, d.gain, d.gravity,
                              segments=segments, executor=executor, store=store,
-                             progress=progress)
+                             progress=progress, penetrated=pens)
     else:
         nominal = sample_errors(sc, gamma, *nom)[0][0]
         sl = [slice(s, s + CHUNK) for s in range(0, int(samples), CHUNK)]
@@ -368,7 +379,8 @@ def monte_carlo(sc: Scenario, samples: int, *, seed: int | None = None,
         planned_under_loads=bool(under_loads), tolerance=float(sc.twin.tolerance),
         settings=sc.monte_carlo, errors=errors,
         nominal_error=float(nominal) if np.isfinite(nominal) else None,
-        time_s=time.perf_counter() - t0, mode="twin" if in_twin else "statics", **extra)
+        time_s=time.perf_counter() - t0, mode="twin" if in_twin else "statics",
+        penetrated=len(pens), **extra)
     return out, d
 
 

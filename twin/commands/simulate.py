@@ -15,6 +15,7 @@ from twin.commands import (
     record_options,
 )
 from twin.commands._args import integer, output_file
+from twin.commands._host import say_host_options
 from twin.commands._live import add_live_flag, start_live
 from twin.commands._work import Progress, check_size
 
@@ -66,23 +67,29 @@ def run(args: argparse.Namespace) -> CommandResult:
         if live is not None:
             live.stop()
     data = res.to_dict()
+    say_host_options("simulate", res.host_options)
     if res.settle is None:
         return CommandResult(data=data, text=f"twin {sc.name}: {res.error}", exit_code=1)
-    return CommandResult(data=data, text=_text(res, data),
-                         exit_code=0 if res.settled else 1)
+    return CommandResult(data=data, text=_text(res, data), exit_code=0 if res.ok else 1)
 
 
 def _text(res, data) -> str:
     sc, s = res.scenario, res.settle
     fmt = lambda v: np.array2string(np.asarray(v), precision=4)  # noqa: E731
+    state = "NOT settled" if not s.settled else "settled" if res.ok else (
+        "at rest but " + res.verdict.upper().replace("_", " "))
     lines = [f"twin {sc.name} ({sc.arm.name}, N = {res.segments}, gravity number "
-             f"{res.gravity_number:.3g}): {'settled' if s.settled else 'NOT settled'} "
+             f"{res.gravity_number:.3g}): {state} "
              f"in {s.steps} steps ({s.wall_s * 1e3:.0f} ms)",
              f"  tip_model   {fmt(res.tip_model)}",
              f"  tip_twin    {fmt(s.tip)}   (sag {data['sag_over_L']:.3g} L)"]
     if res.tip_statics is not None:
         lines.append(f"  tip_statics {fmt(res.tip_statics)}   (twin - statics "
                      f"{data['twin_vs_statics_over_L']:.2g} L)")
+        if not data["twin_vs_statics_within_tolerance"]:
+            lines.append(f"  twin - statics {data['twin_vs_statics_over_L']:.2g} L exceeds the "
+                         f"scenario's tolerance {sc.twin.tolerance:g} L (another equilibrium, or "
+                         "raise [twin] segments)")
         if res.statics_note:
             lines.append(f"  statics: {res.statics_note}")
     elif res.statics_error is not None:
@@ -97,6 +104,13 @@ def _text(res, data) -> str:
                      f"{sc.twin.tolerance:g} L)")
     if not s.settled and s.diagnosis:
         lines.append(f"  not settled: {s.diagnosis}")
+    if res.drag_note:
+        lines.append(f"  note: {res.drag_note}")
+    if s.host_moving:
+        lines.append(f"  the host's own joints still moving (not the arm's verdict): "
+                     f"{', '.join(s.host_moving)}")
+    if s.settled and not res.ok:
+        lines.append(f"  {res.verdict.upper().replace('_', ' ')}: {res.verdict_cause}")
     for w in s.warnings:
         lines.append(f"  MuJoCo warning: {w}")
     if res.recording is not None:

@@ -28,6 +28,8 @@ import numpy as np
 from twin.lie import frame_with_z
 from twin.model.activation import check_activation
 from twin.model.section import section
+from twin.sim.errors import TwinBuildError
+from twin.sim.loads import TwinLoads
 from twin.sim.params import INTEGRATORS, MassSection, TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
@@ -46,6 +48,44 @@ _TWIST_ARMATURE = 0.01  # twist-hinge armature, in units of a segment's polar in
 CYLINDER_DRAG = 1.2
 
 
+def slender_body_drag(arm: Arm, viscosity: float) -> float:
+    """Slender-body (Stokes) normal drag per unit length of the arm, ``c_n = 4 pi beta /
+    (ln(L / R0) + 1/2)`` (Cox 1970; docs/physics.md (10.5); ``R0`` at the clamp)."""
+    return 4 * math.pi * viscosity / (math.log(arm.length / arm.outer_radius) + 0.5)
+
+
+def model_viscosity(arm: Arm, params: TwinParams) -> float:
+    """``opt.viscosity`` of the twin's model: MuJoCo's ellipsoid model drags every body with
+    a sphere's Stokes force ``6 pi beta r_D v`` (``r_D = r + l/6`` for a segment), so with the
+    fluid's ``beta`` the chain's linear drag per length, ``6 pi beta (r / l + 1/6)``, grows
+    like ``N`` (6x / 11x / 22x slender-body theory at N = 20 / 40 / 80 on si_one_ring,
+    docs/physics.md Sec. 10.2). The twin scales ``beta`` so that it is slender-body theory's
+    :func:`slender_body_drag` per length at every ``N``; with free objects or a host in the
+    scene (their bodies need the true ``beta``: one viscosity for the model) it keeps ``beta``
+    and says so
+    (:func:`drag_note`)."""
+    beta = params.loads.fluid_viscosity
+    if beta == 0 or params.objects or params.host is not None:
+        return beta
+    l = arm.length / params.n_segments
+    return slender_body_drag(arm, beta) * l / (6 * math.pi * (arm.outer_radius + l / 6))
+
+
+def drag_note(arm: Arm, params: TwinParams) -> str:
+    """A warning when the twin's linear (viscous) drag is not slender-body theory's (the
+    fluid's viscosity kept for free objects, :func:`model_viscosity`), else ``""``."""
+    beta = params.loads.fluid_viscosity
+    if beta == 0 or not (params.objects or params.host is not None):
+        return ""
+    l = arm.length / params.n_segments
+    ratio = 6 * math.pi * beta * (arm.outer_radius / l + 1 / 6) / slender_body_drag(arm, beta)
+    return (f"with free objects or a host the fluid's viscosity is kept for their bodies, so "
+            f"the arm's viscous "
+            f"drag per length is {ratio:.3g} x slender-body theory at N = {params.n_segments} "
+            "(it grows like N; docs/physics.md Sec. 10.2): small-amplitude decay in the fluid "
+            "is too fast; quasi-static answers are not affected")
+
+
 def fluid_coefficients(radius: float, length: float, drag: float = CYLINDER_DRAG) -> list:
     """MuJoCo ``fluidcoef`` ``[blunt, slender, angular, Kutta, Magnus]`` of one capsule segment
     (radius ``r``, chord ``l``) so that the ellipsoid model's cross-flow drag per unit length is a
@@ -55,6 +95,26 @@ def fluid_coefficients(radius: float, length: float, drag: float = CYLINDER_DRAG
     translation; a circular section has no Kutta lift (docs/physics.md Sec. 10 on what this
     misses)."""
     return [float(drag * length / (math.pi * (length / 2 + radius))), 0.0, 0.0, 0.0, 0.0]
+
+
+#: Drag coefficients ``C_D`` (on the frontal area) of the free objects' shapes in the ellipsoid
+#: model (docs/physics.md Sec. 10.1): a smooth sphere at 1e3 < Re < 2e5 (White, *Fluid
+#: Mechanics*, Fig. 7.16), a cube and a short cylinder face-on (Hoerner, *Fluid-Dynamic Drag*):
+#: the sphere's ellipsoid is the sphere itself; a box's or a cylinder's is MuJoCo's equivalent
+#: inertia ellipsoid, so theirs is an estimate.
+OBJECT_DRAG = {"Sphere": 0.47, "Box": 1.05, "Cylinder": 0.82}
+#: Angular drag of a free object in the ellipsoid model (MuJoCo's default): a spinning
+#: object in a fluid slows down.
+OBJECT_ANGULAR_DRAG = 1.5
+
+
+def object_fluid_coefficients(shape) -> list:
+    """MuJoCo ``fluidcoef`` ``[blunt, slender, angular, Kutta, Magnus]`` of a free object: the
+    ellipsoid model's quadratic drag ``rho_f C_blunt A |v| v`` is ``(1/2) rho_f C_D A v^2`` with
+    ``C_blunt = C_D / 2`` (:data:`OBJECT_DRAG`; ``A`` the ellipsoid's frontal area, ``pi r^2``
+    for a sphere), angular drag :data:`OBJECT_ANGULAR_DRAG`, no slender, Kutta or Magnus
+    terms; the viscous term is MuJoCo's Stokes drag ``6 pi beta r_D v`` (exact for a sphere)."""
+    return [OBJECT_DRAG[type(shape).__name__] / 2, 0.0, OBJECT_ANGULAR_DRAG, 0.0, 0.0]
 
 
 #: Constraint-solver residual, relative to the arm's moment scale ``K1 / L`` (see
@@ -145,10 +205,9 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
         NonPhysicalActivation: ``gamma`` gives ``zeta_hat <= 0``.
     """
     params = params or TwinParams()
-    if params.host is not None:  # the arm inside a user's model (twin.sim.host)
-        from twin.sim.host import hosted_spec
-
-        return hosted_spec(arm, params, gamma)
+    if params.host is not None:
+        raise TwinBuildError("build_spec builds the standalone twin; a twin in a host model "
+                             "is built by twin.sim.host.twin_spec")
     g = np.zeros(arm.n_gamma) if gamma is None else check_activation(arm, gamma)
     R0 = arm.outer_radius
     L = arm.length
@@ -163,9 +222,10 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     opt.timestep = res["timestep"]
     opt.integrator = INTEGRATORS[params.integrator]
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    opt.gravity = np.asarray(params.loads.gravity)
     opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
-    _set_fluid(opt, params)
+    TwinLoads(params.loads).set_options(opt)  # gravity and the fluid (twin.sim.loads)
+    if params.loads.fluid_viscosity:  # linear drag per length independent of N
+        opt.viscosity = model_viscosity(arm, params)
     if params.obstacles or params.objects or params.host is not None:
         # only contacts make constraints: without any the solver never runs, and the model
         # (and the MJCF of recordings made before) stays MuJoCo's default
@@ -271,15 +331,6 @@ def _add_tip_fluid_geom(tip, R0: float) -> None:
     g.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]
 
 
-def _set_fluid(opt, params: TwinParams) -> None:
-    """The surrounding fluid's density and viscosity (docs/physics.md Sec. 10): MuJoCo's fluid
-    drag on the segments (:func:`fluid_coefficients`). MuJoCo adds no buoyancy of its own (the
-    twin applies it, :meth:`twin.sim.twin.Twin._buoyancy`), so it is counted once."""
-    if params.loads.fluid:
-        opt.density = params.loads.fluid_density
-        opt.viscosity = params.loads.fluid_viscosity
-
-
 def _add_actuators(spec: mujoco.MjSpec, arm: Arm, params: TwinParams) -> None:
     """One zero-force actuator per fiber sector, ``gamma{ring}_{sector}``: its control is the
     sector's activation (``ctrlrange`` the bounds, ``filterexact`` activation dynamics)."""
@@ -375,13 +426,18 @@ def _add_free_object(world, i, ob: FreeObject, params: TwinParams, solref, solim
                   friction=[params.friction, 0.005, 1e-4], solref=solref, solimp=solimp,
                   condim=_condim(params), rgba=[0.35, 0.6, 0.35, 1], mass=ob.mass)
     if isinstance(sh, Sphere):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sh.radius, 0, 0], **common)
+        geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sh.radius, 0, 0],
+                             **common)
     elif isinstance(sh, Cylinder):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[sh.radius, sh.length / 2, 0],
-                      quat=_quat_of(frame_with_z(np.asarray(sh.axis))), **common)
+        geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                             size=[sh.radius, sh.length / 2, 0],
+                             quat=_quat_of(frame_with_z(np.asarray(sh.axis))), **common)
     else:
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(sh.half_sizes),
-                      quat=_quat_of(np.asarray(sh.rotation)), **common)
+        geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(sh.half_sizes),
+                             quat=_quat_of(np.asarray(sh.rotation)), **common)
+    if params.loads.fluid:  # the drag of the arm's model (buoyancy: Twin's xfrc_applied)
+        geom.fluid_ellipsoid = 1.0
+        geom.fluid_coefs = object_fluid_coefficients(sh)
 
 
 def to_mjcf(spec: mujoco.MjSpec) -> str:
@@ -402,6 +458,8 @@ def save_mjcf(spec: mujoco.MjSpec, path) -> str:
     return str(p)
 
 
-__all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "SOLVER_RESIDUAL", "add_obstacle", "build_spec",
+__all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "OBJECT_ANGULAR_DRAG", "OBJECT_DRAG",
+           "SOLVER_RESIDUAL", "add_obstacle", "build_spec", "drag_note", "model_viscosity",
+           "object_fluid_coefficients", "slender_body_drag",
            "contact_parameters",
            "inertia_trace", "save_mjcf", "segment_inertials", "solver_tolerance", "to_mjcf"]
