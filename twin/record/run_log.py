@@ -45,7 +45,7 @@ from twin.record.metadata import (
 )
 from twin.record.writer import DEFAULT_CHUNK_SIZE, Recorder
 from twin.sim import Twin, active_contacts, summarize, to_mjcf
-from twin.spec.obstacles import Box, Cylinder, Obstacle, Sphere
+from twin.spec.obstacles import Obstacle, by_kind
 
 PROFILE = "twin"
 WORLD = "world"
@@ -82,26 +82,63 @@ def centerline_message(points: np.ndarray) -> dict[str, Any]:
     return {"frame_id": WORLD, "points": _points(points)}
 
 
-def _obstacle_primitives(ob: Obstacle, reach: float) -> dict[str, list]:
-    """Scene primitives of one obstacle; infinite cylinders and half-spaces are drawn finite
-    (``reach`` = a length beyond the arm's reach)."""
-    if isinstance(ob, Sphere):
-        return {"spheres": [fg.sphere(ob.center, 2 * ob.radius, _OBSTACLE_RGBA)]}
-    if isinstance(ob, Cylinder):
-        length = ob.length if ob.length is not None else 2 * reach
-        return {"cylinders": [fg.cylinder(ob.center, _quat_z_to(ob.axis), 2 * ob.radius, length,
-                                          _OBSTACLE_RGBA)]}
-    if isinstance(ob, Box):
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, np.asarray(ob.rotation, dtype=float).ravel())
-        return {"cubes": [fg.cube(ob.center, [2 * h for h in ob.half_sizes], _OBSTACLE_RGBA, q)]}
-    # half-space: a thin slab just inside the surface
+def _halfspace_slab(ob, reach: float) -> dict[str, list]:
+    """A half-space drawn as a thin slab just inside its surface, ``2 reach`` across."""
     n = np.asarray(ob.normal, dtype=float)
     n = n / np.linalg.norm(n)
     thick = 0.01 * reach
     centre = np.asarray(ob.point, dtype=float) - 0.5 * thick * n
     return {"cubes": [fg.cube(centre, (2 * reach, 2 * reach, thick), _OBSTACLE_RGBA,
                               _quat_z_to(n))]}
+
+
+def _capsule_primitives(ob, reach: float) -> dict[str, list]:
+    """A capsule as foxglove draws one (:func:`twin.record.foxglove.capsule`: a cylinder and
+    two end spheres)."""
+    c = fg.capsule(ob.center, _quat_z_to(ob.axis), ob.radius, ob.length / 2, _OBSTACLE_RGBA)
+    return {"cylinders": [c.cylinder], "spheres": list(c.spheres)}
+
+
+def _mat_quat(R) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
+    return q
+
+
+#: Each obstacle kind's scene primitives (:func:`twin.spec.obstacles.by_kind`); infinite
+#: cylinders and half-spaces are drawn finite (``reach``: a length beyond the arm's reach).
+_OBSTACLE_PRIMITIVES = {
+    "sphere": lambda ob, reach: {"spheres": [fg.sphere(ob.center, 2 * ob.radius,
+                                                       _OBSTACLE_RGBA)]},
+    "cylinder": lambda ob, reach: {"cylinders": [fg.cylinder(
+        ob.center, _quat_z_to(ob.axis), 2 * ob.radius,
+        ob.length if ob.length is not None else 2 * reach, _OBSTACLE_RGBA)]},
+    "box": lambda ob, reach: {"cubes": [fg.cube(ob.center, [2 * h for h in ob.half_sizes],
+                                                _OBSTACLE_RGBA, _mat_quat(ob.rotation))]},
+    "halfspace": _halfspace_slab,
+    "capsule": _capsule_primitives,
+}
+
+
+def _obstacle_primitives(ob: Obstacle, reach: float) -> dict[str, list]:
+    """Scene primitives of one obstacle (:data:`_OBSTACLE_PRIMITIVES`)."""
+    return by_kind(_OBSTACLE_PRIMITIVES, ob, "twin.record.run_log")(ob, reach)
+
+
+def _axis_quat(q, axis) -> list:
+    """The geom frame of a free object whose body has orientation ``q``: the body's rotation
+    times the frame taking ``z`` onto the shape's ``axis``."""
+    return _mat_quat(quat_to_matrix(np.asarray(q)) @ frame_with_z(np.asarray(axis))).tolist()
+
+
+#: Each free object kind's scene primitives at the body's position ``x`` and orientation ``q``.
+_OBJECT_PRIMITIVES = {
+    "sphere": lambda sh, x, q: {"spheres": [fg.sphere(x, 2 * sh.radius, _OBJECT_RGBA)]},
+    "box": lambda sh, x, q: {"cubes": [fg.cube(x, [2 * h for h in sh.half_sizes],
+                                               _OBJECT_RGBA, q)]},
+    "cylinder": lambda sh, x, q: {"cylinders": [fg.cylinder(
+        x, _axis_quat(q, sh.axis), 2 * sh.radius, float(sh.length), _OBJECT_RGBA)]},
+}
 
 
 def _quat_z_to(axis: Sequence[float]) -> np.ndarray:
@@ -419,24 +456,14 @@ class RunLogger:
 def _object_primitives(twin: Twin) -> dict[str, list]:
     """The free objects at their current poses (world): cubes, spheres, cylinders."""
     from twin.sim.objects import object_state
-    from twin.spec.obstacles import Box, Sphere
 
     st = object_state(twin)
     out: dict[str, list] = {}
     for ob, x, q in zip(twin.params.objects, st.position.tolist(), st.quat.tolist(),
                         strict=True):
-        sh = ob.shape
-        if isinstance(sh, Sphere):
-            out.setdefault("spheres", []).append(fg.sphere(x, 2 * sh.radius, _OBJECT_RGBA))
-        elif isinstance(sh, Box):
-            out.setdefault("cubes", []).append(fg.cube(x, [2 * h for h in sh.half_sizes],
-                                                       _OBJECT_RGBA, q))
-        else:  # the geom's frame: the body's rotation times the axis frame
-            R = quat_to_matrix(np.asarray(q)) @ frame_with_z(np.asarray(sh.axis))
-            qa = np.zeros(4)
-            mujoco.mju_mat2Quat(qa, np.ascontiguousarray(R).ravel())
-            out.setdefault("cylinders", []).append(fg.cylinder(
-                x, qa.tolist(), 2 * sh.radius, float(sh.length), _OBJECT_RGBA))
+        prims = by_kind(_OBJECT_PRIMITIVES, ob.shape, "twin.record.run_log (objects)")
+        for key, items in prims(ob.shape, x, q).items():
+            out.setdefault(key, []).extend(items)
     return out
 
 

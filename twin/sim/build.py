@@ -33,7 +33,7 @@ from twin.sim.loads import TwinLoads
 from twin.sim.params import INTEGRATORS, MassSection, TwinParams, mass_section, resolved
 from twin.sim.rest import RestConfig, choose_representation, joint_springs, rest_configuration
 from twin.spec.arm import Arm
-from twin.spec.obstacles import Box, Cylinder, FreeObject, Obstacle, Sphere, check_base_clear
+from twin.spec.obstacles import FreeObject, Obstacle, by_kind, check_base_clear
 
 # The arm's capsules collide with obstacles only (never with each other: neighbouring capsules
 # overlap at every joint by construction): arm contype 1 / conaffinity 2, obstacles 2 / 1.
@@ -190,7 +190,7 @@ def build_spec(arm: Arm, params: TwinParams | None = None, gamma=None) -> mujoco
     for i, ob in enumerate(params.obstacles):
         add_obstacle(world, i, ob, arm, params, solref, solimp)
     for i, ob in enumerate(params.objects):
-        _add_free_object(world, i, ob, params, solref, solimp)
+        _add_free_object(world, i, ob, params, solref, solimp, L)
 
     _add_actuators(spec, arm, params)
     key = spec.add_key(name="rest")
@@ -327,6 +327,38 @@ def _add_joints(body, k: int, rest: RestConfig, springs, representation: str, ta
     add(f"bend{k}", mujoco.mjtJoint.mjJNT_BALL, "ball")
 
 
+def _far(ob, L: float) -> float:
+    """Half-length of an infinite cylinder's geom: far longer than anything the arm can
+    reach."""
+    return 10 * L + np.linalg.norm(ob.center)
+
+
+#: Each shape kind's MuJoCo geom (``type``, ``size``, ``pos``, ``quat``; :func:`by_kind`):
+#: obstacles are placed at ``pos``, free objects' geoms at their body's origin.
+_GEOMS = {
+    "sphere": lambda ob, L: dict(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[ob.radius, 0, 0],
+                                 pos=ob.center),
+    "cylinder": lambda ob, L: dict(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[ob.radius, ob.length / 2 if ob.length is not None else _far(ob, L), 0],
+        pos=ob.center, quat=_quat_of(frame_with_z(np.asarray(ob.axis)))),
+    "box": lambda ob, L: dict(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(ob.half_sizes),
+                              pos=ob.center, quat=_quat_of(np.asarray(ob.rotation))),
+    # MuJoCo's plane is solid on the z < 0 side of its frame
+    "halfspace": lambda ob, L: dict(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1.0],
+                                    pos=ob.point,
+                                    quat=_quat_of(frame_with_z(np.asarray(ob.normal)))),
+    "capsule": lambda ob, L: dict(type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                  size=[ob.radius, ob.length / 2, 0], pos=ob.center,
+                                  quat=_quat_of(frame_with_z(np.asarray(ob.axis)))),
+}
+
+
+def shape_geom(ob, L: float) -> dict:
+    """The MuJoCo geom of a shape (:data:`_GEOMS`); ``L``: the arm's length."""
+    return by_kind(_GEOMS, ob, "twin.sim.build")(ob, L)
+
+
 def add_obstacle(world, i, ob: Obstacle, arm: Arm, params: TwinParams, solref, solimp, *,
                  prefix: str = "") -> None:
     """Obstacle ``i`` as a static geom ``{prefix}obstacle{i}`` of body ``world``."""
@@ -335,26 +367,10 @@ def add_obstacle(world, i, ob: Obstacle, arm: Arm, params: TwinParams, solref, s
                   condim=_condim(params), rgba=[0.55, 0.6, 0.7, 0.6])
     if ob.name:
         common["info"] = ob.name
-    L = arm.length
-    if isinstance(ob, Sphere):
-        world.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[ob.radius, 0, 0],
-                       pos=ob.center, **common)
-    elif isinstance(ob, Cylinder):
-        R = frame_with_z(np.asarray(ob.axis))
-        # an infinite cylinder: far longer than anything the arm can reach
-        half = ob.length / 2 if ob.length is not None else 10 * L + np.linalg.norm(ob.center)
-        world.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[ob.radius, half, 0],
-                       pos=ob.center, quat=_quat_of(R), **common)
-    elif isinstance(ob, Box):
-        world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(ob.half_sizes), pos=ob.center,
-                       quat=_quat_of(np.asarray(ob.rotation)), **common)
-    else:  # half-space: MuJoCo's plane is solid on the z < 0 side of its frame
-        R = frame_with_z(np.asarray(ob.normal))
-        world.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1.0], pos=ob.point,
-                       quat=_quat_of(R), **common)
+    world.add_geom(**shape_geom(ob, arm.length), **common)
 
 
-def _add_free_object(world, i, ob: FreeObject, params: TwinParams, solref, solimp) -> None:
+def _add_free_object(world, i, ob: FreeObject, params: TwinParams, solref, solimp, L: float):
     """Free object ``i``: body and geom ``object{i}`` with a free joint ``object{i}`` at its
     initial pose, its mass from the object (uniform density, inertia of the shape)."""
     sh = ob.shape
@@ -365,14 +381,9 @@ def _add_free_object(world, i, ob: FreeObject, params: TwinParams, solref, solim
     common = dict(name=f"object{i}", contype=_OBJ_CONTYPE, conaffinity=_OBJ_CONAFFINITY,
                   friction=[params.friction, 0.005, 1e-4], solref=solref, solimp=solimp,
                   condim=_condim(params), rgba=[0.35, 0.6, 0.35, 1], mass=ob.mass)
-    if isinstance(sh, Sphere):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sh.radius, 0, 0], **common)
-    elif isinstance(sh, Cylinder):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[sh.radius, sh.length / 2, 0],
-                      quat=_quat_of(frame_with_z(np.asarray(sh.axis))), **common)
-    else:
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(sh.half_sizes),
-                      quat=_quat_of(np.asarray(sh.rotation)), **common)
+    geom = shape_geom(sh, L)
+    del geom["pos"]  # at the body's origin, the object's centre
+    body.add_geom(**geom, **common)
 
 
 def to_mjcf(spec: mujoco.MjSpec) -> str:
@@ -395,4 +406,5 @@ def save_mjcf(spec: mujoco.MjSpec, path) -> str:
 
 __all__ = ["CCD_TOLERANCE", "NOSLIP_ITERATIONS", "SOLVER_RESIDUAL", "add_obstacle", "build_spec",
            "contact_parameters",
-           "inertia_trace", "save_mjcf", "segment_inertials", "solver_tolerance", "to_mjcf"]
+           "inertia_trace", "save_mjcf", "segment_inertials", "shape_geom", "solver_tolerance",
+           "to_mjcf"]

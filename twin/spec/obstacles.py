@@ -19,10 +19,19 @@ and for the plain dicts stored in recordings (:func:`obstacle_from_dict`,
   (infinite when omitted);
 * ``box``: ``center``, ``half_sizes``, optional orientation as ``rotation`` (3x3 rows, world
   from box) or ``quat`` (``w, x, y, z``, MuJoCo's order), not both;
+* ``capsule``: ``center``, ``axis`` (default ``[0, 0, 1]``), ``radius``, ``length`` (of the
+  segment between the centres of its two hemispherical caps): a table edge, another arm;
 * ``halfspace``: ``point``, ``normal`` (out of the solid);
 
 and ``name`` (optional) on every kind. Radii are the obstacle's own: the solver grows them by
 the arm's outer radius ``R0``.
+
+**One place per shape.** A shape is defined here once: its class (``kind``, the TOML ``type``;
+its size and pose; ``signed_distance``; ``bounded``; ``label``) and its reader in
+:data:`_READERS`. Every later stage translates shapes in one table keyed by ``kind``
+(:func:`by_kind`): the MuJoCo geoms (``twin.sim.build``), the recordings' scene entities
+(``twin.record.run_log``), the figures (``twin.viz.paths``, ``twin.viz.recording``). A kind a
+table does not hold is an error naming the stage, never an ``else`` that assumes one.
 """
 
 from __future__ import annotations
@@ -31,7 +40,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any, ClassVar, Union
 
 import numpy as np
 
@@ -77,6 +86,13 @@ class Sphere:
     center: tuple[float, float, float]
     radius: float
     name: str = ""
+    kind: ClassVar[str] = "sphere"
+    bounded: ClassVar[bool] = True
+    label: ClassVar[str] = "sphere"
+
+    @property
+    def volume(self) -> float:
+        return 4.0 / 3.0 * math.pi * self.radius**3
 
     def __post_init__(self):
         _positive(self.radius, "Sphere.radius")
@@ -102,6 +118,19 @@ class Cylinder:
     radius: float
     length: float | None = None
     name: str = ""
+    kind: ClassVar[str] = "cylinder"
+
+    @property
+    def bounded(self) -> bool:
+        return self.length is not None
+
+    @property
+    def label(self) -> str:
+        return "cylinder" if self.bounded else "infinite cylinder"
+
+    @property
+    def volume(self) -> float:
+        return math.pi * self.radius**2 * float(self.length) if self.bounded else math.inf
 
     def __post_init__(self):
         object.__setattr__(self, "axis", _unit(self.axis, "Cylinder.axis"))
@@ -144,6 +173,13 @@ class Box:
     half_sizes: tuple[float, float, float]
     rotation: tuple[tuple[float, ...], ...] = ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))
     name: str = ""
+    kind: ClassVar[str] = "box"
+    bounded: ClassVar[bool] = True
+    label: ClassVar[str] = "box"
+
+    @property
+    def volume(self) -> float:
+        return 8.0 * float(np.prod(self.half_sizes))
 
     def __post_init__(self):
         h = np.asarray(self.half_sizes, dtype=float)
@@ -185,6 +221,10 @@ class HalfSpace:
     point: tuple[float, float, float]
     normal: tuple[float, float, float]
     name: str = ""
+    kind: ClassVar[str] = "halfspace"
+    bounded: ClassVar[bool] = False
+    label: ClassVar[str] = "half-space"
+    volume: ClassVar[float] = math.inf
 
     def __post_init__(self):
         object.__setattr__(self, "normal", _unit(self.normal, "HalfSpace.normal"))
@@ -195,9 +235,66 @@ class HalfSpace:
         return q @ n, np.broadcast_to(n, q.shape) if gradient else None
 
 
-Obstacle = Union[Sphere, Cylinder, Box, HalfSpace]  # noqa: UP007 (a runtime alias)
+@dataclass(frozen=True)
+class Capsule:
+    """Solid capsule: the points within ``radius`` of the segment of ``length`` through
+    ``center`` along ``axis`` (MuJoCo's capsule: a cylinder of that length capped by two
+    hemispheres). Its signed distance is the distance to the segment less ``radius``, exact
+    inside and out."""
+
+    center: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    radius: float
+    length: float
+    name: str = ""
+    kind: ClassVar[str] = "capsule"
+    bounded: ClassVar[bool] = True
+    label: ClassVar[str] = "capsule"
+
+    @property
+    def volume(self) -> float:
+        return math.pi * self.radius**2 * (self.length + 4.0 / 3.0 * self.radius)
+
+    def __post_init__(self):
+        object.__setattr__(self, "axis", _unit(self.axis, "Capsule.axis"))
+        _positive(self.radius, "Capsule.radius")
+        _positive(self.length, "Capsule.length")
+        perpendicular = frame_with_z(np.asarray(self.axis))[:, 0].copy()
+        perpendicular.setflags(write=False)
+        object.__setattr__(self, "_perpendicular", perpendicular)
+
+    def ends(self) -> np.ndarray:
+        """``(2, 3)`` the centres of the two caps (the segment's ends)."""
+        a, c = np.asarray(self.axis), np.asarray(self.center, dtype=float)
+        return np.stack([c - 0.5 * self.length * a, c + 0.5 * self.length * a])
+
+    def signed_distance(self, x: np.ndarray, gradient: bool = True):
+        a = np.asarray(self.axis)
+        q = np.asarray(x, dtype=float) - np.asarray(self.center)
+        t = np.clip(q @ a, -0.5 * self.length, 0.5 * self.length)
+        v = q - t[..., None] * a  # from the nearest point of the segment
+        if not gradient:
+            return _norm(v) - self.radius, None
+        # on the segment any perpendicular direction is a valid (one-sided) gradient
+        n, d = _safe_unit(v, self._perpendicular)
+        return d - self.radius, n
+
+
+Obstacle = Union[Sphere, Cylinder, Box, HalfSpace, Capsule]  # noqa: UP007 (a runtime alias)
 #: The ``type`` key of each obstacle class.
-KINDS = {"sphere": Sphere, "cylinder": Cylinder, "box": Box, "halfspace": HalfSpace}
+KINDS = {cls.kind: cls for cls in (Sphere, Cylinder, Box, HalfSpace, Capsule)}
+#: The kinds a free object may have (a body needs a finite volume).
+FREE_KINDS = ("sphere", "cylinder", "box")
+
+
+def by_kind(table: Mapping[str, Any], shape, stage: str):
+    """``table[shape.kind]``: a stage's translation of a shape (module docstring); a kind the
+    stage has no entry for is a ``TypeError`` naming the stage (a bug: every stage holds every
+    kind, tests/spec/test_shapes.py)."""
+    try:
+        return table[shape.kind]
+    except (KeyError, AttributeError):
+        raise TypeError(f"{stage}: no translation for the shape {shape!r}") from None
 
 
 def _point(t: Table, key: str, default: Any = ...) -> tuple[float, float, float]:
@@ -230,26 +327,45 @@ def _rotation(t: Table) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(c) for c in r) for r in rows)
 
 
+def _read_sphere(t: Table, name: str) -> Sphere:
+    return Sphere(center=_point(t, "center"), radius=t.number("radius", gt=0.0), name=name)
+
+
+def _read_cylinder(t: Table, name: str) -> Cylinder:
+    return Cylinder(center=_point(t, "center"), axis=_unit_key(t, "axis", (0.0, 0.0, 1.0)),
+                    radius=t.number("radius", gt=0.0), length=t.number("length", None, gt=0.0),
+                    name=name)
+
+
+def _read_box(t: Table, name: str) -> Box:
+    half = t.vector("half_sizes", size=3)
+    if not all(h > 0 for h in half):
+        raise t.error("half_sizes", f"got {list(half)}, expected three numbers > 0")
+    return Box(center=_point(t, "center"), half_sizes=half, rotation=_rotation(t), name=name)
+
+
+def _read_halfspace(t: Table, name: str) -> HalfSpace:
+    return HalfSpace(point=_point(t, "point"), normal=_unit_key(t, "normal"), name=name)
+
+
+def _read_capsule(t: Table, name: str) -> Capsule:
+    return Capsule(center=_point(t, "center"), axis=_unit_key(t, "axis", (0.0, 0.0, 1.0)),
+                   radius=t.number("radius", gt=0.0), length=t.number("length", gt=0.0),
+                   name=name)
+
+
+#: The reader of each kind's TOML keys (module docstring).
+_READERS = {"sphere": _read_sphere, "cylinder": _read_cylinder, "box": _read_box,
+            "halfspace": _read_halfspace, "capsule": _read_capsule}
+
+
 def obstacle_from_table(t: Table) -> Obstacle:
     """The obstacle of one ``[[obstacles]]`` table (keys in the module docstring); every
     mistake is a :class:`~twin.errors.SpecError` naming the key."""
     kind = t.string("type", choices=tuple(KINDS))
     name = t.string("name", "")
     try:
-        if kind == "sphere":
-            ob = Sphere(center=_point(t, "center"), radius=t.number("radius", gt=0.0), name=name)
-        elif kind == "cylinder":
-            ob = Cylinder(center=_point(t, "center"), axis=_unit_key(t, "axis", (0.0, 0.0, 1.0)),
-                          radius=t.number("radius", gt=0.0),
-                          length=t.number("length", None, gt=0.0), name=name)
-        elif kind == "box":
-            half = t.vector("half_sizes", size=3)
-            if not all(h > 0 for h in half):
-                raise t.error("half_sizes", f"got {list(half)}, expected three numbers > 0")
-            ob = Box(center=_point(t, "center"), half_sizes=half, rotation=_rotation(t),
-                     name=name)
-        else:
-            ob = HalfSpace(point=_point(t, "point"), normal=_unit_key(t, "normal"), name=name)
+        ob = _READERS[kind](t, name)
     except SpecError as e:
         if e.field.startswith(t.path):
             raise
@@ -262,7 +378,7 @@ def obstacle_from_table(t: Table) -> Obstacle:
 def obstacle_from_dict(data: Mapping[str, Any] | Obstacle, where: str = "obstacle") -> Obstacle:
     """An obstacle from a dict with the TOML keys (as stored in recordings), or an obstacle
     object unchanged."""
-    if isinstance(data, Sphere | Cylinder | Box | HalfSpace):
+    if isinstance(data, tuple(KINDS.values())):
         return data
     return obstacle_from_table(Table(data, where))
 
@@ -282,11 +398,10 @@ def check_base_clear(obstacles, R0: float, *, source: str | None = None) -> None
 
 def obstacle_to_dict(ob: Obstacle) -> dict[str, Any]:
     """The TOML keys of ``ob``: :func:`obstacle_from_dict` rebuilds an equal obstacle."""
-    kind = next(k for k, cls in KINDS.items() if isinstance(ob, cls))
     fields = {k: v for k, v in dataclasses.asdict(ob).items() if v is not None}
     if not fields.get("name"):
         fields.pop("name", None)
-    return {"type": kind, **fields}
+    return {"type": ob.kind, **fields}
 
 
 # ------------------------------------------------------------------------------------------
@@ -305,13 +420,13 @@ class FreeObject:
     ``target_tolerance`` (length units) for the verdict of a run that moves it.
     """
 
-    shape: Sphere | Cylinder | Box
+    shape: Sphere | Cylinder | Box  # a kind of FREE_KINDS
     mass: float
     target: tuple[float, float, float] | None = None
     target_tolerance: float | None = None
 
     def __post_init__(self):
-        if not isinstance(self.shape, Sphere | Cylinder | Box):
+        if getattr(self.shape, "kind", None) not in FREE_KINDS:
             raise SpecError("FreeObject.shape", f"got {type(self.shape).__name__}, expected a "
                             "sphere, a cylinder with a length, or a box")
         if isinstance(self.shape, Cylinder) and self.shape.length is None:
@@ -335,13 +450,9 @@ class FreeObject:
         return shape_volume(self.shape)
 
 
-def shape_volume(shape: Sphere | Cylinder | Box) -> float:
-    """Volume of a sphere, a capped cylinder or a box."""
-    if isinstance(shape, Sphere):
-        return 4.0 / 3.0 * math.pi * shape.radius**3
-    if isinstance(shape, Cylinder):
-        return math.pi * shape.radius**2 * float(shape.length)
-    return 8.0 * float(np.prod(shape.half_sizes))
+def shape_volume(shape) -> float:
+    """Volume of a bounded shape (``math.inf`` for an unbounded one)."""
+    return shape.volume
 
 
 def free_object_from_table(t: Table) -> FreeObject:
@@ -355,7 +466,7 @@ def free_object_from_table(t: Table) -> FreeObject:
     tol = t.number("target_tolerance", None, gt=0.0)
     if (target is None) != (tol is None):
         raise t.error("target", "give target and target_tolerance together")
-    kind = t.string("type", choices=("sphere", "cylinder", "box"))
+    kind = t.string("type", choices=FREE_KINDS)
     if kind == "cylinder" and not t.has("length"):
         raise t.error("length", "a free cylinder needs a length")
     shape = obstacle_from_table(t)
@@ -379,6 +490,7 @@ def free_object_to_dict(ob: FreeObject) -> dict[str, Any]:
     return out
 
 
-__all__ = ["Box", "Cylinder", "FreeObject", "HalfSpace", "KINDS", "Obstacle", "Sphere",
+__all__ = ["FREE_KINDS", "KINDS", "Box", "Capsule", "Cylinder", "FreeObject", "HalfSpace",
+           "Obstacle", "Sphere", "by_kind",
            "free_object_from_dict", "free_object_from_table", "free_object_to_dict",
            "obstacle_from_dict", "obstacle_from_table", "obstacle_to_dict", "shape_volume"]

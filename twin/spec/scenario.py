@@ -20,7 +20,7 @@ The TOML layout is a public contract (other tools read it)::
     zeta_max = 2.0
     direction = [1, 0, 0]              # angle(d3(L), direction) <= direction_tolerance
     direction_tolerance = 0.1          # radians
-    [[obstacles]]                      # cylinder | sphere | box | halfspace (keys:
+    [[obstacles]]                      # cylinder | sphere | box | capsule | halfspace (keys:
     type = "cylinder"                  # twin.spec.obstacles)
     center = [2.0, 2.5, 0.0]
     axis = [0.0, 0.0, 1.0]

@@ -14,7 +14,7 @@ import numpy as np
 
 from twin.control.problem import Problem
 from twin.lie import frame_with_z
-from twin.spec.obstacles import Box, Cylinder, HalfSpace, Sphere
+from twin.spec.obstacles import by_kind
 from twin.viz import pyplot, save_figure
 from twin.viz.tube import DEFAULT_VIEW, plot_arm, set_equal_3d
 
@@ -31,59 +31,88 @@ def pose_at(s_way: np.ndarray, gamma_way: np.ndarray, s: float) -> np.ndarray:
     return np.array([np.interp(s, s_way, gamma_way[:, j]) for j in range(gamma_way.shape[1])])
 
 
-def draw_obstacles(ax, obstacles, lo: np.ndarray, hi: np.ndarray, *, alpha: float = 0.35):
-    """Draw obstacles clipped to the box ``[lo, hi]`` (infinite ones span it)."""
+_TH = np.linspace(0, 2 * np.pi, 40)
+
+
+def _tube(ax, c, a, radius, t, alpha):
+    """The side of a cylinder of ``radius`` about the axis ``a`` through ``c``, from ``t[0]``
+    to ``t[-1]`` along it."""
+    e1, e2 = frame_with_z(a)[:, :2].T
+    ring = radius * (np.cos(_TH)[:, None] * e1 + np.sin(_TH)[:, None] * e2)
+    P = c + ring[None, :, :] + t[:, None, None] * a
+    ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color=OBSTACLE_COLOR, alpha=alpha,
+                    linewidth=0, shade=True)
+
+
+def _ball(ax, c, radius, alpha):
+    u, v = np.meshgrid(_TH, np.linspace(0, np.pi, 20))
+    ax.plot_surface(c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v),
+                    c[2] + radius * np.cos(v), color=OBSTACLE_COLOR, alpha=alpha, linewidth=0)
+
+
+def _draw_cylinder(ax, ob, corners, lo, hi, alpha):
+    a = np.asarray(ob.axis)
+    c = np.asarray(ob.center)
+    if ob.length is None:
+        proj = (corners - c) @ a
+        t = np.linspace(proj.min(), proj.max(), 2)
+    else:
+        t = np.linspace(-ob.length / 2, ob.length / 2, 2)
+    _tube(ax, c, a, ob.radius, t, alpha)
+
+
+def _draw_box(ax, ob, corners, lo, hi, alpha):
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+    R = np.asarray(ob.rotation)
+    h = np.asarray(ob.half_sizes)
+    c = np.asarray(ob.center)
+    faces = []
+    for axis in range(3):
+        for sign in (-1, 1):
+            i, j = [k for k in range(3) if k != axis]
+            quad = []
+            for a_, b_ in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                q = np.zeros(3)
+                q[axis], q[i], q[j] = sign * h[axis], a_ * h[i], b_ * h[j]
+                quad.append(c + R @ q)
+            faces.append(quad)
+    ax.add_collection3d(Poly3DCollection(faces, facecolor=OBSTACLE_COLOR, alpha=alpha,
+                                         edgecolor=(0.2, 0.2, 0.3, 0.5)))
+
+
+def _draw_halfspace(ax, ob, corners, lo, hi, alpha):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    n = np.asarray(ob.normal)
+    p = np.asarray(ob.point)
+    e1, e2 = frame_with_z(n)[:, :2].T
+    half = float(np.max(hi - lo)) / 2
+    quad = [p + half * (a_ * e1 + b_ * e2) for a_, b_ in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    ax.add_collection3d(Poly3DCollection([quad], facecolor=OBSTACLE_COLOR, alpha=alpha * 0.6))
+
+
+def _draw_capsule(ax, ob, corners, lo, hi, alpha):
+    a = np.asarray(ob.axis)
+    _tube(ax, np.asarray(ob.center), a, ob.radius, np.linspace(-ob.length / 2, ob.length / 2, 2),
+          alpha)
+    for end in ob.ends():
+        _ball(ax, end, ob.radius, alpha)
+
+
+#: Each obstacle kind's drawing (:func:`twin.spec.obstacles.by_kind`).
+_DRAW = {"sphere": lambda ax, ob, corners, lo, hi, alpha: _ball(ax, np.asarray(ob.center),
+                                                                 ob.radius, alpha),
+         "cylinder": _draw_cylinder, "box": _draw_box, "halfspace": _draw_halfspace,
+         "capsule": _draw_capsule}
+
+
+def draw_obstacles(ax, obstacles, lo: np.ndarray, hi: np.ndarray, *, alpha: float = 0.35):
+    """Draw obstacles clipped to the box ``[lo, hi]`` (infinite ones span it)."""
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                         for z in (lo[2], hi[2])])
-    th = np.linspace(0, 2 * np.pi, 40)
     for ob in obstacles:
-        if isinstance(ob, Cylinder):
-            a = np.asarray(ob.axis)
-            c = np.asarray(ob.center)
-            if ob.length is None:
-                proj = (corners - c) @ a
-                t = np.linspace(proj.min(), proj.max(), 2)
-            else:
-                t = np.linspace(-ob.length / 2, ob.length / 2, 2)
-            e1, e2 = frame_with_z(a)[:, :2].T
-            ring = ob.radius * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)
-            P = c + ring[None, :, :] + t[:, None, None] * a
-            ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color=OBSTACLE_COLOR, alpha=alpha,
-                            linewidth=0, shade=True)
-        elif isinstance(ob, Sphere):
-            u, v = np.meshgrid(th, np.linspace(0, np.pi, 20))
-            c = np.asarray(ob.center)
-            ax.plot_surface(c[0] + ob.radius * np.cos(u) * np.sin(v),
-                            c[1] + ob.radius * np.sin(u) * np.sin(v),
-                            c[2] + ob.radius * np.cos(v), color=OBSTACLE_COLOR, alpha=alpha,
-                            linewidth=0)
-        elif isinstance(ob, Box):
-            R = np.asarray(ob.rotation)
-            h = np.asarray(ob.half_sizes)
-            c = np.asarray(ob.center)
-            faces = []
-            for axis in range(3):
-                for sign in (-1, 1):
-                    i, j = [k for k in range(3) if k != axis]
-                    quad = []
-                    for a_, b_ in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                        q = np.zeros(3)
-                        q[axis], q[i], q[j] = sign * h[axis], a_ * h[i], b_ * h[j]
-                        quad.append(c + R @ q)
-                    faces.append(quad)
-            ax.add_collection3d(Poly3DCollection(faces, facecolor=OBSTACLE_COLOR, alpha=alpha,
-                                                 edgecolor=(0.2, 0.2, 0.3, 0.5)))
-        elif isinstance(ob, HalfSpace):
-            n = np.asarray(ob.normal)
-            p = np.asarray(ob.point)
-            e1, e2 = frame_with_z(n)[:, :2].T
-            half = float(np.max(hi - lo)) / 2
-            quad = [p + half * (a_ * e1 + b_ * e2) for a_, b_ in ((-1, -1), (1, -1), (1, 1),
-                                                                   (-1, 1))]
-            ax.add_collection3d(Poly3DCollection([quad], facecolor=OBSTACLE_COLOR,
-                                                 alpha=alpha * 0.6))
+        by_kind(_DRAW, ob, "twin.viz.paths")(ax, ob, corners, lo, hi, alpha)
 
 
 def draw_targets(ax, problem: Problem, tip: np.ndarray | None = None) -> list[np.ndarray]:

@@ -28,7 +28,7 @@ from twin.record.errors import EmptyRecording
 from twin.record.metadata import MODEL_ATTACHMENT, arm_to_dict
 from twin.record.replay import RunRecording, load_run, topic_messages
 from twin.sim import to_mjcf
-from twin.spec.obstacles import Box, Cylinder, HalfSpace, Obstacle, Sphere
+from twin.spec.obstacles import Obstacle, by_kind
 from twin.spec.scenario import ConfigurationTerm, DirectionTerm, EndpointTerm, scenario_from_dict
 from twin.viz import pyplot, save_figure
 
@@ -109,7 +109,7 @@ def _frame(axis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _bounds(ob: Obstacle) -> tuple[np.ndarray, np.ndarray] | None:
     """Axis-aligned bounds of a bounded obstacle, from its surface samples (None: infinite)."""
-    if isinstance(ob, HalfSpace) or (isinstance(ob, Cylinder) and ob.length is None):
+    if not ob.bounded:
         return None
     pts = np.vstack([g.reshape(-1, 3) for g in _surfaces(ob)])
     return pts.min(0), pts.max(0)
@@ -132,55 +132,89 @@ def view_box(points: np.ndarray, obstacles, length: float) -> tuple[np.ndarray, 
     return c - half, c + half
 
 
+_U = np.linspace(0, 2 * np.pi, 33)
+
+
+def _sphere_surfaces(ob, lo, hi) -> list[np.ndarray]:
+    v = np.linspace(0, np.pi, 17)
+    d = np.stack([np.outer(np.cos(_U), np.sin(v)), np.outer(np.sin(_U), np.sin(v)),
+                  np.outer(np.ones_like(_U), np.cos(v))], axis=-1)
+    return [np.asarray(ob.center) + ob.radius * d]
+
+
+def _cylinder_surfaces(ob, lo, hi) -> list[np.ndarray]:
+    e1, e2, a = _frame(ob.axis)
+    c = np.asarray(ob.center, dtype=float)
+    if ob.length is None:  # infinite: the part of the axis that can meet the box
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        s = (corners - c) @ a
+        t0, t1 = s.min() - ob.radius, s.max() + ob.radius
+    else:
+        t0, t1 = -ob.length / 2, ob.length / 2
+    ring = np.cos(_U)[:, None] * e1 + np.sin(_U)[:, None] * e2  # (33, 3)
+    t = np.linspace(t0, t1, 41)
+    grids = [c + ob.radius * ring[:, None, :] + t[None, :, None] * a]
+    if ob.length is not None:
+        rho = np.linspace(0.0, ob.radius, 5)
+        for end in (t0, t1):
+            grids.append(c + end * a + rho[None, :, None] * ring[:, None, :])
+    return grids
+
+
+def _box_surfaces(ob, lo, hi) -> list[np.ndarray]:
+    R = np.asarray(ob.rotation, dtype=float)
+    h = np.asarray(ob.half_sizes, dtype=float)
+    g = np.linspace(-1.0, 1.0, 9)
+    grids = []
+    for k in range(3):
+        i, j = [m for m in range(3) if m != k]
+        for sign in (-1.0, 1.0):
+            local = np.zeros((9, 9, 3))
+            local[..., i], local[..., j] = np.meshgrid(g, g, indexing="ij")
+            local[..., k] = sign
+            grids.append(np.asarray(ob.center) + (local * h) @ R.T)
+    return grids
+
+
+def _halfspace_surfaces(ob, lo, hi) -> list[np.ndarray]:
+    """Its boundary plane, clipped to the box."""
+    e1, e2, n = _frame(ob.normal)
+    p = np.asarray(ob.point, dtype=float)
+    mid = 0.5 * (lo + hi)
+    q = mid - ((mid - p) @ n) * n
+    D = float(np.linalg.norm(hi - lo))
+    s = np.linspace(-D, D, 61)
+    S, T = np.meshgrid(s, s, indexing="ij")
+    return [q + S[..., None] * e1 + T[..., None] * e2]
+
+
+def _capsule_surfaces(ob, lo, hi) -> list[np.ndarray]:
+    """The side (a tube of the segment's length) and the two hemispherical caps."""
+    e1, e2, a = _frame(ob.axis)
+    c = np.asarray(ob.center, dtype=float)
+    ring = np.cos(_U)[:, None] * e1 + np.sin(_U)[:, None] * e2
+    t = np.linspace(-ob.length / 2, ob.length / 2, 41)
+    grids = [c + ob.radius * ring[:, None, :] + t[None, :, None] * a]
+    half = np.linspace(0, np.pi / 2, 9)  # polar angle from the cap's pole
+    for end, sign in zip(ob.ends(), (-1.0, 1.0), strict=True):
+        d = (np.sin(half)[None, :, None] * ring[:, None, :]
+             + sign * np.cos(half)[None, :, None] * a)
+        grids.append(end + ob.radius * d)
+    return grids
+
+
+#: Each obstacle kind's surface grids (:func:`twin.spec.obstacles.by_kind`).
+_SURFACES = {"sphere": _sphere_surfaces, "cylinder": _cylinder_surfaces, "box": _box_surfaces,
+             "halfspace": _halfspace_surfaces, "capsule": _capsule_surfaces}
+
+
 def _surfaces(ob: Obstacle, lo: np.ndarray | None = None,
               hi: np.ndarray | None = None) -> list[np.ndarray]:
     """Surface grids ``(m, k, 3)`` of an obstacle; points outside the box ``[lo, hi]`` are NaN
     (matplotlib leaves those facets out: a clipped drawing of an infinite or far obstacle).
     Without a box (bounded obstacles only) nothing is clipped."""
-    grids = []
-    u = np.linspace(0, 2 * np.pi, 33)
-    if isinstance(ob, Sphere):
-        v = np.linspace(0, np.pi, 17)
-        d = np.stack([np.outer(np.cos(u), np.sin(v)), np.outer(np.sin(u), np.sin(v)),
-                      np.outer(np.ones_like(u), np.cos(v))], axis=-1)
-        grids.append(np.asarray(ob.center) + ob.radius * d)
-    elif isinstance(ob, Cylinder):
-        e1, e2, a = _frame(ob.axis)
-        c = np.asarray(ob.center, dtype=float)
-        if ob.length is None:  # infinite: the part of the axis that can meet the box
-            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                for z in (lo[2], hi[2])])
-            s = (corners - c) @ a
-            t0, t1 = s.min() - ob.radius, s.max() + ob.radius
-        else:
-            t0, t1 = -ob.length / 2, ob.length / 2
-        ring = np.cos(u)[:, None] * e1 + np.sin(u)[:, None] * e2  # (33, 3)
-        t = np.linspace(t0, t1, 41)
-        grids.append(c + ob.radius * ring[:, None, :] + t[None, :, None] * a)
-        if ob.length is not None:
-            rho = np.linspace(0.0, ob.radius, 5)
-            for end in (t0, t1):
-                grids.append(c + end * a + rho[None, :, None] * ring[:, None, :])
-    elif isinstance(ob, Box):
-        R = np.asarray(ob.rotation, dtype=float)
-        h = np.asarray(ob.half_sizes, dtype=float)
-        g = np.linspace(-1.0, 1.0, 9)
-        for k in range(3):
-            i, j = [m for m in range(3) if m != k]
-            for sign in (-1.0, 1.0):
-                local = np.zeros((9, 9, 3))
-                local[..., i], local[..., j] = np.meshgrid(g, g, indexing="ij")
-                local[..., k] = sign
-                grids.append(np.asarray(ob.center) + (local * h) @ R.T)
-    elif isinstance(ob, HalfSpace):  # its boundary plane, clipped to the box
-        e1, e2, n = _frame(ob.normal)
-        p = np.asarray(ob.point, dtype=float)
-        mid = 0.5 * (lo + hi)
-        q = mid - ((mid - p) @ n) * n
-        D = float(np.linalg.norm(hi - lo))
-        s = np.linspace(-D, D, 61)
-        S, T = np.meshgrid(s, s, indexing="ij")
-        grids.append(q + S[..., None] * e1 + T[..., None] * e2)
+    grids = by_kind(_SURFACES, ob, "twin.viz.recording")(ob, lo, hi)
     if lo is None:
         return grids
     tol = 1e-9 * float(np.max(hi - lo))
@@ -213,11 +247,8 @@ def _hull(p: np.ndarray) -> np.ndarray:
 
 
 def _obstacle_label(i: int, ob: Obstacle, shown: bool) -> str:
-    kind = {Sphere: "sphere", Cylinder: "cylinder", Box: "box", HalfSpace: "half-space"}.get(
-        type(ob), type(ob).__name__)
-    kind = "infinite cylinder" if isinstance(ob, Cylinder) and ob.length is None else kind
     name = f" '{ob.name}'" if ob.name else ""
-    return f"obstacle {i}: {kind}{name}" + ("" if shown else " (outside the view)")
+    return f"obstacle {i}: {ob.label}{name}" + ("" if shown else " (outside the view)")
 
 
 # ------------------------------------------------------------------------------------------
@@ -336,7 +367,7 @@ def _draw_obstacle(ax3, views, i: int, ob: Obstacle, lo: np.ndarray, hi: np.ndar
 
     grids = _surfaces(ob, lo, hi)
     # a plane seen from above covers the whole view: keep it faint there
-    alpha = 0.12 if isinstance(ob, HalfSpace) else 0.3
+    alpha = 0.12 if ob.kind == "halfspace" else 0.3
     for g in grids:
         ax3.plot_surface(g[..., 0], g[..., 1], g[..., 2], color=_OBSTACLE_COLOR, alpha=0.25,
                          linewidth=0, shade=True)
@@ -457,7 +488,7 @@ def render_spec(run: RunRecording, xml: str, points: np.ndarray) -> mujoco.MjSpe
     centre = 0.5 * (lo + hi)
     floor_z = min(0.0, float(lo[2])) - 1.5 * R0
     for ob in run.params.obstacles:  # a floor-like half-space not far below: show it above
-        if isinstance(ob, HalfSpace) and ob.normal[2] / np.linalg.norm(ob.normal) > 0.999 and \
+        if ob.kind == "halfspace" and ob.normal[2] / np.linalg.norm(ob.normal) > 0.999 and \
                 ob.point[2] > floor_z - L:
             floor_z = min(floor_z, float(ob.point[2]) - 0.02 * L)
     size = 2.0 * float(np.max(hi - lo)) + 2 * L
