@@ -52,3 +52,25 @@ def test_an_unsettled_path_names_the_waypoint_that_did_not_settle():
     v, cause = judge(**{**BASE, "settled": False, "diagnosis": path.diagnosis})
     assert v == "not_settled"
     assert cause == "the twin did not settle at waypoint 2 of 3: contact chatter"
+
+
+def test_verdicts_are_one_enum_with_one_message_each():
+    """The JSON strings are a public contract: the enum's values are the old verdict names, in
+    the order the causes are tested, serialised as plain strings; every verdict has a message,
+    and a message fills in every number it names."""
+    import json
+
+    from twin.loop.verdicts import MESSAGES, Verdict, message
+
+    assert VERDICTS == ("met", "unstable", "not_settled", "stops_short", "unreachable",
+                        "blocked_by_contact", "missed_under_load", "twin_disagrees",
+                        "unstable_equilibrium")
+    assert json.dumps({"verdict": Verdict.MISSED_UNDER_LOAD}) == '{"verdict": "missed_under_load"}'
+    assert {v for v, _ in MESSAGES} == set(Verdict)
+    values = dict(where="", twin_error="0.05 L", tolerance=0.02, model_error="1e-09 L",
+                  contacts=3, diagnosis="waypoint 1 of 2: creep", error="boom", modes=2,
+                  growth=1.5, goal="goal MET")
+    for (v, variant) in MESSAGES:
+        text = message(v, variant, **values)
+        assert "{" not in text and "\n" not in text and text
+    assert message(Verdict.UNSTABLE, error="boom") == "the twin went unstable: boom"

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -66,14 +65,32 @@ class CalibrationError(ControlError):
 
 @dataclass(frozen=True)
 class Parameter:
-    """One fitted quantity: its name (``gain[0][2]``), nominal value and scale (``value =
-    nominal + scale * (x - x0)`` with ``x`` of order one)."""
+    """One fitted quantity, typed the way MuJoCo's sysid ``Parameter`` is: what it is
+    (``quantity``: ``young``, ``helix_angle``, ``gain``, ``offset``, ``density``, ``payload``,
+    ``base_rotation``, ``base_translation``), where (``ring``, ``sector``; ``index``: the
+    component of a base pose), its nominal value and scale (``value = nominal + scale * (x -
+    x0)`` with ``x`` of order one), its bounds, and whether it is ``frozen`` (held at its
+    nominal value: the data cannot tell it apart). :attr:`name` is its text form
+    (``gain[0][2]``), the key of the results and of ``--fit``."""
 
-    name: str
+    quantity: str
     nominal: float
     scale: float
     lower: float = -np.inf
     upper: float = np.inf
+    ring: int | None = None
+    sector: int | None = None
+    index: int | None = None
+    frozen: bool = False
+
+    @property
+    def name(self) -> str:
+        where = (i for i in (self.ring, self.sector, self.index) if i is not None)
+        return self.quantity + "".join(f"[{i}]" for i in where)
+
+
+#: The base pose's quantities (``--fit base_pose``).
+_BASE = ("base_rotation", "base_translation")
 
 
 def parameters(arm: Arm, data: Measurements, fit) -> tuple[Parameter, ...]:
@@ -83,9 +100,9 @@ def parameters(arm: Arm, data: Measurements, fit) -> tuple[Parameter, ...]:
     chosen = []
     for token in fit:
         token = token.strip()
-        hits = [p for p in every if p.name == token or re.sub(r"\[.*", "", p.name) == token]
+        hits = [p for p in every if token in (p.name, p.quantity)]
         if token == "base_pose":
-            hits = [p for p in every if p.name.startswith("base_")]
+            hits = [p for p in every if p.quantity in _BASE]
         if not hits and token in ("density", "payload"):
             raise CalibrationError(
                 f"--fit {token}: " + ("the data are unloaded (no gravity, no payload), so the "
@@ -103,13 +120,13 @@ def parameters(arm: Arm, data: Measurements, fit) -> tuple[Parameter, ...]:
 def _all_parameters(arm: Arm, data: Measurements) -> list[Parameter]:
     out, L = [], arm.length
     for i, ring in enumerate(arm.rings):
-        out.append(Parameter(f"young[{i}]", ring.young, ring.young, 0.05 * ring.young))
-        out.append(Parameter(f"helix_angle[{i}]", ring.helix_angle, 1.0, -1.5, 1.5))
+        out.append(Parameter("young", ring.young, ring.young, 0.05 * ring.young, ring=i))
+        out.append(Parameter("helix_angle", ring.helix_angle, 1.0, -1.5, 1.5, ring=i))
     for i, ring in enumerate(arm.rings):
-        out += [Parameter(f"gain[{i}][{j}]", g, 1.0, 0.05) for j, g in
+        out += [Parameter("gain", g, 1.0, 0.05, ring=i, sector=j) for j, g in
                 enumerate(ring.per_sector("gain"))]
     for i, ring in enumerate(arm.rings):
-        out += [Parameter(f"offset[{i}][{j}]", o, 1.0) for j, o in
+        out += [Parameter("offset", o, 1.0, ring=i, sector=j) for j, o in
                 enumerate(ring.per_sector("offset"))]
     rho = arm.density if arm.density is not None else data.density  # the run's: a fallback
     if rho is not None:
@@ -118,8 +135,8 @@ def _all_parameters(arm: Arm, data: Measurements) -> list[Parameter]:
         # an unknown tip mass added to every sample's (>= minus the smallest stated payload)
         least = 0.0 if data.payload is None else float(np.min(data.payload))
         out.append(Parameter("payload", 0.0, m_ref, -least))
-    out += [Parameter(f"base_rotation[{k}]", 0.0, 1.0, -math.pi, math.pi) for k in range(3)]
-    out += [Parameter(f"base_translation[{k}]", 0.0, L) for k in range(3)]
+    out += [Parameter("base_rotation", 0.0, 1.0, -math.pi, math.pi, index=k) for k in range(3)]
+    out += [Parameter("base_translation", 0.0, L, index=k) for k in range(3)]
     return out
 
 
@@ -130,15 +147,14 @@ def apply(arm: Arm, params, values) -> tuple[Arm, dict]:
                   offset=list(r.per_sector("offset"))) for r in arm.rings]
     extra = {"base_rotation": np.zeros(3), "base_translation": np.zeros(3)}
     for p, v in zip(params, values, strict=True):
-        idx = [int(k) for k in re.findall(r"\[(\d+)\]", p.name)]
-        key = re.sub(r"\[.*", "", p.name)
+        key = p.quantity
         if key in ("young", "helix_angle"):
-            rings[idx[0]][key] = float(v)
+            rings[p.ring][key] = float(v)
         elif key in ("gain", "offset"):
-            rings[idx[0]][key][idx[1]] = float(v)
-        elif key.startswith("base_"):
-            extra[key][idx[0]] = float(v)
-        else:
+            rings[p.ring][key][p.sector] = float(v)
+        elif key in _BASE:
+            extra[key][p.index] = float(v)
+        else:  # density, payload
             extra[key] = float(v)
     new = []
     for r, old in zip(rings, arm.rings, strict=True):
@@ -196,7 +212,7 @@ class MeasurementModel:
     def __init__(self, arm: Arm, data: Measurements, params, *, loaded: bool | None = None):
         self.arm, self.data, self.params = arm, data, tuple(params)
         self.loaded = data.loaded if loaded is None else loaded
-        if not self.loaded and any(p.name in ("density", "payload") for p in self.params):
+        if not self.loaded and any(p.quantity in ("density", "payload") for p in self.params):
             raise CalibrationError("--fit density/payload: the data are unloaded (no gravity, "
                                    "no payload), so the weight has no effect on them")
         # markers with a reference arc length Z; the others (Z NaN) are centreline points,
@@ -413,7 +429,8 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
     # which parameters the data can tell apart, at the nominal arm (fixed ones held there)
     J0 = _fit_jacobian(model, params, keep, x)
     ok, why = identifiability(J0, [p.name for p in params])
-    free = [p for p, o in zip(params, ok, strict=True) if o]
+    params = tuple(dataclasses.replace(p, frozen=not o) for p, o in zip(params, ok, strict=True))
+    free = [p for p in params if not p.frozen]
     res = _fit(model, free, keep, np.ones(len(free)), "soft_l1", f_scale)
     nfev = res.nfev
     for it in range(5):  # reject, refit, until the inliers stop changing
@@ -429,7 +446,65 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
         keep, model.tip_keep = new_keep, new_tip
         res = _fit(model, free, keep, res.x, "linear", f_scale)
         nfev += res.nfev
-    out = _report(arm, data, model, params, free, ok, why, res, keep, nfev)
+    # standard errors, identifiability at the optimum, residuals, outliers
+    x = np.asarray(res.x, dtype=float)
+    J = _fit_jacobian(model, free, keep, x)
+    ok2, why2 = identifiability(J, [p.name for p in free]) if free else (np.ones(0, bool), [])
+    f = _residuals(model, free, x, keep)
+    # a centreline point's residual along the curve is zero (its match is the nearest point)
+    m, p = f.size - int((keep & ~model.labelled[None]).sum()), len(free)
+    sigma2 = float(f @ f) / max(m - p, 1)
+    se = np.full(p, np.nan)
+    corr = []
+    cond = math.inf
+    if ok2.any():
+        idx = np.flatnonzero(ok2)
+        Jk = J[:, idx]
+        norms = np.linalg.norm(Jk, axis=0)
+        sv = np.linalg.svd(Jk / norms, compute_uv=False)
+        cond = float(sv[0] / sv[-1])
+        cov = sigma2 * np.linalg.inv(Jk.T @ Jk)
+        se[idx] = np.sqrt(np.diag(cov))
+        c = cov / np.outer(se[idx], se[idx])
+        for a in range(len(idx)):
+            for b in range(a + 1, len(idx)):
+                if abs(c[a, b]) > CORRELATION_LIMIT:
+                    corr.append((free[idx[a]].name, free[idx[b]].name, float(c[a, b])))
+    fitted = dict(zip([q.name for q in free], _values(free, x), strict=True))
+    fse = {q.name: float(q.scale * se[k]) if ok2[k] else None for k, q in enumerate(free)}
+    fwhy = {q.name: why2[k] for k, q in enumerate(free) if not ok2[k]}
+    names = tuple(q.name for q in params)
+    est = tuple(float(fitted.get(n, q.nominal)) for n, q in zip(names, params, strict=True))
+    ident = tuple(not q.frozen and fse.get(q.name) is not None for q in params)
+    reasons = tuple(w or fwhy.get(n, "") for n, w in zip(names, why, strict=True))
+    cal, extra = apply(arm, params, est)
+    dist = _distances(model, free, x)
+    d2 = np.where(keep, dist, np.nan) ** 2
+    with np.errstate(invalid="ignore"):
+        per_s = np.sqrt(np.nanmean(d2, axis=1))
+        per_m = np.sqrt(np.nanmean(d2, axis=0))
+    out_idx = np.argwhere(data.observed & ~keep)
+    outliers = tuple(Outlier(int(data.samples[i]), data.markers[k], float(dist[i, k]))
+                     for i, k in out_idx)
+    o_rms = None
+    if model.tip_keep is not None:  # tip orientations: outliers named "tip_orientation"
+        _, frames = model.predict_pose(_values(free, x), free, tip=True)
+        ang = np.linalg.norm(model.tip_errors(frames), axis=-1)
+        tips = np.all(np.isfinite(data.tip_orientation), axis=1)
+        outliers += tuple(Outlier(int(data.samples[i]), "tip_orientation", float(ang[i]))
+                          for i in np.flatnonzero(tips & ~model.tip_keep))
+        o_rms = float(np.sqrt(np.mean(ang[model.tip_keep] ** 2))) if model.tip_keep.any() \
+            else None
+    out = CalibrationResult(
+        arm=cal, names=names, nominal=tuple(q.nominal for q in params), estimates=est,
+        std_errors=tuple(fse.get(n) if i else None for n, i in zip(names, ident, strict=True)),
+        identifiable=ident, why_not=reasons, correlated=tuple(corr), condition_number=cond,
+        residual_rms=float(np.sqrt(np.nanmean(d2))), sigma=math.sqrt(sigma2),
+        outliers=outliers, per_sample=tuple(map(float, per_s)),
+        per_marker=tuple(map(float, per_m)), markers=data.markers, samples=data.samples,
+        model="statics" if model.loaded else "intrinsic",
+        extra={k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in extra.items()},
+        nfev=int(nfev), orientation_rms=o_rms, orientation_sigma=model.tip_sigma)
     if progress is not None:
         progress(model.evaluations, model.evaluations)
     return dataclasses.replace(out, evaluations=model.evaluations)
@@ -495,68 +570,6 @@ def _fit_jacobian(model, params, keep, x) -> np.ndarray:
     return J
 
 
-def _report(arm, data, model, params, free, ok, why, res, keep, nfev) -> CalibrationResult:
-    """Standard errors, identifiability at the optimum, residuals, outliers (docstring)."""
-    x = np.asarray(res.x, dtype=float)
-    J = _fit_jacobian(model, free, keep, x)
-    ok2, why2 = identifiability(J, [p.name for p in free]) if free else (np.ones(0, bool), [])
-    f = _residuals(model, free, x, keep)
-    # a centreline point's residual along the curve is zero (its match is the nearest point)
-    m, p = f.size - int((keep & ~model.labelled[None]).sum()), len(free)
-    sigma2 = float(f @ f) / max(m - p, 1)
-    se = np.full(p, np.nan)
-    corr = []
-    cond = math.inf
-    if ok2.any():
-        idx = np.flatnonzero(ok2)
-        Jk = J[:, idx]
-        norms = np.linalg.norm(Jk, axis=0)
-        sv = np.linalg.svd(Jk / norms, compute_uv=False)
-        cond = float(sv[0] / sv[-1])
-        cov = sigma2 * np.linalg.inv(Jk.T @ Jk)
-        se[idx] = np.sqrt(np.diag(cov))
-        c = cov / np.outer(se[idx], se[idx])
-        for a in range(len(idx)):
-            for b in range(a + 1, len(idx)):
-                if abs(c[a, b]) > CORRELATION_LIMIT:
-                    corr.append((free[idx[a]].name, free[idx[b]].name, float(c[a, b])))
-    fitted = dict(zip([q.name for q in free], _values(free, x), strict=True))
-    fse = {q.name: float(q.scale * se[k]) if ok2[k] else None for k, q in enumerate(free)}
-    fwhy = {q.name: why2[k] for k, q in enumerate(free) if not ok2[k]}
-    names = tuple(q.name for q in params)
-    est = tuple(float(fitted.get(n, q.nominal)) for n, q in zip(names, params, strict=True))
-    ident = tuple(bool(o) and fse.get(n) is not None for n, o in zip(names, ok, strict=True))
-    reasons = tuple(w or fwhy.get(n, "") for n, w in zip(names, why, strict=True))
-    cal, extra = apply(arm, params, est)
-    dist = _distances(model, free, x)
-    d2 = np.where(keep, dist, np.nan) ** 2
-    with np.errstate(invalid="ignore"):
-        per_s = np.sqrt(np.nanmean(d2, axis=1))
-        per_m = np.sqrt(np.nanmean(d2, axis=0))
-    out_idx = np.argwhere(data.observed & ~keep)
-    outliers = tuple(Outlier(int(data.samples[i]), data.markers[k], float(dist[i, k]))
-                     for i, k in out_idx)
-    o_rms = None
-    if model.tip_keep is not None:  # tip orientations: outliers named "tip_orientation"
-        _, frames = model.predict_pose(_values(free, x), free, tip=True)
-        ang = np.linalg.norm(model.tip_errors(frames), axis=-1)
-        tips = np.all(np.isfinite(data.tip_orientation), axis=1)
-        outliers += tuple(Outlier(int(data.samples[i]), "tip_orientation", float(ang[i]))
-                          for i in np.flatnonzero(tips & ~model.tip_keep))
-        o_rms = float(np.sqrt(np.mean(ang[model.tip_keep] ** 2))) if model.tip_keep.any() \
-            else None
-    return CalibrationResult(
-        arm=cal, names=names, nominal=tuple(q.nominal for q in params), estimates=est,
-        std_errors=tuple(fse.get(n) if i else None for n, i in zip(names, ident, strict=True)),
-        identifiable=ident, why_not=reasons, correlated=tuple(corr), condition_number=cond,
-        residual_rms=float(np.sqrt(np.nanmean(d2))), sigma=math.sqrt(sigma2),
-        outliers=outliers, per_sample=tuple(map(float, per_s)),
-        per_marker=tuple(map(float, per_m)), markers=data.markers, samples=data.samples,
-        model="statics" if model.loaded else "intrinsic",
-        extra={k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in extra.items()},
-        nfev=int(nfev), orientation_rms=o_rms, orientation_sigma=model.tip_sigma)
-
-
 def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed: int = 0,
                   outliers: float = 0.0, gravity=(0.0, 0.0, 0.0), payload=None,
                   base_rotation=(0.0, 0.0, 0.0), base_translation=(0.0, 0.0, 0.0),
@@ -580,7 +593,7 @@ def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed:
                         gravity=tuple(map(float, g)) if g.ndim == 1 else (0.0, 0.0, 0.0),
                         sample_gravity=g if g.ndim == 2 else None, density=arm.density,
                         units=units)
-    params = [p for p in _all_parameters(arm, base) if p.name.startswith("base_")]
+    params = [p for p in _all_parameters(arm, base) if p.quantity in _BASE]
     model = MeasurementModel(arm, base, params)
     pos, frames = model.predict_pose([*base_rotation, *base_translation], params,
                                      tip=tip_noise is not None)

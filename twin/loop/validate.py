@@ -52,6 +52,7 @@ from twin.loop.dynamic import (
 )
 from twin.loop.recording import RecordOptions, open_logger
 from twin.loop.simulate import endpoint_target, solver_metadata
+from twin.loop.verdicts import VERDICTS, Verdict, message
 from twin.model.kinematics import intrinsic_shape
 from twin.sim import (
     ContactSummary,
@@ -66,10 +67,6 @@ from twin.spec.scenario import Scenario, load_scenario
 
 Progress = Callable[[str], None]
 
-#: The verdict keys of :class:`ValidateResult` (``"verdict"`` in the JSON), in the order the
-#: causes are tested.
-VERDICTS = ("met", "unstable", "not_settled", "stops_short", "unreachable",
-            "blocked_by_contact", "missed_under_load", "twin_disagrees", "unstable_equilibrium")
 
 
 @dataclass(frozen=True)
@@ -111,7 +108,7 @@ class ValidateResult:
     n_waypoints: int = 0
     recording: str | None = None
     wall_s: float = 0.0
-    verdict: str = "met"  # one of VERDICTS
+    verdict: str = Verdict.MET  # a Verdict (its string in the JSON)
     cause: str = ""  # the verdict in words, one line
     model_error: float | None = None  # the plan's own goal error at the last waypoint / L
     path_at_goal: bool = True
@@ -188,40 +185,31 @@ def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
 
 def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
           model_error: float | None, contacts: int, loaded: bool,
-          diagnosis: str = "", planned_under_load: bool = False) -> tuple[str, str]:
+          diagnosis: str = "", planned_under_load: bool = False) -> tuple[Verdict, str]:
     """``(verdict, cause)`` of a played path: the first cause in :data:`VERDICTS` that applies
     (module docstring). Errors are fractions of ``L``."""
     def e(x):
         return "n/a" if x is None else f"{x:.4g} L"
 
-    where = " under load" if loaded else ""
+    V = Verdict
+    values = dict(twin_error=e(twin_error), tolerance=tolerance, model_error=e(model_error))
     if not settled:
-        return "not_settled", ("the twin did not settle"
-                               + (f" at {diagnosis}" if diagnosis else ""))
+        return V.NOT_SETTLED, message(V.NOT_SETTLED, "at" if diagnosis else "",
+                                      diagnosis=diagnosis)
     if twin_error is None or twin_error <= tolerance:
-        return "met", f"goal MET{where}: error {e(twin_error)}, tolerance {tolerance:g} L"
-    miss = f"goal NOT met: twin error {e(twin_error)}, tolerance {tolerance:g} L"
+        return V.MET, message(V.MET, where=" under load" if loaded else "", **values)
     if not path_at_goal:
-        return "stops_short", f"{miss}; the path stops short of the goal"
-    if model_error is not None and model_error > tolerance:
-        return "unreachable", (f"{miss}; the goal is out of reach of the plan's model (its "
-                               f"error {e(model_error)})")
-    if contacts:
-        return "blocked_by_contact", f"{miss}; {contacts} contact(s) hold the arm off the goal"
-    if loaded and planned_under_load:
-        return "missed_under_load", (f"goal NOT met under load: twin error {e(twin_error)}, "
-                                     f"tolerance {tolerance:g} L, although the loaded statics "
-                                     f"plan reaches it ({e(model_error)}): the twin settles on "
-                                     "another equilibrium (a heavy arm past buckling, or its "
-                                     "discretisation; docs/twin.md)")
-    if loaded:
-        return "missed_under_load", (f"goal NOT met under load: twin error {e(twin_error)}, "
-                                     f"tolerance {tolerance:g} L (the plan's model: "
-                                     f"{e(model_error)}); plan on the loaded statics "
-                                     "(--under-loads)")
-    return "twin_disagrees", (f"{miss}, though the model reaches it ({e(model_error)}) with no "
-                              "load and no contact: the twin disagrees with the model (raise "
-                              "[twin] segments)")
+        verdict = V.STOPS_SHORT
+    elif model_error is not None and model_error > tolerance:
+        verdict = V.UNREACHABLE
+    elif contacts:
+        verdict = V.BLOCKED_BY_CONTACT
+    elif loaded:
+        verdict = V.MISSED_UNDER_LOAD
+    else:
+        verdict = V.TWIN_DISAGREES
+    variant = "planned" if verdict == V.MISSED_UNDER_LOAD and planned_under_load else ""
+    return verdict, message(verdict, variant, contacts=contacts, **values)
 
 
 def validate(
@@ -292,8 +280,9 @@ def validate(
                 logger.fail(str(e))
             return ValidateResult(waypoints=(), goal_met=False, tip_error=None, terms=(),
                                   settled=False, sim_time=twin.time, error=str(e),
-                                  wall_s=time.perf_counter() - wall0, verdict="unstable",
-                                  cause=f"the twin went unstable: {e}", **base)
+                                  wall_s=time.perf_counter() - wall0,
+                                  verdict=Verdict.UNSTABLE,
+                                  cause=message(Verdict.UNSTABLE, error=e), **base)
         waypoints = []
         for s, g, w in zip(S, G, res.waypoints, strict=True):
             tip_model = intrinsic_shape(arm, g, np.array([0.0, L])).r[-1]
@@ -312,7 +301,7 @@ def validate(
                                diagnosis=res.diagnosis, planned_under_load=under_loads)
         verdict, cause, stability = _refine(verdict, cause, twin, sc, path, res, under_loads,
                                             model_error)
-        goal_met = verdict == "met"
+        goal_met = verdict == Verdict.MET
         out = ValidateResult(stability=stability, waypoints=tuple(waypoints), goal_met=goal_met,
                              tip_error=tip_error, terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
@@ -333,22 +322,21 @@ def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
     """``(verdict, cause, stability)``: a success is only reported on a stable rest (checked
     when met under a load; unloaded, the elastic energy is positive definite); a loaded plan
     missed says why (:func:`_branch_departure`)."""
-    stability = (equilibrium_stability(twin) if verdict == "met" and sc.loads.any else None)
+    stability = (equilibrium_stability(twin) if verdict == Verdict.MET and sc.loads.any
+                 else None)
     if stability is not None and not stability.stable:
         verdict, cause = _unstable_rest(stability, cause)
-    if verdict in ("missed_under_load", "unreachable") and under_loads:
+    if verdict in (Verdict.MISSED_UNDER_LOAD, Verdict.UNREACHABLE) and under_loads:
         cause += _branch_departure(sc, path, [w.tip for w in res.waypoints],
                                    float(sc.twin.tolerance), model_error)
     return verdict, cause, stability
 
 
-def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
+def _unstable_rest(stab: Stability, goal: str) -> tuple[Verdict, str]:
     """The verdict when the twin settled on an unstable equilibrium: whatever the goal error
     says, the arm would not rest there (docs/physics.md Sec. 8.5, 11)."""
-    return "unstable_equilibrium", (
-        f"the twin rests on an UNSTABLE equilibrium at the last waypoint ({stab.growing_modes} "
-        f"growing mode(s), growth {stab.growth:.4g} per step): a real arm falls off it (e.g. a "
-        f"straight column past buckling); not a verdict on the goal ({cause})")
+    return Verdict.UNSTABLE_EQUILIBRIUM, message(
+        Verdict.UNSTABLE_EQUILIBRIUM, modes=stab.growing_modes, growth=stab.growth, goal=goal)
 
 
 def _branch_departure(sc: Scenario, path, tips, tol: float, model_error) -> str:
