@@ -16,6 +16,7 @@ import pytest
 from twin.model.rod import equilibrium
 from twin.model.section import section
 from twin.sim import Twin, TwinParams, settle
+from twin.spec.loads import FIELDS as LOAD_FIELDS
 from twin.spec.loads import Loads
 
 N = 20  # twin segments: discretisation error ~1e-3 of the deflection (second order)
@@ -56,7 +57,9 @@ def _cases(arm):
 
 
 def test_the_cases_are_every_field(arms):
-    assert set(_cases(arms["fig2b"])) == {f.name for f in dataclasses.fields(Loads)}
+    fields = [f.name for f in dataclasses.fields(Loads)]
+    assert set(_cases(arms["fig2b"])) == set(fields)
+    assert list(LOAD_FIELDS) == fields  # the scenario reads every field, in their order
 
 
 def _statics_tip(arm, loads):

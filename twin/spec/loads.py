@@ -121,6 +121,15 @@ class Loads:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
+#: How each field of :class:`Loads` is read from a ``[loads]`` table (``twin.spec.scenario``): a
+#: 3-vector (``size``) or a number with its bound; the one list a new load is added to there.
+FIELDS: dict[str, dict] = {
+    "gravity": {"size": 3}, "density": {"gt": 0.0}, "tip_mass": {"ge": 0.0},
+    "tip_force": {"size": 3}, "tip_moment": {"size": 3}, "fluid_density": {"ge": 0.0},
+    "fluid_viscosity": {"ge": 0.0}, "tip_volume": {"ge": 0.0},
+}
+
+
 def density_of(arm: Arm, loads: Loads) -> float:
     """The density the loads act on: ``loads.density``, else ``arm.density``; without either
     the weight would be arbitrary, which is an error under gravity (else 1, where it only sets
@@ -141,4 +150,4 @@ def net_density(arm: Arm, loads: Loads) -> float:
     return density_of(arm, loads) - loads.fluid_density
 
 
-__all__ = ["Loads", "density_of", "net_density"]
+__all__ = ["FIELDS", "Loads", "density_of", "net_density"]

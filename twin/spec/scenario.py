@@ -62,6 +62,7 @@ from typing import Any, Union
 from twin.errors import SpecError
 from twin.spec.arm import Arm, arm_from_dict, load_arm, read_toml
 from twin.spec.fields import Table
+from twin.spec.loads import FIELDS as LOAD_FIELDS
 from twin.spec.loads import Loads, density_of
 from twin.spec.obstacles import (
     FreeObject,
@@ -402,16 +403,11 @@ def _constraints(t: Table, n: int) -> Constraints:
 
 
 def _loads(t: Table, arm: Arm) -> Loads:
-    loads = Loads(
-        gravity=t.vector("gravity", Loads.gravity, size=3),
-        density=t.number("density", Loads.density, gt=0.0),
-        tip_mass=t.number("tip_mass", Loads.tip_mass, ge=0.0),
-        tip_force=t.vector("tip_force", Loads.tip_force, size=3),
-        tip_moment=t.vector("tip_moment", Loads.tip_moment, size=3),
-        fluid_density=t.number("fluid_density", Loads.fluid_density, ge=0.0),
-        fluid_viscosity=t.number("fluid_viscosity", Loads.fluid_viscosity, ge=0.0),
-        tip_volume=t.number("tip_volume", Loads.tip_volume, ge=0.0),
-    )
+    def read(name: str, kw: dict):
+        how = t.vector if "size" in kw else t.number  # twin.spec.loads.FIELDS
+        return how(name, getattr(Loads, name), **kw)
+
+    loads = Loads(**{name: read(name, kw) for name, kw in LOAD_FIELDS.items()})
     t.reject_unknown()
     try:  # resolved once here, so that every stage weighs the arm alike
         return dataclasses.replace(loads, density=density_of(arm, loads))
