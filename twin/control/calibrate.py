@@ -34,6 +34,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -140,7 +141,7 @@ def _all_parameters(arm: Arm, data: Measurements) -> list[Parameter]:
     return out
 
 
-def apply(arm: Arm, params, values) -> tuple[Arm, dict]:
+def apply(arm: Arm, params, values) -> Applied:
     """The arm with ``values`` of ``params`` substituted, and the non-arm values (density,
     payload, base pose) in a dict."""
     rings = [dict(young=r.young, helix_angle=r.helix_angle, gain=list(r.per_sector("gain")),
@@ -167,7 +168,7 @@ def apply(arm: Arm, params, values) -> tuple[Arm, dict]:
     out = dataclasses.replace(arm, rings=tuple(new))
     if "density" in extra:
         out = dataclasses.replace(out, density=extra["density"])
-    return out, extra
+    return Applied(out, extra)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -377,8 +378,25 @@ def _fit(model, params, keep, x0, loss, f_scale):
                          xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200 * (len(params) + 1))
 
 
-def identifiability(J: np.ndarray, names) -> tuple[np.ndarray, list[str]]:
-    """``(identifiable (p,), why)`` from ``J`` with unit-norm columns (module docstring)."""
+class Identifiability(NamedTuple):
+    """Which parameters the data can tell apart: ``identifiable (p,)`` and, for the others,
+    ``why`` not (``""`` for the identifiable ones)."""
+
+    identifiable: np.ndarray
+    why: list[str]
+
+
+class Applied(NamedTuple):
+    """:func:`apply`'s result: the arm with the values substituted, and the values that are
+    not the arm's (``density``, ``payload``, ``base_rotation``, ``base_translation``)."""
+
+    arm: Arm
+    extra: dict
+
+
+def identifiability(J: np.ndarray, names) -> Identifiability:
+    """Which of the parameters ``names`` the Jacobian ``J`` with unit-norm columns can tell
+    apart (module docstring)."""
     p = J.shape[1]
     ok, why = np.ones(p, bool), [""] * p
     norms = np.linalg.norm(J, axis=0)
@@ -397,7 +415,7 @@ def identifiability(J: np.ndarray, names) -> tuple[np.ndarray, list[str]]:
             ok[idx[k]] = False
             why[idx[k]] = "not separable from " + ", ".join(
                 n for n in partners if n != names[idx[k]]) + " on these data"
-    return ok, why
+    return Identifiability(ok, why)
 
 
 def evaluations_estimate(p: int) -> int:
@@ -607,6 +625,6 @@ def synthetic_run(arm: Arm, gamma, Z, *, markers=None, noise: float = 0.0, seed:
     return dataclasses.replace(base, positions=pos, tip_orientation=q)
 
 
-__all__ = ["FIT_GROUPS", "CalibrationError", "CalibrationResult", "MeasurementModel",
-           "Outlier", "Parameter", "apply", "calibrate", "identifiability", "parameters",
-           "synthetic_run"]
+__all__ = ["FIT_GROUPS", "Applied", "CalibrationError", "CalibrationResult", "Identifiability",
+           "MeasurementModel", "Outlier", "Parameter", "apply", "calibrate", "identifiability",
+           "parameters", "synthetic_run"]

@@ -32,6 +32,7 @@ from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -183,9 +184,16 @@ def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
     return problem, goal, path
 
 
+class Judgement(NamedTuple):
+    """:func:`judge`'s result: the verdict and its cause in words (one line)."""
+
+    verdict: Verdict
+    cause: str
+
+
 def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
           model_error: float | None, contacts: int, loaded: bool,
-          diagnosis: str = "", planned_under_load: bool = False) -> tuple[Verdict, str]:
+          diagnosis: str = "", planned_under_load: bool = False) -> Judgement:
     """``(verdict, cause)`` of a played path: the first cause in :data:`VERDICTS` that applies
     (module docstring). Errors are fractions of ``L``."""
     def e(x):
@@ -194,10 +202,10 @@ def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_
     V = Verdict
     values = dict(twin_error=e(twin_error), tolerance=tolerance, model_error=e(model_error))
     if not settled:
-        return V.NOT_SETTLED, message(V.NOT_SETTLED, "at" if diagnosis else "",
-                                      diagnosis=diagnosis)
+        return Judgement(V.NOT_SETTLED, message(V.NOT_SETTLED, "at" if diagnosis else "",
+                                                diagnosis=diagnosis))
     if twin_error is None or twin_error <= tolerance:
-        return V.MET, message(V.MET, where=" under load" if loaded else "", **values)
+        return Judgement(V.MET, message(V.MET, where=" under load" if loaded else "", **values))
     if not path_at_goal:
         verdict = V.STOPS_SHORT
     elif model_error is not None and model_error > tolerance:
@@ -209,7 +217,7 @@ def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_
     else:
         verdict = V.TWIN_DISAGREES
     variant = "planned" if verdict == V.MISSED_UNDER_LOAD and planned_under_load else ""
-    return verdict, message(verdict, variant, contacts=contacts, **values)
+    return Judgement(verdict, message(verdict, variant, contacts=contacts, **values))
 
 
 def validate(
@@ -332,11 +340,11 @@ def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
     return verdict, cause, stability
 
 
-def _unstable_rest(stab: Stability, goal: str) -> tuple[Verdict, str]:
+def _unstable_rest(stab: Stability, goal: str) -> Judgement:
     """The verdict when the twin settled on an unstable equilibrium: whatever the goal error
     says, the arm would not rest there (docs/physics.md Sec. 8.5, 11)."""
-    return Verdict.UNSTABLE_EQUILIBRIUM, message(
-        Verdict.UNSTABLE_EQUILIBRIUM, modes=stab.growing_modes, growth=stab.growth, goal=goal)
+    return Judgement(Verdict.UNSTABLE_EQUILIBRIUM, message(
+        Verdict.UNSTABLE_EQUILIBRIUM, modes=stab.growing_modes, growth=stab.growth, goal=goal))
 
 
 def _branch_departure(sc: Scenario, path, tips, tol: float, model_error) -> str:
@@ -402,4 +410,5 @@ def _unit_of(arm) -> str:
     return "s" if arm.units.strip().upper() == "SI" else "arm time units"
 
 
-__all__ = ["VERDICTS", "ValidateResult", "Waypoint", "check_dynamic", "judge", "validate"]
+__all__ = ["VERDICTS", "Judgement", "ValidateResult", "Waypoint", "check_dynamic", "judge",
+           "validate"]

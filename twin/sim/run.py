@@ -59,6 +59,8 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from enum import StrEnum
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -421,9 +423,32 @@ def _pairs(items: list, join) -> list:
     return [join(items[i], items[i + 1]) for i in range(0, k, 2)] + items[k:]
 
 
-def _diagnose(twin: Twin, watch: _Watch, steps, motion, tol, act_tol, target, thrash):
-    """``(cause, diagnosis, more_steps)`` of a run that did not settle after ``steps``
-    (module docstring)."""
+class SettleCause(StrEnum):
+    """Why a run did not settle (module docstring); the values are ``SettleResult.cause`` and
+    the JSON's strings (``""``: it settled)."""
+
+    SETTLED = ""
+    TIMESTEP = "timestep"
+    ACTIVATION = "activation"
+    CONTACT_CHATTER = "contact_chatter"
+    CREEP = "creep"
+    STALLED = "stalled"
+
+
+class Diagnosis(NamedTuple):
+    """Why a run did not settle: the cause, the cause and remedy in words with numbers, and
+    for ``creep`` and ``activation`` about how many more steps it needs."""
+
+    cause: SettleCause
+    diagnosis: str
+    more_steps: int | None
+
+
+def _diagnose(twin: Twin, watch: _Watch, steps, motion, tol, act_tol, target,
+              thrash) -> Diagnosis:
+    """The :class:`Diagnosis` of a run that did not settle after ``steps`` (module
+    docstring)."""
+    C = SettleCause
     h, tau1, tau_d = twin.timestep, twin.tau1, twin.damping_time
     now = f"h = {h:.3g} = {h / tau1:.3g} tau1, tau1 = {tau1:.3g}, damping tau_d = {tau_d:.3g}"
     limit = twin.load_timestep_limit()
@@ -438,34 +463,39 @@ def _diagnose(twin: Twin, watch: _Watch, steps, motion, tol, act_tol, target, th
         else:
             fix = (f"too little damping for these loads ({now}): raise the damping or check "
                    "the loads (near buckling?)")
-        return ("timestep", f"large motion that {trend}: the tip sweeps {sweep:.2g} L in each of "
-                f"the last {span} steps (motion measure {E3:.2g} L); {fix}", None)
+        return Diagnosis(C.TIMESTEP, f"large motion that {trend}: the tip sweeps {sweep:.2g} L "
+                         f"in each of the last {span} steps (motion measure {E3:.2g} L); {fix}",
+                         None)
     if twin.has_activation_dynamics:
         gap = float(np.max(np.abs(twin.activation() - target)))
         if gap > act_tol:
             tau_a = float(twin.params.activation_timeconst)
             more = math.ceil(tau_a * math.log(gap / act_tol) / h)
-            return ("activation", f"activation dynamics not done: |act - ctrl| = {gap:.3g} > "
-                    f"{act_tol:.3g} with activation_timeconst {tau_a:.3g}; about {more} more "
-                    "steps (raise max_steps) or a shorter activation time constant", more)
+            return Diagnosis(C.ACTIVATION, f"activation dynamics not done: |act - ctrl| = "
+                             f"{gap:.3g} > {act_tol:.3g} with activation_timeconst {tau_a:.3g}; "
+                             f"about {more} more steps (raise max_steps) or a shorter activation "
+                             "time constant", more)
     if len(watch.ends) < 3:  # a decay rate needs 3 blocks (the measure needs 3 positions)
-        return ("creep", f"stopped after {steps} steps, too few to judge the motion: raise "
-                "max_steps", None)
+        return Diagnosis(C.CREEP, f"stopped after {steps} steps, too few to judge the motion: "
+                         "raise max_steps", None)
     last = watch.since(watch.window)
     flips = int(np.sum(watch.flips[last]))
     covered = watch.ends[-1] - watch.ends[last.start] + watch.block
     if flips >= _CHATTER_FLIPS and flips >= _CHATTER_RATE * covered:
         ct = float(twin.params.contact_timeconst or 2 * h)
-        return ("contact_chatter", f"contact chatter: the number of contacts changed {flips} "
-                f"times in the last {covered} steps ({now}): reduce the timestep or soften the "
-                f"contact (contact_timeconst, now {ct:.3g}; contact_solimp)", None)
+        return Diagnosis(C.CONTACT_CHATTER, f"contact chatter: the number of contacts changed "
+                         f"{flips} times in the last {covered} steps ({now}): reduce the timestep "
+                         f"or soften the contact (contact_timeconst, now {ct:.3g}; "
+                         "contact_solimp)", None)
     more = _more_steps(watch, motion, tol)
     if more is not None:
-        return ("creep", f"still converging: motion {motion:.2g} L > tol {tol:.2g} L, decaying "
-                f"steadily; about {more} more steps needed (raise max_steps, now {steps})", more)
+        return Diagnosis(C.CREEP, f"still converging: motion {motion:.2g} L > tol {tol:.2g} L, "
+                         f"decaying steadily; about {more} more steps needed (raise max_steps, "
+                         f"now {steps})", more)
     fix = "reduce the timestep" if h > 0.5 * limit else "raise the damping"
-    return ("stalled", f"not converging: motion stays near {motion:.2g} L (tol {tol:.2g} L) "
-            f"without decaying ({now}): {fix}, or check the loads (near buckling?)", None)
+    return Diagnosis(C.STALLED, f"not converging: motion stays near {motion:.2g} L (tol "
+                     f"{tol:.2g} L) without decaying ({now}): {fix}, or check the loads (near "
+                     "buckling?)", None)
 
 
 def _more_steps(watch: _Watch, motion: float, tol: float) -> int | None:
