@@ -16,8 +16,10 @@ from twin.sim import Twin, settle
 from twin.sim.build import build_spec, shape_geom, to_mjcf
 from twin.sim.params import TwinParams, params_for_gravity_number
 from twin.spec.obstacles import (
+    FREE_KINDS,
     KINDS,
     Capsule,
+    FreeObject,
     by_kind,
     obstacle_from_dict,
     obstacle_to_dict,
@@ -144,6 +146,24 @@ def test_every_kind_goes_through_every_stage(kind, arms):
     paths.draw_obstacles(ax, [ob], lo, hi)
     assert len(ax.collections) > before
     plt.close(fig)
+
+
+@pytest.mark.parametrize("kind", FREE_KINDS)
+def test_every_free_kind_goes_through_every_stage(kind, arms):
+    """A free object of every kind: a body with the kind's geom and the object's mass in the
+    model (its volume the shape's), and scene primitives on or inside the shape at its pose."""
+    shape = obstacle_from_dict({**EXAMPLES[kind], "center": (0.0, 3.0, 6.0)})
+    ob = FreeObject(shape, mass=0.01)
+    assert ob.volume == shape.volume and 0 < ob.volume < np.inf
+    tw = Twin(arms["fig2b"], TwinParams(n_segments=4, objects=(ob,)))
+    body = tw.model.body("object0")
+    assert body.mass[0] == pytest.approx(0.01, rel=1e-12)
+    assert tw.model.geom("object0").type[0] == GEOM_TYPES[kind]
+    tw.forward()
+    prims = run_log._object_primitives(tw)
+    centres = np.array([[p["pose"]["position"][c] for c in "xyz"]
+                        for items in prims.values() for p in items])
+    assert len(centres) and np.all(shape.signed_distance(centres, gradient=False)[0] <= 1e-12)
 
 
 def test_a_kind_without_a_translation_names_the_stage():

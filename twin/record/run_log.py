@@ -92,10 +92,10 @@ def _halfspace_slab(ob, reach: float) -> dict[str, list]:
                               _quat_z_to(n))]}
 
 
-def _capsule_primitives(ob, reach: float) -> dict[str, list]:
+def _capsule_primitives(ob, position, quat, rgba) -> dict[str, list]:
     """A capsule as foxglove draws one (:func:`twin.record.foxglove.capsule`: a cylinder and
-    two end spheres)."""
-    c = fg.capsule(ob.center, _quat_z_to(ob.axis), ob.radius, ob.length / 2, _OBSTACLE_RGBA)
+    two end spheres), centred at ``position`` with its axis along ``quat``'s ``z``."""
+    c = fg.capsule(position, quat, ob.radius, ob.length / 2, rgba)
     return {"cylinders": [c.cylinder], "spheres": list(c.spheres)}
 
 
@@ -116,7 +116,8 @@ _OBSTACLE_PRIMITIVES = {
     "box": lambda ob, reach: {"cubes": [fg.cube(ob.center, [2 * h for h in ob.half_sizes],
                                                 _OBSTACLE_RGBA, _mat_quat(ob.rotation))]},
     "halfspace": _halfspace_slab,
-    "capsule": _capsule_primitives,
+    "capsule": lambda ob, reach: _capsule_primitives(ob, ob.center, _quat_z_to(ob.axis),
+                                                     _OBSTACLE_RGBA),
 }
 
 
@@ -138,6 +139,8 @@ _OBJECT_PRIMITIVES = {
                                                _OBJECT_RGBA, q)]},
     "cylinder": lambda sh, x, q: {"cylinders": [fg.cylinder(
         x, _axis_quat(q, sh.axis), 2 * sh.radius, float(sh.length), _OBJECT_RGBA)]},
+    "capsule": lambda sh, x, q: _capsule_primitives(sh, x, _axis_quat(q, sh.axis),
+                                                    _OBJECT_RGBA),
 }
 
 

@@ -284,7 +284,7 @@ Obstacle = Union[Sphere, Cylinder, Box, HalfSpace, Capsule]  # noqa: UP007 (a ru
 #: The ``type`` key of each obstacle class.
 KINDS = {cls.kind: cls for cls in (Sphere, Cylinder, Box, HalfSpace, Capsule)}
 #: The kinds a free object may have (a body needs a finite volume).
-FREE_KINDS = ("sphere", "cylinder", "box")
+FREE_KINDS = ("sphere", "cylinder", "box", "capsule")
 
 
 def by_kind(table: Mapping[str, Any], shape, stage: str):
@@ -411,16 +411,17 @@ def obstacle_to_dict(ob: Obstacle) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class FreeObject:
-    """A movable rigid body: a ``Sphere``, a capped ``Cylinder`` (a log) or a ``Box`` at its
-    initial pose, with its ``mass`` (uniform density; the centre of mass at the centre).
+    """A movable rigid body: a ``Sphere``, a capped ``Cylinder`` (a log), a ``Box`` or a
+    ``Capsule`` at its initial pose, with its ``mass`` (uniform density; the centre of mass at
+    the centre).
 
     TOML (``[[objects]]``): the obstacle keys of its shape (``type`` sphere, cylinder with
-    ``length``, or box; ``center``, ...; ``name``) and one of ``mass`` or ``density`` (mass per
-    volume, the arm's units), optional ``target`` (where it should end, world) and
+    ``length``, box or capsule; ``center``, ...; ``name``) and one of ``mass`` or ``density``
+    (mass per volume, the arm's units), optional ``target`` (where it should end, world) and
     ``target_tolerance`` (length units) for the verdict of a run that moves it.
     """
 
-    shape: Sphere | Cylinder | Box  # a kind of FREE_KINDS
+    shape: Sphere | Cylinder | Box | Capsule  # a kind of FREE_KINDS
     mass: float
     target: tuple[float, float, float] | None = None
     target_tolerance: float | None = None
@@ -428,7 +429,7 @@ class FreeObject:
     def __post_init__(self):
         if getattr(self.shape, "kind", None) not in FREE_KINDS:
             raise SpecError("FreeObject.shape", f"got {type(self.shape).__name__}, expected a "
-                            "sphere, a cylinder with a length, or a box")
+                            "sphere, a cylinder with a length, a box or a capsule")
         if isinstance(self.shape, Cylinder) and self.shape.length is None:
             raise SpecError("FreeObject.shape", "a free cylinder needs a length")
         _positive(self.mass, "FreeObject.mass")

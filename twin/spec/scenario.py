@@ -40,7 +40,7 @@ The TOML layout is a public contract (other tools read it)::
     host = "scene.xml"                 # optional: build the arm into this MJCF (relative) ...
     mount = "arm_mount"                # ... at this site of it
     [[objects]]                        # free bodies (twin.spec.obstacles.FreeObject): the keys
-    type = "box"                       # of a sphere, capped cylinder or box, and mass or
+    type = "box"                       # of a sphere, capped cylinder, box or capsule; mass or
     center = [0.0, 0.5, 9.7]           # density; optional target + target_tolerance
     half_sizes = [1.0, 0.1, 0.2]
     mass = 0.1
