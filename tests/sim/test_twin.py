@@ -274,17 +274,21 @@ def test_activation_dynamics_filter(arms):
 # -- contact ------------------------------------------------------------------------------------
 
 
-def test_contact_propped_cantilever(arms):
-    """The straight arm sags onto a frictionless cylinder below it at Z = a: the support force
-    of a propped cantilever, R = (delta_free(a) - gap) 3 E I / a^3 (linear theory)."""
+@pytest.mark.parametrize("support", [
+    {"type": "cylinder"},  # infinite
+    {"type": "capsule", "length": 3.0},  # a table edge across the arm
+])
+def test_contact_propped_cantilever(arms, support):
+    """The straight arm sags onto a frictionless cylinder (or capsule) below it at Z = a: the
+    support force of a propped cantilever, R = (delta_free(a) - gap) 3 E I / a^3 (linear
+    theory)."""
     arm = arms["fig2a"]
     EI, L, R0 = float(section(arm).K[1]), arm.length, arm.outer_radius
     G, a, Rc = 0.1, 6.0, 0.5
     w = G * EI / L**3
     delta_free = w * a**2 * (6 * L**2 - 4 * L * a + a**2) / (24 * EI)
     gap = 0.3 * delta_free
-    cyl = {"type": "cylinder", "center": (0.0, -(R0 + Rc + gap), a), "axis": (1, 0, 0),
-           "radius": Rc}
+    cyl = {**support, "center": (0.0, -(R0 + Rc + gap), a), "axis": (1, 0, 0), "radius": Rc}
     p = params_for_gravity_number(arm, G, n_segments=40, obstacles=(cyl,), friction=0.0)
     res = settle(Twin(arm, p), np.zeros(3))
     c = res.contacts

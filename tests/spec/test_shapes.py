@@ -1,7 +1,8 @@
 """Every shape kind goes through every stage: its signed distance (against MuJoCo's own
 collision code, an independent computation), its MuJoCo geom, its scene entity in a recording,
 its figure (surfaces on the shape's surface). The capsule obstacle in particular: exact
-signed distance, MJCF, and the support force of a propped cantilever resting on one."""
+signed distance and MJCF (the support force of a propped cantilever resting on one is in
+tests/sim/test_twin.py, with the cylinder's)."""
 
 from __future__ import annotations
 
@@ -9,12 +10,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from twin.model.section import section
 from twin.record import foxglove as fg
 from twin.record import run_log
-from twin.sim import Twin, settle
+from twin.sim import Twin
 from twin.sim.build import build_spec, shape_geom, to_mjcf
-from twin.sim.params import TwinParams, params_for_gravity_number
+from twin.sim.params import TwinParams
 from twin.spec.obstacles import (
     FREE_KINDS,
     KINDS,
@@ -174,24 +174,3 @@ def test_a_kind_without_a_translation_names_the_stage():
         shape_geom(Torus(), 1.0)
     with pytest.raises(TypeError, match="here"):
         by_kind({}, Capsule((0, 0, 5), (1, 0, 0), 1.0, 2.0), "here")
-
-
-def test_capsule_props_a_cantilever_like_a_cylinder(arms):
-    """The straight arm sags onto a frictionless capsule crossing below it at Z = a: the support
-    force of a propped cantilever, R = (delta_free(a) - gap) 3 E I / a^3 (linear theory), as for
-    the infinite cylinder of tests/sim/test_twin.py (measured there 0.14% at N = 20)."""
-    arm = arms["fig2a"]
-    EI, L, R0 = float(section(arm).K[1]), arm.length, arm.outer_radius
-    G, a, Rc = 0.1, 6.0, 0.5
-    w = G * EI / L**3
-    delta_free = w * a**2 * (6 * L**2 - 4 * L * a + a**2) / (24 * EI)
-    gap = 0.3 * delta_free
-    cap = {"type": "capsule", "center": (0.0, -(R0 + Rc + gap), a), "axis": (1, 0, 0),
-           "radius": Rc, "length": 3.0}
-    p = params_for_gravity_number(arm, G, n_segments=20, obstacles=(cap,), friction=0.0)
-    res = settle(Twin(arm, p), np.zeros(3))
-    c = res.contacts
-    assert res.settled and c.count >= 1
-    assert c.max_penetration < 1e-2 * R0
-    support = (delta_free - gap - c.max_penetration) * 3 * EI / a**3
-    assert abs(c.total_normal_force / support - 1) < 0.003

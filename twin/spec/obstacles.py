@@ -79,6 +79,18 @@ def _safe_unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndar
     return u, n
 
 
+def _round_about_an_axis(shape) -> None:
+    """The checks of a shape round about its ``axis`` (a cylinder, a capsule): a unit axis, a
+    positive radius, and the gradient's fallback on the axis, once (not a field: no part of eq,
+    repr, fields)."""
+    what = type(shape).__name__
+    object.__setattr__(shape, "axis", _unit(shape.axis, f"{what}.axis"))
+    _positive(shape.radius, f"{what}.radius")
+    perpendicular = frame_with_z(np.asarray(shape.axis))[:, 0].copy()
+    perpendicular.setflags(write=False)
+    object.__setattr__(shape, "_perpendicular", perpendicular)
+
+
 @dataclass(frozen=True)
 class Sphere:
     """Ball ``|x - center| < radius``."""
@@ -133,12 +145,7 @@ class Cylinder:
         return math.pi * self.radius**2 * float(self.length) if self.bounded else math.inf
 
     def __post_init__(self):
-        object.__setattr__(self, "axis", _unit(self.axis, "Cylinder.axis"))
-        _positive(self.radius, "Cylinder.radius")
-        # the gradient's fallback on the axis, once (not a field: no part of eq, repr, fields)
-        perpendicular = frame_with_z(np.asarray(self.axis))[:, 0].copy()
-        perpendicular.setflags(write=False)
-        object.__setattr__(self, "_perpendicular", perpendicular)
+        _round_about_an_axis(self)
         if self.length is not None:
             _positive(self.length, "Cylinder.length")
 
@@ -256,12 +263,8 @@ class Capsule:
         return math.pi * self.radius**2 * (self.length + 4.0 / 3.0 * self.radius)
 
     def __post_init__(self):
-        object.__setattr__(self, "axis", _unit(self.axis, "Capsule.axis"))
-        _positive(self.radius, "Capsule.radius")
+        _round_about_an_axis(self)
         _positive(self.length, "Capsule.length")
-        perpendicular = frame_with_z(np.asarray(self.axis))[:, 0].copy()
-        perpendicular.setflags(write=False)
-        object.__setattr__(self, "_perpendicular", perpendicular)
 
     def ends(self) -> np.ndarray:
         """``(2, 3)`` the centres of the two caps (the segment's ends)."""
