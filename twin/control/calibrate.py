@@ -472,22 +472,7 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
     # a centreline point's residual along the curve is zero (its match is the nearest point)
     m, p = f.size - int((keep & ~model.labelled[None]).sum()), len(free)
     sigma2 = float(f @ f) / max(m - p, 1)
-    se = np.full(p, np.nan)
-    corr = []
-    cond = math.inf
-    if ok2.any():
-        idx = np.flatnonzero(ok2)
-        Jk = J[:, idx]
-        norms = np.linalg.norm(Jk, axis=0)
-        sv = np.linalg.svd(Jk / norms, compute_uv=False)
-        cond = float(sv[0] / sv[-1])
-        cov = sigma2 * np.linalg.inv(Jk.T @ Jk)
-        se[idx] = np.sqrt(np.diag(cov))
-        c = cov / np.outer(se[idx], se[idx])
-        for a in range(len(idx)):
-            for b in range(a + 1, len(idx)):
-                if abs(c[a, b]) > CORRELATION_LIMIT:
-                    corr.append((free[idx[a]].name, free[idx[b]].name, float(c[a, b])))
+    se, corr, cond = _uncertainty(J, ok2, sigma2, [q.name for q in free])
     fitted = dict(zip([q.name for q in free], _values(free, x), strict=True))
     fse = {q.name: float(q.scale * se[k]) if ok2[k] else None for k, q in enumerate(free)}
     fwhy = {q.name: why2[k] for k, q in enumerate(free) if not ok2[k]}
@@ -526,6 +511,30 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
     if progress is not None:
         progress(model.evaluations, model.evaluations)
     return dataclasses.replace(out, evaluations=model.evaluations)
+
+
+def _uncertainty(J: np.ndarray, ok: np.ndarray, sigma2: float, names):
+    """``(std_errors (p,), correlated, condition_number)`` of the fit at the optimum: the
+    Gauss-Newton covariance ``sigma^2 (J^T J)^-1`` over the identifiable columns ``ok`` of the
+    Jacobian ``J`` (NaN for the others), the pairs correlated beyond
+    :data:`CORRELATION_LIMIT`, and the condition number of the column-normalised ``J``."""
+    se = np.full(J.shape[1], np.nan)
+    corr = []
+    cond = math.inf
+    if ok.any():
+        idx = np.flatnonzero(ok)
+        Jk = J[:, idx]
+        norms = np.linalg.norm(Jk, axis=0)
+        sv = np.linalg.svd(Jk / norms, compute_uv=False)
+        cond = float(sv[0] / sv[-1])
+        cov = sigma2 * np.linalg.inv(Jk.T @ Jk)
+        se[idx] = np.sqrt(np.diag(cov))
+        c = cov / np.outer(se[idx], se[idx])
+        for a in range(len(idx)):
+            for b in range(a + 1, len(idx)):
+                if abs(c[a, b]) > CORRELATION_LIMIT:
+                    corr.append((names[idx[a]], names[idx[b]], float(c[a, b])))
+    return se, corr, cond
 
 
 def _components(model, resid: np.ndarray, mask: np.ndarray) -> np.ndarray:
