@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.loop.dynamic import Stability, equilibrium_stability
+from twin.loop.verdicts import Verdict, message
 
 #: Depth (a fraction of the arm's outer radius ``R0``) of the arm's surface inside an obstacle
 #: beyond which a settled pose is ``penetrated``: 5 x the contact's ``solimp`` width (0.01 R0),
@@ -255,10 +256,9 @@ def rest_stability(twin, loads) -> Stability | None:
 
 def unstable_rest_cause(stab: Stability, where: str, neighbour: str = "") -> str:
     """The cause of an ``unstable_equilibrium`` verdict (docs/physics.md Sec. 8.5, 11)."""
-    where = f" {where}" if where else ""
-    return (f"the twin rests on an UNSTABLE equilibrium{where} ({stab.growing_modes} growing "
-            f"mode(s), growth {stab.growth:.4g} per step): a real arm falls off it (e.g. a "
-            f"straight column past buckling)" + (f"; {neighbour}" if neighbour else ""))
+    return message(Verdict.UNSTABLE_EQUILIBRIUM, where=f" {where}" if where else "",
+                   modes=stab.growing_modes, growth=stab.growth,
+                   neighbour=f"; {neighbour}" if neighbour else "")
 
 
 __all__ = ["PENETRATION_LIMIT", "Penetration", "PenetrationWatch", "depths", "penetration",

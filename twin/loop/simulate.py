@@ -28,6 +28,7 @@ from twin.loop.rest_checks import (
     rest_stability,
     unstable_rest_cause,
 )
+from twin.loop.verdicts import SIMULATE_VERDICTS, Verdict, message
 from twin.model.activation import check_bounds
 from twin.model.kinematics import intrinsic_shape
 from twin.model.rod import equilibrium, gravity_number
@@ -176,10 +177,6 @@ class SimulateResult:
 _SUMMARY_KEYS = ("tip_model", "tip_twin", "tip_statics", "settled", "steps", "sag_over_L",
                  "target_error_twin_over_L", "reached_under_load", "verdict")
 
-#: ``simulate``'s verdicts (``"verdict"`` in the JSON), the first that applies: the twin went
-#: unstable, did not settle, settled inside or through an obstacle (:mod:`twin.loop.rest_checks`),
-#: settled on an unstable equilibrium; else ``settled``. Every one but ``settled`` exits 1.
-SIMULATE_VERDICTS = ("settled", "unstable", "not_settled", "penetrated", "unstable_equilibrium")
 
 
 #: Settle steps between two progress calls.
@@ -261,8 +258,8 @@ def simulate(
             if logger is not None:
                 logger.fail(str(e))
             return SimulateResult(settle=None, error=str(e),
-                                  wall_s=time.perf_counter() - wall0, verdict="unstable",
-                                  verdict_cause=f"the twin went unstable: {e}", **base)
+                                  wall_s=time.perf_counter() - wall0, verdict=Verdict.UNSTABLE,
+                                  verdict_cause=message(Verdict.UNSTABLE, error=e), **base)
         if logger is not None:
             logger.settle_results([res])
         pen = watch.verdict() if res.settled else None
@@ -301,11 +298,13 @@ def _verdict(res: SettleResult, pen: Penetration | None, stability: Stability | 
     """``(verdict, cause)`` of a settle (:data:`SIMULATE_VERDICTS`); ``ref`` the loaded
     statics' equilibrium (``None``: not computed), which names the stable neighbour of an
     unstable rest."""
+    V = Verdict
     if not res.settled:
-        return "not_settled", "the twin did not settle" + (
-            f" at {res.diagnosis}" if res.diagnosis else "")
+        return V.NOT_SETTLED, message(V.NOT_SETTLED, "at" if res.diagnosis else "",
+                                      diagnosis=res.diagnosis)
     if pen is not None:
-        return "penetrated", pen.describe(arm.outer_radius, arm.length)
+        return V.PENETRATED, message(V.PENETRATED, detail=pen.describe(arm.outer_radius,
+                                                                         arm.length))
     if stability is not None and not stability.stable:
         neighbour = "the loaded statics found no stable neighbour"
         if ref is not None and ref.stable:
@@ -313,8 +312,8 @@ def _verdict(res: SettleResult, pen: Penetration | None, stability: Stability | 
             neighbour = (f"its stable neighbour (loaded statics): tip "
                          f"{np.array2string(np.asarray(ref.r[-1]), precision=4)}, {gap:.3g} L "
                          "from the twin's rest")
-        return "unstable_equilibrium", unstable_rest_cause(stability, "", neighbour)
-    return "settled", ""
+        return V.UNSTABLE_EQUILIBRIUM, unstable_rest_cause(stability, "", neighbour)
+    return V.SETTLED, ""
 
 
 __all__ = ["SIMULATE_VERDICTS", "SimulateResult", "check_gamma", "endpoint_target", "simulate",

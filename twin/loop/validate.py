@@ -34,6 +34,7 @@ from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,6 +60,7 @@ from twin.loop.rest_checks import (
     unstable_rest_cause,
 )
 from twin.loop.simulate import endpoint_target, solver_metadata
+from twin.loop.verdicts import VERDICTS, Verdict, message
 from twin.model.kinematics import intrinsic_shape
 from twin.sim import (
     ContactSummary,
@@ -73,10 +75,6 @@ from twin.spec.scenario import Scenario, load_scenario
 
 Progress = Callable[[str], None]
 
-#: The verdict keys of :class:`ValidateResult` (``"verdict"`` in the JSON), in the order the
-#: causes are tested.
-VERDICTS = ("met", "unstable", "not_settled", "penetrated", "stops_short", "unreachable",
-            "blocked_by_contact", "missed_under_load", "twin_disagrees", "unstable_equilibrium")
 
 
 @dataclass(frozen=True)
@@ -122,7 +120,7 @@ class ValidateResult:
     n_waypoints: int = 0
     recording: str | None = None
     wall_s: float = 0.0
-    verdict: str = "met"  # one of VERDICTS
+    verdict: str = Verdict.MET  # a Verdict (its string in the JSON)
     cause: str = ""  # the verdict in words, one line
     model_error: float | None = None  # the plan's own goal error at the last waypoint / L
     path_at_goal: bool = True
@@ -200,46 +198,44 @@ def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
     return problem, goal, path
 
 
+class Judgement(NamedTuple):
+    """:func:`judge`'s result: the verdict and its cause in words (one line)."""
+
+    verdict: Verdict
+    cause: str
+
+
 def judge(*, settled: bool, twin_error: float | None, tolerance: float, path_at_goal: bool,
           model_error: float | None, contacts: int, loaded: bool,
           diagnosis: str = "", planned_under_load: bool = False,
-          penetrated: str = "") -> tuple[str, str]:
+          penetrated: str = "") -> Judgement:
     """``(verdict, cause)`` of a played path: the first cause in :data:`VERDICTS` that applies
     (module docstring). Errors are fractions of ``L``; ``penetrated`` describes a waypoint
     that settled inside or through an obstacle (:mod:`twin.loop.rest_checks`)."""
     def e(x):
         return "n/a" if x is None else f"{x:.4g} L"
 
-    where = " under load" if loaded else ""
+    V = Verdict
+    values = dict(twin_error=e(twin_error), tolerance=tolerance, model_error=e(model_error))
     if not settled:
-        return "not_settled", ("the twin did not settle"
-                               + (f" at {diagnosis}" if diagnosis else ""))
+        return Judgement(V.NOT_SETTLED, message(V.NOT_SETTLED, "at" if diagnosis else "",
+                                                diagnosis=diagnosis))
     if penetrated:
-        return "penetrated", penetrated
+        return Judgement(V.PENETRATED, message(V.PENETRATED, detail=penetrated))
     if twin_error is None or twin_error <= tolerance:
-        return "met", f"goal MET{where}: error {e(twin_error)}, tolerance {tolerance:g} L"
-    miss = f"goal NOT met: twin error {e(twin_error)}, tolerance {tolerance:g} L"
+        return Judgement(V.MET, message(V.MET, where=" under load" if loaded else "", **values))
     if not path_at_goal:
-        return "stops_short", f"{miss}; the path stops short of the goal"
-    if model_error is not None and model_error > tolerance:
-        return "unreachable", (f"{miss}; the goal is out of reach of the plan's model (its "
-                               f"error {e(model_error)})")
-    if contacts:
-        return "blocked_by_contact", f"{miss}; {contacts} contact(s) hold the arm off the goal"
-    if loaded and planned_under_load:
-        return "missed_under_load", (f"goal NOT met under load: twin error {e(twin_error)}, "
-                                     f"tolerance {tolerance:g} L, although the loaded statics "
-                                     f"plan reaches it ({e(model_error)}): the twin settles on "
-                                     "another equilibrium (a heavy arm past buckling, or its "
-                                     "discretisation; docs/twin.md)")
-    if loaded:
-        return "missed_under_load", (f"goal NOT met under load: twin error {e(twin_error)}, "
-                                     f"tolerance {tolerance:g} L (the plan's model: "
-                                     f"{e(model_error)}); plan on the loaded statics "
-                                     "(--under-loads)")
-    return "twin_disagrees", (f"{miss}, though the model reaches it ({e(model_error)}) with no "
-                              "load and no contact: the twin disagrees with the model (raise "
-                              "[twin] segments)")
+        verdict = V.STOPS_SHORT
+    elif model_error is not None and model_error > tolerance:
+        verdict = V.UNREACHABLE
+    elif contacts:
+        verdict = V.BLOCKED_BY_CONTACT
+    elif loaded:
+        verdict = V.MISSED_UNDER_LOAD
+    else:
+        verdict = V.TWIN_DISAGREES
+    variant = "planned" if verdict == V.MISSED_UNDER_LOAD and planned_under_load else ""
+    return Judgement(verdict, message(verdict, variant, contacts=contacts, **values))
 
 
 def validate(
@@ -312,8 +308,9 @@ def validate(
                 logger.fail(str(e))
             return ValidateResult(waypoints=(), goal_met=False, tip_error=None, terms=(),
                                   settled=False, sim_time=twin.time, error=str(e),
-                                  wall_s=time.perf_counter() - wall0, verdict="unstable",
-                                  cause=f"the twin went unstable: {e}", **base)
+                                  wall_s=time.perf_counter() - wall0,
+                                  verdict=Verdict.UNSTABLE,
+                                  cause=message(Verdict.UNSTABLE, error=e), **base)
         watch.close()
         pens = watch.waypoints if watch.obstacles else [None] * len(S)
         waypoints = []
@@ -336,7 +333,7 @@ def validate(
                                penetrated=_penetrated(waypoints, arm))
         verdict, cause, stability = _refine(verdict, cause, twin, sc, path, res, under_loads,
                                             model_error)
-        goal_met = verdict == "met"
+        goal_met = verdict == Verdict.MET
         out = ValidateResult(stability=stability, waypoints=tuple(waypoints), goal_met=goal_met,
                              tip_error=tip_error, terms=tuple(terms), settled=res.settled,
                              sim_time=float(sum(w.sim_time for w in res.waypoints)),
@@ -366,20 +363,20 @@ def _refine(verdict, cause, twin, sc, path, res, under_loads, model_error):
     """``(verdict, cause, stability)``: a success is only reported on a stable rest (checked
     when met under a load; unloaded, the elastic energy is positive definite); a loaded plan
     missed says why (:func:`_branch_departure`)."""
-    stability = rest_stability(twin, sc.loads) if verdict == "met" else None
+    stability = rest_stability(twin, sc.loads) if verdict == Verdict.MET else None
     if stability is not None and not stability.stable:
         verdict, cause = _unstable_rest(stability, cause)
-    if verdict in ("missed_under_load", "unreachable") and under_loads:
+    if verdict in (Verdict.MISSED_UNDER_LOAD, Verdict.UNREACHABLE) and under_loads:
         cause += _branch_departure(sc, path, [w.tip for w in res.waypoints],
                                    float(sc.twin.tolerance), model_error)
     return verdict, cause, stability
 
 
-def _unstable_rest(stab: Stability, cause: str) -> tuple[str, str]:
+def _unstable_rest(stab: Stability, goal: str) -> Judgement:
     """The verdict when the twin settled on an unstable equilibrium: whatever the goal error
     says, the arm would not rest there (docs/physics.md Sec. 8.5, 11)."""
-    return "unstable_equilibrium", unstable_rest_cause(
-        stab, "at the last waypoint", f"not a verdict on the goal ({cause})")
+    return Judgement(Verdict.UNSTABLE_EQUILIBRIUM, unstable_rest_cause(
+        stab, "at the last waypoint", f"not a verdict on the goal ({goal})"))
 
 
 def _branch_departure(sc: Scenario, path, tips, tol: float, model_error) -> str:
@@ -445,4 +442,5 @@ def _unit_of(arm) -> str:
     return "s" if arm.units.strip().upper() == "SI" else "arm time units"
 
 
-__all__ = ["VERDICTS", "ValidateResult", "Waypoint", "check_dynamic", "judge", "validate"]
+__all__ = ["VERDICTS", "Judgement", "ValidateResult", "Waypoint", "check_dynamic", "judge",
+           "validate"]

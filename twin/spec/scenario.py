@@ -20,7 +20,7 @@ The TOML layout is a public contract (other tools read it)::
     zeta_max = 2.0
     direction = [1, 0, 0]              # angle(d3(L), direction) <= direction_tolerance
     direction_tolerance = 0.1          # radians
-    [[obstacles]]                      # cylinder | sphere | box | halfspace (keys:
+    [[obstacles]]                      # cylinder | sphere | box | capsule | halfspace (keys:
     type = "cylinder"                  # twin.spec.obstacles)
     center = [2.0, 2.5, 0.0]
     axis = [0.0, 0.0, 1.0]
@@ -40,7 +40,7 @@ The TOML layout is a public contract (other tools read it)::
     host = "scene.xml"                 # optional: build the arm into this MJCF (relative) ...
     mount = "arm_mount"                # ... at this site of it
     [[objects]]                        # free bodies (twin.spec.obstacles.FreeObject): the keys
-    type = "box"                       # of a sphere, capped cylinder or box, and mass or
+    type = "box"                       # of a sphere, capped cylinder, box or capsule; mass or
     center = [0.0, 0.5, 9.7]           # density; optional target + target_tolerance
     half_sizes = [1.0, 0.1, 0.2]
     mass = 0.1
@@ -62,6 +62,7 @@ from typing import Any, Union
 from twin.errors import SpecError
 from twin.spec.arm import Arm, arm_from_dict, load_arm, read_toml
 from twin.spec.fields import Table
+from twin.spec.loads import FIELDS as LOAD_FIELDS
 from twin.spec.loads import Loads, density_of
 from twin.spec.obstacles import (
     FreeObject,
@@ -402,16 +403,11 @@ def _constraints(t: Table, n: int) -> Constraints:
 
 
 def _loads(t: Table, arm: Arm) -> Loads:
-    loads = Loads(
-        gravity=t.vector("gravity", Loads.gravity, size=3),
-        density=t.number("density", Loads.density, gt=0.0),
-        tip_mass=t.number("tip_mass", Loads.tip_mass, ge=0.0),
-        tip_force=t.vector("tip_force", Loads.tip_force, size=3),
-        tip_moment=t.vector("tip_moment", Loads.tip_moment, size=3),
-        fluid_density=t.number("fluid_density", Loads.fluid_density, ge=0.0),
-        fluid_viscosity=t.number("fluid_viscosity", Loads.fluid_viscosity, ge=0.0),
-        tip_volume=t.number("tip_volume", Loads.tip_volume, ge=0.0),
-    )
+    def read(name: str, kw: dict):
+        how = t.vector if "size" in kw else t.number  # twin.spec.loads.FIELDS
+        return how(name, getattr(Loads, name), **kw)
+
+    loads = Loads(**{name: read(name, kw) for name, kw in LOAD_FIELDS.items()})
     t.reject_unknown()
     try:  # resolved once here, so that every stage weighs the arm alike
         return dataclasses.replace(loads, density=density_of(arm, loads))
