@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,13 +38,24 @@ def tilt_axes(g) -> tuple[np.ndarray, np.ndarray] | None:
 @dataclass(frozen=True)
 class Estimated:
     """One estimated parameter: ``value = nominal + scale * x`` with ``x ~ N(0, sd^2)`` a
-    priori; ``lower`` bounds the value (a modulus, a gain stay positive)."""
+    priori; ``lower`` bounds the value (a modulus, a gain stay positive). Typed like
+    :class:`twin.control.calibrate.Parameter`: the ``quantity`` (``young``, ``helix_angle``,
+    ``gain``, ``payload``, ``tilt``), where (``ring``, ``sector``; ``index``: a tilt's axis);
+    :attr:`name` is its text form (``gain[0][2]``, ``tilt[1]``)."""
 
-    name: str
+    quantity: str
     nominal: float
     scale: float
     sd: float
     lower: float = -math.inf
+    ring: int | None = None
+    sector: int | None = None
+    index: int | None = None
+
+    @property
+    def name(self) -> str:
+        where = (i for i in (self.ring, self.sector, self.index) if i is not None)
+        return self.quantity + "".join(f"[{i}]" for i in where)
 
 
 def estimate_parameters(sc: Scenario, groups) -> tuple[Estimated, ...]:
@@ -62,14 +72,14 @@ def estimate_parameters(sc: Scenario, groups) -> tuple[Estimated, ...]:
             continue
         if gname == "young":
             sd = mc.modulus_spread or PRIOR_SD["young"]
-            out += [Estimated(f"young[{i}]", r.young, r.young, sd, 0.05 * r.young)
+            out += [Estimated("young", r.young, r.young, sd, 0.05 * r.young, ring=i)
                     for i, r in enumerate(arm.rings)]
         elif gname == "helix_angle":
-            out += [Estimated(f"helix_angle[{i}]", r.helix_angle, 1.0, PRIOR_SD["helix_angle"],
-                              -1.5) for i, r in enumerate(arm.rings)]
+            out += [Estimated("helix_angle", r.helix_angle, 1.0, PRIOR_SD["helix_angle"],
+                              -1.5, ring=i) for i, r in enumerate(arm.rings)]
         elif gname == "gain":
             sd = mc.gain_spread or PRIOR_SD["gain"]
-            out += [Estimated(f"gain[{i}][{j}]", g, 1.0, sd, 0.05)
+            out += [Estimated("gain", g, 1.0, sd, 0.05, ring=i, sector=j)
                     for i, r in enumerate(arm.rings) for j, g in enumerate(r.per_sector("gain"))]
         elif gname == "payload":
             rho = sc.loads.density if sc.loads.density is not None else arm.density
@@ -86,7 +96,7 @@ def estimate_parameters(sc: Scenario, groups) -> tuple[Estimated, ...]:
             if tilt_axes(sc.loads.gravity) is None:
                 raise LoopError("--estimate tilt: the scenario's [loads] has no gravity to tilt")
             sd = math.radians(mc.gravity_direction_spread or PRIOR_SD["tilt"])
-            out += [Estimated(f"tilt[{k}]", 0.0, 1.0, sd) for k in range(2)]
+            out += [Estimated("tilt", 0.0, 1.0, sd, index=k) for k in range(2)]
     return tuple(out)
 
 
@@ -96,9 +106,9 @@ def estimated_system(sc: Scenario, params: tuple[Estimated, ...], values) -> tup
     gravity about :func:`tilt_axes`)."""
     from twin.control.calibrate import Parameter, apply
 
-    arm_p = [(Parameter(p.name, p.nominal, p.scale), v) for p, v in zip(params, values,
-                                                                         strict=True)
-             if re.sub(r"\[.*", "", p.name) in ("young", "helix_angle", "gain")]
+    arm_p = [(Parameter(p.quantity, p.nominal, p.scale, ring=p.ring, sector=p.sector), v)
+             for p, v in zip(params, values, strict=True)
+             if p.quantity in ("young", "helix_angle", "gain")]
     arm = sc.arm
     if arm_p:
         arm, _ = apply(arm, [p for p, _ in arm_p], [v for _, v in arm_p])
