@@ -32,7 +32,6 @@ import numpy as np
 
 import twin
 import twin.commands
-from twin.batch.run import request_stop, stop_requested
 from twin.commands import CommandResult
 from twin.errors import TwinError
 
@@ -54,6 +53,8 @@ _signalled: dict[str, int] = {}
 def _on_signal(signum, frame):
     """SIGINT and SIGTERM: record which, ask the batch loop to stop (the exception raised here
     is lost where Python drops exceptions: twin.batch.run's module docstring), unwind."""
+    from twin.batch.run import request_stop
+
     _signalled["signum"] = signum
     request_stop()
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
@@ -62,6 +63,8 @@ def _on_signal(signum, frame):
 def _unraisable(info) -> None:
     """``sys.unraisablehook`` during a command: an interrupt that a hook swallowed is carried
     on by the stop request, so it is not printed as a traceback; anything else is."""
+    from twin.batch.run import stop_requested
+
     if isinstance(info.exc_value, KeyboardInterrupt) and stop_requested():
         return
     sys.__unraisablehook__(info)
@@ -123,6 +126,10 @@ def _interrupted(command: str, terminated: bool) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # imported once a command runs (twin.batch.run brings multiprocessing and concurrent):
+    # --help and --version stay at the cost of importing twin
+    from twin.batch.run import request_stop, stop_requested
+
     request_stop(False)
     _signalled.clear()
     previous = _install_handlers()

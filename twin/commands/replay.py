@@ -17,7 +17,6 @@ import warnings
 from twin.commands import CommandResult, command_parser
 from twin.commands._args import number
 from twin.errors import RecordingError
-from twin.record.errors import RecordingWarning
 
 
 def register(sub) -> None:
@@ -37,6 +36,7 @@ def open_run(path: str):
     :class:`~twin.errors.RecordingError` (one-line error, exit 2). A truncated one loads what it
     holds; call :func:`warn_truncated` once the command has succeeded (a failure names the cut
     in its error line instead, see :func:`user_error`)."""
+    from twin.record.errors import RecordingWarning
     from twin.record.replay import load_run
 
     with warnings.catch_warnings():
