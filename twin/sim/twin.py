@@ -42,6 +42,7 @@ import numpy as np
 from twin.model.activation import check_activation, check_bounds
 from twin.model.section import section
 from twin.sim.build import segment_inertials
+from twin.sim.constants import constants_matter
 from twin.sim.errors import TwinBuildError, TwinUnstable, capture_mujoco_warnings
 from twin.sim.host import twin_spec
 from twin.sim.layout import Layout
@@ -92,7 +93,10 @@ class Twin:
         self.data = mujoco.MjData(self.model)
         self._init_constants()
         self._mj_messages: list[str] = []
-        self.reset(g0)
+        # the compiler ran mj_setConst at this rest (the model is compiled at g0); where no
+        # stepping reads the constants the reset skips repeating it (half the build at N = 160:
+        # O(nv^3) in the chain's dense mass matrix; tests/sim/test_build_speed.py)
+        self.reset(g0, set_const=constants_matter(self.model))
 
     def _init_constants(self) -> None:
         arm, p, m = self.arm, self.params, self.model

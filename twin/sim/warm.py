@@ -59,12 +59,8 @@ RETURN_TOL = 1e-10
 
 def _dof_stiffness(model: mujoco.MjModel) -> np.ndarray:
     """The spring stiffness of every DOF ``(nv,)`` (a ball joint's on its three DOFs)."""
-    k = np.zeros(model.nv)
-    ndof = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}
-    for j in range(model.njnt):
-        adr = int(model.jnt_dofadr[j])
-        k[adr:adr + ndof.get(int(model.jnt_type[j]), 1)] = model.jnt_stiffness[j]
-    return k
+    # each DOF's joint is dof_jntid (vectorised: a loop over the joints was ~0.6 ms at N = 40)
+    return model.jnt_stiffness[model.dof_jntid].astype(float)
 
 
 def _scale(model: mujoco.MjModel, L: float) -> np.ndarray:
