@@ -26,6 +26,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import qmc  # at import, not in a cloud's time_s (~0.85 s: issue 27)
 
 from twin.batch import ChunkStore, process_pool, run_chunks, tune_worker
 from twin.model.activation import fourier_coefficients
@@ -104,8 +105,6 @@ class Cloud:
 def sobol_unit(d: int, n: int, seed: int) -> np.ndarray:
     """``n`` scrambled Sobol points ``(n, d)`` in the unit cube (scipy.stats.qmc, scrambling
     seeded by ``seed``): activation boxes here, design spaces in :mod:`twin.analysis.sweep`."""
-    from scipy.stats import qmc
-
     try:
         engine = qmc.Sobol(d, scramble=True, rng=np.random.default_rng(seed))
     except TypeError:  # scipy < 1.15
