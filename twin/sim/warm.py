@@ -66,7 +66,9 @@ def _dof_stiffness(model: mujoco.MjModel) -> np.ndarray:
 def _scale(model: mujoco.MjModel, L: float) -> np.ndarray:
     """``1 / L`` on slide DOFs, 1 on rotations: the update in units of the arm."""
     s = np.ones(model.nv)
-    slide = model.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE
+    # an int, not the enum: numpy compares an array with a pybind11 enum element by element
+    # in Python (~0.7 ms at N = 40)
+    slide = model.jnt_type == int(mujoco.mjtJoint.mjJNT_SLIDE)
     s[model.jnt_dofadr[slide]] = 1.0 / L
     return s
 
