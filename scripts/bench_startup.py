@@ -80,7 +80,7 @@ def cli(old: str, rounds: int, rows: list[str]) -> None:
             for key, tree in (("old", old), ("new", str(ROOT))):
                 res[key].append(run_command(tree, ROWS[name]))
 
-        def col(key, i):
+        def col(key, i, res=res):
             xs = [r[i] for r in res[key] if r[i] is not None]
             return (statistics.median(xs), min(xs)) if xs else (float("nan"), float("nan"))
 

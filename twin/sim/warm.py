@@ -134,8 +134,8 @@ def static_equilibrium(twin: Twin) -> int | None:
     """Move ``twin`` (at rest, ``qvel = 0``) to the static equilibrium of its chain under its
     loads (module docstring), checked to be stable (:func:`_attracts`). Returns the iterations
     taken (the probe's included), or ``None`` if the iteration did not converge or the
-    equilibrium is not stable (the state is then restored). The caller runs ``mj_forward``
-    afterwards."""
+    equilibrium is not stable (the state is then restored, ``mj_forward`` included: the data
+    are the start's). After an equilibrium found, the caller runs ``mj_forward``."""
     m, d = twin.model, twin.data
     if np.any(d.qvel != 0):
         raise ValueError("static_equilibrium needs the twin at rest (qvel = 0)")
@@ -158,4 +158,7 @@ def static_equilibrium(twin: Twin) -> int | None:
         d.qpos[:] = q0  # not converged, or not (yet) shown stable: the dynamic settle decides
         if total >= MAX_ITER:
             break
+    # the iterations left the last iterate's kinematics in data (positions off by up to the
+    # arm's size where it diverged): recompute the start's, as the reset left them
+    mujoco.mj_forward(m, d)
     return None
