@@ -28,6 +28,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -42,7 +43,8 @@ ROWS = {
     "solve": ["solve", "models/scenarios/fig3a_obstacle.toml", "--json"],
     "path": ["path", "models/scenarios/fig3c_obstacle.toml", "--json", "--quiet"],
     "reach": ["reach", "models/arms/fig2b.toml", "--samples", "8000", "--under-loads",
-              "models/scenarios/default.toml", "--workers", "2", "--json", "--quiet"],
+              "models/scenarios/default.toml", "--workers", "2", "--json", "--quiet",
+              "--out", "{out}"],
     "simulate160": ["simulate", "models/scenarios/default.toml", "--segments", "160",
                     "--no-record", "--json", "--quiet"],
 }
@@ -51,12 +53,14 @@ ROWS = {
 def run_command(tree: str, args: list[str]) -> tuple[float, float, float | None]:
     """``(wall s, child CPU s, JSON time_s or None)`` of ``python -m twin ARGS`` in ``tree``."""
     env = {**os.environ, "PYTHONPATH": tree}
-    before = os.times()
-    t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "twin", *args], cwd=tree, env=env,
-                         capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    after = os.times()
+    with tempfile.TemporaryDirectory() as tmp:  # a command's files go there, not into a tree
+        argv = [a.replace("{out}", tmp) for a in args]
+        before = os.times()
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, "-m", "twin", *argv], cwd=tree, env=env,
+                             capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        after = os.times()
     cpu = (after.children_user - before.children_user
            + after.children_system - before.children_system)
     if out.returncode not in (0, 1):
