@@ -59,18 +59,16 @@ RETURN_TOL = 1e-10
 
 def _dof_stiffness(model: mujoco.MjModel) -> np.ndarray:
     """The spring stiffness of every DOF ``(nv,)`` (a ball joint's on its three DOFs)."""
-    k = np.zeros(model.nv)
-    ndof = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}
-    for j in range(model.njnt):
-        adr = int(model.jnt_dofadr[j])
-        k[adr:adr + ndof.get(int(model.jnt_type[j]), 1)] = model.jnt_stiffness[j]
-    return k
+    # each DOF's joint is dof_jntid (vectorised: a loop over the joints was ~0.6 ms at N = 40)
+    return model.jnt_stiffness[model.dof_jntid].astype(float)
 
 
 def _scale(model: mujoco.MjModel, L: float) -> np.ndarray:
     """``1 / L`` on slide DOFs, 1 on rotations: the update in units of the arm."""
     s = np.ones(model.nv)
-    slide = model.jnt_type == mujoco.mjtJoint.mjJNT_SLIDE
+    # an int, not the enum: numpy compares an array with a pybind11 enum element by element
+    # in Python (~0.7 ms at N = 40)
+    slide = model.jnt_type == int(mujoco.mjtJoint.mjJNT_SLIDE)
     s[model.jnt_dofadr[slide]] = 1.0 / L
     return s
 
@@ -136,8 +134,8 @@ def static_equilibrium(twin: Twin) -> int | None:
     """Move ``twin`` (at rest, ``qvel = 0``) to the static equilibrium of its chain under its
     loads (module docstring), checked to be stable (:func:`_attracts`). Returns the iterations
     taken (the probe's included), or ``None`` if the iteration did not converge or the
-    equilibrium is not stable (the state is then restored). The caller runs ``mj_forward``
-    afterwards."""
+    equilibrium is not stable (the state is then restored, ``mj_forward`` included: the data
+    are the start's). After an equilibrium found, the caller runs ``mj_forward``."""
     m, d = twin.model, twin.data
     if np.any(d.qvel != 0):
         raise ValueError("static_equilibrium needs the twin at rest (qvel = 0)")
@@ -160,4 +158,7 @@ def static_equilibrium(twin: Twin) -> int | None:
         d.qpos[:] = q0  # not converged, or not (yet) shown stable: the dynamic settle decides
         if total >= MAX_ITER:
             break
+    # the iterations left the last iterate's kinematics in data (positions off by up to the
+    # arm's size where it diverged): recompute the start's, as the reset left them
+    mujoco.mj_forward(m, d)
     return None
