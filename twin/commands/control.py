@@ -69,13 +69,27 @@ def register(sub) -> None:
     add_option(p, "--quiet")
 
 
-def _plant(args, sc):
+def _plant_source(args, sc):
+    """The plant's address or scenario, with every user error of them raised (exit 2) before
+    anything is started."""
     from twin.errors import UsageError
-    from twin.loop.plant import PROTOCOL, LivePlant, StaticsPlant, TwinPlant, parse_address
+    from twin.loop.plant import parse_address
     from twin.spec.scenario import load_scenario
 
     if args.live is not None:
-        host, port = parse_address(args.live)
+        return parse_address(args.live)
+    psc = load_scenario(args.plant)
+    if psc.arm.n_gamma != sc.arm.n_gamma:
+        raise UsageError(f"--plant {args.plant}: its arm has {psc.arm.n_gamma} activations, "
+                         f"the scenario's {sc.arm.n_gamma}")
+    return psc
+
+
+def _plant(args, sc, source):
+    from twin.loop.plant import PROTOCOL, LivePlant, StaticsPlant, TwinPlant
+
+    if args.live is not None:
+        host, port = source
         c = sc.constraints
         info = {"n_gamma": sc.arm.n_gamma, "gamma_min": list(c.gamma_min),
                 "gamma_max": list(c.gamma_max), "length": sc.arm.length,
@@ -84,10 +98,7 @@ def _plant(args, sc):
         print(f"twin control: waiting for a rig on {plant.address[0]}:{plant.address[1]} "
               f"(protocol {PROTOCOL})", file=sys.stderr, flush=True)
         return plant, f"live {plant.address[0]}:{plant.address[1]}"
-    psc = load_scenario(args.plant)
-    if psc.arm.n_gamma != sc.arm.n_gamma:
-        raise UsageError(f"--plant {args.plant}: its arm has {psc.arm.n_gamma} activations, "
-                         f"the scenario's {sc.arm.n_gamma}")
+    psc = source
     noise = 0.0 if args.noise is None else args.noise
     if args.plant_model == "statics":
         return (StaticsPlant(psc.arm, psc.loads, noise=noise, seed=args.seed),
@@ -107,13 +118,18 @@ def run(args: argparse.Namespace) -> CommandResult:
     sc = load_scenario(args.scenario)
     settings = ControlSettings(iterations=args.iterations, estimate=tuple(args.estimate),
                                noise=args.noise, markers=tuple(args.markers or ()))
-    from twin.errors import LoopError
+    from contextlib import nullcontext
+
     from twin.loop.closed_loop import Controller
 
+    source = _plant_source(args, sc)
     first = Controller(sc, settings)  # plans and checks the options before any plant is up
-    if not first.certified:
-        raise LoopError(f"the planned command is not in the certified set: {first.why}")
-    plant, kind = _plant(args, sc)
+    if first.certified:
+        plant, kind = _plant(args, sc, source)
+    else:  # a verdict (exit 1): no plant is started, no rig waited for, nothing sent
+        plant = None
+        kind = (f"live {args.live}" if args.live is not None else
+                f"{args.plant_model} of {args.plant}") + " (not started)"
     path = None
     if not args.no_record:
         import os
@@ -129,11 +145,11 @@ def run(args: argparse.Namespace) -> CommandResult:
 
     logger = ControlLogger(path, plant=kind, command=" ".join(sys.argv[1:])) if path else None
     try:
-        with plant:
+        with plant if plant is not None else nullcontext():
             if hasattr(plant, "accept"):
                 plant.accept()
             res = closed_loop(sc, plant, settings, gamma0=first.planned, logger=logger,
-                              progress=progress)
+                              progress=progress, controller=first)
             if hasattr(plant, "accept"):
                 plant.close({"goal_met": res.goal_met, "gamma": res.gamma.tolist()})
     finally:

@@ -67,6 +67,8 @@ ITERATIONS = 6
 INNER_STEPS = 3
 #: Halvings of a correction before it is given up (``2^-6``: 1.6 % of the step).
 MAX_CUT_BACKS = 6
+#: The cause of a run whose plan is not in the certified set starts with this (no command sent).
+PLAN_NOT_CERTIFIED = "the planned command is not in the certified set, so nothing was sent: "
 #: Relative step of the filter's forward differences (scaled parameters of order one).
 FD_STEP = 1e-6
 #: The noise the filter assumes when none is given, a fraction of L.
@@ -226,6 +228,14 @@ class Controller:
         if self.planned.shape != (self.problem.n,):
             raise LoopError(f"gamma0: got shape {self.planned.shape}, expected "
                             f"({self.problem.n},)")
+        if gamma0 is not None and not (np.all(np.isfinite(self.planned))
+                                       and np.all(self.planned >= self.problem.lower)
+                                       and np.all(self.planned <= self.problem.upper)):
+            # a given first command outside the declared bounds is a mistake in the input
+            # (the planner's never is); any other uncertified plan is a verdict (not_met)
+            raise LoopError(f"gamma0: {self.planned.tolist()} is not finite and within the "
+                            f"activation bounds [{self.problem.lower.tolist()}, "
+                            f"{self.problem.upper.tolist()}]")
         self.command = self.planned.copy()
         self.cut_backs = 0
         self.certified, self.why = self.certify(None, self.command)
@@ -408,19 +418,42 @@ class Controller:
         return None
 
 
-def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlSettings(), *,
-                gamma0=None, logger=None, progress=None) -> ClosedLoopResult:
+def _result(ctl: Controller, history: tuple, cause: str, t0: float,
+            logger) -> ClosedLoopResult:
+    met = bool(ctl.goal_met)
+    out = ClosedLoopResult(goal_met=met, history=tuple(history),
+                           gamma=history[-1].gamma if history else ctl.command.copy(),
+                           planned=ctl.planned.copy(), estimates=ctl.estimates,
+                           tolerance=ctl.tolerance, length=ctl.L, cause="" if met else cause,
+                           time_s=time.perf_counter() - t0, settings=ctl.settings,
+                           threshold=ctl.threshold)
+    if logger is not None:
+        logger.finish(out)
+    return out
+
+
+def closed_loop(sc: Scenario, plant: Plant | None,
+                settings: ControlSettings = ControlSettings(), *, gamma0=None, logger=None,
+                progress=None, controller: Controller | None = None) -> ClosedLoopResult:
     """Run the loop on ``plant`` (module docstring) until the measured goal error is within
     tolerance or ``settings.iterations`` measurements are spent. ``gamma0`` is the open-loop
-    command (default :func:`plan_command`); ``logger`` (a
+    command (default :func:`plan_command`); ``controller`` a fresh :class:`Controller` of
+    ``sc`` and ``settings`` already built (its plan is then ``gamma0``); ``logger`` (a
     :class:`twin.record.control_log.ControlLogger`) records every command, measurement and
-    estimate; ``progress(k, step)`` is called after each measurement."""
+    estimate; ``progress(k, step)`` is called after each measurement.
+
+    A plan outside the certified set is a verdict: no command is sent (``plant`` is not
+    touched and may be ``None``), the result has no measurement, ``goal_met`` is false and the
+    cause starts with :data:`PLAN_NOT_CERTIFIED`. Mistakes in the input (a ``gamma0`` outside
+    the bounds, markers outside the arm, a noise above the tolerance) raise a
+    :class:`~twin.errors.LoopError`."""
     t0 = time.perf_counter()
-    ctl = Controller(sc, settings, gamma0=gamma0)
-    if not ctl.certified:
-        raise LoopError(f"the planned command is not in the certified set: {ctl.why}")
+    ctl = Controller(sc, settings, gamma0=gamma0) if controller is None else controller
+    settings = ctl.settings
     if logger is not None:
         logger.start(ctl)
+    if not ctl.certified:  # a verdict, not an input error: nothing is sent to the plant
+        return _result(ctl, (), PLAN_NOT_CERTIFIED + ctl.why, t0, logger)
     history: list[ControlStep] = []
     cause = ""
     while True:
@@ -465,22 +498,15 @@ def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlS
                                   f"{MET_SIGMAS:g} sigma of noise) after {len(history)} "
                                   "measurements")
             break
-    met = bool(ctl.goal_met)
-    out = ClosedLoopResult(goal_met=met, history=tuple(history),
-                           gamma=history[-1].gamma if history else ctl.command.copy(),
-                           planned=ctl.planned.copy(), estimates=ctl.estimates,
-                           tolerance=ctl.tolerance, length=ctl.L, cause="" if met else cause,
-                           time_s=time.perf_counter() - t0, settings=settings,
-                           threshold=ctl.threshold)
-    if logger is not None:
-        logger.finish(out)
-    return out
+    return _result(ctl, tuple(history), cause, t0, logger)
 
 
 def replay_commands(sc: Scenario, settings: ControlSettings, planned, measurements) -> list:
     """The commands a new :class:`Controller` sends on recorded ``measurements`` (the first
-    is ``planned``): what ``twin replay`` compares, bit for bit, with the recorded ones."""
+    is ``planned``; none when it is not certified): what ``twin replay`` compares, bit for bit, with the recorded ones."""
     ctl = Controller(sc, settings, gamma0=planned)
+    if not ctl.certified:  # as closed_loop: an uncertified plan is never sent
+        return []
     out = [ctl.command.copy()]
     for k, m in enumerate(measurements):
         if k + 1 >= settings.iterations:
@@ -533,7 +559,7 @@ def replay_control_run(run) -> ControlReplay:
                          max_difference=max(diff) if diff else 0.0, plan_verified=plan_ok)
 
 
-__all__ = ["ESTIMATE_GROUPS", "ClosedLoopResult", "ControlSettings", "ControlStep",
+__all__ = ["ESTIMATE_GROUPS", "PLAN_NOT_CERTIFIED", "ClosedLoopResult", "ControlSettings", "ControlStep",
            "ControlReplay", "Controller", "Estimated", "closed_loop", "estimate_parameters",
            "estimated_system", "plan_command", "replay_commands", "replay_control_run",
            "tilt_axes"]
