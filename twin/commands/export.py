@@ -1,4 +1,5 @@
-"""``twin export RECORDING.mcap --csv DIR | --png DIR``: centerlines as CSV, pictures as PNG.
+"""``twin export RECORDING.mcap --csv DIR | --png DIR``: centerlines as CSV, pictures as PNG
+(a ``twin control`` run: its history as CSV, commanded against measured error as PNG).
 
 ``--csv`` writes the twin's, the model's and the statics' centerlines (long format) and the
 activations; ``--png`` a matplotlib figure of the final state (centerlines, base, target,
@@ -35,9 +36,35 @@ def register(sub) -> None:
                    help="with --png: matplotlib only, no offscreen MuJoCo render")
 
 
+def _export_control(args: argparse.Namespace) -> CommandResult:
+    """A ``twin control`` recording: ``--csv`` its history
+    (:func:`twin.record.export.export_control_csv`), ``--png`` the commanded against measured
+    error over the measurements (:func:`twin.viz.control.export_control_png`)."""
+    from twin.commands.inspect import open_control_run
+    from twin.record.export import export_control_csv
+    from twin.viz.control import export_control_png
+
+    rec = open_control_run(args.recording, "export")
+    files: list[str] = []
+    try:
+        if args.csv:
+            files += export_control_csv(rec, args.csv)
+        if args.png:
+            files += export_control_png(rec, args.png)
+    except OSError as e:
+        raise UsageError(f"cannot write {e.filename or 'the export'}: "
+                         f"{e.strerror or e}") from None
+    return CommandResult(data={"recording": rec.path, "kind": "control", "files": files},
+                         text="\n".join(f"wrote {f}" for f in files))
+
+
 def run(args: argparse.Namespace) -> CommandResult:
     if not args.csv and not args.png:
         raise UsageError("give --csv DIR and/or --png DIR")
+    from twin.record.control_log import is_control_run
+
+    if is_control_run(args.recording):
+        return _export_control(args)
     from twin.record.export import export_csv
     from twin.record.replay import check_recoverable
     from twin.viz.recording import check_plottable, export_png

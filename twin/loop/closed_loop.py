@@ -503,7 +503,8 @@ def closed_loop(sc: Scenario, plant: Plant | None,
 
 def replay_commands(sc: Scenario, settings: ControlSettings, planned, measurements) -> list:
     """The commands a new :class:`Controller` sends on recorded ``measurements`` (the first
-    is ``planned``; none when it is not certified): what ``twin replay`` compares, bit for bit, with the recorded ones."""
+    is ``planned``; none when it is not certified): what ``twin replay`` compares, bit for
+    bit, with the recorded ones."""
     ctl = Controller(sc, settings, gamma0=planned)
     if not ctl.certified:  # as closed_loop: an uncertified plan is never sent
         return []
@@ -559,7 +560,7 @@ def replay_control_run(run) -> ControlReplay:
                          max_difference=max(diff) if diff else 0.0, plan_verified=plan_ok)
 
 
-__all__ = ["ESTIMATE_GROUPS", "PLAN_NOT_CERTIFIED", "ClosedLoopResult", "ControlSettings", "ControlStep",
-           "ControlReplay", "Controller", "Estimated", "closed_loop", "estimate_parameters",
-           "estimated_system", "plan_command", "replay_commands", "replay_control_run",
-           "tilt_axes"]
+__all__ = ["ESTIMATE_GROUPS", "PLAN_NOT_CERTIFIED", "ClosedLoopResult", "ControlSettings",
+           "ControlStep", "ControlReplay", "Controller", "Estimated", "closed_loop",
+           "estimate_parameters", "estimated_system", "plan_command", "replay_commands",
+           "replay_control_run", "tilt_axes"]

@@ -40,6 +40,7 @@ MEASUREMENT_TOPIC = "/control/measurement"
 ESTIMATE_TOPIC = "/control/estimate"
 SCENE_TOPIC = "/control/scene"
 METADATA = "twin.control"
+RESULT_METADATA = "twin.control.result"  # written last: absent from a run cut short
 _SCHEMAS = {COMMAND_TOPIC: "twin.ControlCommand", MEASUREMENT_TOPIC: "twin.ControlMeasurement",
             ESTIMATE_TOPIC: "twin.ControlEstimate", SCENE_TOPIC: "foxglove.SceneUpdate"}
 _NS = 1_000_000_000
@@ -154,10 +155,11 @@ class ControlLogger:
         text = (f"goal met: measured error {result.error:.4g} L" if result.goal_met else
                 f"goal NOT met: {result.cause}")
         self.rec.log("info" if result.goal_met else "warning", text, t)
-        self.rec.add_metadata("twin.control.result", {
+        self.rec.add_metadata(RESULT_METADATA, {
             "goal_met": encode_metadata(result.goal_met), "cause": result.cause,
             "iterations": encode_metadata(result.iterations),
-            "gamma": encode_metadata(result.gamma.tolist())})
+            "gamma": encode_metadata(result.gamma.tolist()),
+            "met_threshold": encode_metadata(result.threshold)})
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,6 +173,18 @@ class ControlRun:
     commands: tuple[np.ndarray, ...]  # as sent, in order
     measurements: tuple[dict, ...]  # as received (measurement dicts, :func:`measurement_dict`)
     metadata: dict
+    #: the rest of each measurement's messages, in order: ``/control/command`` and
+    #: ``/control/measurement`` as written (``seq``, ``predicted_tip``, ``cut_backs``,
+    #: ``certified``; ``error``), and ``/control/estimate``'s values by name
+    command_messages: tuple[dict, ...] = ()
+    measurement_messages: tuple[dict, ...] = ()
+    estimates: tuple[dict, ...] = ()
+    result: dict | None = None  # the decoded ``twin.control.result`` (None: run cut short)
+    recording: object = None  # the :class:`twin.record.reader.Recording`
+
+    @property
+    def complete(self) -> bool:
+        return self.recording is None or self.recording.complete
 
 
 def is_control_run(path: str | Path) -> bool:
@@ -190,22 +204,37 @@ def is_control_run(path: str | Path) -> bool:
 
 
 def read_control_run(path: str | Path) -> ControlRun:
-    """The run at ``path``: its metadata, commands and measurements (floats bit for bit: the
-    writer writes ``repr``)."""
+    """The run at ``path``: its metadata, commands, measurements and estimates (floats bit for
+    bit: the writer writes ``repr``). A truncated file gives a
+    :class:`~twin.record.errors.RecordingWarning` and the run up to the cut."""
+    from twin.record.errors import RecordingError
+
     rec = open_recording(path)
+    if METADATA not in rec.metadata:
+        raise RecordingError(f"{path}: not a twin control recording (no {METADATA} metadata)")
     md = rec.metadata[METADATA]
-    cmds, meas = [], []
-    for msg in rec.messages([COMMAND_TOPIC, MEASUREMENT_TOPIC]):
+    cmds, meas, cmd_msgs, meas_msgs, est = [], [], [], [], []
+    for msg in rec.messages([COMMAND_TOPIC, MEASUREMENT_TOPIC, ESTIMATE_TOPIC]):
         if msg.topic == COMMAND_TOPIC:
             cmds.append(np.asarray(msg.data["gamma"], dtype=float))
-        else:
+            cmd_msgs.append(msg.data)
+        elif msg.topic == MEASUREMENT_TOPIC:
             meas.append(measurement_dict(msg.data))
+            meas_msgs.append(msg.data)
+        else:
+            est.append({e["name"]: e["value"] for e in msg.data["estimates"]})
+    res = rec.metadata.get(RESULT_METADATA)
+    if res is not None:
+        res = {k: (v if k == "cause" else json.loads(v)) for k, v in res.items()}
     return ControlRun(path=str(path), scenario=json.loads(md["scenario"]),
                       settings=json.loads(md["settings"]),
                       planned=np.asarray(json.loads(md["planned"]), dtype=float),
-                      commands=tuple(cmds), measurements=tuple(meas), metadata=dict(md))
+                      commands=tuple(cmds), measurements=tuple(meas), metadata=dict(md),
+                      command_messages=tuple(cmd_msgs), measurement_messages=tuple(meas_msgs),
+                      estimates=tuple(est), result=res, recording=rec)
 
 
-__all__ = ["COMMAND_TOPIC", "ESTIMATE_TOPIC", "MEASUREMENT_TOPIC", "METADATA", "SCENE_TOPIC",
+__all__ = ["COMMAND_TOPIC", "ESTIMATE_TOPIC", "MEASUREMENT_TOPIC", "METADATA", "RESULT_METADATA",
+           "SCENE_TOPIC",
            "ControlLogger", "ControlRun", "is_control_run", "measurement_dict",
            "measurement_message", "plot_name", "read_control_run", "scenario_document"]
