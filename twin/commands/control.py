@@ -57,6 +57,9 @@ def register(sub) -> None:
     p.add_argument("--estimate", type=_groups, default=(), metavar="PARAMS",
                    help="re-estimate these parameters (extended Kalman filter): young, "
                    "helix_angle, gain, payload, tilt (comma separated)")
+    p.add_argument("--estimator", choices=("ekf", "rls"), default="ekf",
+                   help="--estimate's filter: extended Kalman filter (default) or recursive "
+                   "least squares with exponential forgetting (docs/control.md)")
     p.add_argument("--live-timeout", type=number(gt=0.0), default=120.0, metavar="S",
                    help="--live: seconds to wait for the rig to connect and for each "
                    "measurement (default 120)")
@@ -117,6 +120,7 @@ def run(args: argparse.Namespace) -> CommandResult:
 
     sc = load_scenario(args.scenario)
     settings = ControlSettings(iterations=args.iterations, estimate=tuple(args.estimate),
+                               estimator=args.estimator,
                                noise=args.noise, markers=tuple(args.markers or ()))
     from contextlib import nullcontext
 

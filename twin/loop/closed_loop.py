@@ -53,9 +53,12 @@ from twin.control.solver import solve
 from twin.errors import LoopError
 from twin.loop.estimation import (
     ESTIMATE_GROUPS,
+    ESTIMATORS,
+    RLS_FORGETTING,
     Estimated,
     estimate_parameters,
     estimated_system,
+    filter_update,
     tilt_axes,
 )
 from twin.loop.plant import Measurement, Plant, PlantError
@@ -95,8 +98,12 @@ class ControlSettings:
     estimate: tuple[str, ...] = ()  # groups of ESTIMATE_GROUPS
     noise: float | None = None  # measurement noise the filter assumes (length); None: 1e-3 L
     markers: tuple[float, ...] = ()  # extra marker Z asked of the plant (recorded, estimated)
+    estimator: str = "ekf"  # one of ESTIMATORS: the filter of the estimates
 
     def __post_init__(self):
+        if self.estimator not in ESTIMATORS:
+            raise LoopError(f"--estimator: got {self.estimator!r}, expected one of "
+                            f"{', '.join(ESTIMATORS)}")
         if not (isinstance(self.iterations, int) and self.iterations >= 1):
             raise LoopError(f"--iterations: got {self.iterations!r}, expected an integer >= 1")
         if self.tolerance is not None and not self.tolerance > 0:
@@ -107,7 +114,7 @@ class ControlSettings:
     def to_dict(self) -> dict:
         return {"iterations": self.iterations, "tolerance": self.tolerance,
                 "estimate": list(self.estimate), "noise": self.noise,
-                "markers": list(self.markers)}
+                "markers": list(self.markers), "estimator": self.estimator}
 
 
 @dataclass(frozen=True, eq=False)
@@ -341,7 +348,9 @@ class Controller:
     # -- one measurement ------------------------------------------------------------------
 
     def _filter(self, gamma, m: Measurement) -> None:
-        """One extended Kalman filter update of the parameters on measurement ``m``."""
+        """One update of the parameters on measurement ``m``: the extended Kalman filter's
+        (``estimator="ekf"``) or recursive least squares with forgetting (``"rls"``), both by
+        :func:`twin.loop.estimation.filter_update` on the same linearisation."""
         if not self.params:
             return
         from twin.model.statics import StaticsError
@@ -360,13 +369,10 @@ class Controller:
                            - f0) / FD_STEP
         except (StaticsError, NonPhysicalActivation):
             return  # no update where the model has no equilibrium: keep the estimate
-        S = H @ self.P @ H.T + self.sigma**2 * np.eye(y.size)
-        K = np.linalg.solve(S, H @ self.P).T
-        self.x = self.x + K @ (y - f0)
+        lam = RLS_FORGETTING if self.settings.estimator == "rls" else 1.0
+        self.x, self.P = filter_update(self.x, self.P, H, y - f0, self.sigma, lam)
         lower = np.array([(p.lower - p.nominal) / p.scale for p in self.params])
         self.x = np.maximum(self.x, lower)
-        A = np.eye(v0.size) - K @ H
-        self.P = A @ self.P @ A.T + self.sigma**2 * K @ K.T  # Joseph form: stays symmetric PSD
         lp = self._loaded(self.values)
         lp.warm_starts.update(self.lp.warm_starts)  # a nearby arm's equilibria: no continuation
         self.lp = lp
@@ -546,7 +552,8 @@ def replay_control_run(run) -> ControlReplay:
     s = run.settings
     settings = ControlSettings(iterations=int(s["iterations"]), tolerance=s["tolerance"],
                                estimate=tuple(s["estimate"]), noise=s["noise"],
-                               markers=tuple(s["markers"]))
+                               markers=tuple(s["markers"]),
+                               estimator=s.get("estimator", "ekf"))  # older runs: the EKF
     meas = [Measurement.from_dict(m) for m in run.measurements]
     got = replay_commands(sc, settings, run.planned, meas)
     rec = list(run.commands)

@@ -24,6 +24,32 @@ ESTIMATE_GROUPS = ("young", "helix_angle", "gain", "payload", "tilt")
 #: helix angle (rad), relative gain, payload (arm masses), gravity tilt (degrees).
 PRIOR_SD = {"young": 0.05, "helix_angle": 0.02, "gain": 0.05, "payload": 0.01, "tilt": 5.0}
 
+#: The filters of ``--estimator``: ``ekf``, the extended Kalman filter (constant parameters, the
+#: prior kept); ``rls``, recursive least squares with exponential forgetting
+#: (:data:`RLS_FORGETTING`: the weight of past measurements and of the prior decays by that
+#: factor per measurement, so the estimate follows the data rather than the prior).
+ESTIMATORS = ("ekf", "rls")
+#: The forgetting factor lambda of ``rls``: a measurement k steps old weighs lambda^k.
+RLS_FORGETTING = 0.5
+
+
+def filter_update(x, P, H, innovation, sigma: float, forgetting: float = 1.0) -> tuple:
+    """One update of the parameters ``x`` (covariance ``P``) with a measurement whose
+    linearised model is ``H`` (``d y / d x``), ``innovation = y - f(x)`` and independent noise
+    ``sigma``: the minimiser ``x+`` of ``|y - f(x) - H (x+ - x)|^2 / sigma^2 + lambda
+    |x+ - x|^2_{P^-1}`` and ``P+`` with ``P+^-1 = lambda P^-1 + H^T H / sigma^2``
+    (``lambda = forgetting``). With ``lambda = 1`` this is the extended Kalman filter's update
+    of constant parameters; with ``lambda < 1`` recursive least squares with exponential
+    forgetting (the exponentially weighted least squares of all measurements and the prior,
+    solved one measurement at a time). The covariance is formed in Joseph form, which stays
+    symmetric positive semi-definite."""
+    lam = float(forgetting)
+    S = H @ P @ H.T + lam * sigma**2 * np.eye(H.shape[0])
+    K = np.linalg.solve(S, H @ P).T
+    A = np.eye(P.shape[0]) - K @ H
+    return x + K @ innovation, (A @ P @ A.T + lam * sigma**2 * K @ K.T) / lam
+
+
 def tilt_axes(g) -> tuple[np.ndarray, np.ndarray] | None:
     """Two unit axes perpendicular to gravity ``g``: a tilt of the mount is the rotation
     ``exp(t1 e1 + t2 e2)`` of ``g`` (as the Monte Carlo draws it); ``None`` without gravity."""
@@ -117,5 +143,5 @@ def estimated_system(sc: Scenario, params: tuple[Estimated, ...], values) -> tup
     return arm, loads
 
 
-__all__ = ["ESTIMATE_GROUPS", "PRIOR_SD", "Estimated", "estimate_parameters",
-           "estimated_system", "tilt_axes"]
+__all__ = ["ESTIMATE_GROUPS", "ESTIMATORS", "PRIOR_SD", "RLS_FORGETTING", "Estimated",
+           "estimate_parameters", "estimated_system", "filter_update", "tilt_axes"]
