@@ -60,13 +60,14 @@ def _inspect_control(path: str) -> CommandResult:
              f"  {info['commands']} command(s), {info['measurements']} measurement(s), "
              f"{info['estimate_messages']} estimate(s); at most {s.get('iterations')} "
              f"measurements, tolerance {info['tolerance']} L, noise {s.get('noise')}, "
-             f"estimate {','.join(s.get('estimate', [])) or 'none'}",
+             f"estimate {','.join(s.get('estimate', [])) or 'none'}"
+             + (f" ({s.get('estimator', 'ekf')})" if s.get("estimate") else ""),
              f"  open-loop error {pct(info['open_loop_error'])}, final {pct(info['error'])}",
              "  versions: " + ", ".join(f"{k} {v}" for k, v in info["versions"].items()),
              "  channels:"]
     for topic, c in info["channels"].items():
         lines.append(f"    {topic:22s} {c['schema']:26s} {c['messages']:6d}")
-    lines.append("  measurements:")
+    lines.append("  measurements:" + ("" if info["history"] else " none"))
     for h in info["history"]:
         tip = ", ".join(f"{h['tip'][a]:.5g}" for a in "xyz")
         pred = ", ".join(f"{h['predicted_tip'][a]:.5g}" for a in "xyz")
