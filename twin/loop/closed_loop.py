@@ -53,9 +53,12 @@ from twin.control.solver import solve
 from twin.errors import LoopError
 from twin.loop.estimation import (
     ESTIMATE_GROUPS,
+    ESTIMATORS,
+    RLS_FORGETTING,
     Estimated,
     estimate_parameters,
     estimated_system,
+    filter_update,
     tilt_axes,
 )
 from twin.loop.plant import Measurement, Plant, PlantError
@@ -67,6 +70,8 @@ ITERATIONS = 6
 INNER_STEPS = 3
 #: Halvings of a correction before it is given up (``2^-6``: 1.6 % of the step).
 MAX_CUT_BACKS = 6
+#: The cause of a run whose plan is not in the certified set starts with this (no command sent).
+PLAN_NOT_CERTIFIED = "the planned command is not in the certified set, so nothing was sent: "
 #: Relative step of the filter's forward differences (scaled parameters of order one).
 FD_STEP = 1e-6
 #: The noise the filter assumes when none is given, a fraction of L.
@@ -93,8 +98,12 @@ class ControlSettings:
     estimate: tuple[str, ...] = ()  # groups of ESTIMATE_GROUPS
     noise: float | None = None  # measurement noise the filter assumes (length); None: 1e-3 L
     markers: tuple[float, ...] = ()  # extra marker Z asked of the plant (recorded, estimated)
+    estimator: str = "ekf"  # one of ESTIMATORS: the filter of the estimates
 
     def __post_init__(self):
+        if self.estimator not in ESTIMATORS:
+            raise LoopError(f"--estimator: got {self.estimator!r}, expected one of "
+                            f"{', '.join(ESTIMATORS)}")
         if not (isinstance(self.iterations, int) and self.iterations >= 1):
             raise LoopError(f"--iterations: got {self.iterations!r}, expected an integer >= 1")
         if self.tolerance is not None and not self.tolerance > 0:
@@ -105,7 +114,7 @@ class ControlSettings:
     def to_dict(self) -> dict:
         return {"iterations": self.iterations, "tolerance": self.tolerance,
                 "estimate": list(self.estimate), "noise": self.noise,
-                "markers": list(self.markers)}
+                "markers": list(self.markers), "estimator": self.estimator}
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,6 +235,14 @@ class Controller:
         if self.planned.shape != (self.problem.n,):
             raise LoopError(f"gamma0: got shape {self.planned.shape}, expected "
                             f"({self.problem.n},)")
+        if gamma0 is not None and not (np.all(np.isfinite(self.planned))
+                                       and np.all(self.planned >= self.problem.lower)
+                                       and np.all(self.planned <= self.problem.upper)):
+            # a given first command outside the declared bounds is a mistake in the input
+            # (the planner's never is); any other uncertified plan is a verdict (not_met)
+            raise LoopError(f"gamma0: {self.planned.tolist()} is not finite and within the "
+                            f"activation bounds [{self.problem.lower.tolist()}, "
+                            f"{self.problem.upper.tolist()}]")
         self.command = self.planned.copy()
         self.cut_backs = 0
         self.certified, self.why = self.certify(None, self.command)
@@ -331,7 +348,9 @@ class Controller:
     # -- one measurement ------------------------------------------------------------------
 
     def _filter(self, gamma, m: Measurement) -> None:
-        """One extended Kalman filter update of the parameters on measurement ``m``."""
+        """One update of the parameters on measurement ``m``: the extended Kalman filter's
+        (``estimator="ekf"``) or recursive least squares with forgetting (``"rls"``), both by
+        :func:`twin.loop.estimation.filter_update` on the same linearisation."""
         if not self.params:
             return
         from twin.model.statics import StaticsError
@@ -350,13 +369,10 @@ class Controller:
                            - f0) / FD_STEP
         except (StaticsError, NonPhysicalActivation):
             return  # no update where the model has no equilibrium: keep the estimate
-        S = H @ self.P @ H.T + self.sigma**2 * np.eye(y.size)
-        K = np.linalg.solve(S, H @ self.P).T
-        self.x = self.x + K @ (y - f0)
+        lam = RLS_FORGETTING if self.settings.estimator == "rls" else 1.0
+        self.x, self.P = filter_update(self.x, self.P, H, y - f0, self.sigma, lam)
         lower = np.array([(p.lower - p.nominal) / p.scale for p in self.params])
         self.x = np.maximum(self.x, lower)
-        A = np.eye(v0.size) - K @ H
-        self.P = A @ self.P @ A.T + self.sigma**2 * K @ K.T  # Joseph form: stays symmetric PSD
         lp = self._loaded(self.values)
         lp.warm_starts.update(self.lp.warm_starts)  # a nearby arm's equilibria: no continuation
         self.lp = lp
@@ -408,19 +424,42 @@ class Controller:
         return None
 
 
-def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlSettings(), *,
-                gamma0=None, logger=None, progress=None) -> ClosedLoopResult:
+def _result(ctl: Controller, history: tuple, cause: str, t0: float,
+            logger) -> ClosedLoopResult:
+    met = bool(ctl.goal_met)
+    out = ClosedLoopResult(goal_met=met, history=tuple(history),
+                           gamma=history[-1].gamma if history else ctl.command.copy(),
+                           planned=ctl.planned.copy(), estimates=ctl.estimates,
+                           tolerance=ctl.tolerance, length=ctl.L, cause="" if met else cause,
+                           time_s=time.perf_counter() - t0, settings=ctl.settings,
+                           threshold=ctl.threshold)
+    if logger is not None:
+        logger.finish(out)
+    return out
+
+
+def closed_loop(sc: Scenario, plant: Plant | None,
+                settings: ControlSettings = ControlSettings(), *, gamma0=None, logger=None,
+                progress=None, controller: Controller | None = None) -> ClosedLoopResult:
     """Run the loop on ``plant`` (module docstring) until the measured goal error is within
     tolerance or ``settings.iterations`` measurements are spent. ``gamma0`` is the open-loop
-    command (default :func:`plan_command`); ``logger`` (a
+    command (default :func:`plan_command`); ``controller`` a fresh :class:`Controller` of
+    ``sc`` and ``settings`` already built (its plan is then ``gamma0``); ``logger`` (a
     :class:`twin.record.control_log.ControlLogger`) records every command, measurement and
-    estimate; ``progress(k, step)`` is called after each measurement."""
+    estimate; ``progress(k, step)`` is called after each measurement.
+
+    A plan outside the certified set is a verdict: no command is sent (``plant`` is not
+    touched and may be ``None``), the result has no measurement, ``goal_met`` is false and the
+    cause starts with :data:`PLAN_NOT_CERTIFIED`. Mistakes in the input (a ``gamma0`` outside
+    the bounds, markers outside the arm, a noise above the tolerance) raise a
+    :class:`~twin.errors.LoopError`."""
     t0 = time.perf_counter()
-    ctl = Controller(sc, settings, gamma0=gamma0)
-    if not ctl.certified:
-        raise LoopError(f"the planned command is not in the certified set: {ctl.why}")
+    ctl = Controller(sc, settings, gamma0=gamma0) if controller is None else controller
+    settings = ctl.settings
     if logger is not None:
         logger.start(ctl)
+    if not ctl.certified:  # a verdict, not an input error: nothing is sent to the plant
+        return _result(ctl, (), PLAN_NOT_CERTIFIED + ctl.why, t0, logger)
     history: list[ControlStep] = []
     cause = ""
     while True:
@@ -465,22 +504,16 @@ def closed_loop(sc: Scenario, plant: Plant, settings: ControlSettings = ControlS
                                   f"{MET_SIGMAS:g} sigma of noise) after {len(history)} "
                                   "measurements")
             break
-    met = bool(ctl.goal_met)
-    out = ClosedLoopResult(goal_met=met, history=tuple(history),
-                           gamma=history[-1].gamma if history else ctl.command.copy(),
-                           planned=ctl.planned.copy(), estimates=ctl.estimates,
-                           tolerance=ctl.tolerance, length=ctl.L, cause="" if met else cause,
-                           time_s=time.perf_counter() - t0, settings=settings,
-                           threshold=ctl.threshold)
-    if logger is not None:
-        logger.finish(out)
-    return out
+    return _result(ctl, tuple(history), cause, t0, logger)
 
 
 def replay_commands(sc: Scenario, settings: ControlSettings, planned, measurements) -> list:
     """The commands a new :class:`Controller` sends on recorded ``measurements`` (the first
-    is ``planned``): what ``twin replay`` compares, bit for bit, with the recorded ones."""
+    is ``planned``; none when it is not certified): what ``twin replay`` compares, bit for
+    bit, with the recorded ones."""
     ctl = Controller(sc, settings, gamma0=planned)
+    if not ctl.certified:  # as closed_loop: an uncertified plan is never sent
+        return []
     out = [ctl.command.copy()]
     for k, m in enumerate(measurements):
         if k + 1 >= settings.iterations:
@@ -519,7 +552,8 @@ def replay_control_run(run) -> ControlReplay:
     s = run.settings
     settings = ControlSettings(iterations=int(s["iterations"]), tolerance=s["tolerance"],
                                estimate=tuple(s["estimate"]), noise=s["noise"],
-                               markers=tuple(s["markers"]))
+                               markers=tuple(s["markers"]),
+                               estimator=s.get("estimator", "ekf"))  # older runs: the EKF
     meas = [Measurement.from_dict(m) for m in run.measurements]
     got = replay_commands(sc, settings, run.planned, meas)
     rec = list(run.commands)
@@ -533,7 +567,7 @@ def replay_control_run(run) -> ControlReplay:
                          max_difference=max(diff) if diff else 0.0, plan_verified=plan_ok)
 
 
-__all__ = ["ESTIMATE_GROUPS", "ClosedLoopResult", "ControlSettings", "ControlStep",
-           "ControlReplay", "Controller", "Estimated", "closed_loop", "estimate_parameters",
-           "estimated_system", "plan_command", "replay_commands", "replay_control_run",
-           "tilt_axes"]
+__all__ = ["ESTIMATE_GROUPS", "PLAN_NOT_CERTIFIED", "ClosedLoopResult", "ControlSettings",
+           "ControlStep", "ControlReplay", "Controller", "Estimated", "closed_loop",
+           "estimate_parameters", "estimated_system", "plan_command", "replay_commands",
+           "replay_control_run", "tilt_axes"]
