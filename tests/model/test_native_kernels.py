@@ -1,4 +1,5 @@
-"""The compiled kernels (twin/model/_kernels.c): the Magnus integrator and its tangent map
+"""The compiled kernels (twin/model/kernels/_native.c, the native backend of twin.model.kernels,
+forced for this file whatever TWIN_KERNELS says): the Magnus integrator and its tangent map
 against the slow numpy reference (tests/reference.py) on random arms, tapered ones included,
 against central differences of itself and against a tight ODE solve; its determinism (values
 with and without derivatives, thread count, instruction set, batch composition); the series of
@@ -16,7 +17,7 @@ import twin.model.magnus as magnus_module
 from tests.conftest import ARMS
 from tests.model.test_taper import linear_arm, table_arm
 from tests.reference import helix_numpy, magnus_numpy, shape_ivp
-from twin.model import _kernels
+from twin.model import kernels
 from twin.model.activation import fourier_coefficients
 from twin.model.helix import coefficient_constants, helix
 from twin.model.kinematics import intrinsic_shape
@@ -25,6 +26,18 @@ from twin.model.strains import gamma_constants, rotation_rate_bound, strain_fiel
 from twin.spec.arm import Arm, Ring, Sectors, load_arm
 
 RNG = np.random.default_rng(2024)
+
+pytestmark = pytest.mark.skipif(not kernels.native_available(),
+                                reason="the compiled kernels are not built")
+
+
+@pytest.fixture(autouse=True)
+def native_backend():
+    """Every test here runs on the native backend; the choice is restored afterwards."""
+    before = kernels.backend_name()
+    kernels._use("native")
+    yield
+    kernels._use(before)
 
 
 def arm_named(name):
@@ -174,7 +187,7 @@ def test_series_of_the_exponential_are_exact_to_rounding(x):
     the omitted terms are below half an ulp, so only Horner's rounding remains (60-digit
     references)."""
     mp.mp.dps = 60
-    got = _kernels.exp_coefficients(x)
+    got = kernels.exp_coefficients(x)
     for g, e in zip(got, _exact(mp.mpf(x)), strict=True):
         assert abs(g - float(e)) <= 4e-16 * abs(float(e)), (x, g, float(e))
 
@@ -182,7 +195,7 @@ def test_series_of_the_exponential_are_exact_to_rounding(x):
 @pytest.mark.parametrize("x", [1.0000001, 2.0, 10.0, 100.0])
 def test_closed_forms_of_the_exponential_above_the_series(x):
     mp.mp.dps = 60
-    got = _kernels.exp_coefficients(x)
+    got = kernels.exp_coefficients(x)
     for g, e in zip(got, _exact(mp.mpf(x)), strict=True):
         assert abs(g - float(e)) <= 1e-12 * abs(float(e)) + 1e-16, (x, g, float(e))
 
@@ -195,20 +208,21 @@ def test_kernel_checks_its_buffers():
     key, m, rec, h, ub, zs = magnus_module._setup(field, np.array([arm.length]).tobytes(),
                                                   1.0)
     args = [coef, ub, zs, h, rec, r, D, None, None, None, None, 6, 0]
-    with pytest.raises(ValueError, match="rows out of range"):
-        _kernels.magnus(*args, 0, 3, 0)
+    args[0] = coef.reshape(2, 6)
+    with pytest.raises(ValueError, match=r"rows \[0, 3\) outside"):
+        kernels.magnus(*args, 0, 3, 0)
     bad = list(args)
     bad[5] = np.empty((2, 2, 3))
-    with pytest.raises(ValueError, match="r: expected 6"):
-        _kernels.magnus(*bad, 0, 2, 0)
+    with pytest.raises(ValueError, match=r"r must have shape \(2, 1, 3\)"):
+        kernels.magnus(*bad, 0, 2, 0)
     bad = list(args)
-    bad[0] = coef.astype(np.float32)
-    with pytest.raises(ValueError, match="coef"):
-        _kernels.magnus(*bad, 0, 2, 0)
+    bad[0] = args[0].astype(np.float32)
+    with pytest.raises(ValueError, match="coef must be float64"):
+        kernels.magnus(*bad, 0, 2, 0)
     bad = list(args)
     bad[4] = rec[::-1].copy() if len(rec) > 1 else np.array([len(h) + 1], dtype=np.int64)
     with pytest.raises(ValueError, match="rec"):
-        _kernels.magnus(*bad, 0, 2, 0)
+        kernels.magnus(*bad, 0, 2, 0)
 
 
 def random_one_rate_arm(seed):
@@ -235,7 +249,7 @@ def random_one_rate_arm(seed):
 @pytest.mark.parametrize("name", ["fig2a", "fig2b", "fig2d", "random0", "random1", "random2",
                                   "random3"])
 def test_compiled_helix_is_the_numpy_formula_to_rounding(name):
-    """The compiled closed form (_kernels.helix_rows) against the numpy array formula it
+    """The compiled closed form (kernels.helix_rows) against the numpy array formula it
     replaced (tests/reference.py), series regime included: the same formula, so the two differ
     by rounding only. The frames are sin and cos of ``t = Z |w|``, whose argument carries a
     relative rounding of ~eps, so the bound is a few eps times ``1 + t`` (and ``L`` for r).
@@ -276,11 +290,11 @@ def test_helix_kernel_refuses_mismatched_buffers():
     x, Z = RNG.uniform(-1, 0, (4, arm.n_gamma)), np.array([0.5, 1.0])
     ck, sk = np.cos(k * Z), np.sin(k * Z)
     r, D, z = np.empty((4, 2, 3)), np.empty((4, 2, 3, 3)), np.empty(4)
-    _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, None, None, None, 0, 4)
+    kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, None, None, None, 0, 4)
     with pytest.raises(ValueError, match="rows"):
-        _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, None, None, None, 0, 5)
-    with pytest.raises(ValueError, match="r: expected 24"):
-        _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r[:3], D, z, None, None, None, 0, 4)
+        kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, None, None, None, 0, 5)
+    with pytest.raises(ValueError, match=r"r must have shape \(4, 2, 3\)"):
+        kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r[:3], D, z, None, None, None, 0, 4)
     with pytest.raises(ValueError, match="all None or all given"):
-        _kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, np.empty((4, 3)), None, None,
-                            0, 4)
+        kernels.helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, np.empty((4, 3)), None, None,
+                           0, 4)

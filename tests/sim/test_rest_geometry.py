@@ -23,9 +23,11 @@ def _shape(arm, gamma, N):
 
 @pytest.mark.parametrize("name", ARMS)
 def test_rest_geometry_matches_the_numpy_composition(name):
-    """Same operations in the same order as numpy evaluates them (3x3 products as the BLAS
-    fused multiply-adds, einsum's 3-dot order): bitwise on the build this was written on; the
-    bar is a few ulps of the unit-size entries so that a BLAS with another order passes."""
+    """The same operations; the kernels sum every 3x3 product left to right without fused
+    multiply-adds (both backends, bitwise alike: tests/model/test_kernels.py), the reference
+    in whatever order the BLAS picks: they differ by a few roundings of the unit-size entries
+    (each of the chained products Q = F^T F, R D, R^T contributes at most 3 eps / 2 per
+    entry), so the bar is 8e-16 (measured: 4.4e-16 on the taper, 2.2e-16 elsewhere)."""
     arm = load_arm(ROOT / f"{name}.toml")
     rng = np.random.default_rng(3)
     for N in (1, 7, 40):
@@ -34,7 +36,7 @@ def test_rest_geometry_matches_the_numpy_composition(name):
             new, ref = rest_geometry(sh.r, sh.D), rest_geometry_reference(sh.r, sh.D)
             for a, b in zip(new, ref, strict=True):
                 assert a.shape == b.shape
-                np.testing.assert_allclose(a, b, rtol=0, atol=4e-16 * max(1.0, arm.length))
+                np.testing.assert_allclose(a, b, rtol=0, atol=8e-16 * max(1.0, arm.length))
 
 
 def test_rest_geometry_reassembles_the_intrinsic_frames(arms):

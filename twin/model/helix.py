@@ -19,12 +19,13 @@ and, with the SE(3) left Jacobian of ``Z (w, zeta_hat e3)``,
                + d Z^4 (W W E + E W W - 3 W E W) dw + e Z^5 (W E W W + W W E W) dw)
 
 (``E = [e3]_x``; ``d, e`` the left-Jacobian coefficients). :func:`helix` evaluates it for any
-batch: the values (strains, ``w``, the coefficients, centerline and frames) row by row in C
-(twin/model/_kernels.c, ``helix_rows``, with the Magnus kernel's series of the coefficients
-below ``t = 1``), the derivatives from the kernel's coefficients in numpy. tests/reference.py
-holds the numpy array formula the kernel replaced (``helix_numpy``) and the slow obvious
-version (6x6 blocks at every ``Z``) it is checked against. :func:`helix_tip` is the same kernel
-on one activation without the batch's set-up (a controller's inner loop).
+batch: the values (strains, ``w``, the coefficients, centerline and frames) row by row in one
+kernel (:func:`twin.model.kernels.helix_rows`, compiled or numpy, with the Magnus kernel's
+series of the coefficients below ``t = 1``), the derivatives from the kernel's coefficients in
+numpy. tests/reference.py holds the numpy array formula the kernel replaced (``helix_numpy``)
+and the slow obvious version (6x6 blocks at every ``Z``) it is checked against.
+:func:`helix_tip` is the same kernel on one activation without the batch's set-up (a
+controller's inner loop).
 """
 
 from __future__ import annotations
@@ -34,8 +35,9 @@ from functools import lru_cache
 import numpy as np
 
 from twin.lie import hat
+from twin.model import kernels
 from twin.model.activation import activation_shift
-from twin.model.magnus import _kernels, map_rows  # the kernels (imported there, or a build hint)
+from twin.model.magnus import map_rows
 from twin.model.strains import (
     check_physical,
     gamma_constants,
@@ -80,7 +82,7 @@ def helix(constants, x, Z, *, jac: bool = False, frames: bool = True,
     for activations, :func:`coefficient_constants` for coefficients). Returns ``r (..., nZ, 3)``,
     the frames ``D (..., nZ, 3, 3)`` (columns ``d1 d2 d3``; ``frames=False``: only
     ``d3 (..., nZ, 3)``), ``zeta_hat (...)`` and, with ``jac``, ``dr`` and ``dtheta``
-    ``(..., nZ, 3, n)`` (else None). The values are compiled (``_kernels.helix_rows``), row by
+    ``(..., nZ, 3, n)`` (else None). The values are the kernel's (``kernels.helix_rows``), row by
     row, so they do not depend on the batch, its split across ``threads`` (default
     :func:`~twin.model.magnus.default_threads` for a large batch) or ``jac``, bit for bit. The
     derivatives are numpy, over slices of ``slice_rows`` activations (:func:`rows_per_slice`:
@@ -104,8 +106,8 @@ def helix(constants, x, Z, *, jac: bool = False, frames: bool = True,
             sl = slice(s, s + chunk)
             _slice_with_derivatives(U0, dzeta, k, x[sl], Z, rot, [o[sl] for o in out])
     else:
-        map_rows(lambda sl: _kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, None, None,
-                                                None, sl.start, sl.stop), B, threads)
+        map_rows(lambda sl: kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, None, None,
+                                               None, sl.start, sl.stop), B, threads)
     shape = batch + (nZ,)
     return (r.reshape(shape + (3,)), D.reshape(shape + D.shape[2:]), z.reshape(batch),
             None if dr is None else dr.reshape(shape + (3, n)),
@@ -124,7 +126,7 @@ def _slice_with_derivatives(U0, dzeta, k, x, Z, rot, out):
     r, D, z = out[0], out[1], out[2]
     B, nZ = len(x), len(Z)
     u0, co, Je3 = np.empty((B, 3)), np.empty((5, B, nZ)), np.empty((B, nZ, 3))
-    _kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, u0, co, Je3, 0, B)
+    kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, u0, co, Je3, 0, B)
     w = z[:, None] * u0  # the kernel's w = zeta u0 + k e3, the same two roundings
     w[:, 2] += k
     _derivatives(U0, dzeta, z, u0, hat(w), co, Z, Je3, r, out[3], out[4])
@@ -187,14 +189,14 @@ def helix_tip(arm: Arm, gamma) -> np.ndarray:
     a controller's inner loop). Raises :class:`~twin.model.strains.NonPhysicalActivation`
     for ``zeta_hat <= 0``."""
     plan, shift = _tip_plan(arm)
-    x = np.ascontiguousarray(gamma, dtype=float)
+    x = np.array(gamma, dtype=float, ndmin=2)  # (1, n), a copy: the caller's array untouched
     if shift is not None:  # model_input's shift, from the cached plan
-        x = x + shift
-    r, d3, z = np.empty(3), np.empty(3), np.empty(1)
-    _kernels.helix_rows(x, *plan, r, d3, z, None, None, None, 0, 1)
+        x += shift
+    r, d3, z = np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty(1)
+    kernels.helix_rows(x, *plan, r, d3, z, None, None, None, 0, 1)
     if not z[0] > 0:
         check_physical(z)
-    return r
+    return r[0, 0]
 
 
 __all__ = ["CHUNK_ELEMENTS", "coefficient_constants", "helix", "helix_tip",

@@ -1,7 +1,8 @@
 """The sixth-order Magnus integrator of the intrinsic shape (docs/physics.md Sec. 4, paper
 Eq. 1), with its exact tangent map: one integrator for the forward model and for the solvers'
-Jacobians, compiled (twin/model/_kernels.c; this module prepares its inputs and splits large
-batches across threads).
+Jacobians, one kernel (:func:`twin.model.kernels.magnus`, compiled in
+twin/model/kernels/_native.c or numpy; this module prepares its inputs and splits large batches
+across threads).
 
 The pose ``g = [[D, r], [0, 1]]`` obeys ``g' = g xi(Z)`` on SE(3) with the body twist
 ``xi = (zeta_hat u_hat, zeta_hat e3)``. Each step of length ``h`` is ``exp(Omega)`` with the
@@ -16,7 +17,7 @@ so centerline and frames share one high-order step and the frames stay exactly o
 (quaternions). ``exp(Omega)`` is a unit quaternion ``(cos(t/2), sin(t/2)/t w)`` and the
 translation ``v + b w x v + c w x (w x v)`` (``t = |w|``); up to ``t = 1`` rad per step (a
 default step rotates by at most ~0.15) its coefficients are truncated Taylor series whose
-omitted terms are below half an ulp (the proof is in twin/model/_kernels_core.h), above it
+omitted terms are below half an ulp (the proof is in twin/model/kernels/_magnus_core.h), above it
 the closed forms. Steps: every output interval is split into the same number ``m`` of equal
 steps of at most ``max_step`` (default :data:`STEP_ROTATION` radians of body rotation per
 step, from :func:`~twin.model.strains.rotation_rate_bound` of the whole batch), composed in
@@ -46,17 +47,12 @@ import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
+from twin.model import kernels
 from twin.model.strains import StrainField, rotation_rate_bound, u_hat, zeta_hat_slope
-
-try:
-    from twin.model import _kernels
-except ImportError as exc:  # pragma: no cover - a source tree without its build
-    raise ImportError(
-        "twin's compiled kernels (twin/model/_kernels.c) are not built: install twin with "
-        "`pip install -e .` (needs a C compiler)") from exc
 
 #: Gauss nodes of one step (fractions of the step).
 GAUSS = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
@@ -184,7 +180,8 @@ def magnus(field: StrainField, coef: np.ndarray, Z, *, max_step: float | None = 
         h_max = STEP_ROTATION / batch_rate_bound(field, coef, threads)
     else:
         h_max = max_step
-    key, m, rec, h, ub, zs = _setup(field, Z.tobytes(), float(h_max))
+    plan = _setup(field, Z.tobytes(), float(h_max))
+    key, m, rec, h, ub, zs = plan
     nZ = len(Z)
     r = np.empty((B, nZ, 3))
     D = np.empty((B, nZ, 3, 3))
@@ -195,43 +192,54 @@ def magnus(field: StrainField, coef: np.ndarray, Z, *, max_step: float | None = 
         n = d.shape[0]
         du, dz = _direction_plan(field, key, m, d.tobytes())
         ew, ev = np.empty((B, nZ, 3, n)), np.empty((B, nZ, 3, n))
-    args = (coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n)
+    args = (coef.reshape(B, K), ub, zs, h, rec, r, D, du, dz, ew, ev, K, n)
     _run(args, B, B * len(h) * (1 + n), threads)
     return r, D, ew, ev
 
 
+class StepPlan(NamedTuple):
+    """The kernel's inputs for one output grid and step bound (:func:`_setup`)."""
+
+    key: bytes  # the step grid's bytes (the cache key of :func:`_plan`)
+    m: int  # steps per output interval
+    rec: np.ndarray  # (nout,) int64: steps before each output
+    h: np.ndarray  # (S,) step lengths
+    ub: np.ndarray  # (S, 3, 3, K) u_hat of the unit coefficients at the Gauss nodes
+    zs: np.ndarray  # (S, 3, K) zeta_hat - 1 of them
+
+
 @lru_cache(maxsize=64)
-def _setup(field: StrainField, Z_bytes: bytes, h_max: float):
+def _setup(field: StrainField, Z_bytes: bytes, h_max: float) -> StepPlan:
     """:func:`step_grid` and :func:`_plan` of outputs ``Z`` and a step bound (a solver asks for
-    the same ones at every evaluation): ``(grid bytes, m, rec, h, ub, zs)`` with ``rec`` the
-    number of steps before each output."""
+    the same ones at every evaluation): a :class:`StepPlan` with ``rec`` the number of steps
+    before each output."""
     grid, keep, m = step_grid(field, np.frombuffer(Z_bytes, dtype=float), h_max)
     key = grid.tobytes()
     rec = np.ascontiguousarray(keep * m, dtype=np.int64)
     rec.setflags(write=False)
     h, _, ub, zs = _plan(field, key, m)
-    return key, m, rec, h, ub, zs
+    return StepPlan(key, m, rec, h, ub, zs)
 
 
 def _run(args, B: int, work: int, threads: int | None) -> None:
     """The kernel on rows ``[0, B)``: on this thread, or in contiguous slices of whole lane
     blocks on a pool of ``threads`` threads (the kernel releases the GIL)."""
-    if work < PARALLEL_WORK or B <= _kernels.LANES:
-        _kernels.magnus(*args, 0, B, _VARIANT)
+    lanes = kernels.lanes()
+    if work < PARALLEL_WORK or B <= lanes:
+        kernels.magnus(*args, 0, B, _VARIANT)
         return
     threads = default_threads() if threads is None else max(1, int(threads))
     if threads == 1:
-        _kernels.magnus(*args, 0, B, _VARIANT)
+        kernels.magnus(*args, 0, B, _VARIANT)
         return
-    lanes = _kernels.LANES
     blocks = -(-B // lanes)
     per = max(1, -(-blocks // (threads * TASKS_PER_THREAD))) * lanes
     ex = _executor(threads)
-    futures = [ex.submit(_kernels.magnus, *args, s, min(B, s + per), _VARIANT)
+    futures = [ex.submit(kernels.magnus, *args, s, min(B, s + per), _VARIANT)
                for s in range(0, B, per)]
     for f in futures:
         f.result()
 
 
-__all__ = ["GAUSS", "STEP_ROTATION", "batch_rate_bound", "default_threads", "magnus",
+__all__ = ["GAUSS", "STEP_ROTATION", "StepPlan", "batch_rate_bound", "default_threads", "magnus",
            "map_rows", "step_grid"]

@@ -50,8 +50,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from twin.model import kernels
 from twin.model.kinematics import intrinsic_shape
-from twin.model.magnus import _kernels
 from twin.model.section import section
 from twin.model.strains import as_coefficients
 from twin.sim.errors import TwinBuildError
@@ -160,9 +160,9 @@ def rest_geometry(r: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, ...]:
     quaternion ``(N+1, 4)``, the mid-frame axes ``exp(-phi_k / 2)^T (N+1, 3, 3)`` and the slide
     axes ``(N+1, 3)`` (``phi_k = log Q_k``, :mod:`twin.lie`).
 
-    Compiled (``rest_frames`` and ``rest_joints`` in twin/model/_kernels.c, around numpy's
-    ``arctan2``): the numpy composition of :mod:`twin.lie` it reproduces is
-    ``rest_geometry_reference`` in tests/reference.py (bitwise the same here,
+    Two kernel passes (``rest_frames`` and ``rest_joints`` of :mod:`twin.model.kernels`,
+    around numpy's ``arctan2``): the numpy composition of :mod:`twin.lie` they reproduce is
+    ``rest_geometry_reference`` in tests/reference.py (to rounding,
     tests/sim/test_rest_geometry.py)."""
     r = np.ascontiguousarray(r, dtype=float)
     D = np.ascontiguousarray(D, dtype=float)
@@ -170,12 +170,12 @@ def rest_geometry(r: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, ...]:
     nodes = np.ascontiguousarray(r[0::2])
     lengths, frames = np.empty(N), np.empty((N, 3, 3))
     w, s, c = np.empty((N + 1, 3)), np.empty(N + 1), np.empty(N + 1)
-    if _kernels.rest_frames(N, nodes, D, lengths, frames, w, s, c) <= -1 + 1e-12:
+    if kernels.rest_frames(N, nodes, D, lengths, frames, w, s, c) <= -1 + 1e-12:
         raise ValueError("align_rotation: vectors are antiparallel")
     th = np.arctan2(s, c)
     phi, axes, slide = np.empty((N + 1, 3)), np.empty((N + 1, 3, 3)), np.empty((N + 1, 3))
     quat = np.empty((N + 1, 4))
-    _kernels.rest_joints(N + 1, w, s, th, phi, axes, slide, quat)
+    kernels.rest_joints(N + 1, w, s, th, phi, axes, slide, quat)
     return lengths, frames, quat, axes, slide
 
 

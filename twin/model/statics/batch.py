@@ -66,7 +66,7 @@ def solve_statics_batch(template: RodFields, loads: Loads, zeta_hat: np.ndarray,
     :func:`solve_statics` itself. Non-convergence is reported per solve (``converged``),
     never as a value.
     """
-    from twin.model._kernels import statics_batch
+    from twin.model.kernels import statics_batch
     from twin.model.magnus import _executor, default_threads
 
     if int(n_steps) != n_steps or n_steps < 1:

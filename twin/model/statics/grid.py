@@ -105,7 +105,7 @@ class Grid:
 
     @property
     def params(self) -> tuple:
-        """The grid's scalars as the compiled kernel takes them (twin/model/_kernels.c)."""
+        """The grid's scalars as the kernels take them (twin.model.kernels.statics_*)."""
         return (len(self.Z) - 1, self.h, self.m_ref, float(self.Z[-1]),
                 tuple(float(v) for v in self.m_tip), self.extensible)
 

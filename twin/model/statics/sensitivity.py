@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.model._kernels import statics_tangents
+from twin.model.kernels import statics_tangents
 from twin.model.statics.grid import (
     FieldFn,
     RodFields,
@@ -144,7 +144,7 @@ def statics_sensitivity(
         raise ValueError(f"stages: expected {p} perturbations on {n_steps} intervals")
     # The exact interval Jacobians of the RKMK4 map along the 6 node directions (right
     # rotations, moments) and the p perturbations, by forward-mode differentiation of the
-    # compiled step (twin/model/_statics_core.h, st_tangents).
+    # kernel's step (twin.model.kernels.statics_tangents).
     J = np.empty((n_steps, 6, 6 + p))
     Rj = np.empty((n_steps, 3, 6 + p))
     statics_tangents(grid.packed, dstage, grid.params, 1.0, np.ascontiguousarray(D),

@@ -10,7 +10,7 @@ from typing import NamedTuple
 import numpy as np
 
 from twin.errors import ModelError
-from twin.model._kernels import statics_condense, statics_continuation, statics_newton
+from twin.model.kernels import statics_condense, statics_continuation, statics_newton
 from twin.model.statics.grid import (
     Grid,
     RodFields,
@@ -365,38 +365,61 @@ def _remove_imperfection(grid, bump, D, m, modes, tol, max_iter, max_cuts: int =
     return None, None, None, iterations
 
 
-# Why a continuation gave up (twin/model/_statics_core.h, ST_HALVINGS ...).
+# Why a continuation gave up (twin/model/kernels/_statics_core.h, ST_HALVINGS ...).
 _WHY = {1: "increment halved {halvings} times", 2: "{attempts} load increments attempted",
         3: "a transfer matrix became singular"}
 
 
+class Continuation(NamedTuple):
+    """The end of a load continuation (:func:`_continuation`)."""
+
+    D: np.ndarray  # (n+1, 3, 3) frames
+    m: np.ndarray  # (n+1, 3) internal moments
+    ev: Evaluation  # the end state's residual, defects, transfer matrices
+    unstable: int | None  # Jacobi count (None: not judged)
+    iterations: int  # Newton iterations, all increments
+    accepted: int  # accepted load increments
+    lost: bool  # a stable-to-unstable step was accepted with the smallest increment
+
+
+class NewtonResult(NamedTuple):
+    """The end of a Newton solve at one load factor (:func:`newton`)."""
+
+    ok: bool  # converged to ``tol``
+    D: np.ndarray  # (n+1, 3, 3) the final frames
+    m: np.ndarray  # (n+1, 3) the final moments
+    ev: Evaluation  # of the final state
+    iterations: int
+    best: float  # the smallest residual reached
+
+
 def _continuation(grid, frame, conservative, load_steps, tol, max_iter, max_halvings,
-                  max_load_steps, cuts: int = _STABILITY_CUTS):
+                  max_load_steps, cuts: int = _STABILITY_CUTS) -> Continuation:
     """Load continuation from the unloaded rod to the full loads (see :func:`solve_statics`),
-    compiled (twin/model/_statics_core.h, ``st_continuation``): secant predictor on
+    one kernel (:func:`twin.model.kernels.statics_continuation`): secant predictor on
     ``SO(3) x R^3`` from the last two accepted states (from the unloaded state the start is that
     state itself: the first Newton step is then the tangent predictor), Newton, the increment
     halved on failure and doubled after easy steps (``<= 4`` iterations); with
     ``conservative`` every converged state gets the Jacobi test and a step from a stable to an
     unstable state is halved down to ``2^-cuts`` of the first increment.
 
-    Returns ``(D, m, ev, unstable_modes, iterations, accepted_steps, lost_stability)``.
+    Returns a :class:`Continuation`.
     """
     n = len(grid.Z) - 1
     D, m = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3))
     T, c, dr, de = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3)), np.empty(n)
     opts = (int(load_steps), float(tol), int(max_iter), int(max_halvings), int(max_load_steps),
             int(cuts), bool(conservative))
-    (status, unstable, _, iterations, accepted, lost, lam, lam_new, best, last_it, residual,
-     merit, tip) = statics_continuation(grid.packed, grid.params,
-                                        np.ascontiguousarray(frame, dtype=float), opts,
-                                        D, m, T, c, dr, de)
-    if status:
-        why = _WHY[status].format(halvings=max_halvings, attempts=max_load_steps)
-        raise StaticsError(failure_message(grid, lam, lam_new, best, last_it, why, tol),
-                           load_factor=lam, residual=best)
-    ev = Evaluation(T, c, np.array(tip), dr, de, residual, merit)
-    return D, m, ev, (unstable if conservative else None), iterations, accepted, bool(lost)
+    out = statics_continuation(grid.packed, grid.params, np.ascontiguousarray(frame, dtype=float),
+                               opts, D, m, T, c, dr, de)
+    if out.status:
+        why = _WHY[out.status].format(halvings=max_halvings, attempts=max_load_steps)
+        raise StaticsError(failure_message(grid, out.lam, out.lam_new, out.best, out.last_it,
+                                           why, tol),
+                           load_factor=out.lam, residual=out.best)
+    ev = Evaluation(T, c, np.array(out.tip), dr, de, out.residual, out.merit)
+    return Continuation(D, m, ev, out.unstable if conservative else None, out.iterations,
+                        out.accepted, bool(out.lost))
 
 
 def _assemble(
@@ -449,29 +472,31 @@ class Evaluation(NamedTuple):
     merit: float  # scaled squared 2-norm
 
 
-def newton(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, tol: float, max_iter: int):
+def newton(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, tol: float,
+           max_iter: int) -> NewtonResult:
     """Newton with backtracking on the multiple-shooting residual at load factor ``lam``
-    (compiled: twin/model/_statics_core.h, ``st_newton``). The correction is the condensed
+    (one kernel: :func:`twin.model.kernels.statics_newton`). The correction is the condensed
     system (:func:`condense`) with the approximate transfer matrices (Eq. 8.10); a full step
     is tried first, then up to 5 halvings on the squared residual; it gives up at
     ``max_iter`` iterations, when 4 iterations gain less than 10x (outside the basin: the
     caller cuts the load increment), or on a non-finite state.
 
-    Returns ``(ok, D, m, ev, iterations, best_residual)``.
+    Returns a :class:`NewtonResult`.
     """
     n = len(grid.Z) - 1
     D = np.array(D, dtype=float, order="C")
     m = np.array(m, dtype=float, order="C")
     T, c, dr, de = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3)), np.empty(n)
-    ok, it, best, residual, merit, tip = statics_newton(
-        grid.packed, grid.params, float(lam), float(tol), int(max_iter), D, m, T, c, dr, de)
-    return ok, D, m, Evaluation(T, c, np.array(tip), dr, de, residual, merit), it, best
+    out = statics_newton(grid.packed, grid.params, float(lam), float(tol), int(max_iter), D, m,
+                         T, c, dr, de)
+    ev = Evaluation(T, c, np.array(out.tip), dr, de, out.residual, out.merit)
+    return NewtonResult(bool(out.ok), D, m, ev, out.iterations, out.best)
 
 
 def evaluate(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray) -> Evaluation:
     """The residual, defects and transfer matrices at the given node values (Newton without
     an iteration)."""
-    return newton(grid, lam, D, m, np.finfo(float).tiny, 0)[3]
+    return newton(grid, lam, D, m, np.finfo(float).tiny, 0).ev
 
 
 def condense(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray:
@@ -479,8 +504,8 @@ def condense(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray
 
     Node corrections ``x_k = (xi_k, mu_k)`` obey ``x_{k+1} = T_k x_k + c_k`` with ``xi_0 = 0``
     (clamped frame) and ``mu_n = tip_target`` (tip moment). Every ``x_k`` is an affine function
-    of the 3 shooting unknowns ``mu_0`` (a recursion along the grid, compiled:
-    twin/model/_statics_core.h, ``st_condense_q``); its 3x3 block at the tip is the
+    of the 3 shooting unknowns ``mu_0`` (a recursion along the grid, one kernel:
+    :func:`twin.model.kernels.statics_condense`); its 3x3 block at the tip is the
     single-shooting Jacobian ``d m(L) / d m(0)``.
 
     Args:

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from twin.model._kernels import statics_modes
+from twin.model.kernels import statics_modes
 
 # A conjugate point closer to the clamp than _NEUTRAL h^2 / L is a neutral (zero) mode, not an
 # unstable one: the equilibrium belongs to a continuous family, e.g. a buckled round column,
@@ -68,12 +68,12 @@ def conjugate_points(T: np.ndarray, D: np.ndarray, m: np.ndarray,
         K = np.ascontiguousarray(np.broadcast_to(stiffness, (n + 1, 3)), dtype=float)
     X = np.empty((n + 1, 6, 3))
     forward = np.empty((n, 3), dtype=np.int64)
-    # Compiled (twin/model/_statics_core.h, st_modes): frames propagated from the tip by
-    # T_k^-1, orthonormalised, U = Q_q + i Q_p, the phases of the eigenvalues of W = U U^T
-    # node by node, matched between neighbouring nodes by the best of the 3 cyclic shifts
-    # (least total angular motion), crossings of -1 counted; a forward crossing in the last
-    # interval that ends within _NEUTRAL / n of the interval past -1 is neutral (the clamp;
-    # ST_NEUTRAL in the kernel).
+    # One kernel (twin.model.kernels.statics_modes; native: _statics_core.h st_modes): frames
+    # propagated from the tip by T_k^-1, orthonormalised, U = Q_q + i Q_p, the phases of the
+    # eigenvalues of W = U U^T node by node, matched between neighbouring nodes by the best of
+    # the 3 cyclic shifts (least total angular motion), crossings of -1 counted; a forward
+    # crossing in the last interval that ends within _NEUTRAL / n of the interval past -1 is
+    # neutral (the clamp; ST_NEUTRAL in the kernel).
     count, neutral = statics_modes(T, D, m, K, float(length), X, forward)
     return Conjugate(count, neutral, np.nonzero(forward)[0], X)
 

@@ -1,4 +1,4 @@
-/* twin.model._kernels: the compiled sixth-order Magnus integrator of the intrinsic shape, its
+/* twin.model.kernels._native: the compiled sixth-order Magnus integrator of the intrinsic shape, its
  * exact tangent map (twin/model/magnus.py states the scheme; this is its one implementation),
  * the closed-form helix of one-rate arms (helix_rows below), the loaded statics
  * (_statics_core.h) and the twin's rest geometry, for the
@@ -21,7 +21,28 @@
  * Work layout: WL activations ("lanes") advance in lockstep through the steps, every
  * per-lane quantity stored lane-contiguous, so the compiler vectorises each step across the
  * lanes; the tangent loops over the directions (vectorised across them). The per-step work is
- * straight-line code: no trig below a rotation of 1 rad per step (series, _kernels_core.h).
+ * straight-line code: no trig below a rotation of 1 rad per step (series, _magnus_core.h).
+ *
+ * This file only computes: twin/model/kernels/__init__.py checks every argument (shapes,
+ * float64 / int64, C-contiguity, writable outputs) before calling in, and holds the numpy
+ * backend that computes the same things (TWIN_KERNELS=numpy). The checks below are a second,
+ * memory-safety line: each buffer must have exactly the expected number of dimensions and
+ * shape (sizes are read from the shapes, never from byte lengths), so a transposed or
+ * reshaped array of the right size is refused here too.
+ *
+ * SIMD dispatch: the Magnus rows (_magnus_core.h) are compiled twice on x86-64 with GCC or
+ * clang, once portable (SSE2, the x86-64 baseline) and once with the AVX2 instruction set
+ * (GCC: #pragma GCC target, clang: #pragma clang attribute), and PyInit picks the AVX2 copy
+ * when the CPU reports it (__builtin_cpu_supports); ISA names the choice. Neither copy may
+ * fuse multiply-adds (-ffp-contract=off; the "avx2" target does not enable FMA), so both give
+ * the same bits (tests/model/test_native_kernels.py). MSVC, other architectures (aarch64,
+ * whose baseline already has NEON) and other compilers build the portable copy only.
+ *
+ * Free threading: no mutable global state (best_rows / best_name are written once, at module
+ * execution, with the same values by every interpreter), every entry works on its own
+ * buffers and workspace, so the module declares Py_MOD_GIL_NOT_USED where the slot exists
+ * (CPython >= 3.13 built without the limited API; the abi3 wheels target 3.11, which has no
+ * such slot and no free-threaded build).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -49,18 +70,25 @@ typedef void (*rows_fn)(const plan_t *, const double *, Py_ssize_t, Py_ssize_t, 
                         double *, double *, double *, double *);
 
 #define SFX(name) name##_generic
-#include "_kernels_core.h"
+#include "_magnus_core.h"
 #undef SFX
 
 #include "_statics_core.h"
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#if defined(__x86_64__) && defined(__clang__)
 /* The same code for AVX2 (chosen at run time when the CPU has it): vectors of 4 lanes. */
+#define HAVE_AVX2 1
+#pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
+#define SFX(name) name##_avx2
+#include "_magnus_core.h"
+#undef SFX
+#pragma clang attribute pop
+#elif defined(__x86_64__) && defined(__GNUC__)
 #define HAVE_AVX2 1
 #pragma GCC push_options
 #pragma GCC target("avx2")
 #define SFX(name) name##_avx2
-#include "_kernels_core.h"
+#include "_magnus_core.h"
 #undef SFX
 #pragma GCC pop_options
 #endif
@@ -71,26 +99,50 @@ static const char *best_name = "generic";
 /* ---------------------------------------------------------------------------------------- */
 /* buffers */
 
-static int get_buffer(PyObject *obj, Py_buffer *view, int writable, int integer,
-                      Py_ssize_t count, const char *name)
+/* The buffer of obj as ndim dimensions of the given shape (-1: any extent, read back from
+ * view->shape), C-contiguous float64 (int64 when integer), writable when asked: 0, or -1 with
+ * a ValueError naming the argument and nothing held. A NULL view->format means unsigned bytes
+ * (the buffer protocol's default), so it is refused as 'B'. */
+static int get_buffer(PyObject *obj, Py_buffer *view, int writable, int integer, int ndim,
+                      const Py_ssize_t *shape, const char *name)
 {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0)
-        return -1;
-    const char *f = view->format ? view->format : "B";
-    if (*f == '<' || *f == '=' || *f == '@')
-        f++;
-    int ok = view->itemsize == 8 && f[1] == '\0'
-             && (integer ? (f[0] == 'q' || f[0] == 'l') : f[0] == 'd');
-    if (!ok || view->len != count * 8) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd contiguous %s, got %zd bytes of '%s'",
-                     name, count, integer ? "int64" : "float64", view->len, view->format);
-        PyBuffer_Release(view);
+    view->obj = NULL;
+    if (PyObject_GetBuffer(obj, view, flags) < 0) { /* e.g. "ndarray is not C-contiguous" */
         view->obj = NULL;
         return -1;
     }
+    const char *fmt = view->format ? view->format : "B";
+    const char *f = fmt;
+    if (*f == '<' || *f == '=' || *f == '@')
+        f++;
+    int ok = view->itemsize == 8 && f[0] != '\0' && f[1] == '\0'
+             && (integer ? (f[0] == 'q' || f[0] == 'l') : f[0] == 'd');
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %s, got format '%s'", name,
+                     integer ? "int64" : "float64", fmt);
+        goto fail;
+    }
+    if (view->ndim != ndim || (ndim > 0 && view->shape == NULL)) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %d dimensions, got %d", name, ndim,
+                     view->ndim);
+        goto fail;
+    }
+    for (int i = 0; i < ndim; i++)
+        if (shape[i] >= 0 && view->shape[i] != shape[i]) {
+            PyErr_Format(PyExc_ValueError, "%s: dimension %d is %zd, expected %zd", name, i,
+                         view->shape[i], shape[i]);
+            goto fail;
+        }
     return 0;
+fail:
+    PyBuffer_Release(view);
+    view->obj = NULL;
+    return -1;
 }
+
+#define SHAPE(...) ((const Py_ssize_t[]){__VA_ARGS__})
+#define ANY (-1)
 
 #define NBUF 11
 
@@ -107,38 +159,27 @@ static PyObject *py_magnus(PyObject *self, PyObject *args)
     memset(v, 0, sizeof v);
     PyObject *result = NULL;
     double *work = NULL;
-    Py_ssize_t sizes[NBUF];
-    /* the sizes follow from coef, h and rec: B = len(coef) / K, S = len(h), nout = len(rec) */
-    Py_ssize_t B, S, nout;
-    {
-        Py_buffer t;
-        if (K < 1 || n < 0) {
-            PyErr_SetString(PyExc_ValueError, "K >= 1 and n >= 0 required");
-            return NULL;
-        }
-        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        B = t.len / 8 / K;
-        PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[3], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        S = t.len / 8;
-        PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[4], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        nout = t.len / 8;
-        PyBuffer_Release(&t);
+    /* the sizes are read from the shapes of coef (B, K), h (S,) and rec (nout,) */
+    if (K < 1 || n < 0) {
+        PyErr_SetString(PyExc_ValueError, "K >= 1 and n >= 0 required");
+        return NULL;
     }
-    const Py_ssize_t want[NBUF] = {B * K, S * 9 * K, S * 3 * K, S, nout, B * nout * 3,
-                                   B * nout * 9, S * 9 * n, S * 3 * n, B * nout * 3 * n,
-                                   B * nout * 3 * n};
     static const char *names[NBUF] = {"coef", "ub", "zs", "h", "rec", "r", "D", "du", "dz",
                                       "ew", "ev"};
-    memcpy(sizes, want, sizeof sizes);
+    if (get_buffer(o[0], &v[0], 0, 0, 2, SHAPE(ANY, K), names[0]) < 0
+        || get_buffer(o[3], &v[3], 0, 0, 1, SHAPE(ANY), names[3]) < 0
+        || get_buffer(o[4], &v[4], 0, 1, 1, SHAPE(ANY), names[4]) < 0)
+        goto done;
+    const Py_ssize_t B = v[0].shape[0], S = v[3].shape[0], nout = v[4].shape[0];
+    const Py_ssize_t shapes[NBUF][4] = {{B, K}, {S, 3, 3, K}, {S, 3, K}, {S}, {nout},
+                                        {B, nout, 3}, {B, nout, 3, 3}, {S, 3, 3, n},
+                                        {S, 3, n}, {B, nout, 3, n}, {B, nout, 3, n}};
+    static const int ndims[NBUF] = {2, 4, 3, 1, 1, 3, 4, 4, 3, 4, 4};
     for (int i = 0; i < NBUF; i++) {
-        if (i >= 7 && !tan)
+        if ((i >= 7 && !tan) || i == 0 || i == 3 || i == 4)
             continue;
-        if (get_buffer(o[i], &v[i], i == 5 || i == 6 || i >= 9, i == 4, sizes[i], names[i]) < 0)
+        if (get_buffer(o[i], &v[i], i == 5 || i == 6 || i >= 9, 0, ndims[i], shapes[i],
+                       names[i]) < 0)
             goto done;
     }
     if (row0 < 0 || row1 > B || row0 > row1) {
@@ -180,7 +221,7 @@ done:
  *     D = (I + a Z W + b Z^2 W^2) R_e3(-k Z),
  * with W e3 = w x e3 = (w1, -w0, 0) and W^2 = w w^T - |w|^2 I (its diagonal -(w_j^2 + w_k^2),
  * without the cancellation of w_i^2 - |w|^2). The coefficients are the Magnus kernel's
- * (_kernels_core.h): its series up to t^2 = SERIES_BELOW (a = 2 cos(t/2) sin(t/2)/t, b = 2
+ * (_magnus_core.h): its series up to t^2 = SERIES_BELOW (a = 2 cos(t/2) sin(t/2)/t, b = 2
  * (sin(t/2)/t)^2), the closed forms above. Writes r (B, nZ, 3), D (B, nZ, 3, 3) (or d3
  * (B, nZ, 3) when frames = 0), zeta (B,) and, when u0 is given (the derivatives), u0 (B, 3),
  * co (5, B, nZ) = a, b, c, d, e and J e3 (B, nZ, 3). Each row is its own sequence of IEEE
@@ -274,45 +315,34 @@ static PyObject *py_helix_rows(PyObject *self, PyObject *args)
     PyObject *o[HBUF];
     double k;
     Py_ssize_t row0, row1;
-    if (!PyArg_ParseTuple(args, "OOOdOOOOOOOOOnn", &o[0], &o[1], &o[2], &k, &o[3], &o[4], &o[5],
-                          &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &row0, &row1))
+    int frames;
+    if (!PyArg_ParseTuple(args, "OOOdOOOOOOOOOnnp", &o[0], &o[1], &o[2], &k, &o[3], &o[4],
+                          &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &row0, &row1,
+                          &frames))
         return NULL;
     Py_buffer v[HBUF];
     memset(v, 0, sizeof v);
     PyObject *result = NULL;
-    Py_ssize_t B, n, nZ, nD;
-    {
-        Py_buffer t;
-        if (PyObject_GetBuffer(o[2], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        n = t.len / 8;
-        PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[8], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        B = t.len / 8;
-        PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[3], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        nZ = t.len / 8;
-        PyBuffer_Release(&t);
-        if (PyObject_GetBuffer(o[7], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        nD = t.len / 8;
-        PyBuffer_Release(&t);
-    }
-    const int frames = nD == 9 * B * nZ, jac = o[9] != Py_None;
-    const Py_ssize_t want[HBUF] = {B * n, 3 * n, n, nZ, nZ, nZ, 3 * B * nZ,
-                                 (frames ? 9 : 3) * B * nZ, B, 3 * B, 5 * B * nZ, 3 * B * nZ};
     static const char *names[HBUF] = {"x", "U0", "dzeta", "Z", "ck", "sk", "r", "D", "z", "u0",
                                     "co", "Je3"};
+    const int jac = o[9] != Py_None;
     if ((o[10] != Py_None) != jac || (o[11] != Py_None) != jac) {
         PyErr_SetString(PyExc_ValueError, "u0, co and Je3: all None or all given");
         return NULL;
     }
-    for (int i = 0; i < HBUF; i++) {
-        if (i >= 9 && !jac)
+    /* the sizes are read from the shapes of x (B, n) and Z (nZ,); frames: D (B, nZ, 3, 3),
+     * else only d3, D (B, nZ, 3) */
+    if (get_buffer(o[0], &v[0], 0, 0, 2, SHAPE(ANY, ANY), names[0]) < 0
+        || get_buffer(o[3], &v[3], 0, 0, 1, SHAPE(ANY), names[3]) < 0)
+        goto done;
+    const Py_ssize_t B = v[0].shape[0], n = v[0].shape[1], nZ = v[3].shape[0];
+    const Py_ssize_t shapes[HBUF][4] = {{B, n}, {3, n}, {n}, {nZ}, {nZ}, {nZ}, {B, nZ, 3},
+                                        {B, nZ, 3, 3}, {B}, {B, 3}, {5, B, nZ}, {B, nZ, 3}};
+    const int ndims[HBUF] = {2, 2, 1, 1, 1, 1, 3, frames ? 4 : 3, 1, 2, 3, 3};
+    for (int i = 1; i < HBUF; i++) {
+        if ((i >= 9 && !jac) || i == 3)
             continue;
-        if (get_buffer(o[i], &v[i], i >= 6, 0, want[i], names[i]) < 0)
+        if (get_buffer(o[i], &v[i], i >= 6, 0, ndims[i], shapes[i], names[i]) < 0)
             goto done;
     }
     if (n < 1 || row0 < 0 || row1 > B || row0 > row1) {
@@ -421,9 +451,12 @@ static int state_buffers(PyObject **o, Py_ssize_t n, Py_ssize_t want[7], Py_buff
     static const char *names[7] = {"stage", "D", "m", "T", "c", "dr", "de"};
     const Py_ssize_t sizes[7] = {n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3, n * 36, n * 6, n * 3, n};
     memset(v, 0, 7 * sizeof *v);
+    const Py_ssize_t shapes[7][3] = {{n, 3, ST_W}, {n + 1, 3, 3}, {n + 1, 3}, {n, 6, 6}, {n, 6},
+                                     {n, 3}, {n}};
+    static const int ndims[7] = {3, 3, 2, 3, 2, 2, 1};
     for (int i = 0; i < 7; i++) {
         want[i] = sizes[i];
-        if (get_buffer(o[i], &v[i], i >= 1, 0, want[i], names[i]) < 0) {
+        if (get_buffer(o[i], &v[i], i >= 1, 0, ndims[i], shapes[i], names[i]) < 0) {
             release_all(v, 7);
             return -1;
         }
@@ -498,31 +531,30 @@ static PyObject *py_statics_modes(PyObject *self, PyObject *args)
     double L;
     if (!PyArg_ParseTuple(args, "OOOOdOO", &o[0], &o[1], &o[2], &o[3], &L, &o[4], &o[5]))
         return NULL;
-    Py_ssize_t n;
-    {
-        Py_buffer t;
-        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        n = t.len / 8 / 36;
-        PyBuffer_Release(&t);
-    }
+    static const char *names[5] = {"T", "D", "m", "K", "X"};
+    Py_buffer v[6];
+    memset(v, 0, sizeof v);
+    if (get_buffer(o[0], &v[0], 0, 0, 3, SHAPE(ANY, 6, 6), names[0]) < 0)
+        return NULL;
+    const Py_ssize_t n = v[0].shape[0];
     if (n < 1 || !(L > 0)) {
+        release_all(v, 6);
         PyErr_SetString(PyExc_ValueError, "statics_modes: n >= 1 intervals and L > 0 required");
         return NULL;
     }
     const Py_ssize_t want[5] = {n * 36, (n + 1) * 9, (n + 1) * 3, (n + 1) * 3, (n + 1) * 18};
-    static const char *names[5] = {"T", "D", "m", "K", "X"};
-    Py_buffer v[6];
-    memset(v, 0, sizeof v);
-    for (int i = 0; i < 5; i++) {
+    const Py_ssize_t shapes[5][3] = {{n, 6, 6}, {n + 1, 3, 3}, {n + 1, 3}, {n + 1, 3},
+                                     {n + 1, 6, 3}};
+    static const int ndims[5] = {3, 3, 2, 2, 3};
+    for (int i = 1; i < 5; i++) {
         if (i == 4 && o[4] == Py_None)
             continue;
-        if (get_buffer(o[i], &v[i], i == 4, 0, want[i], names[i]) < 0) {
+        if (get_buffer(o[i], &v[i], i == 4, 0, ndims[i], shapes[i], names[i]) < 0) {
             release_all(v, 6);
             return NULL;
         }
     }
-    if (o[5] != Py_None && get_buffer(o[5], &v[5], 1, 1, n * 3, "forward") < 0) {
+    if (o[5] != Py_None && get_buffer(o[5], &v[5], 1, 1, 2, SHAPE(n, 3), "forward") < 0) {
         release_all(v, 6);
         return NULL;
     }
@@ -560,7 +592,7 @@ static PyObject *py_statics_modes(PyObject *self, PyObject *args)
 static int check_frame(PyObject *obj, double *F)
 {
     Py_buffer b;
-    if (get_buffer(obj, &b, 0, 0, 9, "frame") < 0)
+    if (get_buffer(obj, &b, 0, 0, 2, SHAPE(3, 3), "frame") < 0)
         return -1;
     memcpy(F, b.buf, 9 * sizeof(double));
     PyBuffer_Release(&b);
@@ -616,20 +648,15 @@ static PyObject *py_statics_batch(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(org, "ddd", &origin[0], &origin[1], &origin[2]))
         return NULL;
     const Py_ssize_t n = g.n;
-    Py_ssize_t B;
-    {
-        Py_buffer t;
-        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        B = t.len / 8 / (n * 3 * ST_W);
-        PyBuffer_Release(&t);
-    }
-    const Py_ssize_t want[4] = {B * n * 3 * ST_W, B * 3, B * 3, B * 5};
     static const char *names[4] = {"stage", "tip_r", "tip_d3", "info"};
     Py_buffer v[4];
     memset(v, 0, sizeof v);
-    for (int i = 0; i < 4; i++)
-        if (get_buffer(o[i], &v[i], i >= 1, i == 3, want[i], names[i]) < 0) {
+    if (get_buffer(o[0], &v[0], 0, 0, 4, SHAPE(ANY, n, 3, ST_W), names[0]) < 0)
+        return NULL;
+    const Py_ssize_t B = v[0].shape[0];
+    const Py_ssize_t shapes[4][2] = {{0, 0}, {B, 3}, {B, 3}, {B, 5}};
+    for (int i = 1; i < 4; i++)
+        if (get_buffer(o[i], &v[i], 1, i == 3, 2, shapes[i], names[i]) < 0) {
             release_all(v, 4);
             return NULL;
         }
@@ -686,22 +713,17 @@ static PyObject *py_statics_tangents(PyObject *self, PyObject *args)
     if (parse_params(par, &g) < 0)
         return NULL;
     const Py_ssize_t n = g.n;
-    Py_ssize_t P;
-    {
-        Py_buffer t;
-        if (PyObject_GetBuffer(o[1], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        P = t.len / 8 / (n * 3 * ST_W);
-        PyBuffer_Release(&t);
-    }
-    const Py_ssize_t nb = 6 + P;
-    const Py_ssize_t want[6] = {n * 3 * ST_W, P * n * 3 * ST_W, (n + 1) * 9, (n + 1) * 3,
-                                n * 6 * nb, n * 3 * nb};
     static const char *names[6] = {"stage", "dstage", "D", "m", "J", "R"};
     Py_buffer v[6];
     memset(v, 0, sizeof v);
+    if (get_buffer(o[1], &v[1], 0, 0, 4, SHAPE(ANY, n, 3, ST_W), names[1]) < 0)
+        return NULL;
+    const Py_ssize_t P = v[1].shape[0], nb = 6 + P;
+    const Py_ssize_t shapes[6][4] = {{n, 3, ST_W}, {P, n, 3, ST_W}, {n + 1, 3, 3}, {n + 1, 3},
+                                     {n, 6, nb}, {n, 3, nb}};
+    static const int ndims[6] = {3, 4, 3, 2, 3, 3};
     for (int i = 0; i < 6; i++)
-        if (get_buffer(o[i], &v[i], i >= 4, 0, want[i], names[i]) < 0) {
+        if (i != 1 && get_buffer(o[i], &v[i], i >= 4, 0, ndims[i], shapes[i], names[i]) < 0) {
             release_all(v, 6);
             return NULL;
         }
@@ -723,20 +745,16 @@ static PyObject *py_statics_condense(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "statics_condense: 1 <= q <= 16 right-hand sides");
         return NULL;
     }
-    Py_ssize_t n;
-    {
-        Py_buffer t;
-        if (PyObject_GetBuffer(o[0], &t, PyBUF_SIMPLE) < 0)
-            return NULL;
-        n = t.len / 8 / 36;
-        PyBuffer_Release(&t);
-    }
-    const Py_ssize_t want[4] = {n * 36, n * 6 * q, 3 * q, (n + 1) * 6 * q};
     static const char *names[4] = {"T", "c", "tip", "x"};
     Py_buffer v[4];
     memset(v, 0, sizeof v);
-    for (int i = 0; i < 4; i++)
-        if (get_buffer(o[i], &v[i], i == 3, 0, want[i], names[i]) < 0) {
+    if (get_buffer(o[0], &v[0], 0, 0, 3, SHAPE(ANY, 6, 6), names[0]) < 0)
+        return NULL;
+    const Py_ssize_t n = v[0].shape[0];
+    const Py_ssize_t shapes[4][3] = {{n, 6, 6}, {n, 6, q}, {3, q}, {n + 1, 6, q}};
+    static const int ndims[4] = {3, 3, 2, 3};
+    for (int i = 1; i < 4; i++)
+        if (get_buffer(o[i], &v[i], i == 3, 0, ndims[i], shapes[i], names[i]) < 0) {
             release_all(v, 4);
             return NULL;
         }
@@ -773,16 +791,16 @@ static PyObject *py_statics_condense(PyObject *self, PyObject *args)
  *               slide (N+1, 3), quat (N+1, 4))
  *       phi = log Q, the mid-frame exp(-phi/2) transposed (rows: the joint's axes), its
  *       tangent row, the quaternion of phi.
- * Operation order as numpy evaluates the same expressions here: 3x3 products as OpenBLAS's
- * fma(a2, b2, fma(a1, b1, a0 b0)), einsum's 3-dot (x0^2 + x2^2) + x1^2, reductions left to
- * right. */
+ * Operation order: every sum written out, left to right ((a0 b0 + a1 b1) + a2 b2 for a 3x3
+ * product, (x0^2 + x1^2) + x2^2 for a norm), no fused multiply-add; the numpy backend
+ * (twin/model/kernels/_numpy.py, rest_frames / rest_joints) writes the same sums element by
+ * element, so no BLAS's order of operations enters either. */
 
 static void mat3_mul(const double *a, const double *b, double *c)
 {
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
-            c[3 * i + j] = fma(a[3 * i + 2], b[6 + j],
-                               fma(a[3 * i + 1], b[3 + j], a[3 * i] * b[j]));
+            c[3 * i + j] = (a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j]) + a[3 * i + 2] * b[6 + j];
 }
 
 static double rest_frames(Py_ssize_t N, const double *nodes, const double *D, double *len,
@@ -823,7 +841,7 @@ static double rest_frames(Py_ssize_t N, const double *nodes, const double *D, do
         wk[0] = 0.5 * (Q[7] - Q[5]);
         wk[1] = 0.5 * (Q[2] - Q[6]);
         wk[2] = 0.5 * (Q[3] - Q[1]);
-        s[k] = sqrt((wk[0] * wk[0] + wk[2] * wk[2]) + wk[1] * wk[1]);
+        s[k] = sqrt((wk[0] * wk[0] + wk[1] * wk[1]) + wk[2] * wk[2]);
         c[k] = 0.5 * (((Q[0] + Q[4]) + Q[8]) - 1.0);
     }
     return c_min;
@@ -841,7 +859,7 @@ static void rest_joints(Py_ssize_t n, const double *w, const double *s, const do
             p[i] = f * wk[i];
             x[i] = -0.5 * p[i];
         }
-        double t2 = (x[0] * x[0] + x[2] * x[2]) + x[1] * x[1];
+        double t2 = (x[0] * x[0] + x[1] * x[1]) + x[2] * x[2];
         int nz = t2 != 0;
         double t = sqrt(t2), co = cos(t);
         double a = sin(t) / (nz ? t : 1.0), b = (1.0 - co) / (nz ? t2 : 1.0);
@@ -880,10 +898,13 @@ static PyObject *py_rest_frames(PyObject *self, PyObject *args)
         return NULL;
     }
     static const char *names[7] = {"nodes", "D", "lengths", "frames", "w", "s", "c"};
-    Py_ssize_t count[7] = {3 * (N + 1), 9 * (2 * N + 1), N, 9 * N, 3 * (N + 1), N + 1, N + 1};
+    const Py_ssize_t shapes[7][3] = {{N + 1, 3}, {2 * N + 1, 3, 3}, {N}, {N, 3, 3}, {N + 1, 3},
+                                     {N + 1}, {N + 1}};
+    static const int ndims[7] = {2, 3, 1, 3, 2, 1, 1};
     Py_buffer v[7];
+    memset(v, 0, sizeof v);
     for (int i = 0; i < 7; i++)
-        if (get_buffer(o[i], &v[i], i >= 2, 0, count[i], names[i]) < 0) {
+        if (get_buffer(o[i], &v[i], i >= 2, 0, ndims[i], shapes[i], names[i]) < 0) {
             release_all(v, i);
             return NULL;
         }
@@ -901,10 +922,16 @@ static PyObject *py_rest_joints(PyObject *self, PyObject *args)
                           &o[6]))
         return NULL;
     static const char *names[7] = {"w", "s", "th", "phi", "axes", "slide", "quat"};
-    Py_ssize_t count[7] = {3 * n, n, n, 3 * n, 9 * n, 3 * n, 4 * n};
+    if (n < 0) {
+        PyErr_SetString(PyExc_ValueError, "rest_joints: n >= 0 required");
+        return NULL;
+    }
+    const Py_ssize_t shapes[7][3] = {{n, 3}, {n}, {n}, {n, 3}, {n, 3, 3}, {n, 3}, {n, 4}};
+    static const int ndims[7] = {2, 1, 1, 2, 3, 2, 2};
     Py_buffer v[7];
+    memset(v, 0, sizeof v);
     for (int i = 0; i < 7; i++)
-        if (get_buffer(o[i], &v[i], i >= 3, 0, count[i], names[i]) < 0) {
+        if (get_buffer(o[i], &v[i], i >= 3, 0, ndims[i], shapes[i], names[i]) < 0) {
             release_all(v, i);
             return NULL;
         }
@@ -936,13 +963,8 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
-static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_kernels",
-    "twin's compiled kernels: the sixth-order Magnus integrator and its tangent map.", -1,
-    methods,
-};
-
-PyMODINIT_FUNC PyInit__kernels(void)
+/* Module execution (multi-phase initialisation): the SIMD variant and the constants. */
+static int exec_module(PyObject *m)
 {
 #ifdef HAVE_AVX2
     __builtin_cpu_init();
@@ -951,13 +973,27 @@ PyMODINIT_FUNC PyInit__kernels(void)
         best_name = "avx2";
     }
 #endif
-    PyObject *m = PyModule_Create(&module);
-    if (m == NULL)
-        return NULL;
     if (PyModule_AddStringConstant(m, "ISA", best_name) < 0
-        || PyModule_AddIntConstant(m, "LANES", WL) < 0) {
-        Py_DECREF(m);
-        return NULL;
-    }
-    return m;
+        || PyModule_AddIntConstant(m, "LANES", WL) < 0)
+        return -1;
+    return 0;
+}
+
+static PyModuleDef_Slot slots[] = {
+    {Py_mod_exec, exec_module},
+#ifdef Py_mod_gil
+    {Py_mod_gil, Py_MOD_GIL_NOT_USED},
+#endif
+    {0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_native",
+    "twin's compiled kernels (twin/model/kernels: call them through that layer).", 0,
+    methods, slots, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__native(void)
+{
+    return PyModuleDef_Init(&module);
 }
