@@ -84,13 +84,50 @@ def _to_json(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def version_text() -> str:
+    """``twin --version``: twin's version and those of what it runs on, and which kernels
+    (:func:`twin.model.kernels.describe`). Cheap: versions from the installed metadata, no
+    import of MuJoCo or scipy."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from twin.model import kernels
+
+    def of(dist: str) -> str:
+        try:
+            return version(dist)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return "\n".join([f"twin {twin.__version__}", f"MuJoCo {of('mujoco')}",
+                      f"numpy {np.__version__}", f"scipy {of('scipy')}",
+                      f"Python {sys.version.split()[0]}", f"kernels: {kernels.describe()}"])
+
+
+class _Version(argparse.Action):
+    """``--version``: :func:`version_text`, exit 0; a kernels choice that cannot be had
+    (``TWIN_KERNELS=native`` without the build) is the usual one-line error, exit 2."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print the versions of twin, MuJoCo, numpy, scipy, Python and the "
+                      "kernels in use, then exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            text = version_text()
+        except TwinError as e:
+            parser.exit(2, f"twin: error: {e}\n")
+        print(text)
+        parser.exit(0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twin",
         description="Physics-informed control of fiber-reinforced soft arms: forward model, "
         "inverse solver, MuJoCo digital twin, MCAP recordings.",
     )
-    parser.add_argument("--version", action="version", version=f"twin {twin.__version__}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(twin.commands.__path__), key=lambda m: m.name):
         if not info.name.startswith("_"):

@@ -99,9 +99,14 @@ def _version(name: str) -> str:
 
 
 def versions() -> dict[str, str]:
-    """Versions that decide whether a replay must be bitwise (see :mod:`twin.record.replay`)."""
+    """Versions that decide whether a replay must be bitwise (see :mod:`twin.record.replay`),
+    with the kernels' backend (``native`` or ``numpy``: the two agree to rounding, not bit for
+    bit; docs/benchmarks.md "Kernel backends")."""
+    from twin.model import kernels
+
     return {"twin": _version("twin"), "mujoco": mujoco.__version__, "numpy": np.__version__,
-            "mcap": _version("mcap"), "python": platform.python_version()}
+            "mcap": _version("mcap"), "python": platform.python_version(),
+            "kernels": kernels.backend_name()}
 
 
 def encode_metadata(obj: Any) -> str:

@@ -65,7 +65,9 @@ class RunRecording:
 
     def same_versions(self) -> bool:
         now = versions()
-        return all(self.versions.get(k) == now[k] for k in _VERSION_KEYS)
+        # a recording without "kernels" predates the numpy backend: it ran the native kernels
+        return (all(self.versions.get(k) == now[k] for k in _VERSION_KEYS)
+                and self.versions.get("kernels", "native") == now["kernels"])
 
     def build_twin(self) -> Twin:
         return Twin(self.arm, self.params, self.build_gamma)

@@ -128,15 +128,24 @@ def se3_prefix(q, p):
     return q, p
 
 
+def _affine(basis, x, start: float = 0.0):
+    """``start + sum_j basis[..., j] x[:, j]`` summed left to right, ``(..., K), (B, K) ->
+    (B, ...)``: each row's own sequence of operations (a BLAS product may round a row
+    differently in another batch size), the native kernel's order."""
+    out = np.full((len(x),) + basis.shape[:-1], start)
+    for j in range(basis.shape[-1]):
+        out += basis[..., j] * x[:, j].reshape((-1,) + (1,) * (basis.ndim - 1))
+    return out
+
+
 def _magnus_slice(coef, ub, zs, h, rec, du, dz):
     """Poses (and tangents) of the rows ``coef (b, K)`` at the outputs ``rec``: ``r (b, nout,
     3)``, ``D (b, nout, 3, 3)``, ``eta_w``, ``eta_v (b, nout, 3, n)`` (None without ``du``)."""
-    B, K = coef.shape
+    B = len(coef)
     S = len(h)
-    # u_hat and zeta_hat are affine in the coefficients: one product each at every Gauss node
-    u = (ub.reshape(-1, K) @ coef.T).reshape(S, 3, 3, B)  # (step, node, component, row)
-    u = np.moveaxis(u, (2, 3), (0, 1))  # (3, B, S, 3 nodes)
-    z = 1.0 + np.moveaxis((zs.reshape(-1, K) @ coef.T).reshape(S, 3, B), -1, 0)  # (B, S, 3)
+    # u_hat and zeta_hat are affine in the coefficients, at every Gauss node
+    u = np.moveaxis(_affine(ub, coef), 3, 0)  # (3 components, B, S, 3 nodes)
+    z = 1.0 + _affine(zs, coef)  # (B, S, 3)
     xi = np.zeros((6, B, S, 3))
     xi[:3] = u * z
     xi[5] = z
@@ -189,8 +198,8 @@ def helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, row0, row1, fra
     (``co = (a, b, c, d, e)`` and ``Je3`` when ``u0`` is given)."""
     sl = slice(row0, row1)
     x = x[sl]
-    zi = 1.0 + x @ dzeta
-    ui = x @ U0.T
+    zi = _affine(dzeta, x, 1.0)  # the kernel's sums: 1 + dzeta . x, U0 x, left to right
+    ui = _affine(U0, x)
     w = zi[:, None] * ui
     w[:, 2] += k
     t2 = (Z * Z) * (w * w).sum(axis=-1)[:, None]  # (b, nZ)
