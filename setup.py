@@ -21,7 +21,8 @@ import sysconfig
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-UNIX_FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno", "-std=c11"]
+# -g0: no debug information in the wheel (a third of its size)
+UNIX_FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno", "-std=c11", "-g0"]
 MSVC_FLAGS = ["/O2", "/fp:precise"]
 # A free-threaded CPython (3.13t) has no limited API: build a version-specific extension there.
 LIMITED = not sysconfig.get_config_var("Py_GIL_DISABLED")

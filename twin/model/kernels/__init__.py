@@ -79,8 +79,9 @@ def backend():
                     f"pip install -e .), or set {ENV}=numpy") from None
             from twin.model.kernels import _numpy as mod
             name = "numpy"
-            print("twin: the compiled kernels are not built; using the numpy kernels "
-                  f"(slower; {ENV}=numpy silences this line)", file=sys.stderr)
+            print("twin: the compiled kernels are not built; using the numpy kernels (about "
+                  "as fast for one arm, several times slower for large batches and clouds; "
+                  f"{ENV}=numpy silences this line)", file=sys.stderr)
     _state.update(module=mod, name=name)
     return mod
 
@@ -124,15 +125,6 @@ def _use(name: str | None) -> None:
 def lanes() -> int:
     """Rows per lane block of the Magnus kernel (a threaded batch splits on whole blocks)."""
     return backend().LANES
-
-
-def faster_elsewhere() -> str | None:
-    """One sentence for commands whose work is mostly kernels, when they run on numpy although
-    the native kernels would be much faster (None on native)."""
-    if backend_name() == "native":
-        return None
-    return ("running on the numpy kernels; the compiled ones (a C compiler and a reinstall) "
-            "would be several times faster")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -456,6 +448,6 @@ def statics_tangents(stage, dstage, params, lam: float, D, m, J, R) -> None:
 
 __all__ = ["BACKENDS", "ENV", "ContinuationOut", "KernelArgumentError", "KernelsUnavailable",
            "ModesOut", "NewtonOut", "backend", "backend_name", "describe", "exp_coefficients",
-           "faster_elsewhere", "helix_rows", "lanes", "magnus", "native_available",
+           "helix_rows", "lanes", "magnus", "native_available",
            "rest_frames", "rest_joints", "statics_batch", "statics_condense",
            "statics_continuation", "statics_modes", "statics_newton", "statics_tangents"]
