@@ -8,9 +8,10 @@ by the scripts in scripts/). Nothing here is fast or clever on purpose.
 * :func:`helix_numpy`: the closed-form helix values as numpy computed them before
   :mod:`twin.model.helix` compiled them (the benchmark's baseline).
 * :func:`magnus_numpy`: the sixth-order Magnus integrator and its tangent map of
-  :mod:`twin.model.magnus` (compiled there) in plain numpy on :mod:`twin.lie`: the package's
-  implementation before the kernel, kept as the reference the kernel is tested and benchmarked
-  against (scripts/bench_forward.py).
+  :mod:`twin.model.magnus` in plain numpy, organised differently from both backends (each
+  interval's steps multiplied pairwise, the intervals by a doubling scan; the exponent and left
+  Jacobian are the numpy backend's): the package's implementation before the kernel, kept as
+  a reference (scripts/bench_forward.py).
 * ``statics_*_numpy``: the loaded statics' residual, transfer matrices, Newton, load
   continuation and Jacobi test (docs/physics.md Sec. 8) in numpy, as twin.model.statics had
   them before the compiled kernel (twin/model/_statics_core.h) took them over.
@@ -27,14 +28,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from twin.lie import (
-    cross,
     exp_se3,
     exp_so3,
     hat,
     jl_coefficients,
     log_so3,
     prefix_products,
-    quat_rotate,
     quat_to_matrix,
     rot_z,
     se3_compose,
@@ -42,6 +41,8 @@ from twin.lie import (
     se3_left_jacobian,
     vee,
 )
+from twin.model.kernels import _numpy_statics as _np_statics
+from twin.model.kernels._numpy import left_jacobian, magnus_exponent, se3_adjoint, se3_prefix
 from twin.model.magnus import GAUSS, STEP_ROTATION, step_grid
 from twin.model.statics import Perturbation, RodFields, Sensitivity, StaticsResult
 from twin.model.statics.grid import Grid, Stages, build_grid, eval_field, fine_abscissae
@@ -112,64 +113,12 @@ def helix_blocks(arm, gamma, Z):
 # the Magnus integrator in numpy (twin/model/magnus.py states the scheme)
 
 
-def _bracket(p, q):
-    """Lie bracket for the right-invariant form ``g' = g xi``: ``[q, p]`` of component-first
-    se(3) twists ``(6, ...)`` (rotation first)."""
-    return np.concatenate([cross(q[:3], p[:3], axis=0),
-                           cross(q[:3], p[3:], axis=0) - cross(p[:3], q[3:], axis=0)])
-
-
-def _parts(xi, h):
-    """``a1, a2, a3`` of twists at the three Gauss nodes ``xi (6, ..., 3)``."""
-    A1, A2, A3 = xi[..., 0], xi[..., 1], xi[..., 2]
-    return h * A2, (np.sqrt(15) / 3) * h * (A3 - A1), (10 / 3) * h * (A3 - 2 * A2 + A1)
-
-
-def _exponent(xi, h, dxi=None):
-    """``Omega (6, ...)`` and, with ``dxi (6, n, ..., 3)``, its derivatives ``(6, n, ...)``."""
-    a1, a2, a3 = _parts(xi, h)
-    c1 = _bracket(a1, a2)
-    c2 = -_bracket(a1, 2 * a3 + c1) / 60
-    p, q = -20 * a1 - a3 + c1, a2 + c2
-    omega = a1 + a3 / 12 + _bracket(p, q) / 240
-    if dxi is None:
-        return omega, None
-    b1, b2, b3 = _parts(dxi, h)
-    A1, A2, A3, C1 = (x[:, None] for x in (a1, a2, a3, c1))  # broadcast over the directions
-    dc1 = _bracket(b1, A2) + _bracket(A1, b2)
-    dc2 = -(_bracket(b1, 2 * A3 + C1) + _bracket(A1, 2 * b3 + dc1)) / 60
-    domega = b1 + b3 / 12 + (_bracket(-20 * b1 - b3 + dc1, q[:, None])
-                             + _bracket(p[:, None], b2 + dc2)) / 240
-    return omega, domega
-
-
-def _left_jacobian(omega, d):
-    """``J_l(Omega) dOmega`` for component-first twists ``omega (6, ...)``, ``d (6, n, ...)``:
-    ``(J dw, J dv + Q dw)`` with ``J = I + b W + c W^2`` and Barfoot & Furgale's ``Q``, written
-    as nested cross products (``W x = w x x``, ``V x = v x x``)."""
-    w, v = omega[:3, None], omega[3:, None]
-    dw, dv = d[:3], d[3:]
-    _, b, c, dd, e = jl_coefficients(np.sum(omega[:3] * omega[:3], axis=0))
-    b, c, dd, e = (x[None] for x in (b, c, dd, e))
-
-    def W(x):
-        return cross(w, x, axis=0)
-
-    def V(x):
-        return cross(v, x, axis=0)
-
-    def J(x):
-        Wx = W(x)
-        return x + b * Wx + c * W(Wx)
-
-    Wd = W(dw)
-    WWd = W(Wd)
-    VWd = V(Wd)
-    WVd = W(V(dw))
-    WVWd = W(VWd)
-    Q = (0.5 * V(dw) + c * (WVd + VWd + WVWd) + dd * (W(WVd) + V(WWd) - 3 * WVWd)
-         + e * (W(V(WWd)) + W(WVWd)))
-    return np.concatenate([J(dw), J(dv) + Q])
+# the scheme's pieces are the numpy backend's (one piece of code per idea); what this file adds
+# is the pairwise product of each interval's steps and the doubling scan over intervals
+_exponent = magnus_exponent
+_left_jacobian = left_jacobian
+_adjoint = se3_adjoint
+_prefix = se3_prefix
 
 
 def _compose(a, b):
@@ -202,24 +151,6 @@ def _pairwise(q, p, eta):
         q, p, eta = _compose((q[..., 0::2], p[..., 0::2], _take(eta, slice(0, None, 2))),
                              (q[..., 1::2], p[..., 1::2], _take(eta, slice(1, None, 2))))
     return q[..., 0], p[..., 0], None if eta is None else eta[..., 0]
-
-
-def _prefix(q, p):
-    """Inclusive prefix products along the last axis by doubling (Hillis-Steele)."""
-    d, n = 1, q.shape[-1]
-    while d < n:
-        q2, p2 = se3_compose(q[..., :-d], p[..., :-d], q[..., d:], p[..., d:])
-        q = np.concatenate([q[..., :d], q2], -1)
-        p = np.concatenate([p[..., :d], p2], -1)
-        d *= 2
-    return q, p
-
-
-def _adjoint(q, p, eta):
-    """``Ad_(q, p) eta`` for component-first poses ``q (4, ...)``, ``p (3, ...)`` and twists
-    ``eta (6, n, ...)``: ``(R w, p x R w + R v)``."""
-    Rw = quat_rotate(q[:, None], eta[:3])
-    return np.concatenate([Rw, cross(p[:, None], Rw, axis=0) + quat_rotate(q[:, None], eta[3:])])
 
 
 def magnus_numpy(field, coef, Z, *, max_step=None, directions=None):
@@ -611,59 +542,10 @@ def statics_stage_view_numpy(fine: np.ndarray) -> np.ndarray:
     return np.stack([fine[0:-1:2], fine[1::2], fine[2::2]])
 
 
-def statics_dexpinv_numpy(x: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Inverse right-trivialised dexp, truncated after the terms RKMK4 needs.
-
-    For ``D = D0 exp([Theta]_x)`` with ``D' = D [w]_x``: ``Theta' = w + Theta x w / 2 +
-    Theta x (Theta x w) / 12 + O(|Theta|^4 |w|)``; the next term (Bernoulli ``B4``) enters the
-    local error at ``O(h^5)``, consistent with 4th order.
-    """
-    xw = cross(x, w)
-    return w + 0.5 * xw + cross(x, xw) / 12.0
-
-
-def statics_rhs_numpy(D, m, zh, uh, ik, ik0, nw, extensible):
-    """Right-hand side at one stage: body rate ``zeta_hat u``, ``r'``, ``m'``, energy density."""
-    mb = np.einsum("...ji,...j->...i", D, m)  # D^T m: body components of the moment
-    omega = zh[..., None] * (uh + mb * ik)
-    d3 = D[..., :, 2]
-    psi2 = np.einsum("...i,...i->...", mb * ik, mb)  # sum m_b^2 / K_i
-    if extensible:
-        tension = np.einsum("...i,...i->...", nw, d3)
-        zeta = zh * (1.0 + tension * ik0)
-        psi2 = psi2 + tension * tension * ik0
-    else:
-        zeta = zh
-    rp = zeta[..., None] * d3
-    mp = cross(nw, rp)  # m' = -r' x n
-    return omega, rp, mp, 0.5 * zh * psi2
-
-
-def statics_rkmk_step_numpy(D, m, st: Stages, lam, h: float, extensible: bool):
-    """One RKMK4 step on every interval at once.
-
-    ``D`` (..., n, 3, 3), ``m`` (..., n, 3) at the interval starts; stage fields from ``st``
-    (broadcast against the leading axes). Returns the end-of-interval ``D``, ``m``, the RK4
-    increments of ``r`` and of the elastic energy, and the second-stage (midpoint) state.
-    """
-    nw = st.nw * lam
-    s0 = (st.zh[0], st.uh[0], st.ik[0], st.ik0[0], nw[0], extensible)
-    s1 = (st.zh[1], st.uh[1], st.ik[1], st.ik0[1], nw[1], extensible)
-    s2 = (st.zh[2], st.uh[2], st.ik[2], st.ik0[2], nw[2], extensible)
-    w1, rp1, mp1, e1 = statics_rhs_numpy(D, m, *s0)
-    k1 = h * w1
-    D2, m2 = D @ exp_so3(0.5 * k1), m + (0.5 * h) * mp1
-    w2, rp2, mp2, e2 = statics_rhs_numpy(D2, m2, *s1)
-    k2 = h * statics_dexpinv_numpy(0.5 * k1, w2)
-    w3, rp3, mp3, e3 = statics_rhs_numpy(D @ exp_so3(0.5 * k2), m + (0.5 * h) * mp2, *s1)
-    k3 = h * statics_dexpinv_numpy(0.5 * k2, w3)
-    w4, rp4, mp4, e4 = statics_rhs_numpy(D @ exp_so3(k3), m + h * mp3, *s2)
-    k4 = h * statics_dexpinv_numpy(k3, w4)
-    D_new = D @ exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
-    m_new = m + (h / 6.0) * (mp1 + 2.0 * (mp2 + mp3) + mp4)
-    dr = (h / 6.0) * (rp1 + 2.0 * (rp2 + rp3) + rp4)
-    de = (h / 6.0) * (e1 + 2.0 * (e2 + e3) + e4)
-    return D_new, m_new, dr, de, D2, m2
+# the RKMK4 map's pieces are the numpy backend's (twin/model/kernels/_numpy_statics.py)
+statics_dexpinv_numpy = _np_statics._dexpinv
+statics_rhs_numpy = _np_statics._rhs
+statics_rkmk_step_numpy = _np_statics.rkmk_step
 
 
 # Complex-step size: the derivative is Im(f(x + i h v)) / h with no subtractive cancellation, so h
