@@ -23,7 +23,7 @@ from setuptools.command.build_ext import build_ext
 
 # -g0: no debug information in the wheel (a third of its size)
 UNIX_FLAGS = ["-O3", "-ffp-contract=off", "-fno-math-errno", "-std=c11", "-g0"]
-MSVC_FLAGS = ["/O2", "/fp:precise"]
+MSVC_FLAGS = ["/O2", "/fp:precise", "/std:c11"]  # C11: _native.c's compound literals
 # A free-threaded CPython (3.13t) has no limited API: build a version-specific extension there.
 LIMITED = not sysconfig.get_config_var("Py_GIL_DISABLED")
 REQUIRED = os.environ.get("TWIN_REQUIRE_NATIVE", "").strip() not in ("", "0")

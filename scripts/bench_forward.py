@@ -35,7 +35,7 @@ import numpy as np
 import twin.control.problem as problem_module
 import twin.model.kinematics as kinematics_module
 from twin.control.problem import Problem
-from twin.model import _kernels
+from twin.model import kernels
 from twin.model.activation import fourier_coefficients
 from twin.model.helix import helix, rows_per_slice
 from twin.model.kinematics import intrinsic_shape, tip
@@ -148,7 +148,7 @@ def two_ring_tips(rng, reference_rows):
     ref = timed(lambda: magnus_numpy(field, sub, Z, max_step=None))
     scale = TWO_MILLION / len(sub)
     print(f"  Magnus kernel alone, 1 thread: {k1[0]:.2f} s wall, {k1[1]:.2f} s cpu "
-          f"({k1[1] / TWO_MILLION * 1e6:.3f} us/tip, {_kernels.ISA}); numpy reference on "
+          f"({k1[1] / TWO_MILLION * 1e6:.3f} us/tip, {kernels.describe()}); numpy reference on "
           f"{len(sub)} tips: {ref[1]:.2f} s cpu -> {ref[1] * scale:.1f} s for 2e6 "
           f"({ref[1] / len(sub) * 1e6:.2f} us/tip, {ref[1] * scale / k1[1]:.0f}x)", flush=True)
     return out, k1, ref[1] * scale
@@ -231,7 +231,7 @@ def main():
     ev, ev_ref, res = fig3a_jacobian()
     machine = (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                f"Python {platform.python_version()}, numpy {np.__version__}, kernels "
-               f"{_kernels.ISA}; load average {load:.1f} at the start, "
+               f"{kernels.describe()}; load average {load:.1f} at the start, "
                f"{os.getloadavg()[0]:.1f} at the end")
     print("\n| arm | output | batch | ms per call | us per activation | numpy reference us "
           "| speed-up vs numpy | solve_ivp ms | speed-up vs solve_ivp |")

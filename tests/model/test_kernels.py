@@ -87,6 +87,20 @@ def test_the_override_picks_numpy_silently(fresh, capsys):
     assert capsys.readouterr().err == ""
 
 
+def test_a_large_batch_on_numpy_says_once_that_native_would_be_faster(fresh, capsys):
+    fresh.setenv(kernels.ENV, "numpy")
+    fresh.setattr(kernels, "SLOW_MAGNUS_WORK", 1)  # any batch counts as large here
+    args = _magnus_args()
+    for _ in range(3):
+        kernels.magnus(*args, 0, 4, 0)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "would be 20-60x faster" in err
+    if NATIVE:  # never on native
+        kernels._use("native")
+        kernels.magnus(*args, 0, 4, 0)
+        assert capsys.readouterr().err == ""
+
+
 def test_native_asked_for_but_not_built_is_one_line_exit_2(fresh, capsys):
     unbuilt(fresh)
     fresh.setenv(kernels.ENV, "native")

@@ -82,8 +82,25 @@ def backend():
             print("twin: the compiled kernels are not built; using the numpy kernels (about "
                   "as fast for one arm, several times slower for large batches and clouds; "
                   f"{ENV}=numpy silences this line)", file=sys.stderr)
+            _state["said_slow"] = True  # that line said it
     _state.update(module=mod, name=name)
     return mod
+
+
+#: Work (rows x steps x (1 + directions)) of one Magnus call, and rows of one statics batch,
+#: from which the numpy backend is many times slower than the native one (docs/benchmarks.md,
+#: "Kernel backends": 20x for Magnus batches, 65x for loaded solves) and says so once.
+SLOW_MAGNUS_WORK = 1 << 21
+SLOW_STATICS_ROWS = 32
+
+
+def _slow(what: str) -> None:
+    """On numpy, one stderr line per process when a call is large enough that the native
+    kernels would be many times faster (a cloud, a sweep, a two-ring plan)."""
+    if _state.get("name") == "numpy" and not _state.get("said_slow"):
+        _state["said_slow"] = True
+        print(f"twin: {what} on the numpy kernels; the compiled ones (a C compiler and a "
+              "reinstall, or a wheel) would be 20-60x faster here", file=sys.stderr)
 
 
 def backend_name() -> str:
@@ -197,7 +214,10 @@ def magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K: int, n: int, row0: int
     if nout and (rec.min() < 0 or rec.max() > S or np.any(np.diff(rec) < 0)):
         raise KernelArgumentError("kernels.magnus: rec must be non-decreasing steps in [0, S]")
     _rows(e, row0, row1, B)
-    backend().magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n, row0, row1, variant)
+    mod = backend()
+    if B * S * (1 + n) >= SLOW_MAGNUS_WORK:
+        _slow(f"a batch of {B} shapes")
+    mod.magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n, row0, row1, variant)
 
 
 def helix_rows(x, U0, dzeta, k: float, Z, ck, sk, r, D, z, u0=None, co=None, Je3=None,
@@ -412,7 +432,10 @@ def statics_batch(stage, params, frame, opts, origin, tip_r, tip_d3, info, row0:
     if len(origin) != 3:
         raise KernelArgumentError("kernels.statics_batch: origin must be 3 numbers")
     _rows(e, row0, row1, B)
-    backend().statics_batch(stage, params, frame, _opts(e, opts), tuple(map(float, origin)),
+    mod = backend()
+    if B >= SLOW_STATICS_ROWS:
+        _slow(f"a batch of {B} loaded equilibria")
+    mod.statics_batch(stage, params, frame, _opts(e, opts), tuple(map(float, origin)),
                             tip_r, tip_d3, info, row0, row1)
 
 
