@@ -180,7 +180,11 @@ def _tip_plan(arm: Arm):
     grid = (Z, np.cos(k * Z), np.sin(k * Z))
     for a in grid:
         a.setflags(write=False)
-    return (U0, dzeta, k) + grid, activation_shift(arm)
+    plan = (U0, dzeta, k) + grid
+    # checked once here, so that helix_tip's kernel call needs to check only the activation
+    kernels.helix_rows(np.zeros((1, len(dzeta))), *plan, np.empty((1, 1, 3)),
+                       np.empty((1, 1, 3)), np.empty(1))
+    return plan, activation_shift(arm)
 
 
 def helix_tip(arm: Arm, gamma) -> np.ndarray:
@@ -193,7 +197,7 @@ def helix_tip(arm: Arm, gamma) -> np.ndarray:
     if shift is not None:  # model_input's shift, from the cached plan
         x += shift
     r, d3, z = np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty(1)
-    kernels.helix_rows(x, *plan, r, d3, z, None, None, None, 0, 1)
+    kernels.helix_tip_row(x, plan, r, d3, z)
     if not z[0] > 0:
         check_physical(z)
     return r[0, 0]

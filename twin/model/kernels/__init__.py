@@ -252,6 +252,18 @@ def helix_rows(x, U0, dzeta, k: float, Z, ck, sk, r, D, z, u0=None, co=None, Je3
                          frames)
 
 
+def helix_tip_row(x, plan: tuple, r, d3, z) -> None:
+    """:func:`helix_rows` of one row ``x (1, n)`` into ``r``, ``d3 (1, 1, 3)``, ``z (1,)``
+    with ``plan = (U0, dzeta, k, Z, ck, sk)`` for one output point: the full checks cost four
+    times the kernel, so a controller's inner loop (:func:`twin.model.helix.helix_tip`) checks
+    its cached plan once with :func:`helix_rows` and its fresh outputs by construction, and
+    this checks ``x`` only (the native code checks every shape again itself)."""
+    if type(x) is not np.ndarray or x.dtype is not _F8 or x.shape != (1, len(plan[1])):
+        _check("helix_tip_row", "x", x, (1, len(plan[1])))
+    _state.get("module", None) or backend()
+    _state["module"].helix_rows(x, *plan, r, d3, z, None, None, None, 0, 1, False)
+
+
 def exp_coefficients(t2: float) -> tuple:
     """``(cos(t/2), sin(t/2)/t, b, c, d, e)`` of ``t^2 >= 0`` as the backend evaluates them."""
     t2 = float(t2)
@@ -471,6 +483,7 @@ def statics_tangents(stage, dstage, params, lam: float, D, m, J, R) -> None:
 
 __all__ = ["BACKENDS", "ENV", "ContinuationOut", "KernelArgumentError", "KernelsUnavailable",
            "ModesOut", "NewtonOut", "backend", "backend_name", "describe", "exp_coefficients",
+           "helix_tip_row",
            "helix_rows", "lanes", "magnus", "native_available",
            "rest_frames", "rest_joints", "statics_batch", "statics_condense",
            "statics_continuation", "statics_modes", "statics_newton", "statics_tangents"]
