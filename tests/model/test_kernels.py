@@ -94,7 +94,7 @@ def test_a_large_batch_on_numpy_says_once_that_native_would_be_faster(fresh, cap
     for _ in range(3):
         kernels.magnus(*args, 0, 4, 0)
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "would be 20-60x faster" in err
+    assert err.count("\n") == 1 and "would be 10-100x faster" in err
     if NATIVE:  # never on native
         kernels._use("native")
         kernels.magnus(*args, 0, 4, 0)

@@ -89,7 +89,7 @@ def backend():
 
 #: Work (rows x steps x (1 + directions)) of one Magnus call, and rows of one statics batch,
 #: from which the numpy backend is many times slower than the native one (docs/benchmarks.md,
-#: "Kernel backends": 20x for Magnus batches, 65x for loaded solves) and says so once.
+#: "Kernel backends": 20-75x for Magnus batches, 25x for loaded solves) and says so once.
 SLOW_MAGNUS_WORK = 1 << 21
 SLOW_STATICS_ROWS = 32
 
@@ -100,7 +100,7 @@ def _slow(what: str) -> None:
     if _state.get("name") == "numpy" and not _state.get("said_slow"):
         _state["said_slow"] = True
         print(f"twin: {what} on the numpy kernels; the compiled ones (a C compiler and a "
-              "reinstall, or a wheel) would be 20-60x faster here", file=sys.stderr)
+              "reinstall, or a wheel) would be 10-100x faster here", file=sys.stderr)
 
 
 def backend_name() -> str:
