@@ -108,22 +108,17 @@ def reference(fields, loads, repeat) -> None:
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.reference import statics_conjugate_points_numpy, statics_continuation_numpy
-    from twin.model.statics.grid import build_grid, node_stiffness
+    from tests.reference import statics_continuation_numpy
+    from twin.model.statics.grid import build_grid
     from twin.model.statics.solve import _continuation
 
     print(f"\n{'solver core, G = 5.0':34s} {'kernel ms':>10s} {'numpy ms':>10s} {'ratio':>7s}")
     for n_steps in (100, 200, 400):
         grid = build_grid(fields, loads, n_steps, False)
-        K, L_ = node_stiffness(grid), float(grid.Z[-1])
-
-        def modes(D, m, ev, K=K, L_=L_):
-            return statics_conjugate_points_numpy(ev.T, D, m, K, L_).count
-
         new = timed(lambda grid=grid: _continuation(grid, np.eye(3), True, 1, 1e-10, 20, 10, 64),
                     repeat)[0]
-        old = timed(lambda grid=grid, modes=modes: statics_continuation_numpy(
-            grid, np.eye(3), modes, 1, 1e-10, 20, 10, 64), repeat)[0]
+        old = timed(lambda grid=grid: statics_continuation_numpy(
+            grid, np.eye(3), True, 1, 1e-10, 20, 10, 64), repeat)[0]
         print(f"{'n_steps = ' + str(n_steps):34s} {new:10.3f} {old:10.3f} {old / new:7.1f}")
 
 

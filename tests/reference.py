@@ -13,8 +13,10 @@ by the scripts in scripts/). Nothing here is fast or clever on purpose.
   Jacobian are the numpy backend's): the package's implementation before the kernel, kept as
   a reference (scripts/bench_forward.py).
 * ``statics_*_numpy``: the loaded statics' residual, transfer matrices, Newton, load
-  continuation and Jacobi test (docs/physics.md Sec. 8) in numpy, as twin.model.statics had
-  them before the compiled kernel (twin/model/_statics_core.h) took them over.
+  continuation, Jacobi test and condensed system (docs/physics.md Sec. 8) of the kernels'
+  numpy backend (twin/model/kernels/_numpy_statics.py, where the numpy solver that preceded
+  the compiled kernel now lives), adapted to the package's grids; the complex-step
+  sensitivity.
 * :func:`rest_geometry_reference`: the twin's rest geometry (:func:`twin.sim.rest.rest_geometry`,
   compiled there) composed of :mod:`twin.lie` as twin/sim/rest.py had it before the kernel.
 """
@@ -33,7 +35,6 @@ from twin.lie import (
     hat,
     jl_coefficients,
     log_so3,
-    prefix_products,
     quat_to_matrix,
     rot_z,
     se3_compose,
@@ -277,262 +278,89 @@ def _helix_slice(U0, dzeta, k, x, Z, frames):
 
 
 # ---------------------------------------------------------------------------------------------
-# the loaded statics in numpy: twin.model.statics' Newton, transfer matrices, load continuation
-# and Jacobi test as they were before the compiled kernel (twin/model/_statics_core.h), kept as
-# the reference it is tested (tests/model/test_statics_kernel.py) and benchmarked
-# (scripts/bench_statics.py) against. `_NEUTRAL` and the cuts are the package's constants.
+# the loaded statics in numpy: the numpy backend of the kernels (twin/model/kernels/
+# _numpy_statics.py, where the formulation the compiled kernel was checked against now lives),
+# adapted to the package's Grid, so tests/model/test_statics_kernel.py and
+# scripts/bench_statics.py can set it against the native kernel on the same grids.
 
-_NEUTRAL = 1.0
+_NEUTRAL = _np_statics.NEUTRAL
+
+
+def _np_grid(grid: Grid):
+    return _np_statics._grid(grid.packed, grid.params)
+
+
+def _evaluation(g, lam, D, m) -> Evaluation:
+    ev = _np_statics._evaluate(g, lam, D, m)
+    T = (_np_statics._transfer(g, *ev.mid, lam) if np.isfinite(ev.merit)
+         else np.full((g.n, 6, 6), np.nan))
+    return Evaluation(T, ev.c, ev.tip, ev.dr, ev.de, ev.residual, ev.merit)
 
 
 def statics_intrinsic_numpy(grid: Grid, base_frame: np.ndarray):
-    """Unloaded RKMK4 solution. With ``m = 0`` the body rate ``zeta_hat u_hat`` does not depend
-    on ``D``, so the RKMK4 increments are known up front and the frames are a prefix product of
-    per-interval rotations (no loop along ``Z``). Same discrete map as :func:`rkmk_step`."""
-    st, h = grid.stages, grid.h
-    w = st.zh[..., None] * st.uh  # (3, n, 3) body rates at the stage abscissae
-    k1 = h * w[0]
-    k2 = h * statics_dexpinv_numpy(0.5 * k1, w[1])
-    k3 = h * statics_dexpinv_numpy(0.5 * k2, w[1])
-    k4 = h * statics_dexpinv_numpy(k3, w[2])
-    steps = exp_so3((k1 + 2.0 * (k2 + k3) + k4) / 6.0)
-    # D_{k+1} = D_k E_k  ->  D_k^T = E_{k-1}^T ... E_0^T D_0^T (a left-accumulated product).
-    ST = prefix_products(np.swapaxes(steps, -1, -2), left=True)
-    D = np.empty((len(steps) + 1, 3, 3))
-    D[0] = base_frame
-    D[1:] = base_frame[None] @ np.swapaxes(ST, -1, -2)
-    return D, np.zeros((len(D), 3))
+    """Unloaded RKMK4 solution (the numpy backend's prefix product of interval rotations)."""
+    return _np_statics._intrinsic(_np_grid(grid), np.asarray(base_frame, dtype=float))
 
 
 def statics_transfer_approx_numpy(D, m, st: Stages, lam, h: float, extensible: bool) -> np.ndarray:
-    """Interval transfer matrices ``exp(h A)`` of the variational equations, ``A`` at the
-    midpoint state ``(D, m)`` (the RKMK4 second stage); Taylor series to ``(hA)^3``.
-
-    They differ from the exact Jacobians of the RKMK4 map by ``O(h^3)`` per interval, so the
-    condensed shooting Jacobian is ``O(h^2)``-accurate and Newton converges linearly with a
-    contraction factor ``O(h^2)`` (~1e-3 at 200 steps), at a sixth of the cost of the exact
-    complex-step Jacobian. Right perturbations ``D exp([xi]_x)``, ``m + mu`` give::
-
-        xi' = -omega x xi + zeta_hat K^-1 (D^T mu + m_b x xi),    omega = zeta_hat u
-        mu' = n x ((zeta I + zeta_hat/K0 d3 n^T) (-D [e3]_x xi))
-    """
-    zh, ik, ik0, nw = st.zh[1], st.ik[1], st.ik0[1], st.nw[1] * lam
-    mb = np.einsum("...ji,...j->...i", D, m)
-    omega = zh[..., None] * (st.uh[1] + mb * ik)
-    d1, d2, d3 = D[..., 0], D[..., 1], D[..., 2]
-    n = len(D)
-    A = np.zeros((n, 6, 6))
-    zk = (zh[:, None] * ik)[:, :, None]
-    A[:, :3, :3] = zk * hat(mb) - hat(omega)
-    A[:, :3, 3:] = zk * np.swapaxes(D, -1, -2)
-    # Columns of -D [e3]_x are (-d2, d1, 0): how d3 moves under body rotations about d1, d2.
-    B = np.zeros((n, 3, 3))
-    if extensible:
-        tension = np.einsum("ki,ki->k", nw, d3)
-        zeta = zh * (1.0 + tension * ik0)
-        c = (zh * ik0)[:, None]
-        B[:, :, 0] = -zeta[:, None] * d2 - (c * np.einsum("ki,ki->k", nw, d2)[:, None]) * d3
-        B[:, :, 1] = zeta[:, None] * d1 + (c * np.einsum("ki,ki->k", nw, d1)[:, None]) * d3
-    else:
-        B[:, :, 0] = -zh[:, None] * d2
-        B[:, :, 1] = zh[:, None] * d1
-    A[:, 3:, :3] = hat(nw) @ B
-    hA = h * A
-    hA2 = hA @ hA
-    T = hA + 0.5 * hA2 + hA2 @ hA / 6.0
-    T[:, np.arange(6), np.arange(6)] += 1.0
-    return T
+    """Interval transfer matrices ``exp(h A)`` (cubic Taylor) at the midpoint states ``(D, m)``
+    (Eq. 8.10)."""
+    g = _np_statics._Grid(len(D), float(h), 1.0, 1.0, np.zeros(3), bool(extensible),
+                          _np_statics._Stages(st.zh, st.uh, st.ik, st.ik0, st.nw))
+    return _np_statics._transfer(g, D, m, lam)
 
 
 def statics_evaluate_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray) -> Evaluation:
-    D_end, m_end, dr, de, D2, m2 = statics_rkmk_step_numpy(D[:-1], m[:-1], grid.stages, lam, grid.h,
-                                             grid.extensible)
-    c = np.concatenate([log_so3(np.swapaxes(D[1:], -1, -2) @ D_end), m_end - m[1:]], axis=-1)
-    tip = lam * grid.m_tip - m[-1]
-    scaled_c = c.copy()
-    scaled_c[:, 3:] /= grid.m_ref
-    scaled_tip = tip / grid.m_ref
-    # Defects of all intervals add up along the rod, so their sum (not their maximum) bounds
-    # the distance to the exact discrete solution: an L1 norm over the grid.
-    residual = float(max(np.max(np.sum(np.abs(scaled_c), axis=0)), np.max(np.abs(scaled_tip))))
-    merit = float(np.sum(scaled_c**2) + np.sum(scaled_tip**2))
-    if not np.isfinite(merit):
-        residual = merit = np.inf
-        T = np.full((len(c), 6, 6), np.nan)
-    else:
-        T = statics_transfer_approx_numpy(D2, m2, grid.stages, lam, grid.h, grid.extensible)
-    return Evaluation(T, c, tip, dr, de, residual, merit)
+    with np.errstate(all="ignore"):
+        return _evaluation(_np_grid(grid), lam, D, m)
 
 
 def statics_newton_numpy(grid: Grid, lam: float, D: np.ndarray, m: np.ndarray, tol: float,
                          max_iter: int):
-    """Newton with backtracking on the multiple-shooting residual at load factor ``lam``.
-
-    Returns ``(ok, D, m, ev, iterations, best_residual)``.
-    """
-    ev = statics_evaluate_numpy(grid, lam, D, m)
-    history = [ev.residual]
-    for it in range(max_iter + 1):
-        if ev.residual <= tol:
-            return True, D, m, ev, it, ev.residual
-        # Healthy iterations contract by >= 100x (O(h^2) Jacobian error); no 10x gain over 4
-        # iterations means the start is outside the basin: give up so the caller cuts the load
-        # increment instead of wasting iterations.
-        stalled = it >= 4 and history[-1] > 0.1 * history[-5]
-        if it == max_iter or stalled or not np.isfinite(ev.merit):
-            break
-        try:
-            x = statics_condense_numpy(ev.T, ev.c[:, :, None], ev.tip[:, None])[:, :, 0]
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(x)):
-            break
-        alpha = 1.0
-        # Backtracking on the squared residual; a full step is the rule near the solution.
-        for _ in range(6):
-            D_try = D @ exp_so3(alpha * x[:, :3])
-            m_try = m + alpha * x[:, 3:]
-            ev_try = statics_evaluate_numpy(grid, lam, D_try, m_try)
-            if ev_try.merit < ev.merit:
-                break
-            alpha *= 0.5
-        else:
-            break
-        D, m, ev = D_try, m_try, ev_try
-        history.append(ev.residual)
-    return False, D, m, ev, it, min(history)
+    """Newton with backtracking: ``(ok, D, m, ev, iterations, best_residual)``."""
+    g = _np_grid(grid)
+    with np.errstate(all="ignore"):
+        r = _np_statics._newton(g, lam, D, m, tol, max_iter)
+        return r.ok, r.D, r.m, _evaluation(g, lam, r.D, r.m), r.iterations, r.best
 
 
-def statics_continuation_numpy(grid, frame, modes, load_steps, tol, max_iter, max_halvings,
-                               max_load_steps,
-                  cuts: int = 5):
-    """Load continuation from the unloaded rod to the full loads (see :func:`solve_statics`).
-
-    Returns ``(D, m, ev, unstable_modes, iterations, accepted_steps, lost_stability)``.
-    """
-    D, m = statics_intrinsic_numpy(grid, frame)
-    lam = 0.0
-    history: list[tuple[float, np.ndarray, np.ndarray]] = [(0.0, D, m)]
-    ev, unstable, lost = None, 0, False
-    dlam = 1.0 / load_steps
-    dlam_min = dlam / 2**cuts
-    halvings = attempts = accepted = iterations = 0
-    while lam < 1.0:
-        attempts += 1
-        lam_new = min(1.0, lam + dlam)
-        D_pred, m_pred = _statics_predict_numpy(history, lam_new)
-        ok, D_new, m_new, ev_new, it, best = statics_newton_numpy(grid, lam_new, D_pred, m_pred,
-                                                                  tol, max_iter)
-        iterations += it
-        if ok:
-            unstable_new = modes(D_new, m_new, ev_new)
-            if unstable_new and unstable == 0:
-                if dlam > dlam_min:
-                    # From a stable state the step reached an unstable one: it jumped to
-                    # another branch or crossed a stability limit. Smaller increments follow
-                    # the stable branch; if they keep failing, the limit is real (a perfect
-                    # column past its buckling load, a limit point) and the step is accepted.
-                    dlam *= 0.5
-                    continue
-                lost = True
-            lam, ev, unstable = lam_new, ev_new, unstable_new
-            history = [*history[-1:], (lam, D_new, m_new)]
-            accepted += 1
-            halvings = 0
-            if it <= 4:  # easy step: let the increment grow again
-                dlam = min(2.0 * dlam, 1.0)
-            continue
-        halvings += 1
-        if halvings > max_halvings or attempts >= max_load_steps:
-            why = (
-                f"increment halved {max_halvings} times"
-                if halvings > max_halvings
-                else f"{max_load_steps} load increments attempted"
-            )
-            raise StaticsError(failure_message(grid, lam, lam_new, best, it, why, tol),
-                               load_factor=lam, residual=best)
-        dlam *= 0.5
-
-    D, m = history[-1][1], history[-1][2]
-    if ev is None:  # zero loads: the intrinsic shape is the solution
-        ev = statics_evaluate_numpy(grid, 1.0, D, m)
-        unstable = modes(D, m, ev)
-    return D, m, ev, unstable, iterations, accepted, lost
-
-
-def _statics_predict_numpy(history, lam_new: float):
-    """Warm start for the next load factor: secant extrapolation on SO(3) x R^3 from the last
-    two accepted states. From the unloaded state the start is the unloaded state itself: the
-    first Newton step from there is then the tangent (Euler) predictor, which beat a
-    frozen-shape moment guess in trials."""
-    lam_b, D_b, m_b = history[-1]
-    if len(history) < 2:
-        return D_b, m_b
-    lam_a, D_a, m_a = history[-2]
-    s = (lam_new - lam_b) / (lam_b - lam_a)
-    rel = log_so3(np.swapaxes(D_a, -1, -2) @ D_b)
-    return D_b @ exp_so3(s * rel), m_b + s * (m_b - m_a)
+def statics_continuation_numpy(grid, frame, conservative, load_steps, tol, max_iter,
+                               max_halvings, max_load_steps, cuts: int = 5):
+    """Load continuation from the unloaded rod to the full loads (the numpy backend's, with
+    its Jacobi test when ``conservative``): ``(D, m, ev, unstable_modes, iterations,
+    accepted_steps, lost_stability)``; StaticsError when it gives up."""
+    g = _np_grid(grid)
+    opts = (load_steps, tol, max_iter, max_halvings, max_load_steps, cuts, bool(conservative))
+    with np.errstate(all="ignore"):
+        out = _np_statics._continuation(g, np.asarray(frame, dtype=float), opts)
+    status, unstable, _, iterations, accepted, lost, lam, lam_new, best, last_it, acc = out
+    if status:
+        why = {1: f"increment halved {max_halvings} times",
+               2: f"{max_load_steps} load increments attempted",
+               3: "a transfer matrix became singular"}[status]
+        raise StaticsError(failure_message(grid, lam, lam_new, best, last_it, why, tol),
+                           load_factor=lam, residual=best)
+    ev = _evaluation(g, 1.0, acc.D, acc.m)
+    return (acc.D, acc.m, ev, unstable if conservative else None, iterations, accepted,
+            bool(lost))
 
 
 def statics_jacobi_frames_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``(n+1, 6, 3)`` Jacobi frames ``[X_q; X_p]`` at the nodes in canonical coordinates.
-
-    Columns: the linearised equilibria with ``xi(L) = e_j``, ``mu(L) = 0``, propagated from the
-    tip by the inverse interval transfer matrices, then mapped to ``q = xi``,
-    ``p = D^T mu + [m_b]_x xi / 2``. Only in these coordinates is the Jacobi system Hamiltonian,
-    so that the frames are Lagrangian (``X^T J X = 0``) and ``W`` in :func:`unstable_modes` is
-    unitary.
-    """
-    n = len(T)
-    Tinv = np.linalg.inv(T)
-    V = prefix_products(Tinv[::-1], left=True)[::-1]  # V_k = Tinv_k Tinv_{k+1} ... Tinv_{n-1}
-    Y = np.empty((n + 1, 6, 3))
-    Y[:n] = V[:, :, :3]
-    Y[n] = 0.0
-    Y[n, :3] = np.eye(3)
-    mb = np.einsum("kji,kj->ki", D, m)
-    X = np.empty_like(Y)
-    X[:, :3] = Y[:, :3]
-    X[:, 3:] = 0.5 * hat(mb) @ Y[:, :3] + np.swapaxes(D, -1, -2) @ Y[:, 3:]
-    return X
+    """``(n+1, 6, 3)`` Jacobi frames ``[X_q; X_p]`` at the nodes in canonical coordinates
+    (unscaled: see twin/model/statics/stability.py)."""
+    return _np_statics._modes(T, D, m, np.ones((len(T) + 1, 3)), 1.0)[2]
 
 
 def statics_conjugate_points_numpy(T: np.ndarray, D: np.ndarray, m: np.ndarray,
                                    stiffness: np.ndarray | None = None,
                                    length: float = 1.0) -> Conjugate:
-    """The numpy reference of :func:`twin.model.statics.stability.conjugate_points` (the
-    Jacobi conjugate-point test, docs/physics.md Sec. 8.5; its docstring says why the frames
-    are scaled by the stiffness)."""
+    """The Jacobi conjugate-point test of the numpy backend (docs/physics.md Sec. 8.5)."""
     n = len(T)
-    X = statics_jacobi_frames_numpy(T, D, m)
-    if stiffness is not None:
-        root = np.sqrt(np.asarray(stiffness, dtype=float))[:, :, None]
-        X[:, :3] *= root
-        X[:, 3:] *= float(length) / root
-    Q = np.linalg.qr(X)[0]
-    U = Q[:, :3] + 1j * Q[:, 3:]
-    phase = np.sort(np.angle(np.linalg.eigvals(U @ np.swapaxes(U, -1, -2))), axis=-1)
-    old, new = phase[1:], phase[:-1]  # walking from the tip (node k+1) to the clamp (node k)
-    # Match eigenvalues of neighbouring nodes: they move little per step and keep their cyclic
-    # order, so the best of the 3 cyclic shifts (least total angular motion) pairs them.
-    best_cost = np.full(n, np.inf)
-    move = np.zeros_like(old)
-    for shift in range(3):
-        d = np.angle(np.exp(1j * (np.roll(new, shift, axis=-1) - old)))
-        cost = np.abs(d).sum(axis=-1)
-        better = cost < best_cost
-        best_cost = np.where(better, cost, best_cost)
-        move = np.where(better[:, None], d, move)
-    end = old + move
-    forward = end > np.pi
-    backward = end <= -np.pi
-    # A crossing in the last interval that ends (at the clamp) barely past -1 is a neutral mode:
-    # the conjugate point lies (end - pi) / |move| of an interval from the clamp.
-    at_clamp = forward[0] & (end[0] - np.pi < (_NEUTRAL / n) * np.abs(move[0]))
-    forward[0] &= ~at_clamp
-    count = int(np.sum(forward)) - int(np.sum(backward))
-    nodes = np.nonzero(forward)[0]
-    return Conjugate(max(count, 0), int(np.sum(at_clamp)), nodes, X)
+    K = (np.ones((n + 1, 3)) if stiffness is None
+         else np.broadcast_to(np.asarray(stiffness, dtype=float), (n + 1, 3)))
+    count, neutral, X, forward = _np_statics._modes(T, D, m, K, 1.0 if stiffness is None
+                                                    else float(length))
+    return Conjugate(count, neutral, np.nonzero(forward)[0], X)
 
 
 # the RKMK4 map in numpy (real or complex: the complex step of statics_sensitivity_numpy)
@@ -651,32 +479,12 @@ def statics_sensitivity_numpy(
 
 
 def statics_condense_numpy(T: np.ndarray, c: np.ndarray, tip_target: np.ndarray) -> np.ndarray:
-    """Solve the linearised multiple-shooting system for ``q`` right-hand sides.
-
-    Node corrections ``x_k = (xi_k, mu_k)`` obey ``x_{k+1} = T_k x_k + c_k`` with ``xi_0 = 0``
-    (clamped frame) and ``mu_n = tip_target`` (tip moment). Prefix products of the augmented
-    ``(6+q)``-square maps give every ``x_k`` as an affine function of the 3 shooting unknowns
-    ``mu_0``; their 3x3 block is the single-shooting Jacobian ``d m(L) / d m(0)``.
-
-    Args:
-        T: ``(n, 6, 6)``; c: ``(n, 6, q)``; tip_target: ``(3, q)``.
-
-    Returns:
-        ``(n+1, 6, q)`` corrections.
-    """
-    n, q = len(T), c.shape[-1]
-    M = np.zeros((n, 6 + q, 6 + q))
-    M[:, :6, :6] = T
-    M[:, :6, 6:] = c
-    M[:, 6:, 6:] = np.eye(q)
-    S = prefix_products(M, left=True)[:, :6, 3:]  # columns for mu_0 and the affine parts
-    G = S[-1, 3:, :3]
-    mu0 = np.linalg.solve(G, tip_target - S[-1, 3:, 3:])  # (3, q)
-    x = np.empty((n + 1, 6, q))
-    x[0, :3] = 0.0
-    x[0, 3:] = mu0
-    x[1:] = S[:, :, :3] @ mu0 + S[:, :, 3:]
-    return x
+    """The condensed multiple-shooting system for ``q`` right-hand sides (the numpy backend's
+    prefix products of the augmented maps); LinAlgError when singular."""
+    try:
+        return _np_statics._condense(T, c, tip_target)
+    except ArithmeticError as exc:
+        raise np.linalg.LinAlgError(str(exc)) from None
 
 
 def rest_geometry_reference(r, D):

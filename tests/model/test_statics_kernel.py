@@ -1,5 +1,6 @@
-"""The compiled loaded statics (twin/model/_statics_core.h) against the numpy solver it replaced
-(tests/reference.py, ``statics_*_numpy``): the same discrete map, so the same equilibria to
+"""The compiled loaded statics (twin/model/kernels/_statics_core.h) against the numpy solver it
+replaced, now the kernels' numpy backend (tests/reference.py's ``statics_*_numpy`` adapt it to
+the package's grids): the same discrete map, so the same equilibria to
 round-off (the kernel sums in another order, and builds the unloaded start by a sequential
 product instead of a prefix product; Newton stops at a scaled residual of 1e-10, which bounds
 the distance to the exact discrete solution, so both land within ~1e-10 L of it and of each
@@ -45,19 +46,13 @@ def _setup(name, seed, G=None):
     return arm, gamma, loads
 
 
-def _numpy_modes(grid):
-    K, L = node_stiffness(grid), float(grid.Z[-1])
-    return lambda D, m, ev: statics_conjugate_points_numpy(ev.T, D, m, K, L).count
-
-
 @pytest.mark.parametrize("name", CASES)
 def test_continuation_matches_numpy_reference(name):
     for seed in range(3):
         arm, gamma, loads = _setup(name, seed)
         grid = build_grid(rod_fields(arm, gamma, loads), loads, 100, arm.inextensible)
         try:
-            ref = statics_continuation_numpy(grid, np.eye(3), _numpy_modes(grid), 1, 1e-10, 20,
-                                             10, 64)
+            ref = statics_continuation_numpy(grid, np.eye(3), True, 1, 1e-10, 20, 10, 64)
         except StaticsError:
             with pytest.raises(StaticsError):
                 _continuation(grid, np.eye(3), True, 1, 1e-10, 20, 10, 64)
