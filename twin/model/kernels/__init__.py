@@ -27,6 +27,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -48,6 +49,7 @@ class KernelArgumentError(ValueError):
 
 
 _state: dict = {}
+_resolving = threading.Lock()  # the first calls of several threads: one choice, one line
 
 
 def _load_native():
@@ -59,6 +61,11 @@ def backend():
     mod = _state.get("module")
     if mod is not None:
         return mod
+    with _resolving:
+        return _state.get("module") or _resolve()
+
+
+def _resolve():
     want = os.environ.get(ENV, "").strip().lower()
     if want not in ("",) + BACKENDS:
         raise KernelsUnavailable(
@@ -111,7 +118,7 @@ def backend_name() -> str:
 
 def describe() -> str:
     """``native (avx2)``, ``native`` (the portable build) or ``numpy``: ``twin --version``'s
-    kernels line and the backend a recording names."""
+    kernels line."""
     mod = backend()
     if _state["name"] == "numpy":
         return "numpy"
