@@ -32,15 +32,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from twin.errors import ModelError
+from twin.errors import TwinError
 
 #: The environment variable that picks the backend.
 ENV = "TWIN_KERNELS"
 BACKENDS = ("native", "numpy")
 
 
-class KernelsUnavailable(ModelError):
-    """The kernels asked for (``TWIN_KERNELS``) cannot be had here."""
+class KernelsUnavailable(TwinError):
+    """The kernels asked for (``TWIN_KERNELS``) cannot be had here. A :class:`TwinError` (one
+    line, exit 2) but not a :class:`~twin.errors.ModelError`: solvers that catch "no answer
+    for these inputs" (a calibration's trial step) must not take it for one."""
 
 
 class KernelArgumentError(ValueError):
