@@ -25,14 +25,15 @@ import numpy as np
 from twin.batch.run import ChunkStore, run_chunks
 from twin.sim.errors import TwinUnstable
 from twin.sim.params import TwinParams
-from twin.sim.run import settle_batch
+from twin.sim.run import SettleCause, settle_batch
 from twin.sim.twin import Twin
 from twin.spec.arm import Arm
 
 #: Settles per chunk (a chunk compiles its twin once: ~10-50 ms at N = 40).
 CHUNK = 8
-#: The ``cause`` codes of :class:`BatchSettleResult` (index = code); ``""`` = settled.
-CAUSES = ("", "timestep", "activation", "contact_chatter", "creep", "stalled", "unstable")
+#: The ``cause`` codes of :class:`BatchSettleResult` (index = code): the settle's own causes
+#: (:class:`~twin.sim.run.SettleCause`, ``""`` = settled) in their order, then ``unstable``.
+CAUSES = (*(c.value for c in SettleCause), "unstable")
 
 
 @dataclass(frozen=True)
