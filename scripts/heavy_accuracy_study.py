@@ -8,11 +8,18 @@ the clamp's +z), sideways (-y) and upright (-z; past Greenhill's 7.84 the static
 equilibrium is the one compared); the twin settled from its warm start at the default settings;
 the tip distance over L, and the observed order between the last two N. Prints a markdown
 table; about 10 s.
+
+With ``--defect-correction N`` a second table at that N (twin/sim/defect.py): the uncorrected
+twin, the corrected twin's residual (its loaded equilibrium is the discretised statics by
+construction), and the independent check: an extra tip force of ``--extra`` (default 5%) of
+the arm's weight along (1, 1/2, 0)/|.|, which the correction never saw, against the statics of
+the new loads, for the corrected and the uncorrected twin (the largest node distance over L).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
@@ -20,6 +27,7 @@ import numpy as np
 
 from twin.model.rod import equilibrium, loads_for_gravity_number
 from twin.sim import Twin, TwinParams, settle
+from twin.sim.defect import apply_defect_correction, defect_correction, statics_steps
 from twin.spec.arm import load_arm
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,8 +39,15 @@ ORIENTATIONS = {"hanging": (0.0, 0.0, 1.0), "sideways": (0.0, -1.0, 0.0),
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--segments", type=int, nargs="+", default=[20, 40, 80])
+    ap.add_argument("--defect-correction", type=int, default=0, metavar="N",
+                    help="also the defect-corrected twin at N segments (0: not)")
+    ap.add_argument("--extra", type=float, default=0.05,
+                    help="the independent check's extra tip force, a fraction of the weight")
     a = ap.parse_args()
     arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
+    if a.defect_correction:
+        corrected_table(arm, a.defect_correction, a.extra)
+        return
     print("| G | orientation | " + " | ".join(f"N = {n}" for n in a.segments) + " | order |")
     print("|---|---|" + "---|" * (len(a.segments) + 1))
     for G in (20.0, 50.0):
@@ -48,6 +63,44 @@ def main() -> None:
             order = math.log(errs[-2] / errs[-1]) / math.log(a.segments[-1] / a.segments[-2])
             print(f"| {G:g} | {name} | " + " | ".join(f"{e:.2e}" for e in errs)
                   + f" | {order:.2f} |", flush=True)
+
+
+def node_error(centerline: np.ndarray, statics, L: float) -> np.ndarray:
+    """``|x_k - r(Z_k)| / L`` at the chain's nodes (the statics grid a multiple of ``N``)."""
+    every = (len(statics.r) - 1) // (len(centerline) - 1)
+    return np.linalg.norm(centerline - statics.r[::every], axis=1) / L
+
+
+def corrected_table(arm, n: int, extra: float) -> None:
+    """The defect-corrected twin at ``n`` segments (module docstring)."""
+    L = arm.length
+    print(f"| G | orientation | uncorrected tip | corrected tip (residual) | +{extra:g} W tip "
+          "force: uncorrected | corrected |")
+    print("|---|---|---|---|---|---|")
+    direction = np.array([1.0, 0.5, 0.0]) / math.hypot(1.0, 0.5)
+    for G in (20.0, 50.0):
+        for name, d in ORIENTATIONS.items():
+            loads = loads_for_gravity_number(arm, G, d)
+            st = equilibrium(arm, GAMMA, loads, n_steps=statics_steps(n))
+            plain = settle(Twin(arm, TwinParams(n_segments=n, loads=loads), GAMMA), GAMMA,
+                           warm_start=True)
+            tw = Twin(arm, TwinParams(n_segments=n, loads=loads), GAMMA)
+            apply_defect_correction(tw, defect_correction(tw, GAMMA, st))
+            corr = settle(tw, GAMMA, reset=False)
+            F = extra * float(np.linalg.norm(st.base_force)) * direction
+            loads2 = dataclasses.replace(loads, tip_force=tuple(F))
+            st2 = equilibrium(arm, GAMMA, loads2, n_steps=statics_steps(n))
+            tw.data.xfrc_applied[tw.layout.tip, :3] += F  # the correction never saw it
+            corr2 = settle(tw, GAMMA, reset=False)
+            plain2 = settle(Twin(arm, TwinParams(n_segments=n, loads=loads2), GAMMA), GAMMA,
+                            warm_start=True)
+            cells = [node_error(plain.centerline, st, L)[-1],
+                     node_error(corr.centerline, st, L)[-1],
+                     node_error(plain2.centerline, st2, L).max(),
+                     node_error(corr2.centerline, st2, L).max()]
+            ok = all(r.settled for r in (plain, corr, corr2, plain2))
+            print(f"| {G:g} | {name} | " + " | ".join(f"{e:.2e}" for e in cells)
+                  + (" |" if ok else " | (not settled)"), flush=True)
 
 
 if __name__ == "__main__":
