@@ -11,9 +11,10 @@ table; about 10 s.
 
 With ``--defect-correction N`` a second table at that N (twin/sim/defect.py): the uncorrected
 twin, the corrected twin's residual (its loaded equilibrium is the discretised statics by
-construction), and the independent check: an extra tip force of ``--extra`` (default 5%) of
-the arm's weight along (1, 1/2, 0)/|.|, which the correction never saw, against the statics of
-the new loads, for the corrected and the uncorrected twin (the largest node distance over L).
+construction), and the independent check: an extra tip force of ``--extra`` (default 5% and
+30%) of the arm's weight along (1, 1/2, 0)/|.|, which the correction never saw, against the
+statics of the new loads, for the uncorrected and the corrected twin (the largest node distance
+over L). About 30 s at N = 40.
 """
 
 from __future__ import annotations
@@ -41,8 +42,8 @@ def main() -> None:
     ap.add_argument("--segments", type=int, nargs="+", default=[20, 40, 80])
     ap.add_argument("--defect-correction", type=int, default=0, metavar="N",
                     help="also the defect-corrected twin at N segments (0: not)")
-    ap.add_argument("--extra", type=float, default=0.05,
-                    help="the independent check's extra tip force, a fraction of the weight")
+    ap.add_argument("--extra", type=float, nargs="+", default=[0.05, 0.3],
+                    help="the independent check's extra tip forces, fractions of the weight")
     a = ap.parse_args()
     arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
     if a.defect_correction:
@@ -71,12 +72,12 @@ def node_error(centerline: np.ndarray, statics, L: float) -> np.ndarray:
     return np.linalg.norm(centerline - statics.r[::every], axis=1) / L
 
 
-def corrected_table(arm, n: int, extra: float) -> None:
+def corrected_table(arm, n: int, extras) -> None:
     """The defect-corrected twin at ``n`` segments (module docstring)."""
     L = arm.length
-    print(f"| G | orientation | uncorrected tip | corrected tip (residual) | +{extra:g} W tip "
-          "force: uncorrected | corrected |")
-    print("|---|---|---|---|---|---|")
+    print("| G | orientation | uncorrected tip | corrected tip (residual) | "
+          + " | ".join(f"+{e:g} W tip force: uncorrected | corrected" for e in extras) + " |")
+    print("|---|---|---|---|" + "---|---|" * len(extras))
     direction = np.array([1.0, 0.5, 0.0]) / math.hypot(1.0, 0.5)
     for G in (20.0, 50.0):
         for name, d in ORIENTATIONS.items():
@@ -85,23 +86,27 @@ def corrected_table(arm, n: int, extra: float) -> None:
             plain = settle(Twin(arm, TwinParams(n_segments=n, loads=loads), GAMMA), GAMMA,
                            warm_start=True)
             tw = Twin(arm, TwinParams(n_segments=n, loads=loads), GAMMA)
-            apply_defect_correction(tw, defect_correction(tw, GAMMA, st))
+            correction = defect_correction(tw, GAMMA, st)
+            apply_defect_correction(tw, correction)
             corr = settle(tw, GAMMA, reset=False)
-            F = extra * float(np.linalg.norm(st.base_force)) * direction
-            loads2 = dataclasses.replace(loads, tip_force=tuple(F))
-            st2 = equilibrium(arm, GAMMA, loads2, n_steps=statics_steps(n))
-            tw.data.xfrc_applied[tw.layout.tip, :3] += F  # the correction never saw it
-            corr2 = settle(tw, GAMMA, reset=False)
-            plain2 = settle(Twin(arm, TwinParams(n_segments=n, loads=loads2), GAMMA), GAMMA,
-                            warm_start=True)
             cells = [node_error(plain.centerline, st, L)[-1],
-                     node_error(corr.centerline, st, L)[-1],
-                     node_error(plain2.centerline, st2, L).max(),
-                     node_error(corr2.centerline, st2, L).max()]
-            ok = all(r.settled for r in (plain, corr, corr2, plain2))
+                     node_error(corr.centerline, st, L)[-1]]
+            runs = [plain, corr]
+            for extra in extras:
+                F = extra * float(np.linalg.norm(st.base_force)) * direction
+                loads2 = dataclasses.replace(loads, tip_force=tuple(F))
+                st2 = equilibrium(arm, GAMMA, loads2, n_steps=statics_steps(n))
+                apply_defect_correction(tw, correction)
+                tw.data.xfrc_applied[tw.layout.tip, :3] += F  # the correction never saw it
+                corr2 = settle(tw, GAMMA, reset=False)
+                plain2 = settle(Twin(arm, TwinParams(n_segments=n, loads=loads2), GAMMA),
+                                GAMMA, warm_start=True)
+                cells += [node_error(plain2.centerline, st2, L).max(),
+                          node_error(corr2.centerline, st2, L).max()]
+                runs += [plain2, corr2]
+            ok = all(r.settled for r in runs)
             print(f"| {G:g} | {name} | " + " | ".join(f"{e:.2e}" for e in cells)
                   + (" |" if ok else " | (not settled)"), flush=True)
-
 
 if __name__ == "__main__":
     main()
