@@ -8,6 +8,10 @@
   or rest inside it. A surface deeper than :data:`PENETRATION_LIMIT` ``R0`` inside an obstacle
   is not a rest the contact model makes (its ``solimp`` width is ``0.01 R0``; resting contacts
   measure ``1e-4 .. 5e-3 R0``, docs/contact.md): the verdict is ``penetrated``.
+* **Free objects** (:func:`object_penetration`): the same check against every free object
+  (``[[objects]]``) at its pose after the settle (its shape moved to where the object rests):
+  an arm settled inside a box it pushed is not a rest either. A free object is not checked for
+  passing through during the settle (it moves with the arm; only the settled pose is judged).
 * **Passing through** (:class:`PenetrationWatch`): during a settle the centreline itself
   entering an obstacle (``phi < 0``, a surface more than ``R0`` deep; each step's motion
   swept along straight lines, so a step that jumps a thin prop is seen) and the arm then
@@ -50,6 +54,8 @@ class Penetration:
         step: the settle step it was seen at (``None``: the settled pose).
         passed_through: the centreline entered the obstacle during the settle and the arm
             settled clear of it.
+        kind: ``"obstacle"`` (a static one; ``index`` into the scenario's obstacles) or
+            ``"object"`` (a free object at its settled pose; ``index`` into its objects).
     """
 
     obstacle: str
@@ -58,17 +64,20 @@ class Penetration:
     Z: float
     step: int | None = None
     passed_through: bool = False
+    kind: str = "obstacle"
 
     def to_dict(self) -> dict:
         return {"obstacle": self.obstacle, "index": self.index, "depth": self.depth,
-                "Z": self.Z, "step": self.step, "passed_through": self.passed_through}
+                "Z": self.Z, "step": self.step, "passed_through": self.passed_through,
+                "kind": self.kind}
 
     def describe(self, R0: float, L: float) -> str:
         if self.passed_through:
             return (f"the arm passed through obstacle {self.obstacle!r} during the settle (its "
                     f"centreline {self.depth - R0:.3g} inside at arc length Z = {self.Z:.4g} "
                     f"({self.Z / L:.3g} L), step {self.step}) and settled on the far side")
-        return (f"the settled arm is {self.depth:.3g} ({self.depth / R0:.3g} R0) inside obstacle "
+        what = "free object" if self.kind == "object" else "obstacle"
+        return (f"the settled arm is {self.depth:.3g} ({self.depth / R0:.3g} R0) inside {what} "
                 f"{self.obstacle!r} at arc length Z = {self.Z:.4g} ({self.Z / L:.3g} L), "
                 f"beyond the contact model's {PENETRATION_LIMIT:g} R0")
 
@@ -86,18 +95,65 @@ def _samples(x: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray]:
     return pts, (np.arange(N)[:, None] + t[None, :]) * (L / N)
 
 
-def _scene_centreline(twin) -> np.ndarray:
-    """The twin's centreline in the frame its obstacles were given in (the world; in a host,
-    the scene frame the twin placed them in, :mod:`twin.sim.host`)."""
+def _scene_frame(twin) -> tuple[np.ndarray, np.ndarray]:
+    """Origin ``(3,)`` and rotation ``(3, 3)`` of the frame the twin's obstacles and objects
+    were given in: the world (``0, I``), or in a host the scene frame the twin placed them in
+    (:mod:`twin.sim.host`)."""
     import mujoco
 
-    x = twin.node_positions()
     if twin.hosted:
         sid = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_BODY,
                                 twin.params.prefix + "scene")
         if sid >= 0:
-            x = (x - twin.data.xpos[sid]) @ twin.data.xmat[sid].reshape(3, 3)
-    return x
+            return twin.data.xpos[sid].copy(), twin.data.xmat[sid].reshape(3, 3).copy()
+    return np.zeros(3), np.eye(3)
+
+
+def _scene_centreline(twin) -> np.ndarray:
+    """The twin's centreline in the frame its obstacles were given in (:func:`_scene_frame`)."""
+    c, R = _scene_frame(twin)
+    return (twin.node_positions() - c) @ R
+
+
+def object_shapes(twin) -> tuple:
+    """The free objects' shapes (:class:`~twin.spec.obstacles.FreeObject`) moved to their
+    current poses (their geoms' ``geom_xpos``, ``geom_xmat``; in the frame of
+    :func:`_scene_frame`), each a :mod:`twin.spec.obstacles` shape with its signed distance."""
+    import dataclasses
+
+    import mujoco
+
+    from twin.spec.obstacles import Box, Cylinder
+
+    c0, R0 = _scene_frame(twin)
+    prefix = twin.params.prefix if twin.hosted else ""
+    out = []
+    for i, ob in enumerate(twin.params.objects):
+        gid = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_GEOM, f"{prefix}object{i}")
+        c = R0.T @ (twin.data.geom_xpos[gid] - c0)
+        R = R0.T @ twin.data.geom_xmat[gid].reshape(3, 3)
+        sh = ob.shape
+        kw = {"center": tuple(float(v) for v in c)}
+        if isinstance(sh, Box):  # the geom's frame is the box's (build: quat of rotation)
+            kw["rotation"] = tuple(tuple(float(v) for v in row) for row in R)
+        elif isinstance(sh, Cylinder):  # the geom's z is the cylinder's axis
+            kw["axis"] = tuple(float(v) for v in R[:, 2])
+        out.append(dataclasses.replace(sh, **kw))
+    return tuple(out)
+
+
+def object_penetration(twin) -> Penetration | None:
+    """:func:`pose_penetration` of the twin's current pose into its free objects at their
+    current poses (:func:`object_shapes`; ``kind = "object"``), or ``None``."""
+    if not twin.params.objects:
+        return None
+    found = pose_penetration(twin.arm, _scene_centreline(twin), object_shapes(twin),
+                             twin.rest.radii)
+    if found is None:
+        return None
+    ob = twin.params.objects[found.index]
+    return Penetration(ob.name or f"objects[{found.index}]", found.index, found.depth,
+                       found.Z, kind="object")
 
 
 def pose_depths(x, radii, L: float, obstacles) -> list[tuple[float, float, float]]:
@@ -161,14 +217,21 @@ class PenetrationWatch:
         self.step = 0
         self.waypoints: list[Penetration | None] = []  # one per settle closed (a path's)
 
+    @property
+    def watching(self) -> bool:
+        """Whether there is anything to check: static obstacles or free objects."""
+        return bool(self.obstacles) or bool(self.twin.params.objects)
+
     def __call__(self, tw, k):
         if self.inner is not None:
             self.inner(tw, k)
-        if not self.obstacles:
+        if not self.watching:
             return
         if k == 0 and self.step > 0:  # the next waypoint starts from the last one's rest
             self.close()
         self.step = k
+        if not self.obstacles:  # free objects only: their check is the settled pose's
+            return
         pts, Z = _samples(_scene_centreline(tw), tw.arm.length)
         prev, self._prev = getattr(self, "_prev", None), pts
         if k == 0 or prev is None:
@@ -200,16 +263,19 @@ class PenetrationWatch:
     def verdict(self) -> Penetration | None:
         """The settled pose's :func:`penetration`, else an obstacle the centreline entered
         during the run while the arm settled clear of it (out of contact: surface more than
-        the penetration limit away)."""
+        the penetration limit away), else the settled pose inside a free object
+        (:func:`object_penetration`)."""
         now = penetration(self.twin, self.obstacles)
-        if now is not None or not self.entered:
+        if now is not None:
             return now
+        if not self.entered:
+            return object_penetration(self.twin)
         R0 = self.twin.arm.outer_radius
         final = depths(self.twin, self.obstacles)
         for i, (phi, Z, step) in sorted(self.entered.items()):
             if final[i][0] < -PENETRATION_LIMIT * R0:  # clear of it now: it went through
                 return Penetration(_name(self.obstacles[i], i), i, R0 - phi, Z, step, True)
-        return None
+        return object_penetration(self.twin)
 
 
 def rest_stability(twin, loads) -> Stability | None:
@@ -261,5 +327,6 @@ def unstable_rest_cause(stab: Stability, where: str, neighbour: str = "") -> str
             f"straight column past buckling)" + (f"; {neighbour}" if neighbour else ""))
 
 
-__all__ = ["PENETRATION_LIMIT", "Penetration", "PenetrationWatch", "depths", "penetration",
-           "pose_depths", "pose_penetration", "rest_stability", "unstable_rest_cause"]
+__all__ = ["PENETRATION_LIMIT", "Penetration", "PenetrationWatch", "depths",
+           "object_penetration", "object_shapes", "penetration", "pose_depths",
+           "pose_penetration", "rest_stability", "unstable_rest_cause"]

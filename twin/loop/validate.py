@@ -315,7 +315,7 @@ def validate(
                                   wall_s=time.perf_counter() - wall0, verdict="unstable",
                                   cause=f"the twin went unstable: {e}", **base)
         watch.close()
-        pens = watch.waypoints if watch.obstacles else [None] * len(S)
+        pens = watch.waypoints if watch.watching else [None] * len(S)
         waypoints = []
         for s, g, w, pen in zip(S, G, res.waypoints, pens, strict=True):
             tip_model = intrinsic_shape(arm, g, np.array([0.0, L])).r[-1]
