@@ -19,15 +19,18 @@ when contacts or other loads act:
 
        Q_k <- P*_k P_k^T Q_k,     l_k <- l_k + (l*_k - |x_(k+1) - x_k|)
 
-   (``P_k`` the equilibrium's joint rotations, ``x_k`` its nodes), until the equilibrium's nodes
-   are within ``tol L`` of ``C*``'s. The corrected rest is an ordinary rest configuration
-   (:class:`~twin.sim.rest.RestConfig`: body poses, mid-frame axes of its own rotations,
-   springs' references at zero, the intrinsic stiffnesses): the chain around it is the same
-   second-order chain as around the intrinsic rest, so its response to other loads keeps the
-   chain's own accuracy for the *increment*. (Keeping ``C*`` as the body poses and moving the
-   springs' references instead balances the loads exactly but turns the twist hinges' axes by
-   each joint's deflection: measured, that makes the response to a new load worse than the
-   uncorrected chain's.)
+   (``P_k`` the equilibrium's joint rotations, ``x_k`` its nodes; ``P*`` from ``C*``'s frames
+   tilted by the small angle a loaded slide moves a node off its parent's axis,
+   :func:`_joint_targets`; the steps Anderson-accelerated, :data:`ANDERSON`; a dynamic settle
+   where the warm-start iteration does not converge), until the equilibrium's nodes are within
+   ``tol L`` of ``C*``'s (measured: 11-18 steps, 0.1-1.3 s at ``N = 40``). The corrected rest is
+   an ordinary rest configuration (:class:`~twin.sim.rest.RestConfig`: body poses, mid-frame
+   axes of its own rotations, springs' references at zero, the intrinsic stiffnesses): the chain
+   around it is the same second-order chain as around the intrinsic rest, so its response to
+   other loads keeps the chain's own accuracy for the *increment*. (Keeping ``C*`` as the body
+   poses and moving the springs' references instead balances the loads exactly but turns the
+   twist hinges' axes by each joint's deflection: measured, that makes the response to a new
+   load worse than the uncorrected chain's.)
 
 The corrected twin's distance to the statics measures the correction's residual (``tol``), not
 the chain's discretisation. What the correction is worth under *other* loads (a contact, a
