@@ -16,6 +16,7 @@ import pytest
 from twin.model.rod import equilibrium
 from twin.model.section import section
 from twin.sim import Twin, TwinParams, settle
+from twin.sim.build import slender_body_drag
 from twin.spec.loads import FIELDS as LOAD_FIELDS
 from twin.spec.loads import Loads
 
@@ -106,7 +107,11 @@ def test_viscosity_drags_the_moving_twin_and_leaves_the_equilibrium(arms):
     tip0, _ = _twin_tip(arm, without)
     tip1, tw = _twin_tip(arm, with_)
     assert np.linalg.norm(tip1 - tip0) < 1e-6 * arm.length
-    assert tw.model.opt.viscosity == with_.fluid_viscosity
+    # the model's viscosity is the fluid's scaled so that MuJoCo's per-body Stokes drag
+    # 6 pi beta (R0 + l/6) per segment length l is slender-body theory's drag per length
+    l = arm.length / tw.params.n_segments
+    per_length = 6 * np.pi * tw.model.opt.viscosity * (arm.outer_radius + l / 6) / l
+    assert per_length == pytest.approx(slender_body_drag(arm, with_.fluid_viscosity), rel=1e-12)
     rng = np.random.default_rng(0)
     tw.data.qvel[:] = rng.normal(size=tw.model.nv)
     mujoco.mj_forward(tw.model, tw.data)
