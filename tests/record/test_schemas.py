@@ -16,11 +16,12 @@ FOXGLOVE = ["foxglove.FrameTransform", "foxglove.FrameTransforms", "foxglove.Log
             "foxglove.SceneUpdate"]  # fmt: skip
 TWIN = ["twin.Activation", "twin.Centerline", "twin.Contacts", "twin.Segments", "twin.Settle",
         "twin.State"]  # fmt: skip
+TIMED = ["twin.TimedResponse", "twin.TimedTrajectory"]  # timed plays (tests/loop/test_feedforward)
 MEASURED = ["twin.MeasuredSample"]  # measured runs (tests/calib), not in a twin run recording
 
 
 def test_shipped_schema_names():
-    assert schemas.schema_names() == tuple(sorted(FOXGLOVE + TWIN + MEASURED))
+    assert schemas.schema_names() == tuple(sorted(FOXGLOVE + TWIN + MEASURED + TIMED))
     source = resources.files("twin.record").joinpath("schemas", "SOURCE.md").read_text()
     assert "@foxglove/schemas" in source and "2.1.0" in source and "MIT" in source
 

@@ -54,6 +54,10 @@ def _add_dynamic_flags(p) -> None:
     p.add_argument("--max-speed", action="store_true", help="also find the shortest duration "
                    "at which the whole path stays within [twin] tolerance (bisection on T, "
                    "resolution 5%%); exit 1 if no bracket is found")
+    p.add_argument("--feedforward", action="store_true", help="with --duration/--max-speed: "
+                   "play a feedforward activation trajectory that compensates the arm's first "
+                   "mode (inertia, damping, drag, payload) so that it follows the path's poses "
+                   "in time and ends at rest at the goal (docs/physics.md Sec. 11.1)")
 
 
 #: Settle steps per waypoint of a played path (measured 26-60 on the shipped scenarios), for
@@ -87,13 +91,17 @@ def run(args: argparse.Namespace) -> CommandResult:
             print(f"twin validate: {text}", file=sys.stderr, flush=True)
 
     duration, want_max = getattr(args, "duration", None), getattr(args, "max_speed", False)
+    if getattr(args, "feedforward", False) and duration is None and not want_max:
+        from twin.errors import UsageError
+
+        raise UsageError("--feedforward needs --duration T or --max-speed")
     if duration is not None or want_max:
         _check_dynamic_size(args, sc, n, steps, duration, want_max)
     live = start_live(args, "validate")
     try:
         res = validate(sc, steps=args.steps, segments=args.segments, under_loads=args.under_loads,
                        record=record, live=live, progress=progress, duration=duration,
-                       max_speed=want_max)
+                       max_speed=want_max, feedforward=getattr(args, "feedforward", False))
     finally:
         if live is not None:
             live.stop()
@@ -143,6 +151,10 @@ def _dynamic_text(res) -> str:
         lines.append(f"largest deviation {d.max_deviation:.3g} L (after the stop "
                      f"{d.stop_deviation:.3g} L), tolerance {d.tolerance:g} L: "
                      + ("within" if d.within_tolerance else "EXCEEDED"))
+        if d.method != "quasi_static" or not d.ok:
+            lines.append(f"{d.method.replace('_', '-')}: residual ringing {d.residual:.3g} L ("
+                         + ("at rest" if d.at_rest else "NOT at rest") + "), activation "
+                         + ("within" if d.trajectory.within_bounds else "PAST") + " its bounds")
     if res.max_speed is not None:
         lines.append(f"max speed: {res.max_speed.cause}")
     return "".join("\n" + x for x in lines)

@@ -26,6 +26,13 @@ from the moving equilibrium ``x_qs(t)`` is ``x - x_qs = -tau dx_qs/dt - K^-1 M d
 O(T^-3)``: a lag of ``tau`` (first order in ``1/T``) plus the inertia term, ``~ (tau1 / T)^2``.
 For ``T >> tau1^2 / tau`` the lag dominates (deviation ``~ 1/T``); below it inertia does
 (``~ 1/T^2``); both go to 0 as ``T`` grows.
+
+Feedforward (11.9, ``feedforward=True``, ``--feedforward``): the activation trajectory of
+:func:`twin.loop.trajectory.feedforward_trajectory` instead, the inverse of the arm's first
+mode along the path; the waypoint ``i`` is passed when the expected path parameter ``p`` reaches
+it. Both trajectories are judged alike (:func:`judge_play`); a play is :attr:`TimedPlay.ok`
+when within the tolerance, at rest at the end (the residual ringing within the tolerance) and
+within the activation bounds.
 """
 
 from __future__ import annotations
@@ -35,41 +42,26 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from twin.sim import Twin, TwinParams, settle
-from twin.sim.params import physical_params, time_scale
-from twin.sim.rest import rest_configuration
-from twin.sim.springs import drive_by_springs, spring_state, write_spring_state
+from twin.loop.trajectory import (
+    SUBSTEPS,
+    Mode,
+    Trajectory,
+    feedforward_trajectory,
+    first_mode,
+    phi,
+    phi_inverse,
+    play,
+    quasi_static_trajectory,
+)
+from twin.sim import Twin, TwinParams
+from twin.sim.params import time_scale
 from twin.spec.arm import Arm
 
 #: Stop window after the end of a timed play, in first bending periods ``2 pi tau1``.
 STOP_PERIODS = 2.0
-#: Rest configurations computed per waypoint interval; in between, the springs' rest is
-#: a cubic spline through them (docs/physics.md (11.6); rest_configuration is the costly part).
-SUBSTEPS = 4
 #: Default relative resolution of :func:`max_speed` (the bracket ``T_hi / T_lo - 1``).
 RESOLUTION = 0.05
-
-
-def phi(x):
-    """The minimum-jerk time law ``10 x^3 - 15 x^4 + 6 x^5`` on ``[0, 1]`` (11.6)."""
-    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-    return x**3 * (10 - 15 * x + 6 * x * x)
-
-
-def phi_inverse(y) -> np.ndarray:
-    """``x`` with ``phi(x) = y`` by bisection (``phi`` is increasing on ``[0, 1]``; exact at
-    the ends, to ~``eps^(1/3)`` next to them where ``phi`` is flat to third order)."""
-    y = np.clip(np.asarray(y, dtype=float), 0.0, 1.0)
-    if y.ndim == 0:
-        return phi_inverse(y[None])[0]
-    lo, hi = np.zeros_like(y), np.ones_like(y)
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        below = phi(mid) < y
-        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-    return np.where(y >= 1.0, 1.0, np.where(y <= 0.0, 0.0, (lo + hi) / 2))
 
 
 @dataclass(frozen=True)
@@ -103,44 +95,56 @@ class TimedPlay:
     tolerance: float
     within_tolerance: bool  # max_deviation <= tolerance, checked
     stop_window: float = 0.0  # how long after the end the stop deviation was watched
+    method: str = "quasi_static"  # or "feedforward" (docs/physics.md Sec. 11.1)
+    #: the largest tip speed over the last first bending period of the stop window, times
+    #: tau1, over L: the amplitude of what still rings at the end (checked: at_rest when it is
+    #: within the tolerance)
+    residual: float = 0.0
+    at_rest: bool = True
+    #: the largest tip distance over L from the expected pose at every step (the quasi-static
+    #: tips interpolated between the waypoints: a guide, not a verdict)
+    max_path_deviation: float = 0.0
+    contact_steps: int = 0  # steps with a contact of the arm (obstacle clearance, every step)
+    trajectory: Trajectory | None = None  # the activation trajectory that was played
+    response: object = None  # its twin.loop.trajectory.Response
+
+    @property
+    def ok(self) -> bool:
+        """Within the tolerance, at rest at the end, the activation within its bounds."""
+        return self.within_tolerance and self.at_rest and (
+            self.trajectory is None or self.trajectory.within_bounds)
 
     def to_dict(self) -> dict:
-        return {"duration": self.duration, "time_unit": self.time_unit,
-                "timestep": self.timestep, "retardation_time": self.retardation_time,
-                "tau1": self.tau1, "steps": self.steps,
-                "waypoints": [w.to_dict() for w in self.waypoints],
-                "stop_deviation": self.stop_deviation, "max_deviation": self.max_deviation,
-                "tolerance": self.tolerance, "within_tolerance": self.within_tolerance,
-                "stop_window": self.stop_window}
-
-
-def _start(arm: Arm, params: TwinParams, phys: TwinParams, g0: np.ndarray,
-           settle_kw: dict) -> Twin:
-    """The physical twin at rest in the quasi-static (loaded) equilibrium of ``g0``: settled
-    with the statics damping, the state copied over (same build, same layout)."""
-    statics = Twin(arm, params, g0)
-    res = settle(statics, g0, **settle_kw)
-    if not res.settled:
-        raise RuntimeError(f"the path's first waypoint does not settle: {res.diagnosis}")
-    tw = Twin(arm, phys, g0)
-    tw.data.qpos[:] = statics.data.qpos
-    tw.data.qvel[:] = 0.0
-    tw.forward()
-    drive_by_springs(tw, True)
-    return tw
+        d = {"duration": self.duration, "time_unit": self.time_unit,
+             "timestep": self.timestep, "retardation_time": self.retardation_time,
+             "tau1": self.tau1, "steps": self.steps,
+             "waypoints": [w.to_dict() for w in self.waypoints],
+             "stop_deviation": self.stop_deviation, "max_deviation": self.max_deviation,
+             "tolerance": self.tolerance, "within_tolerance": self.within_tolerance,
+             "stop_window": self.stop_window, "method": self.method,
+             "residual": self.residual, "at_rest": self.at_rest,
+             "max_path_deviation": self.max_path_deviation,
+             "contact_steps": self.contact_steps}
+        if self.trajectory is not None:
+            d["trajectory"] = self.trajectory.to_dict()
+        return d
 
 
 def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, duration: float, *,
                tolerance: float, settle_kw: dict | None = None,
                stop_periods: float = STOP_PERIODS,
-               on_step: Callable[[Twin, int], None] | None = None) -> TimedPlay:
+               on_step: Callable[[Twin, int], None] | None = None,
+               feedforward: bool | Mode = False) -> TimedPlay:
     """Play the path ``gammas (K, n)`` (path parameters ``s (K,)``, quasi-static tips
     ``(K, 3)``) in ``duration`` of simulated time with physical damping (module docstring).
 
     ``params`` are the twin's statics parameters (loads, segments, bounds); the physical ones
     follow from them and the arm (:func:`twin.sim.params.physical_params`). ``stop_periods``:
     the stop window after the end, in first bending periods. ``on_step(twin, k)`` is called
-    after every step.
+    after every step. ``feedforward``: play the feedforward trajectory
+    (:func:`twin.loop.trajectory.feedforward_trajectory`, docs/physics.md (11.9)) instead of the
+    quasi-static one, on the first mode ``feedforward`` (a :class:`Mode`) or, when ``True``,
+    the mode of the linearised twin at the goal (:func:`twin.loop.trajectory.first_mode`).
 
     Raises:
         SpecError: the arm has no ``retardation_time``.
@@ -149,48 +153,50 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     G = np.asarray(gammas, dtype=float)
     S = np.asarray(s, dtype=float)
     Q = np.asarray(tips_quasi_static, dtype=float)
-    K, L = len(G), arm.length
+    K = len(G)
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be > 0, got {duration!r}")
     if K < 2 or Q.shape != (K, 3) or S.shape != (K,):
         raise ValueError("need K >= 2 waypoints with s (K,) and quasi-static tips (K, 3)")
-    phys = physical_params(arm, params)
-    tw = _start(arm, params, phys, G[0], dict(settle_kw or {}))
-    h, tau1 = tw.timestep, time_scale(arm, params)
-    interp = PchipInterpolator(np.arange(K), G, axis=0)
-    t_pass = duration * phi_inverse(np.arange(K) / (K - 1))
+    tau1 = time_scale(arm, params)
     stop = stop_periods * 2 * math.pi * tau1
-    n = int(math.ceil((duration + stop) / h))
-    grid = np.linspace(0.0, K - 1, SUBSTEPS * (K - 1) + 1)
-    gg = tw.clip_to_bounds(interp(grid))  # PCHIP stays within the bounds; clip round-off
-    states = [spring_state(tw, rest_configuration(arm, g, tw.n_segments)) for g in gg]
-    splines = {key: CubicSpline(grid, np.stack([st[key] for st in states]), axis=0)
-               for key in states[0]}
-    tips = np.empty((n + 1, 3))
-    tips[0] = tw.tip_position()
-    for k in range(1, n + 1):
-        # the activation at the end of the step (the implicit step's forces are evaluated
-        # there); the springs' rest a cubic spline through the grid's states
-        u = (K - 1) * float(phi(min(k * h, duration) / duration))
-        tw.data.ctrl[:] = tw.clip_to_bounds(interp(u))
-        write_spring_state(tw, {key: sp(u) for key, sp in splines.items()}, tw.activation())
-        tw.step()
-        tips[k] = tw.tip_position()
-        if on_step is not None:
-            on_step(tw, k)
-    times = h * np.arange(n + 1)
+    if feedforward is False:
+        traj = quasi_static_trajectory(arm, params, G, Q, duration, stop)
+    else:
+        mode = feedforward if isinstance(feedforward, Mode) else \
+            first_mode(arm, params, G[-1], settle_kw)
+        traj = feedforward_trajectory(arm, params, G, Q, duration, stop, mode)
+    resp = play(arm, params, traj, settle_kw=settle_kw, on_step=on_step)
+    return judge_play(arm, traj, resp, S, Q, tolerance, tau1, stop)
+
+
+def judge_play(arm: Arm, traj: Trajectory, resp, S, Q, tolerance: float, tau1: float,
+               stop: float) -> TimedPlay:
+    """The verdict on a played trajectory (module docstring): the dynamic deviation at the
+    waypoints' times and over the stop window, the residual ringing at the end, the deviation
+    from the expected pose at every step, the steps in contact."""
+    L, h, times, tips = arm.length, traj.timestep, resp.times, resp.tips
+    t_pass = traj.waypoint_times
     at = np.stack([np.interp(t_pass, times, tips[:, j]) for j in range(3)], axis=1)
     dev = np.linalg.norm(at - Q, axis=1) / L
-    after = times >= duration
+    after = times >= traj.duration
     stop_dev = float(np.max(np.linalg.norm(tips[after] - Q[-1], axis=1)) / L)
     worst = max(float(np.max(dev)), stop_dev)
+    last = times >= times[-1] - min(2 * math.pi * tau1, stop)
+    residual = float(np.max(resp.tip_speed[last]) * tau1 / L)
+    path_dev = float(np.max(np.linalg.norm(tips - traj.expected_tips, axis=1)) / L)
     wps = tuple(TimedWaypoint(s=float(S[i]), time=float(t_pass[i]), tip=at[i],
-                              tip_quasi_static=Q[i], deviation=float(dev[i])) for i in range(K))
-    return TimedPlay(duration=float(duration), time_unit=_unit(arm), timestep=h,
-                     retardation_time=float(arm.retardation_time), tau1=tau1, steps=n,
-                     waypoints=wps, stop_deviation=stop_dev, max_deviation=worst,
-                     tolerance=float(tolerance), within_tolerance=bool(worst <= tolerance),
-                     stop_window=stop)
+                              tip_quasi_static=Q[i], deviation=float(dev[i]))
+                for i in range(len(S)))
+    return TimedPlay(duration=float(traj.duration), time_unit=_unit(arm), timestep=h,
+                     retardation_time=float(arm.retardation_time), tau1=tau1,
+                     steps=len(times) - 1, waypoints=wps, stop_deviation=stop_dev,
+                     max_deviation=worst, tolerance=float(tolerance),
+                     within_tolerance=bool(worst <= tolerance), stop_window=stop,
+                     method=traj.method, residual=residual, at_rest=bool(residual <= tolerance),
+                     max_path_deviation=path_dev,
+                     contact_steps=int(np.count_nonzero(resp.contacts)), trajectory=traj,
+                     response=resp)
 
 
 def _unit(arm: Arm) -> str:
@@ -222,24 +228,35 @@ class MaxSpeed:
 def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tolerance: float,
               resolution: float = RESOLUTION, start: float | None = None, max_runs: int = 24,
               settle_kw: dict | None = None,
-              progress: Callable[[str], None] | None = None) -> MaxSpeed:
+              progress: Callable[[str], None] | None = None,
+              feedforward: bool | Mode = False) -> MaxSpeed:
     """The shortest duration ``T`` at which :func:`play_timed` keeps the whole path within
     ``tolerance`` (a fraction of ``L``), by bisection on ``log T``: from ``start`` (default
     ``(K - 1)`` first bending periods) it doubles or halves until the verdict flips, then
     bisects until ``T_hi / T_lo <= 1 + resolution``. Both ends are checked runs; the answer is
     the bracket's upper end. (The deviation is not proven monotonic in ``T``: the bracket is
-    what was checked, with every trial listed.)"""
+    what was checked, with every trial listed.) A trial passes when :attr:`TimedPlay.ok`.
+    ``feedforward``: search the feedforward's durations (:func:`play_timed`); the first mode is
+    found once (at the goal) for all trials."""
     K = len(np.asarray(gammas))
     T = start if start is not None else (K - 1) * 2 * math.pi * time_scale(arm, params)
     say = progress or (lambda text: None)
     trials: list[tuple[float, float]] = []
+    if feedforward is True:
+        feedforward = first_mode(arm, params, np.asarray(gammas, dtype=float)[-1], settle_kw)
+        say(f"max-speed: first mode at the goal: period {feedforward.period:.4g} {_unit(arm)},"
+            f" damping ratio {feedforward.zeta:.3g}")
 
     def ok(t):
         r = play_timed(arm, params, gammas, s, tips_quasi_static, t, tolerance=tolerance,
-                       settle_kw=settle_kw)
+                       settle_kw=settle_kw, feedforward=feedforward)
         trials.append((t, r.max_deviation))
-        say(f"max-speed: T = {t:.4g} {_unit(arm)}: max deviation {r.max_deviation:.3g} L")
-        return r.within_tolerance
+        extra = "" if r.ok or not r.within_tolerance else (
+            ", activation past its bounds" if not r.trajectory.within_bounds
+            else f", still ringing ({r.residual:.3g} L)")
+        say(f"max-speed: T = {t:.4g} {_unit(arm)}: max deviation {r.max_deviation:.3g} L"
+            + extra)
+        return r.ok
 
     lo = hi = None
     if ok(T):
@@ -339,6 +356,7 @@ def equilibrium_stability(twin: Twin, method: str = "auto") -> Stability:
                      method="stiffness")
 
 
-__all__ = ["MaxSpeed", "RESOLUTION", "STABILITY_MARGIN", "STABILITY_METHODS", "STOP_PERIODS",
-           "SUBSTEPS", "Stability", "TimedPlay", "TimedWaypoint", "equilibrium_stability",
-           "max_speed", "phi", "phi_inverse", "play_timed"]
+__all__ = ["MaxSpeed", "Mode", "RESOLUTION", "STABILITY_MARGIN", "STABILITY_METHODS",
+           "STOP_PERIODS", "SUBSTEPS", "Stability", "TimedPlay", "TimedWaypoint",
+           "equilibrium_stability", "judge_play", "max_speed", "phi", "phi_inverse",
+           "play_timed"]

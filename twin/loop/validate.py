@@ -52,6 +52,8 @@ from twin.loop.dynamic import (
 )
 from twin.loop.recording import RecordOptions, open_logger
 from twin.loop.simulate import endpoint_target, solver_metadata
+from twin.loop.timed_record import record_timed_play
+from twin.loop.trajectory import first_mode
 from twin.model.kinematics import intrinsic_shape
 from twin.sim import (
     ContactSummary,
@@ -124,7 +126,7 @@ class ValidateResult:
     @property
     def dynamic_ok(self) -> bool:
         """Whether the timed play and the max-speed search (when asked) passed their checks."""
-        return ((self.dynamic is None or self.dynamic.within_tolerance)
+        return ((self.dynamic is None or self.dynamic.ok)
                 and (self.max_speed is None or self.max_speed.found))
 
     @property
@@ -235,6 +237,7 @@ def validate(
     progress: Progress | None = None,
     duration: float | None = None,
     max_speed: bool = False,
+    feedforward: bool = False,
 ) -> ValidateResult:
     """Plan the scenario, play the path in the twin, and judge the goal (module docstring).
 
@@ -245,6 +248,8 @@ def validate(
     quasi-static waypoints (:func:`twin.loop.dynamic.play_timed`); ``max_speed`` searches the
     shortest such duration within ``[twin] tolerance`` (:func:`twin.loop.dynamic.max_speed`);
     both need the arm's ``retardation_time`` (SpecError before any work otherwise).
+    ``feedforward`` plays (and searches) the feedforward trajectory instead of the quasi-static
+    one (:mod:`twin.loop.trajectory`, docs/physics.md Sec. 11.1).
     ``live`` (a :class:`~twin.record.live.LiveServer`) streams the run to Foxglove.
     """
     wall0 = time.perf_counter()
@@ -319,7 +324,8 @@ def validate(
                              wall_s=time.perf_counter() - wall0, verdict=verdict, cause=cause,
                              objects=object_outcomes(twin), **base)
         if (duration is not None or max_speed) and res.settled:
-            out = _dynamic(out, params, G, S, res, duration, max_speed, opts, logger, say)
+            out = _dynamic(out, params, G, S, res, duration, max_speed, opts, logger, say,
+                           feedforward)
         if logger is not None:
             logger.settle_results(res.waypoints)
             logger.log("info" if goal_met else "warning", cause)
@@ -389,22 +395,27 @@ def check_dynamic(sc: Scenario, duration, max_speed: bool) -> None:
 
 
 def _dynamic(out: ValidateResult, params, G, S, res, duration, want_max: bool, opts, logger,
-             say) -> ValidateResult:
+             say, feedforward: bool = False) -> ValidateResult:
     """The timed play and the max-speed search on the quasi-static waypoints' tips; both go
     into the recording as metadata (``twin.dynamic``, ``twin.max_speed``)."""
     arm, tol = out.scenario.arm, out.tolerance
     tips = np.array([w.tip for w in res.waypoints])
     dyn = ms = None
+    ff = first_mode(arm, params, G[-1], opts) if feedforward else False
     if duration is not None:
-        say(f"playing the path in {duration:g} {_unit_of(arm)} with physical damping")
-        dyn = play_timed(arm, params, G, S, tips, duration, tolerance=tol, settle_kw=opts)
+        say(f"playing the path in {duration:g} {_unit_of(arm)} with physical damping"
+            + (" (feedforward)" if feedforward else ""))
+        dyn = play_timed(arm, params, G, S, tips, duration, tolerance=tol, settle_kw=opts,
+                         feedforward=ff)
         say(f"dynamic deviation: max {dyn.max_deviation:.3g} L (tolerance {tol:g} L)")
     if want_max:
-        ms = max_speed(arm, params, G, S, tips, tolerance=tol, settle_kw=opts, progress=say)
+        ms = max_speed(arm, params, G, S, tips, tolerance=tol, settle_kw=opts, progress=say,
+                       feedforward=ff)
         say(ms.cause)
     if logger is not None:
         if dyn is not None:
             logger.summary("twin.dynamic", dyn.to_dict())
+            record_timed_play(logger, dyn)
         if ms is not None:
             logger.summary("twin.max_speed", ms.to_dict())
     return dataclasses.replace(out, dynamic=dyn, max_speed=ms)

@@ -1,0 +1,419 @@
+"""Activation trajectories in physical time (``twin validate --duration T --feedforward``):
+the quasi-static play of a path and a feedforward that moves the arm fast and still arrives.
+
+docs/physics.md Sec. 11.1. A :class:`Trajectory` is a library object: the times, the
+activation at every step, and the expected pose (tip) at every step; :func:`play` runs one on the
+physical twin (the activation driving the springs' rest, (11.5)) and returns the
+:class:`Response`. A closed-loop controller plays the same object (its ``activations`` at its
+``times``, :meth:`Trajectory.activation_at`).
+
+Both trajectories move the activation along the certified path, ``gamma(t) = Gamma(v(t))``:
+``Gamma`` the monotone cubic (PCHIP) interpolant of the waypoints' activations in the waypoint
+index, continued linearly past the ends (only the feedforward goes there, and only as far as the
+activation bounds allow), ``v(t)`` the **commanded** path parameter. The expected pose is the
+quasi-static pose at the **expected** path parameter ``p(t)``.
+
+* quasi-static (11.6): ``v = p = (K - 1) phi(t / T)``, the minimum-jerk law.
+* feedforward (11.9): the inverse of the arm's first bending mode along the path,
+  ``v = p + (2 zeta1 / omega1) p' + p'' / omega1^2``, with ``omega1, zeta1`` the slowest
+  oscillatory pole of the linearised twin at the goal (:func:`first_mode`: MuJoCo's
+  ``mjd_transitionFD``, so inertia, payload, Kelvin-Voigt damping, the step's own damping,
+  drag and gravity are all in it), and ``p`` a rest-to-rest polynomial time law chosen so that
+  ``v`` never leaves the activation bounds (:func:`feedforward_law`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline, PchipInterpolator
+
+from twin.sim import Twin, TwinParams, settle
+from twin.sim.params import physical_params, physical_timestep
+from twin.sim.rest import rest_configuration
+from twin.sim.springs import drive_by_springs, spring_state, write_spring_state
+from twin.spec.arm import Arm
+
+#: Rest configurations computed per unit of the path parameter; in between, the springs' rest
+#: is a cubic spline through them (docs/physics.md (11.6); rest_configuration is the costly part).
+SUBSTEPS = 4
+#: How far past either end of the path the feedforward may command, in path lengths (the
+#: activation bounds may stop it sooner).
+OVERSHOOT = 3.0
+#: Knots of the feedforward's command on [0, T] (:func:`optimal_command`).
+KNOTS = 60
+
+
+def phi(x):
+    """The minimum-jerk time law ``10 x^3 - 15 x^4 + 6 x^5`` on ``[0, 1]`` (11.6)."""
+    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x * x)
+
+
+def phi_inverse(y) -> np.ndarray:
+    """``x`` with ``phi(x) = y`` by bisection (``phi`` is increasing on ``[0, 1]``; exact at
+    the ends, to ~``eps^(1/3)`` next to them where ``phi`` is flat to third order)."""
+    y = np.clip(np.asarray(y, dtype=float), 0.0, 1.0)
+    if y.ndim == 0:
+        return phi_inverse(y[None])[0]
+    lo, hi = np.zeros_like(y), np.ones_like(y)
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        below = phi(mid) < y
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return np.where(y >= 1.0, 1.0, np.where(y <= 0.0, 0.0, (lo + hi) / 2))
+
+
+# ---------------------------------------------------------------------------------------------
+# the path's activation Gamma(v), continued past its ends
+
+
+def _bounds(params: TwinParams, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """The activation bounds ``(lo, hi)``, each ``(m,)`` (infinite when unbounded)."""
+    b = params.bounds(m)
+    return b if b is not None else (np.full(m, -np.inf), np.full(m, np.inf))
+
+
+class PathActivation:
+    """``Gamma(v)``: the PCHIP of the waypoints' activations ``G (K, m)`` in the waypoint index
+    ``v`` on ``[0, K - 1]``, continued along its end tangents outside (``C^1``), and the range
+    ``[v_lo, v_hi]`` of ``v`` on which it stays within the bounds ``[lo, hi]`` (at most
+    :data:`OVERSHOOT` path lengths past either end)."""
+
+    def __init__(self, G, lo, hi):
+        self.G = np.asarray(G, dtype=float)
+        K = len(self.G)
+        self.interp = PchipInterpolator(np.arange(K), self.G, axis=0)
+        d = self.interp.derivative()
+        self.slope0, self.slope1 = d(0.0), d(K - 1.0)
+        self.lo, self.hi = lo, hi
+        self.v_lo = -self._room(self.G[0], -self.slope0, OVERSHOOT * (K - 1))
+        self.v_hi = K - 1 + self._room(self.G[-1], self.slope1, OVERSHOOT * (K - 1))
+
+    def _room(self, g, slope, cap: float) -> float:
+        """How far ``g + w slope`` stays within the bounds for ``w >= 0`` (at most ``cap``)."""
+        w = cap
+        for gi, si, lo, hi in zip(g, slope, self.lo, self.hi, strict=True):
+            if si > 0:
+                w = min(w, (hi - gi) / si)
+            elif si < 0:
+                w = min(w, (lo - gi) / si)
+        return max(w, 0.0)
+
+    def __call__(self, v) -> np.ndarray:
+        v = np.asarray(v, dtype=float)
+        K = len(self.G)
+        inside = self.interp(np.clip(v, 0.0, K - 1.0))
+        before = self.G[0] + np.multiply.outer(v, self.slope0)
+        after = self.G[-1] + np.multiply.outer(v - (K - 1), self.slope1)
+        out = np.where((v < 0)[..., None], before, np.where((v > K - 1)[..., None], after,
+                                                             inside))
+        return np.clip(out, self.lo, self.hi)  # PCHIP stays within the bounds; clip round-off
+
+
+# ---------------------------------------------------------------------------------------------
+# the arm's first mode
+
+
+@dataclass(frozen=True)
+class Mode:
+    """The slowest oscillatory pole of the linearised physical twin at rest: angular frequency
+    ``omega`` (rad per time unit) and damping ratio ``zeta`` (docs/physics.md (11.9))."""
+
+    omega: float
+    zeta: float
+    method: str = "transition"
+
+    @property
+    def period(self) -> float:
+        return 2 * math.pi / self.omega
+
+    def to_dict(self) -> dict:
+        return {"omega": self.omega, "zeta": self.zeta, "period": self.period,
+                "method": self.method}
+
+
+def start_at_rest(arm: Arm, params: TwinParams, phys: TwinParams, g0: np.ndarray,
+                  settle_kw: dict) -> Twin:
+    """The physical twin at rest in the quasi-static (loaded) equilibrium of ``g0``: settled
+    with the statics damping, the state copied over (same build, same layout), driven by the
+    springs (docs/physics.md (11.5))."""
+    statics = Twin(arm, params, g0)
+    res = settle(statics, g0, **settle_kw)
+    if not res.settled:
+        raise RuntimeError(f"the path's first waypoint does not settle: {res.diagnosis}")
+    tw = Twin(arm, phys, g0)
+    tw.data.qpos[:] = statics.data.qpos
+    tw.data.qvel[:] = 0.0
+    tw.forward()
+    drive_by_springs(tw, True)
+    return tw
+
+
+def first_mode(arm: Arm, params: TwinParams, gamma, settle_kw: dict | None = None) -> Mode:
+    """:class:`Mode` of the physical twin (:func:`twin.sim.params.physical_params`) at rest in
+    the loaded equilibrium of ``gamma``: the eigenvalues ``mu`` of one step's linearised
+    transition (``mjd_transitionFD``, ``2 nv`` steps), mapped to continuous poles
+    ``s = log(mu) / h``; the oscillatory one of least ``|s|`` gives ``omega = |s|``,
+    ``zeta = -Re s / |s|``. Everything the twin does enters: inertia and payload, the
+    Kelvin-Voigt and the step's damping, drag, gravity and buoyancy."""
+    import mujoco
+
+    g = np.asarray(gamma, dtype=float)
+    tw = start_at_rest(arm, params, physical_params(arm, params), g, dict(settle_kw or {}))
+    m, d = tw.model, tw.data
+    nx = 2 * m.nv + m.na
+    A = np.zeros((nx, nx))
+    with tw.capture_warnings():
+        mujoco.mjd_transitionFD(m, d, 1e-6, False, A, None, None, None)
+    mu = np.linalg.eigvals(A).astype(complex)
+    s = np.log(mu[np.abs(mu) > 0]) / tw.timestep
+    osc = s[s.imag > 1e-9 * np.abs(s)]
+    if osc.size == 0:
+        raise RuntimeError("the linearised twin has no oscillatory mode")
+    z = osc[np.argmin(np.abs(osc))]
+    return Mode(omega=float(abs(z)), zeta=float(-z.real / abs(z)))
+
+
+# ---------------------------------------------------------------------------------------------
+# trajectories
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """An activation trajectory on the twin's physical timestep (docs/physics.md Sec. 11.1).
+
+    ``times (n + 1,)``: ``k h``; ``activations (n + 1, m)``: the activation applied during the
+    step that ends at ``times[k]`` (``[0]`` the start, at rest); ``expected_tips (n + 1, 3)``:
+    the pose the arm should have then (the quasi-static tips at ``expected``, PCHIP in the
+    waypoint index between the waypoints); ``commanded``/``expected`` ``(n + 1,)``: the path
+    parameters ``v(t)`` and ``p(t)``; ``waypoint_times (K,)``: when ``p`` passes each
+    waypoint. ``duration`` the motion's ``T``; after it the activation is the goal's (the stop
+    window). Frozen; the arrays are not copied."""
+
+    times: np.ndarray
+    activations: np.ndarray
+    expected_tips: np.ndarray
+    commanded: np.ndarray
+    expected: np.ndarray
+    waypoint_times: np.ndarray
+    gammas: np.ndarray  # (K, m) the path's activations
+    duration: float
+    timestep: float
+    method: str  # "quasi_static" or "feedforward"
+    mode: Mode | None = None
+    within_bounds: bool = True  # the commanded v stayed where Gamma is within the bounds
+
+    def activation_at(self, t: float) -> np.ndarray:
+        """The activation at time ``t`` (linear between steps, the goal's after the end)."""
+        return np.array([np.interp(t, self.times, a) for a in self.activations.T])
+
+    def to_dict(self) -> dict:
+        """The summary (not the arrays): the ``"trajectory"`` object of ``--json``."""
+        return {"method": self.method, "duration": self.duration, "timestep": self.timestep,
+                "steps": len(self.times) - 1, "mode": None if self.mode is None
+                else self.mode.to_dict(),
+                "commanded_range": [float(self.commanded.min()), float(self.commanded.max())],
+                "activation_range": [self.activations.min(axis=0).tolist(),
+                                     self.activations.max(axis=0).tolist()],
+                "within_bounds": self.within_bounds}
+
+
+def _steps(arm: Arm, params: TwinParams, duration: float, stop: float) -> tuple[float, int]:
+    h = physical_timestep(arm, params)
+    return h, int(math.ceil((duration + stop) / h))
+
+
+def _build(arm, params, G, Q, duration, stop, v, p, t_pass, method, mode=None,
+           within=True) -> Trajectory:
+    G = np.asarray(G, dtype=float)
+    K = len(G)
+    h, n = _steps(arm, params, duration, stop)
+    gam = PathActivation(G, *_bounds(params, G.shape[1]))
+    tips = PchipInterpolator(np.arange(K), np.asarray(Q, dtype=float), axis=0)
+    within = within and bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= gam.v_hi + 1e-9))
+    return Trajectory(times=h * np.arange(n + 1), activations=gam(v),
+                      expected_tips=tips(np.clip(p, 0, K - 1)), commanded=v, expected=p,
+                      waypoint_times=np.asarray(t_pass, float), gammas=G,
+                      duration=float(duration), timestep=h, method=method, mode=mode,
+                      within_bounds=within)
+
+
+def quasi_static_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float,
+                            stop: float) -> Trajectory:
+    """The quasi-static play (11.6): ``v = p = (K - 1) phi(t / T)``; ``Q (K, 3)`` the
+    waypoints' quasi-static tips, ``stop`` the time after ``T`` to hold the goal."""
+    K = len(G)
+    h, n = _steps(arm, params, duration, stop)
+    k = np.arange(n + 1)
+    v = (K - 1) * phi(np.minimum(k * h, duration) / duration)
+    t_pass = duration * phi_inverse(np.arange(K) / (K - 1))
+    return _build(arm, params, G, Q, duration, stop, v, v, t_pass, "quasi_static")
+
+
+def _first_order_hold(mode: Mode, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The exact step of the mode ``p'' + 2 zeta omega p' + omega^2 p = omega^2 v`` over
+    ``dt`` with ``v`` linear in between (first-order hold): ``z1 = Phi z0 + g0 v0 + g1 v1``,
+    ``z = (p, p')`` (the matrix exponential of the system augmented with ``v`` and its
+    slope)."""
+    from scipy.linalg import expm
+
+    w, z = mode.omega, mode.zeta
+    F = np.zeros((4, 4))
+    F[0, 1], F[1, 0], F[1, 1], F[1, 2], F[2, 3] = 1.0, -w * w, -2 * z * w, w * w, 1.0
+    E = expm(F * dt)
+    return E[:2, :2], E[:2, 2] - E[:2, 3] / dt, E[:2, 3] / dt
+
+
+def optimal_command(mode: Mode, duration: float, v_lo: float, v_hi: float,
+                    knots: int = KNOTS) -> np.ndarray | None:
+    """The commanded path fraction at ``knots + 1`` equally spaced times on ``[0, T]`` (linear
+    in between), from a linear program over the first mode (docs/physics.md (11.9)): from rest
+    at ``p = 0`` (``v(0) = 0``) to rest at ``p = 1`` at ``T`` (``v(T) = 1``, ``p(T) = 1``,
+    ``p'(T) = 0``), the expected ``p`` increasing and within ``[0, 1]`` at every knot (the arm
+    stays on the path and never passes the goal), ``v`` within ``[v_lo, v_hi]`` (the
+    activation bounds), and the largest slope ``|dv/dt|`` as small as it can be (the gentlest
+    command: the least excitation of the higher modes; at the shortest durations it becomes a
+    bang-bang with ramps). ``None`` when no command fits (too short for the bounds)."""
+    from scipy.optimize import linprog
+
+    M, dt = int(knots), duration / knots
+    Phi, g0, g1 = _first_order_hold(mode, dt)
+    Z = np.zeros((M + 1, 2, M + 1))  # z_j as a linear map of v_0..v_M (z_0 = 0: at rest)
+    for j in range(M):
+        Z[j + 1] = Phi @ Z[j]
+        Z[j + 1][:, j] += g0
+        Z[j + 1][:, j + 1] += g1
+    nv = M + 1  # variables: v_0..v_M, then the slope bound sigma
+    D = np.zeros((M, nv + 1))
+    D[np.arange(M), np.arange(M)], D[np.arange(M), np.arange(1, M + 1)] = -1.0, 1.0
+    D[:, -1] = -dt
+    Dm = D.copy()
+    Dm[:, :nv] *= -1
+
+    def rows(A):
+        return np.hstack([A, np.zeros((len(A), 1))])
+
+    P, V = Z[1:, 0, :], Z[1:, 1, :]
+    A_ub = np.vstack([D, Dm, rows(-P), rows(P), rows(-V)])
+    b_ub = np.concatenate([np.zeros(2 * M), np.zeros(M), np.ones(M), np.zeros(M)])
+    A_eq = np.zeros((4, nv + 1))
+    A_eq[0, 0], A_eq[1, M] = 1.0, 1.0
+    A_eq[2, :nv], A_eq[3, :nv] = Z[M, 0], Z[M, 1] * dt  # p'(T) dt: the same scale as p
+    b_eq = np.array([0.0, 1.0, 1.0, 0.0])
+    cost = np.zeros(nv + 1)
+    cost[-1] = 1.0
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq,
+                  bounds=[(v_lo, v_hi)] * nv + [(0, None)], method="highs")
+    return np.asarray(res.x[:nv]) if res.status == 0 else None
+
+
+def _first_passage(p: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The first time the nondecreasing ``p`` (at times ``t``) reaches each ``y``, linear
+    between the steps."""
+    k = np.clip(np.searchsorted(p, y, side="left"), 1, len(p) - 1)
+    p0, p1 = p[k - 1], p[k]
+    w = np.where(p1 > p0, (y - p0) / np.where(p1 > p0, p1 - p0, 1.0), 1.0)
+    return np.where(y <= p[0], t[0], t[k - 1] + np.clip(w, 0.0, 1.0) * (t[k] - t[k - 1]))
+
+
+def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, stop: float,
+                           mode: Mode) -> Trajectory:
+    """The feedforward (11.9) for the path ``G (K, m)`` (quasi-static tips ``Q (K, 3)``) in
+    ``duration``, the goal held for ``stop`` after it: the command of :func:`optimal_command`
+    on the first mode ``mode`` (:func:`first_mode`) along the path, the expected path parameter
+    the mode's response to it (exact between the steps). When no command keeps the activation
+    within the bounds, the inverse of the mode on the minimum-jerk law is clipped to them
+    (``within_bounds`` False: the arm will not follow)."""
+    G = np.asarray(G, dtype=float)
+    K = len(G)
+    h, n = _steps(arm, params, duration, stop)
+    gam = PathActivation(G, *_bounds(params, G.shape[1]))
+    t = h * np.arange(n + 1)
+    knots = optimal_command(mode, duration, gam.v_lo / (K - 1), gam.v_hi / (K - 1))
+    if knots is None:
+        x = t / duration
+        w, z = mode.omega, mode.zeta
+        xc = np.clip(x, 0.0, 1.0)
+        d1 = np.where(x < 1, 30 * xc**2 * (1 - xc) ** 2, 0.0)
+        d2 = np.where(x < 1, 60 * xc * (1 - xc) * (1 - 2 * xc), 0.0)
+        v = phi(x) + 2 * z / w * d1 / duration + d2 / (w * duration) ** 2
+        v = np.clip(v, gam.v_lo / (K - 1), gam.v_hi / (K - 1))
+    else:
+        v = np.interp(t, np.linspace(0.0, duration, len(knots)), knots)
+    Phi, g0, g1 = _first_order_hold(mode, h)
+    zs = np.zeros((n + 1, 2))
+    for k in range(n):
+        zs[k + 1] = Phi @ zs[k] + g0 * v[k] + g1 * v[k + 1]
+    p = np.clip(zs[:, 0], 0.0, 1.0)
+    p[t >= duration] = 1.0 if knots is not None else p[t >= duration]
+    # when p passes each waypoint (p is increasing: a constraint of the program)
+    t_pass = _first_passage(np.maximum.accumulate(p), t, np.arange(K) / (K - 1))
+    return _build(arm, params, G, Q, duration, stop, (K - 1) * v, (K - 1) * p, t_pass,
+                  "feedforward", mode, within=knots is not None)
+
+
+# ---------------------------------------------------------------------------------------------
+# playing a trajectory on the twin
+
+
+@dataclass(frozen=True)
+class Response:
+    """What the twin did under a :class:`Trajectory`: ``tips (n + 1, 3)`` at its times,
+    ``tip_speed (n + 1,)``, ``contacts (n + 1,)`` (MuJoCo contacts of the arm with anything:
+    the obstacles' clearance on the twin's trajectory, every step)."""
+
+    times: np.ndarray
+    tips: np.ndarray
+    tip_speed: np.ndarray
+    contacts: np.ndarray
+
+
+def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | None = None,
+         on_step: Callable[[Twin, int], None] | None = None) -> Response:
+    """Play ``traj`` on the physical twin from rest in the loaded equilibrium of its first
+    activation (docs/physics.md (11.5)-(11.6)): at every step ``ctrl`` is the activation and the
+    springs' rest a cubic spline in the commanded path parameter through rest configurations at
+    :data:`SUBSTEPS` points per unit (exact there, ``C^2``: no kinks to excite vibrations).
+    ``params`` are the statics parameters (loads, segments, bounds). ``on_step(twin, k)`` after
+    every step. Deterministic: the same trajectory, the same bits."""
+    G = traj.gammas
+    phys = physical_params(arm, params)
+    tw = start_at_rest(arm, params, phys, traj.activations[0], dict(settle_kw or {}))
+    if tw.timestep != traj.timestep:
+        raise ValueError(f"the trajectory's timestep {traj.timestep} is not the twin's "
+                         f"{tw.timestep}")
+    K = len(G)
+    v = traj.commanded
+    a, b = math.floor(min(v.min(), 0.0) * SUBSTEPS), math.ceil(max(v.max(), K - 1) * SUBSTEPS)
+    if a == 0 and b == SUBSTEPS * (K - 1):  # the path itself: the grid of (11.6)
+        grid = np.linspace(0.0, K - 1, SUBSTEPS * (K - 1) + 1)
+    else:
+        grid = np.arange(a, b + 1) / SUBSTEPS
+    gam = PathActivation(G, *_bounds(params, G.shape[1]))
+    states = [spring_state(tw, rest_configuration(arm, g, tw.n_segments)) for g in gam(grid)]
+    splines = {key: CubicSpline(grid, np.stack([st[key] for st in states]), axis=0)
+               for key in states[0]}
+    n = len(traj.times) - 1
+    tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
+    contacts = np.zeros(n + 1, dtype=int)
+    tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
+    for k in range(1, n + 1):
+        # the activation at the end of the step (the implicit step's forces are evaluated there)
+        tw.data.ctrl[:] = traj.activations[k]
+        write_spring_state(tw, {key: sp(v[k]) for key, sp in splines.items()}, tw.activation())
+        tw.step()
+        tips[k] = tw.tip_position()
+        contacts[k] = tw.data.ncon
+        if on_step is not None:
+            on_step(tw, k)
+    speed[1:] = np.linalg.norm(np.diff(tips, axis=0), axis=1) / traj.timestep
+    return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
+
+
+__all__ = ["KNOTS", "Mode", "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS",
+           "Trajectory", "feedforward_trajectory", "first_mode", "optimal_command",
+           "phi", "phi_inverse", "play", "quasi_static_trajectory", "start_at_rest"]
