@@ -44,17 +44,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.loop.trajectory import (
+    ITERATIONS,
     SUBSTEPS,
     Mode,
     Trajectory,
-    feedforward_trajectory,
     first_mode,
+    learn_feedforward,
     phi,
     phi_inverse,
     play,
     quasi_static_trajectory,
 )
-from twin.sim import Twin, TwinParams
+from twin.sim import Twin, TwinParams, TwinUnstable
 from twin.sim.params import time_scale
 from twin.spec.arm import Arm
 
@@ -134,7 +135,8 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
                tolerance: float, settle_kw: dict | None = None,
                stop_periods: float = STOP_PERIODS,
                on_step: Callable[[Twin, int], None] | None = None,
-               feedforward: bool | Mode = False) -> TimedPlay:
+               feedforward: bool | Mode = False,
+               iterations: int = ITERATIONS) -> TimedPlay:
     """Play the path ``gammas (K, n)`` (path parameters ``s (K,)``, quasi-static tips
     ``(K, 3)``) in ``duration`` of simulated time with physical damping (module docstring).
 
@@ -144,7 +146,9 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     after every step. ``feedforward``: play the feedforward trajectory
     (:func:`twin.loop.trajectory.feedforward_trajectory`, docs/physics.md (11.9)) instead of the
     quasi-static one, on the first mode ``feedforward`` (a :class:`Mode`) or, when ``True``,
-    the mode of the linearised twin at the goal (:func:`twin.loop.trajectory.first_mode`).
+    the mode of the linearised twin at the goal (:func:`twin.loop.trajectory.first_mode`),
+    refined by ``iterations`` of learning on the twin
+    (:func:`twin.loop.trajectory.learn_feedforward`).
 
     Raises:
         SpecError: the arm has no ``retardation_time``.
@@ -165,7 +169,8 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     else:
         mode = feedforward if isinstance(feedforward, Mode) else \
             first_mode(arm, params, G[-1], settle_kw)
-        traj = feedforward_trajectory(arm, params, G, Q, duration, stop, mode)
+        traj = learn_feedforward(arm, params, G, Q, duration, stop, mode, settle_kw=settle_kw,
+                                 iterations=iterations)
     resp = play(arm, params, traj, settle_kw=settle_kw, on_step=on_step)
     return judge_play(arm, traj, resp, S, Q, tolerance, tau1, stop)
 
@@ -221,7 +226,8 @@ class MaxSpeed:
         return {"found": self.found, "duration": self.duration, "too_fast": self.too_fast,
                 "resolution": self.resolution, "tolerance": self.tolerance, "runs": self.runs,
                 "time_unit": self.time_unit,
-                "trials": [{"duration": t, "max_deviation": d} for t, d in self.trials],
+                "trials": [{"duration": t, "max_deviation": d if math.isfinite(d) else None}
+                           for t, d in self.trials],
                 "cause": self.cause}
 
 
@@ -236,20 +242,34 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
     bisects until ``T_hi / T_lo <= 1 + resolution``. Both ends are checked runs; the answer is
     the bracket's upper end. (The deviation is not proven monotonic in ``T``: the bracket is
     what was checked, with every trial listed.) A trial passes when :attr:`TimedPlay.ok`.
-    ``feedforward``: search the feedforward's durations (:func:`play_timed`); the first mode is
-    found once (at the goal) for all trials."""
+    ``feedforward``: search the feedforward's durations (:func:`play_timed`), from half the
+    first mode's period; the mode is found once (at the goal) for all trials."""
     K = len(np.asarray(gammas))
-    T = start if start is not None else (K - 1) * 2 * math.pi * time_scale(arm, params)
     say = progress or (lambda text: None)
     trials: list[tuple[float, float]] = []
     if feedforward is True:
         feedforward = first_mode(arm, params, np.asarray(gammas, dtype=float)[-1], settle_kw)
         say(f"max-speed: first mode at the goal: period {feedforward.period:.4g} {_unit(arm)},"
             f" damping ratio {feedforward.zeta:.3g}")
+    if start is not None:
+        T = start
+    elif isinstance(feedforward, Mode):  # the feedforward's answer is below one period
+        T = 0.5 * feedforward.period
+    else:
+        T = (K - 1) * 2 * math.pi * time_scale(arm, params)
 
     def ok(t):
-        r = play_timed(arm, params, gammas, s, tips_quasi_static, t, tolerance=tolerance,
-                       settle_kw=settle_kw, feedforward=feedforward)
+        try:
+            r = play_timed(arm, params, gammas, s, tips_quasi_static, t, tolerance=tolerance,
+                           settle_kw=settle_kw, feedforward=feedforward)
+        except TwinUnstable as e:
+            if feedforward is False:
+                raise
+            # an unbounded arm's command, far past the path, can drive the twin unstable:
+            # too fast, not a broken search
+            trials.append((t, math.inf))
+            say(f"max-speed: T = {t:.4g} {_unit(arm)}: the twin went unstable ({e})")
+            return False
         trials.append((t, r.max_deviation))
         extra = "" if r.ok or not r.within_tolerance else (
             ", activation past its bounds" if not r.trajectory.within_bounds

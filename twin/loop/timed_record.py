@@ -73,7 +73,8 @@ def recorded_trajectory(run) -> tuple[Trajectory, np.ndarray]:
     (``run`` from :func:`twin.record.reader.open_recording`)."""
     import json
 
-    md = {k: json.loads(v) for k, v in run.metadata["twin.timed_trajectory"].items()}
+    md = dict(run.metadata["twin.timed_trajectory"])  # strings as written, the rest JSON
+    md = {k: v if k == "method" else json.loads(v) for k, v in md.items()}
     traj_msgs = [m for _, m in _messages(run, TRAJECTORY_TOPIC)]
     resp_msgs = [m for _, m in _messages(run, RESPONSE_TOPIC)]
     if not traj_msgs or len(traj_msgs) != len(resp_msgs):

@@ -24,6 +24,7 @@ quasi-static pose at the **expected** path parameter ``p(t)``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,6 +46,8 @@ SUBSTEPS = 4
 OVERSHOOT = 3.0
 #: Knots of the feedforward's command on [0, T] (:func:`optimal_command`).
 KNOTS = 60
+#: Learning iterations on the twin (:func:`learn_feedforward`).
+ITERATIONS = 2
 
 
 def phi(x):
@@ -206,6 +209,8 @@ class Trajectory:
     method: str  # "quasi_static" or "feedforward"
     mode: Mode | None = None
     within_bounds: bool = True  # the commanded v stayed where Gamma is within the bounds
+    knots: np.ndarray | None = None  # the feedforward's command at its knots (path fraction)
+    iteration: int = 0  # the learning iteration it comes from (learn_feedforward)
 
     def activation_at(self, t: float) -> np.ndarray:
         """The activation at time ``t`` (linear between steps, the goal's after the end)."""
@@ -219,7 +224,7 @@ class Trajectory:
                 "commanded_range": [float(self.commanded.min()), float(self.commanded.max())],
                 "activation_range": [self.activations.min(axis=0).tolist(),
                                      self.activations.max(axis=0).tolist()],
-                "within_bounds": self.within_bounds}
+                "within_bounds": self.within_bounds, "iteration": self.iteration}
 
 
 def _steps(arm: Arm, params: TwinParams, duration: float, stop: float) -> tuple[float, int]:
@@ -311,6 +316,17 @@ def optimal_command(mode: Mode, duration: float, v_lo: float, v_hi: float,
     return np.asarray(res.x[:nv]) if res.status == 0 else None
 
 
+def modal_response(mode: Mode, h: float, v: np.ndarray) -> np.ndarray:
+    """The mode's ``p`` at the steps ``k h`` from rest at 0 under the command ``v`` at the
+    steps, linear in between (:func:`_first_order_hold`: exact for such a command)."""
+    Phi, g0, g1 = _first_order_hold(mode, h)
+    z, p = np.zeros(2), np.zeros(len(v))
+    for k in range(len(v) - 1):
+        z = Phi @ z + g0 * v[k] + g1 * v[k + 1]
+        p[k + 1] = z[0]
+    return p
+
+
 def _first_passage(p: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     """The first time the nondecreasing ``p`` (at times ``t``) reaches each ``y``, linear
     between the steps."""
@@ -321,13 +337,14 @@ def _first_passage(p: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, stop: float,
-                           mode: Mode) -> Trajectory:
+                           mode: Mode, iteration: int = 0) -> Trajectory:
     """The feedforward (11.9) for the path ``G (K, m)`` (quasi-static tips ``Q (K, 3)``) in
     ``duration``, the goal held for ``stop`` after it: the command of :func:`optimal_command`
     on the first mode ``mode`` (:func:`first_mode`) along the path, the expected path parameter
     the mode's response to it (exact between the steps). When no command keeps the activation
     within the bounds, the inverse of the mode on the minimum-jerk law is clipped to them
-    (``within_bounds`` False: the arm will not follow)."""
+    (``within_bounds`` False: the arm will not follow). ``iteration``: the learning iteration
+    its mode comes from (:func:`learn_feedforward`)."""
     G = np.asarray(G, dtype=float)
     K = len(G)
     h, n = _steps(arm, params, duration, stop)
@@ -344,16 +361,69 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
         v = np.clip(v, gam.v_lo / (K - 1), gam.v_hi / (K - 1))
     else:
         v = np.interp(t, np.linspace(0.0, duration, len(knots)), knots)
-    Phi, g0, g1 = _first_order_hold(mode, h)
-    zs = np.zeros((n + 1, 2))
-    for k in range(n):
-        zs[k + 1] = Phi @ zs[k] + g0 * v[k] + g1 * v[k + 1]
-    p = np.clip(zs[:, 0], 0.0, 1.0)
+    p = np.clip(modal_response(mode, h, v), 0.0, 1.0)
     p[t >= duration] = 1.0 if knots is not None else p[t >= duration]
     # when p passes each waypoint (p is increasing: a constraint of the program)
     t_pass = _first_passage(np.maximum.accumulate(p), t, np.arange(K) / (K - 1))
-    return _build(arm, params, G, Q, duration, stop, (K - 1) * v, (K - 1) * p, t_pass,
+    traj = _build(arm, params, G, Q, duration, stop, (K - 1) * v, (K - 1) * p, t_pass,
                   "feedforward", mode, within=knots is not None)
+    return dataclasses.replace(traj, knots=knots, iteration=iteration)
+
+
+def path_parameter(Q, tips) -> np.ndarray:
+    """The path fraction ``d`` of each tip ``(n, 3)``: the nearest point of the quasi-static tip
+    curve (PCHIP through ``Q (K, 3)`` in the waypoint index, continued along its end tangents
+    for half an interval), over ``K - 1``."""
+    Q = np.asarray(Q, dtype=float)
+    K = len(Q)
+    curve = PchipInterpolator(np.arange(K), Q, axis=0)
+    u = np.linspace(-0.5, K - 0.5, 64 * K + 1)
+    d1 = curve.derivative()
+    pts = np.where((u < 0)[:, None], Q[0] + np.outer(u, d1(0.0)),
+                   np.where((u > K - 1)[:, None], Q[-1] + np.outer(u - (K - 1), d1(K - 1.0)),
+                            curve(np.clip(u, 0, K - 1))))
+    seg = np.diff(pts, axis=0)
+    out = np.empty(len(tips))
+    for k, x in enumerate(np.asarray(tips, dtype=float)):
+        w = np.clip(np.sum((x - pts[:-1]) * seg, 1) / np.sum(seg * seg, 1), 0.0, 1.0)
+        dist = np.linalg.norm(pts[:-1] + w[:, None] * seg - x, axis=1)
+        i = int(np.argmin(dist))
+        out[k] = u[i] + w[i] * (u[i + 1] - u[i])
+    return out / (K - 1)
+
+
+def fit_mode(mode: Mode, h: float, v: np.ndarray, d: np.ndarray) -> Mode:
+    """The first mode ``(omega, zeta)`` whose response to the command ``v`` (path fraction at
+    the steps ``k h``) is nearest, in least squares, to what the arm did, ``d`` (the path
+    fraction it reached, :func:`path_parameter`), from ``mode`` (docs/physics.md (11.10))."""
+    from scipy.optimize import least_squares
+
+    def miss(x):
+        return modal_response(Mode(math.exp(x[0]), math.exp(x[1])), h, v) - d
+
+    x0 = [math.log(mode.omega), math.log(max(mode.zeta, 1e-3))]
+    x = least_squares(miss, x0, x_scale=[0.1, 0.3], xtol=1e-10, ftol=1e-12).x
+    return Mode(omega=float(math.exp(x[0])), zeta=float(math.exp(x[1])), method="fitted")
+
+
+def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop: float,
+                      mode: Mode, *, iterations: int = ITERATIONS,
+                      settle_kw: dict | None = None) -> Trajectory:
+    """:func:`feedforward_trajectory` refined by learning on the twin (docs/physics.md (11.10)):
+    play it, read the path fraction the arm reached at every step (:func:`path_parameter`), fit
+    the first mode to that response (:func:`fit_mode`: the damping and stiffness the arm showed
+    at this speed, e.g. the quadratic drag of water that the linearisation at rest does not
+    see), plan again on the fitted mode; ``iterations`` times. Deterministic (the twin is)."""
+    traj = feedforward_trajectory(arm, params, G, Q, duration, stop, mode)
+    for i in range(iterations):
+        if traj.knots is None:  # no command within the bounds: nothing to learn on
+            break
+        resp = play(arm, params, traj, settle_kw=settle_kw)
+        K = len(G)
+        mode = fit_mode(mode, traj.timestep, traj.commanded / (K - 1),
+                        path_parameter(Q, resp.tips))
+        traj = feedforward_trajectory(arm, params, G, Q, duration, stop, mode, i + 1)
+    return traj
 
 
 # ---------------------------------------------------------------------------------------------
@@ -414,6 +484,7 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
     return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
 
 
-__all__ = ["KNOTS", "Mode", "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS",
-           "Trajectory", "feedforward_trajectory", "first_mode", "optimal_command",
-           "phi", "phi_inverse", "play", "quasi_static_trajectory", "start_at_rest"]
+__all__ = ["ITERATIONS", "KNOTS", "Mode", "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS",
+           "Trajectory", "feedforward_trajectory", "first_mode", "fit_mode",
+           "learn_feedforward", "modal_response", "optimal_command", "path_parameter", "phi",
+           "phi_inverse", "play", "quasi_static_trajectory", "start_at_rest"]

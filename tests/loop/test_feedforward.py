@@ -1,0 +1,231 @@
+"""Motion at speed (issue 28; twin.loop.trajectory, docs/physics.md Sec. 11.1): the first mode of
+the linearised twin is the Euler-Bernoulli cantilever's with the Kelvin-Voigt damping; the
+program over that mode has the analytic time-optimal limit of a bounded command; on the twin the
+feedforward follows the path in time and arrives at rest where the quasi-static play, at the
+same duration, does not; on the shipped SI scenarios its shortest duration is at least 3x
+shorter; the play is recorded and replays bit for bit."""
+
+import dataclasses
+import json
+import math
+
+import jsonschema
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from twin.cli import main
+from twin.loop.dynamic import max_speed, play_timed
+from twin.loop.timed_record import RESPONSE_TOPIC, TRAJECTORY_TOPIC, replay_timed_play
+from twin.loop.trajectory import (
+    Mode,
+    PathActivation,
+    feedforward_trajectory,
+    first_mode,
+    optimal_command,
+    quasi_static_trajectory,
+)
+from twin.model.kinematics import intrinsic_shape
+from twin.model.section import section
+from twin.record.reader import open_recording
+from twin.sim import TwinParams, params_from_scenario, settle_options_from_scenario
+from twin.sim.params import time_scale
+from twin.spec.scenario import load_scenario
+
+N = 12
+ARM = "fig2a"
+GAMMA = np.array([-0.2, -0.1, -0.4])  # a small bend: the linear regime
+
+
+def _cantilever(arms, zeta, gamma=GAMMA, K=5, n=N):
+    """fig2b unloaded, first-mode damping ratio ~zeta, the path from rest to ``gamma`` in K
+    waypoints; quasi-static tips are the intrinsic ones (no load)."""
+    params = TwinParams(n_segments=n)
+    tau1 = time_scale(arms[ARM], params)
+    arm = dataclasses.replace(arms[ARM], retardation_time=2 * zeta * tau1)
+    G = np.linspace(0, 1, K)[:, None] * gamma
+    Q = np.array([intrinsic_shape(arm, g, np.array([0, arm.length])).r[-1] for g in G])
+    return arm, params, G, np.linspace(0, 1, K), Q
+
+
+def test_first_mode_is_the_euler_bernoulli_cantilever(arms):
+    """The slowest oscillatory pole of the linearised twin (mjd_transitionFD) at the straight
+    rest: omega = 1.8751^2 sqrt(K1 / (rho A L^4)) (measured 0.3-0.7% low at N = 10-40 by the
+    free decay, tests/sim/test_physical_time.py: 1.5% allowed at N = 12) and the Kelvin-Voigt
+    damping ratio omega tau / 2 (the joints' tau - h plus the step's own h, (11.2))."""
+    arm, params, G, _, _ = _cantilever(arms, 0.05)
+    sec = section(arm)
+    K1, mu, L = float(min(sec.K[1:3])), (arm.density or 1.0) * sec.area, arm.length
+    w_eb = 1.8751**2 * math.sqrt(K1 / (mu * L**4))
+    mode = first_mode(arm, params, G[0])
+    assert mode.omega == pytest.approx(w_eb, rel=0.015)
+    assert mode.zeta == pytest.approx(mode.omega * arm.retardation_time / 2, rel=0.03)
+
+
+def _modal_response(mode, knots, T, t_end):
+    """An independent solve of p'' + 2 zeta omega p' + omega^2 p = omega^2 v(t), v linear
+    between the knots (RK45 to 1e-10)."""
+    tk = np.linspace(0.0, T, len(knots))
+
+    def f(t, y):
+        v = np.interp(t, tk, knots) if t <= T else 1.0
+        return [y[1], mode.omega**2 * (v - y[0]) - 2 * mode.zeta * mode.omega * y[1]]
+
+    return solve_ivp(f, (0.0, t_end), [0.0, 0.0], rtol=1e-10, atol=1e-12, max_step=T / 400,
+                     dense_output=True)
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.1])
+def test_the_command_ends_at_rest_on_an_independent_modal_solve(zeta):
+    """The program's command, integrated by an independent solver: the mode arrives at p = 1
+    at T at rest (1e-6), stays there after, never decreases nor passes the goal, and the command
+    stays within its bounds."""
+    mode = Mode(omega=2 * math.pi, zeta=zeta)  # period 1
+    T = 0.5
+    v = optimal_command(mode, T, 0.0, 3.0, knots=120)
+    assert v is not None and v.min() >= -1e-9 and v.max() <= 3.0 + 1e-9
+    sol = _modal_response(mode, v, T, 3 * T)
+    pT = sol.sol(T)
+    assert abs(pT[0] - 1.0) < 1e-6 and abs(pT[1]) < 1e-6 * mode.omega
+    t = np.linspace(0, 3 * T, 600)
+    p, dp = sol.sol(t)
+    assert p.max() <= 1.0 + 1e-6 and dp.min() >= -1e-5 * mode.omega
+    assert np.max(np.abs(p[t >= T] - 1.0)) < 1e-6
+
+
+def test_the_shortest_command_is_the_bang_bang_limit():
+    """Undamped mode, command in [0, V]: the time-optimal rest-to-rest motion is bang-bang,
+    v = V until the energy about v = 0 puts the turning point at p = 1 (cos theta = 1 -
+    1 / (2 V^2)), then v = 0 to that turning point: omega T* = theta + atan2(sin theta, 1 - cos
+    theta). The program (piecewise linear, 200 knots) finds a command 3% above T* and none 3%
+    below it."""
+    mode, V = Mode(omega=1.0, zeta=0.0), 2.0
+    theta = math.acos(1 - 1 / (2 * V * V))
+    t_star = theta + math.atan2(math.sin(theta), 1 - math.cos(theta))
+    assert optimal_command(mode, 1.03 * t_star, 0.0, V, knots=200) is not None
+    assert optimal_command(mode, 0.97 * t_star, 0.0, V, knots=200) is None
+
+
+def test_path_activation_continues_within_the_bounds():
+    G = np.array([[0.0, 0.0], [-1.0, -0.5], [-2.0, -1.5]])
+    gam = PathActivation(G, np.array([-8.0, -8.0]), np.array([0.0, 0.0]))
+    assert gam.v_lo == 0.0  # the start is on the upper bound: no room before it
+    np.testing.assert_allclose(gam(np.arange(3.0)), G, atol=1e-15)
+    # past the goal along the end tangent, up to OVERSHOOT path lengths or the bounds
+    a = gam(np.linspace(0.0, gam.v_hi, 50))
+    assert np.all(a >= -8.0) and np.all(a <= 0.0)
+    assert gam.v_hi > 2.0
+
+
+def test_on_the_cantilever_the_twin_follows_the_modal_answer(arms):
+    """The linear regime (fig2a, no helix: one sector bends the arm by 0.023 L; zeta1 = 0.05),
+    the path in half a first period (T = 0.5 T1): the twin's tip, along the direction of its
+    travel and over it, follows the modal model's answer p(t) to the command (integrated here
+    by an independent solver; no learning) within 10% of the travel during the motion and 1%
+    after it (measured 8.5% and 0.3%; the
+    modal inverse is exact for mode 1; the higher modes, 6x faster and more damped, are what is
+    left), ends at rest, and the quasi-static play at the same duration lags and rings (its
+    largest deviation 5x the feedforward's)."""
+    arm, params, G, S, Q = _cantilever(arms, 0.05, gamma=np.array([-0.01, 0.0, 0.0]), K=2)
+    mode = first_mode(arm, params, G[-1])
+    T = 0.5 * mode.period
+    ff = play_timed(arm, params, G, S, Q, T, tolerance=0.02, feedforward=mode, iterations=0)
+    qs = play_timed(arm, params, G, S, Q, T, tolerance=0.02)
+    traj, tips = ff.trajectory, ff.response.tips
+    assert traj.mode == mode and traj.iteration == 0  # the modal inverse, no learning
+    travel = Q[-1] - Q[0]
+    d = (tips - Q[0]) @ travel / (travel @ travel)
+    knots = np.interp(np.linspace(0, T, 61), traj.times, traj.commanded)  # the 60 knots
+    p = _modal_response(mode, knots, T, traj.times[-1]).sol(traj.times)[0]
+    during, after = traj.times <= T, traj.times > T
+    assert np.max(np.abs(d - p)[during]) < 0.1
+    assert np.max(np.abs(d - 1.0)[after]) < 0.01
+    assert np.max(np.abs(traj.expected - p)) < 1e-3  # the trajectory's own expected p
+    assert ff.ok and ff.at_rest and qs.max_deviation > 5 * ff.max_deviation
+    lo, hi = params.bounds(arm.n_gamma) or (-np.inf, np.inf)
+    assert np.all(traj.activations >= lo) and np.all(traj.activations <= hi)
+    # deterministic: the same trajectory, the same bits
+    again = play_timed(arm, params, G, S, Q, T, tolerance=0.02, feedforward=mode, iterations=0)
+    assert np.array_equal(again.response.tips, tips)
+
+
+def test_too_short_for_the_bounds_is_not_a_success(arms):
+    """A path from the straight arm with activations bounded at 0: the arm can be braked only by
+    letting it go straight, so below about a quarter period no command exists; the trajectory
+    says it left the bounds (clipped) and the play is not ok."""
+    arm, params, G, S, Q = _cantilever(arms, 0.05)
+    params = dataclasses.replace(params, gamma_range=(-8.0, 0.0))
+    mode = first_mode(arm, params, G[-1])
+    traj = feedforward_trajectory(arm, params, G, Q, 0.1 * mode.period, 0.0, mode)
+    assert not traj.within_bounds
+    assert np.all(traj.activations <= 0.0) and np.all(traj.activations >= -8.0)
+    r = play_timed(arm, params, G, S, Q, 0.1 * mode.period, tolerance=0.02, feedforward=mode)
+    assert not r.ok
+    qs = quasi_static_trajectory(arm, params, G, Q, 1.0, 0.0)
+    assert qs.within_bounds and np.array_equal(qs.commanded, qs.expected)
+
+
+def _si(name, n=10, steps=2):
+    from twin.loop import validate
+
+    sc = load_scenario(f"models/scenarios/{name}.toml")
+    res = validate(sc, steps=steps, segments=n, under_loads=True)
+    params = params_from_scenario(sc, n_segments=n)
+    G = np.array([w.gamma for w in res.waypoints])
+    S = np.array([w.s for w in res.waypoints])
+    Q = np.array([w.tip_twin for w in res.waypoints])
+    return sc, params, settle_options_from_scenario(sc), G, S, Q
+
+
+def test_si_two_ring_air_three_times_faster():
+    """si_two_ring (5 g payload) in air, fast settings (N = 10, 3 waypoints): the shortest
+    duration within 0.02 L with the feedforward is at least 3x shorter (measured 3.5x at
+    N = 20), and there the arm ends within the tolerance and at rest."""
+    sc, params, opts, G, S, Q = _si("si_two_ring_air")
+    tol = float(sc.twin.tolerance)
+    plain = max_speed(sc.arm, params, G, S, Q, tolerance=tol, settle_kw=opts)
+    ff = max_speed(sc.arm, params, G, S, Q, tolerance=tol, settle_kw=opts, feedforward=True)
+    assert plain.found and ff.found
+    assert plain.duration / ff.duration >= 3.0
+    end = play_timed(sc.arm, params, G, S, Q, ff.duration, tolerance=tol, settle_kw=opts,
+                     feedforward=True)
+    assert end.ok and end.stop_deviation <= tol and end.at_rest
+
+
+def test_si_water_at_less_than_half_the_quasi_static_shortest(tmp_path, capsys):
+    """si_one_ring under water (fast settings): played in 0.45 s, less than half the
+    quasi-static play's shortest duration (0.99 s at N = 40), the quasi-static play exceeds the
+    tolerance and the feedforward stays within it and arrives at rest (CLI, recorded; 3x is not
+    reached in water: docs/si_arms.md): the recording holds the trajectory and the response on
+    their channels, valid against their schemas, and the trajectory replays bit for bit."""
+    out = tmp_path / "ff.mcap"
+    base = ["validate", "models/scenarios/si_one_ring_water.toml", "--segments", "10",
+            "--steps", "2", "--under-loads", "--duration", "0.45", "--json", "--quiet"]
+    code_qs = main(base + ["--no-record"])
+    qs = json.loads(capsys.readouterr().out)
+    code = main(base + ["--feedforward", "--record", str(out)])
+    data = json.loads(capsys.readouterr().out)
+    assert code_qs == 1 and not qs["dynamic"]["within_tolerance"]
+    dyn = data["dynamic"]
+    assert code == 0 and dyn["method"] == "feedforward" and dyn["within_tolerance"]
+    assert dyn["at_rest"] and dyn["trajectory"]["within_bounds"]
+    assert dyn["max_deviation"] < qs["dynamic"]["max_deviation"] / 2
+    run = open_recording(out)
+    schemas = {i.topic: jsonschema.Draft202012Validator(run.schema(i.schema_name))
+               for i in run.channels.values() if i.topic in (TRAJECTORY_TOPIC, RESPONSE_TOPIC)}
+    msgs = list(run.messages([TRAJECTORY_TOPIC, RESPONSE_TOPIC]))
+    assert len(msgs) == 2 * (dyn["steps"] + 1)
+    for m in msgs:
+        schemas[m.topic].validate(m.data)
+    dev = max(m.data["deviation"] for m in msgs if m.topic == RESPONSE_TOPIC)
+    assert dev == pytest.approx(dyn["max_path_deviation"], rel=1e-12)
+    sc = load_scenario("models/scenarios/si_one_ring_water.toml")
+    rep = replay_timed_play(run, sc.arm, params_from_scenario(sc, n_segments=10),
+                            settle_options_from_scenario(sc))
+    assert rep.bitwise and rep.steps == dyn["steps"]
+
+
+def test_cli_feedforward_needs_a_timed_play(capsys):
+    code = main(["validate", "models/scenarios/si_one_ring_water.toml", "--feedforward",
+                 "--no-record"])
+    assert code == 2 and "--duration" in capsys.readouterr().err
