@@ -85,7 +85,9 @@ def study(path: Path, segments: int | None, steps: int | None) -> dict:
     Q = np.array([w.tip_twin for w in res.waypoints])
     arm, tol = sc.arm, float(sc.twin.tolerance)
     mode = first_mode(arm, params, G[-1], opts)
-    plain = max_speed(arm, params, G, S, Q, tolerance=tol, settle_kw=opts)
+    # both searches start from the first period (the CLI's quasi-static search starts from
+    # (K - 1) of them: long plays on the way down to the same bracket)
+    plain = max_speed(arm, params, G, S, Q, tolerance=tol, settle_kw=opts, start=mode.period)
     ff = max_speed(arm, params, G, S, Q, tolerance=tol, settle_kw=opts, feedforward=mode)
     end = (play_timed(arm, params, G, S, Q, ff.duration, tolerance=tol, settle_kw=opts,
                       feedforward=mode) if ff.found else None)

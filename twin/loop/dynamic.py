@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -106,8 +106,9 @@ class TimedPlay:
     #: tips interpolated between the waypoints: a guide, not a verdict)
     max_path_deviation: float = 0.0
     contact_steps: int = 0  # steps with a contact of the arm (obstacle clearance, every step)
-    trajectory: Trajectory | None = None  # the activation trajectory that was played
-    response: object = None  # its twin.loop.trajectory.Response
+    #: the activation trajectory that was played and the twin's twin.loop.trajectory.Response
+    trajectory: Trajectory | None = field(default=None, compare=False, repr=False)
+    response: object = field(default=None, compare=False, repr=False)
 
     @property
     def ok(self) -> bool:

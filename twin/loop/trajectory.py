@@ -185,7 +185,7 @@ def first_mode(arm: Arm, params: TwinParams, gamma, settle_kw: dict | None = Non
 # trajectories
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compare by identity
 class Trajectory:
     """An activation trajectory on the twin's physical timestep (docs/physics.md Sec. 11.1).
 
@@ -430,7 +430,7 @@ def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop:
 # playing a trajectory on the twin
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compare by identity
 class Response:
     """What the twin did under a :class:`Trajectory`: ``tips (n + 1, 3)`` at its times,
     ``tip_speed (n + 1,)``, ``contacts (n + 1,)`` (MuJoCo contacts of the arm with anything:
