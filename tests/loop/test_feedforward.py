@@ -149,6 +149,27 @@ def test_on_the_cantilever_the_twin_follows_the_modal_answer(arms):
     assert np.array_equal(again.response.tips, tips)
 
 
+def test_every_pose_is_checked_clear_on_the_twin(arms):
+    """A sphere just past the goal (its surface 20% of the tip's travel beyond the goal tip's
+    surface): the waypoints are clear, the quasi-static play in half a period overshoots the
+    goal and touches it (contacts counted at every step of the twin's trajectory: not clear,
+    not ok), the feedforward, which never passes the goal, stays clear."""
+    from twin.spec.obstacles import Sphere
+
+    arm, params, G, S, Q = _cantilever(arms, 0.05, gamma=np.array([-0.01, 0.0, 0.0]), K=2)
+    mode = first_mode(arm, params, G[-1])
+    travel = Q[-1] - Q[0]
+    R, r = max(ring.outer_radius for ring in arm.rings), 0.05 * arm.length
+    centre = Q[-1] + travel / np.linalg.norm(travel) * (R + r + 0.2 * np.linalg.norm(travel))
+    params = dataclasses.replace(params, obstacles=(Sphere(center=tuple(centre), radius=r),))
+    kw = dict(tolerance=0.02, contacts_allowed=False)
+    T = 0.5 * mode.period
+    qs = play_timed(arm, params, G, S, Q, T, **kw)
+    ff = play_timed(arm, params, G, S, Q, T, feedforward=mode, iterations=0, **kw)
+    assert qs.contact_steps > 0 and not qs.clear and not qs.ok
+    assert ff.contact_steps == 0 and ff.clear and ff.ok
+
+
 def test_too_short_for_the_bounds_is_not_a_success(arms):
     """A path from the straight arm with activations bounded at 0: the arm can be braked only by
     letting it go straight, so below about a quarter period no command exists; the trajectory

@@ -106,14 +106,18 @@ class TimedPlay:
     #: tips interpolated between the waypoints: a guide, not a verdict)
     max_path_deviation: float = 0.0
     contact_steps: int = 0  # steps with a contact of the arm (obstacle clearance, every step)
+    #: no contact at any step, where the quasi-static waypoints had none (contacts_allowed
+    #: False): every intermediate pose clear, checked on the twin's trajectory
+    clear: bool = True
     #: the activation trajectory that was played and the twin's twin.loop.trajectory.Response
     trajectory: Trajectory | None = field(default=None, compare=False, repr=False)
     response: object = field(default=None, compare=False, repr=False)
 
     @property
     def ok(self) -> bool:
-        """Within the tolerance, at rest at the end, the activation within its bounds."""
-        return self.within_tolerance and self.at_rest and (
+        """Within the tolerance, at rest at the end, clear of contacts where none were
+        expected, the activation within its bounds."""
+        return self.within_tolerance and self.at_rest and self.clear and (
             self.trajectory is None or self.trajectory.within_bounds)
 
     def to_dict(self) -> dict:
@@ -126,7 +130,7 @@ class TimedPlay:
              "stop_window": self.stop_window, "method": self.method,
              "residual": self.residual, "at_rest": self.at_rest,
              "max_path_deviation": self.max_path_deviation,
-             "contact_steps": self.contact_steps}
+             "contact_steps": self.contact_steps, "clear": self.clear}
         if self.trajectory is not None:
             d["trajectory"] = self.trajectory.to_dict()
         return d
@@ -137,7 +141,7 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
                stop_periods: float = STOP_PERIODS,
                on_step: Callable[[Twin, int], None] | None = None,
                feedforward: bool | Mode = False,
-               iterations: int = ITERATIONS) -> TimedPlay:
+               iterations: int = ITERATIONS, contacts_allowed: bool = True) -> TimedPlay:
     """Play the path ``gammas (K, n)`` (path parameters ``s (K,)``, quasi-static tips
     ``(K, 3)``) in ``duration`` of simulated time with physical damping (module docstring).
 
@@ -149,7 +153,9 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     quasi-static one, on the first mode ``feedforward`` (a :class:`Mode`) or, when ``True``,
     the mode of the linearised twin at the goal (:func:`twin.loop.trajectory.first_mode`),
     refined by ``iterations`` of learning on the twin
-    (:func:`twin.loop.trajectory.learn_feedforward`).
+    (:func:`twin.loop.trajectory.learn_feedforward`). ``contacts_allowed=False`` (the
+    quasi-static waypoints touch nothing): a contact at any step is a collision on the way, and
+    the play is not :attr:`TimedPlay.ok` (``clear`` False).
 
     Raises:
         SpecError: the arm has no ``retardation_time``.
@@ -173,11 +179,11 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
         traj = learn_feedforward(arm, params, G, Q, duration, stop, mode, settle_kw=settle_kw,
                                  iterations=iterations)
     resp = play(arm, params, traj, settle_kw=settle_kw, on_step=on_step)
-    return judge_play(arm, traj, resp, S, Q, tolerance, tau1, stop)
+    return judge_play(arm, traj, resp, S, Q, tolerance, tau1, stop, contacts_allowed)
 
 
 def judge_play(arm: Arm, traj: Trajectory, resp, S, Q, tolerance: float, tau1: float,
-               stop: float) -> TimedPlay:
+               stop: float, contacts_allowed: bool = True) -> TimedPlay:
     """The verdict on a played trajectory (module docstring): the dynamic deviation at the
     waypoints' times and over the stop window, the residual ringing at the end, the deviation
     from the expected pose at every step, the steps in contact."""
@@ -201,7 +207,8 @@ def judge_play(arm: Arm, traj: Trajectory, resp, S, Q, tolerance: float, tau1: f
                      within_tolerance=bool(worst <= tolerance), stop_window=stop,
                      method=traj.method, residual=residual, at_rest=bool(residual <= tolerance),
                      max_path_deviation=path_dev,
-                     contact_steps=int(np.count_nonzero(resp.contacts)), trajectory=traj,
+                     contact_steps=int(np.count_nonzero(resp.contacts)),
+                     clear=bool(contacts_allowed or not np.any(resp.contacts)), trajectory=traj,
                      response=resp)
 
 
@@ -236,7 +243,7 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
               resolution: float = RESOLUTION, start: float | None = None, max_runs: int = 24,
               settle_kw: dict | None = None,
               progress: Callable[[str], None] | None = None,
-              feedforward: bool | Mode = False) -> MaxSpeed:
+              feedforward: bool | Mode = False, contacts_allowed: bool = True) -> MaxSpeed:
     """The shortest duration ``T`` at which :func:`play_timed` keeps the whole path within
     ``tolerance`` (a fraction of ``L``), by bisection on ``log T``: from ``start`` (default
     ``(K - 1)`` first bending periods) it doubles or halves until the verdict flips, then
@@ -262,7 +269,8 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
     def ok(t):
         try:
             r = play_timed(arm, params, gammas, s, tips_quasi_static, t, tolerance=tolerance,
-                           settle_kw=settle_kw, feedforward=feedforward)
+                           settle_kw=settle_kw, feedforward=feedforward,
+                           contacts_allowed=contacts_allowed)
         except TwinUnstable as e:
             if feedforward is False:
                 raise
@@ -274,6 +282,7 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
         trials.append((t, r.max_deviation))
         extra = "" if r.ok or not r.within_tolerance else (
             ", activation past its bounds" if not r.trajectory.within_bounds
+            else f", touched something on {r.contact_steps} steps" if not r.clear
             else f", still ringing ({r.residual:.3g} L)")
         say(f"max-speed: T = {t:.4g} {_unit(arm)}: max deviation {r.max_deviation:.3g} L"
             + extra)

@@ -402,15 +402,17 @@ def _dynamic(out: ValidateResult, params, G, S, res, duration, want_max: bool, o
     tips = np.array([w.tip for w in res.waypoints])
     dyn = ms = None
     ff = first_mode(arm, params, G[-1], opts) if feedforward else False
+    # a contact on the way where no waypoint touches anything is a collision
+    free = dict(contacts_allowed=any(w.contacts.count > 0 for w in res.waypoints))
     if duration is not None:
         say(f"playing the path in {duration:g} {_unit_of(arm)} with physical damping"
             + (" (feedforward)" if feedforward else ""))
         dyn = play_timed(arm, params, G, S, tips, duration, tolerance=tol, settle_kw=opts,
-                         feedforward=ff)
+                         feedforward=ff, **free)
         say(f"dynamic deviation: max {dyn.max_deviation:.3g} L (tolerance {tol:g} L)")
     if want_max:
         ms = max_speed(arm, params, G, S, tips, tolerance=tol, settle_kw=opts, progress=say,
-                       feedforward=ff)
+                       feedforward=ff, **free)
         say(ms.cause)
     if logger is not None:
         if dyn is not None:
