@@ -123,9 +123,8 @@ def main(argv=None) -> int:
         paths = {n: ROOT / "models" / "scenarios" / f"{n}.toml" for n in SHIPPED}
         paths.update(held_out(Path(tmp)))
         rows = []
-        for name, path in paths.items():
-            if args.only and name not in args.only:
-                continue
+        for name in args.only or list(paths):  # in the order asked
+            path = paths[name]
             r = study(path, args.segments, args.steps)
             rows.append(row(r))
             print(rows[-1], f"  [{r['wall']:.0f} s, N = {r['segments']}, "

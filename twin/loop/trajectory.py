@@ -48,6 +48,8 @@ OVERSHOOT = 3.0
 KNOTS = 60
 #: Learning iterations on the twin (:func:`learn_feedforward`).
 ITERATIONS = 2
+#: The learning fits the mode to the response up to this many periods after the end.
+FIT_PERIODS = 0.5
 
 
 def phi(x):
@@ -411,17 +413,20 @@ def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop:
                       settle_kw: dict | None = None) -> Trajectory:
     """:func:`feedforward_trajectory` refined by learning on the twin (docs/physics.md (11.10)):
     play it, read the path fraction the arm reached at every step (:func:`path_parameter`), fit
-    the first mode to that response (:func:`fit_mode`: the damping and stiffness the arm showed
-    at this speed, e.g. the quadratic drag of water that the linearisation at rest does not
-    see), plan again on the fitted mode; ``iterations`` times. Deterministic (the twin is)."""
+    the first mode to that response over the motion and :data:`FIT_PERIODS` after it
+    (:func:`fit_mode`: the damping and stiffness the arm showed at this speed, e.g. the
+    quadratic drag of water that the linearisation at rest does not see; the small ringing of
+    the stop window would outweigh the motion), plan again on the fitted mode; ``iterations``
+    times. Deterministic (the twin is)."""
     traj = feedforward_trajectory(arm, params, G, Q, duration, stop, mode)
     for i in range(iterations):
         if traj.knots is None:  # no command within the bounds: nothing to learn on
             break
         resp = play(arm, params, traj, settle_kw=settle_kw)
         K = len(G)
-        mode = fit_mode(mode, traj.timestep, traj.commanded / (K - 1),
-                        path_parameter(Q, resp.tips))
+        w = traj.times <= duration + FIT_PERIODS * mode.period
+        mode = fit_mode(mode, traj.timestep, traj.commanded[w] / (K - 1),
+                        path_parameter(Q, resp.tips[w]))
         traj = feedforward_trajectory(arm, params, G, Q, duration, stop, mode, i + 1)
     return traj
 
@@ -484,7 +489,8 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
     return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
 
 
-__all__ = ["ITERATIONS", "KNOTS", "Mode", "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS",
-           "Trajectory", "feedforward_trajectory", "first_mode", "fit_mode",
-           "learn_feedforward", "modal_response", "optimal_command", "path_parameter", "phi",
-           "phi_inverse", "play", "quasi_static_trajectory", "start_at_rest"]
+__all__ = ["FIT_PERIODS", "ITERATIONS", "KNOTS", "Mode", "OVERSHOOT", "PathActivation",
+           "Response", "SUBSTEPS", "Trajectory", "feedforward_trajectory", "first_mode",
+           "fit_mode", "learn_feedforward", "modal_response", "optimal_command",
+           "path_parameter", "phi", "phi_inverse", "play", "quasi_static_trajectory",
+           "start_at_rest"]
