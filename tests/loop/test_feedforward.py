@@ -20,6 +20,7 @@ from twin.loop.timed_record import RESPONSE_TOPIC, TRAJECTORY_TOPIC, replay_time
 from twin.loop.trajectory import (
     Mode,
     PathActivation,
+    decoupled,
     feedforward_trajectory,
     first_mode,
     optimal_command,
@@ -115,6 +116,27 @@ def test_path_activation_continues_within_the_bounds():
     a = gam(np.linspace(0.0, gam.v_hi, 50))
     assert np.all(a >= -8.0) and np.all(a <= 0.0)
     assert gam.v_hi > 2.0
+
+
+def test_decoupled_keeps_the_bending_and_moves_the_mean():
+    """(11.11) on si_two_ring (two rings of three sectors): the activation's bending Fourier
+    coefficients (a1, b1 per ring) are those of the bending command, its means (a0) those of
+    the expected pose where the bounds allow, and every entry stays within the bounds."""
+    from twin.model.strains import fourier_coefficients
+    from twin.spec.arm import load_arm
+
+    arm = load_arm("models/arms/si_two_ring.toml")
+    lo, hi = np.full(6, -8.0), np.zeros(6)
+    g_mean = np.array([[-0.08, -0.08, -0.03, -0.04, -0.07, -0.04]])
+    g_bend = 2.5 * g_mean  # the command ahead of the pose
+    out = decoupled(arm, g_bend, g_mean, lo, hi)
+    c_out, c_bend, c_mean = (fourier_coefficients(arm, g[0]) for g in (out, g_bend, g_mean))
+    np.testing.assert_allclose(c_out[:, 1:], c_bend[:, 1:], atol=1e-12)
+    assert np.all(out >= lo) and np.all(out <= hi)
+    # the second ring's shift fits within the bounds: its mean is the expected pose's
+    np.testing.assert_allclose(c_out[1, 0], c_mean[1, 0], atol=1e-12)
+    # the first ring's would push a sector past 0: shifted only up to the bound
+    assert np.max(out[0, :3]) == 0.0 and c_bend[0, 0] < c_out[0, 0] < c_mean[0, 0]
 
 
 def test_on_the_cantilever_the_twin_follows_the_modal_answer(arms):

@@ -119,6 +119,27 @@ class PathActivation:
         return np.clip(out, self.lo, self.hi)  # PCHIP stays within the bounds; clip round-off
 
 
+def decoupled(arm: Arm, g_bend: np.ndarray, g_mean: np.ndarray, lo, hi) -> np.ndarray:
+    """Activations ``(n, m)`` with the bending of ``g_bend`` and, as far as the bounds allow,
+    each ring's mean of ``g_mean`` (docs/physics.md (11.11)): adding one value to every sector
+    of a ring (equally spaced sectors) changes only its Fourier mean ``a0``, i.e. the stretch
+    and twist, not the bending ``a1, b1``. The feedforward drives the slow bending ahead of the
+    pose (``g_bend = Gamma(v)``) while the fast twist and stretch, which follow their rest at
+    once, stay with the expected pose (``g_mean = Gamma(p)``); a ring whose shift would leave
+    the bounds is shifted only as far as they allow."""
+    out = np.array(g_bend, dtype=float)
+    for sl in arm.ring_slices:
+        gb = out[:, sl]
+        delta = np.mean(np.asarray(g_mean)[:, sl], axis=1) - np.mean(gb, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(delta[:, None] > 0, (hi[sl] - gb) / delta[:, None],
+                            np.where(delta[:, None] < 0, (lo[sl] - gb) / delta[:, None],
+                                     np.inf))
+        lam = np.clip(np.min(room, axis=1), 0.0, 1.0)
+        out[:, sl] = np.clip(gb + (lam * delta)[:, None], lo[sl], hi[sl])
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # the arm's first mode
 
@@ -239,10 +260,12 @@ def _build(arm, params, G, Q, duration, stop, v, p, t_pass, method, mode=None,
     G = np.asarray(G, dtype=float)
     K = len(G)
     h, n = _steps(arm, params, duration, stop)
-    gam = PathActivation(G, *_bounds(params, G.shape[1]))
+    bounds = _bounds(params, G.shape[1])
+    gam = PathActivation(G, *bounds)
+    acts = gam(v) if method == "quasi_static" else decoupled(arm, gam(v), gam(p), *bounds)
     tips = PchipInterpolator(np.arange(K), np.asarray(Q, dtype=float), axis=0)
     within = within and bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= gam.v_hi + 1e-9))
-    return Trajectory(times=h * np.arange(n + 1), activations=gam(v),
+    return Trajectory(times=h * np.arange(n + 1), activations=acts,
                       expected_tips=tips(np.clip(p, 0, K - 1)), commanded=v, expected=p,
                       waypoint_times=np.asarray(t_pass, float), gammas=G,
                       duration=float(duration), timestep=h, method=method, mode=mode,
@@ -463,6 +486,8 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
                          f"{tw.timestep}")
     K = len(G)
     v = traj.commanded
+    if traj.method != "quasi_static":  # not on the path: the rest of every step's activation
+        return _play_steps(arm, tw, traj, on_step)
     a, b = math.floor(min(v.min(), 0.0) * SUBSTEPS), math.ceil(max(v.max(), K - 1) * SUBSTEPS)
     if a == 0 and b == SUBSTEPS * (K - 1):  # the path itself: the grid of (11.6)
         grid = np.linspace(0.0, K - 1, SUBSTEPS * (K - 1) + 1)
@@ -489,8 +514,31 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
     return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
 
 
+def _play_steps(arm: Arm, tw: Twin, traj: Trajectory, on_step) -> Response:
+    """:func:`play` with the springs' rest of each step's own activation (rest_configuration
+    costs ~1 ms at N = 40; the stop window's, constant, once)."""
+    n = len(traj.times) - 1
+    tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
+    contacts = np.zeros(n + 1, dtype=int)
+    tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
+    last, state = None, None
+    for k in range(1, n + 1):
+        g = traj.activations[k]
+        if last is None or not np.array_equal(g, last):
+            state, last = spring_state(tw, rest_configuration(arm, g, tw.n_segments)), g
+        tw.data.ctrl[:] = g
+        write_spring_state(tw, state, tw.activation())
+        tw.step()
+        tips[k] = tw.tip_position()
+        contacts[k] = tw.data.ncon
+        if on_step is not None:
+            on_step(tw, k)
+    speed[1:] = np.linalg.norm(np.diff(tips, axis=0), axis=1) / traj.timestep
+    return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
+
+
 __all__ = ["FIT_PERIODS", "ITERATIONS", "KNOTS", "Mode", "OVERSHOOT", "PathActivation",
-           "Response", "SUBSTEPS", "Trajectory", "feedforward_trajectory", "first_mode",
-           "fit_mode", "learn_feedforward", "modal_response", "optimal_command",
+           "Response", "SUBSTEPS", "Trajectory", "decoupled", "feedforward_trajectory",
+           "first_mode", "fit_mode", "learn_feedforward", "modal_response", "optimal_command",
            "path_parameter", "phi", "phi_inverse", "play", "quasi_static_trajectory",
            "start_at_rest"]
