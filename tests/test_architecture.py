@@ -1,5 +1,11 @@
 """The package's shape: every stage imports only the stages before it, the physics core imports
-neither MuJoCo nor MCAP, and modules and functions stay small enough to read whole.
+neither MuJoCo nor MCAP, and no two modules of a stage import each other in a circle.
+
+There is no cap on the length of modules or functions any more: the 600- and 80-line caps cut
+rooms in the wrong places (the twin's spring drive became module functions taking ``self``,
+private state was shared across modules to stay under them, a ten-argument helper existed only
+for the count). Size is a matter for review, cohesion first; what is checked here is what a
+review cannot see at a glance: the direction of every import and the absence of circles.
 
 The order is the pipeline (README "Layout"): errors and lie (the kit every stage uses) -> spec
 -> model -> control -> sim -> record -> loop -> batch -> analysis -> viz -> commands -> cli.
@@ -24,8 +30,6 @@ FORBIDDEN = {"spec": ("mujoco", "mcap", "matplotlib"), "model": ("mujoco", "mcap
              "control": ("mujoco", "mcap", "matplotlib"), "sim": ("mcap", "matplotlib"),
              "record": ("matplotlib",), "loop": ("matplotlib",), "analysis": ("matplotlib",),
              "batch": ("matplotlib",)}
-MAX_MODULE_LINES = 600
-MAX_FUNCTION_LINES = 80  # lines of code, docstring, comments and blank lines aside
 
 
 def modules():
@@ -90,6 +94,55 @@ def test_the_check_catches_a_backward_import():
     assert not violations(Path("loop/probe.py"), "from twin.record import Recorder\n")
 
 
+def module_graph(stage: str) -> dict[str, set[str]]:
+    """``{module: modules of the same stage it imports}`` for the modules of ``stage`` (every
+    import: top-level, function-level and ``TYPE_CHECKING`` ones; a package's ``__init__``
+    is left out, it re-exports)."""
+    root = PACKAGE / stage
+    names = {p.stem for p in root.glob("*.py") if p.stem != "__init__"}
+    graph = {}
+    for name in names:
+        rel = (root / f"{name}.py").relative_to(PACKAGE)
+        graph[name] = set()
+        for _, dotted in imports(rel, (root / f"{name}.py").read_text()):
+            parts = dotted.split(".")
+            if parts[:2] == ["twin", stage] and len(parts) > 2 and parts[2] in names:
+                graph[name].add(parts[2])
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every import circle of ``graph`` (one path per circle found by depth-first search)."""
+    out, state = [], {}
+
+    def visit(node, path):
+        state[node] = "open"
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == "open":
+                out.append(path[path.index(nxt):] + [nxt])
+            elif nxt not in state:
+                visit(nxt, path + [nxt])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    return out
+
+
+@pytest.mark.parametrize("stage", sorted(p.name for p in PACKAGE.iterdir() if p.is_dir()
+                                            and (p / "__init__.py").exists()))
+def test_no_import_circle_inside_a_stage(stage):
+    # a circle (even a lazy or TYPE_CHECKING one) means two modules are one room split in two
+    assert not cycles(module_graph(stage))
+
+
+def test_the_circle_check_catches_a_circle():
+    assert cycles({"build": {"host"}, "host": {"build"}, "rest": set()}) == [
+        ["build", "host", "build"]]
+    assert not cycles({"twin": {"springs", "build"}, "springs": {"build"}, "build": set()})
+
+
 def test_no_lazy_exports():
     # the old control/__init__ resolved names on attribute access, so that `from twin.control
     # import solve` could be the module or the function; every package now exports eagerly
@@ -97,24 +150,3 @@ def test_no_lazy_exports():
         tree = ast.parse(path.read_text())
         names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
         assert "__getattr__" not in names, path
-
-
-def _code_lines(src_lines, node) -> int:
-    body = node.body
-    start = body[0].lineno
-    if (isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
-            and isinstance(body[0].value.value, str)):
-        start = body[0].end_lineno + 1
-    return sum(1 for ln in src_lines[start - 1:node.end_lineno]
-               if ln.strip() and not ln.strip().startswith("#"))
-
-
-@pytest.mark.parametrize("path", modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
-def test_modules_and_functions_are_small(path):
-    src = path.read_text()
-    assert src.count("\n") <= MAX_MODULE_LINES, f"{path}: {src.count(chr(10))} lines"
-    lines = src.split("\n")
-    long = [f"{n.name}: {_code_lines(lines, n)}" for n in ast.walk(ast.parse(src))
-            if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
-            and _code_lines(lines, n) > MAX_FUNCTION_LINES]
-    assert not long, f"{path}: functions over {MAX_FUNCTION_LINES} lines of code: {long}"

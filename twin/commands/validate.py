@@ -15,6 +15,7 @@ from twin.commands import (
     command_parser,
     record_options,
 )
+from twin.commands._host import say_host_options
 from twin.commands._live import add_live_flag, start_live
 from twin.commands._monte_carlo import add_monte_carlo_options, run_monte_carlo
 from twin.commands._work import check_size
@@ -77,6 +78,11 @@ def run(args: argparse.Namespace) -> CommandResult:
 
         raise UsageError("--in-twin needs --monte-carlo K (without it validate plays the "
                          "plan in the twin anyway)")
+    if args.closed_loop:
+        from twin.errors import UsageError
+
+        raise UsageError("--closed-loop needs --monte-carlo K (twin control runs the loop "
+                         "on one plant)")
     record = record_options(args)
     sc = load_scenario(args.scenario)
     n = args.segments or sc.twin.segments
@@ -106,6 +112,7 @@ def run(args: argparse.Namespace) -> CommandResult:
         if live is not None:
             live.stop()
     data = res.to_dict()
+    say_host_options("validate", res.host_options)
     if res.error is not None:
         return CommandResult(data=data, text=f"twin validate {sc.name}: {res.cause}",
                              exit_code=1)

@@ -3,7 +3,7 @@
 :func:`play_timed` plays a quasi-static path in the twin in ``T`` of simulated time with the
 arm's physical damping (docs/physics.md Sec. 11: the material's retardation time, the timestep
 (11.3)), the activation driving the springs' rest positions
-(:func:`twin.sim.springs.drive_by_springs`, (11.5)) so that the arm follows it through its
+(:meth:`twin.sim.twin.Twin.drive_by_springs`, (11.5)) so that the arm follows it through its
 inertia, and reports per waypoint the **dynamic deviation**: the tip's distance, over ``L``,
 from the waypoint's quasi-static pose (the twin settled there under the same loads) at the
 instant the activation passes the waypoint; and the largest deviation along the way, over the
@@ -15,7 +15,7 @@ Time law (11.6): the waypoint index ``u`` runs as ``u(t) = (K - 1) phi(t / T)`` 
 minimum-jerk ``phi(x) = 10 x^3 - 15 x^4 + 6 x^5`` (at rest at both ends, no jump in velocity or
 acceleration), and the activation is the monotone cubic (PCHIP) interpolant of the waypoints'
 activations in ``u`` (``C^1``; it never overshoots the waypoints, so it stays within the
-bounds), applied at every step: the springs' rest (:func:`twin.sim.springs.spring_state`) is
+bounds), applied at every step: the springs' rest (:meth:`twin.sim.twin.Twin.spring_state`) is
 computed at :data:`SUBSTEPS` points per waypoint interval and a cubic spline through them
 gives it at every step (exact at the grid points, ``C^2``: no kinks to excite vibrations).
 The waypoint ``i`` is passed at ``t_i = T phi^-1(i / (K - 1))``; the tip there is interpolated

@@ -35,7 +35,6 @@ from scipy.interpolate import CubicSpline, PchipInterpolator
 from twin.sim import Twin, TwinParams, settle
 from twin.sim.params import physical_params, physical_timestep
 from twin.sim.rest import rest_configuration
-from twin.sim.springs import drive_by_springs, spring_state, write_spring_state
 from twin.spec.arm import Arm
 
 #: Rest configurations computed per unit of the path parameter; in between, the springs' rest
@@ -175,7 +174,7 @@ def start_at_rest(arm: Arm, params: TwinParams, phys: TwinParams, g0: np.ndarray
     tw.data.qpos[:] = statics.data.qpos
     tw.data.qvel[:] = 0.0
     tw.forward()
-    drive_by_springs(tw, True)
+    tw.drive_by_springs(True)
     return tw
 
 
@@ -494,7 +493,7 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
     else:
         grid = np.arange(a, b + 1) / SUBSTEPS
     gam = PathActivation(G, *_bounds(params, G.shape[1]))
-    states = [spring_state(tw, rest_configuration(arm, g, tw.n_segments)) for g in gam(grid)]
+    states = [tw.spring_state(rest_configuration(arm, g, tw.n_segments)) for g in gam(grid)]
     splines = {key: CubicSpline(grid, np.stack([st[key] for st in states]), axis=0)
                for key in states[0]}
     n = len(traj.times) - 1
@@ -504,7 +503,7 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
     for k in range(1, n + 1):
         # the activation at the end of the step (the implicit step's forces are evaluated there)
         tw.data.ctrl[:] = traj.activations[k]
-        write_spring_state(tw, {key: sp(v[k]) for key, sp in splines.items()}, tw.activation())
+        tw.write_spring_state({key: sp(v[k]) for key, sp in splines.items()}, tw.activation())
         tw.step()
         tips[k] = tw.tip_position()
         contacts[k] = tw.data.ncon
@@ -525,9 +524,9 @@ def _play_steps(arm: Arm, tw: Twin, traj: Trajectory, on_step) -> Response:
     for k in range(1, n + 1):
         g = traj.activations[k]
         if last is None or not np.array_equal(g, last):
-            state, last = spring_state(tw, rest_configuration(arm, g, tw.n_segments)), g
+            state, last = tw.spring_state(rest_configuration(arm, g, tw.n_segments)), g
         tw.data.ctrl[:] = g
-        write_spring_state(tw, state, tw.activation())
+        tw.write_spring_state(state, tw.activation())
         tw.step()
         tips[k] = tw.tip_position()
         contacts[k] = tw.data.ncon

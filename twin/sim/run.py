@@ -59,6 +59,8 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from enum import StrEnum
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -111,6 +113,9 @@ class SettleResult:
         warnings: MuJoCo's warnings during the run (their text; MuJoCo writes no log file).
         warm_iterations: iterations of the static warm start (``settle(warm_start=True)``,
             :mod:`twin.sim.warm`); 0 when the run started from rest in the intrinsic shape.
+        host_moving: in a host model, the host's joints still moving at the end (its own
+            mechanisms: an undamped pendulum, a driven cart); they do not decide ``settled``,
+            which is the arm's own motion in its mount's frame.
     """
 
     gamma: np.ndarray
@@ -132,6 +137,7 @@ class SettleResult:
     stopped_early: bool = False
     warnings: tuple[str, ...] = ()
     warm_iterations: int = 0
+    host_moving: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -171,7 +177,7 @@ def contact_summary(twin: Twin) -> ContactSummary:
 
 
 def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verdict=None,
-            stopped_early=False, warm=0) -> SettleResult:
+            stopped_early=False, warm=0, tol=None) -> SettleResult:
     twin.forward()
     pos, quat = twin.segment_poses()
     cause, diagnosis, more = verdict if verdict is not None else ("", "", None)
@@ -190,10 +196,20 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verd
         contacts=contact_summary(twin), settled=bool(settled), steps=int(steps),
         sim_time=float(twin.time - t0), wall_s=_time.perf_counter() - wall0,
         motion=float(motion),
-        kinetic_energy=float(twin.data.energy[1]),
+        kinetic_energy=twin.kinetic_energy(),
         cause=cause, diagnosis=diagnosis, more_steps=more, stopped_early=bool(stopped_early),
-        warnings=warned, warm_iterations=int(warm),
+        warnings=warned, warm_iterations=int(warm), host_moving=_host_moving(twin, tol),
     )
+
+
+def _host_moving(twin: Twin, tol: float | None) -> tuple[str, ...]:
+    """The host's joints still moving at the end of a settle, faster than the settle's own
+    speed bound ``tol L / tau_v`` (slides; ``tol / tau_v`` for rotations)."""
+    if not twin.hosted or tol is None:
+        return ()
+    h = twin.timestep
+    tau_v = max(twin.tau1, twin.damping_time, h)
+    return twin.host_motion(tol * twin.arm.length / tau_v, tol / tau_v)
 
 
 def _rotate_quats(R: np.ndarray, quat: np.ndarray) -> np.ndarray:
@@ -292,16 +308,21 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
     tau1, tau_d = twin.tau1, twin.damping_time
     cv = max(tau1, tau_d, h) / h
     ca = (max(tau1, h) / h) ** 2
-    ke_max = 0.5 * twin.total_mass * (tol * L / (cv * h)) ** 2  # speed bound tol L / tau_v
+    # speed bound tol L / tau_v on the arm's own mass (a host's bodies are judged apart)
+    ke_max = 0.5 * twin.arm_mass * (tol * L / (cv * h)) ** 2
     act_tol = tol * max(1.0, float(np.max(np.abs(g))))
     target = twin.clip_to_bounds(g)
     window = max(_WINDOW_MIN, math.ceil(_WINDOW_TAU * cv))
     watch = _Watch(window, max_steps)
     hist: deque[np.ndarray] = deque(maxlen=3)
     streak, motion, steps = 0, np.inf, 0
+    # the arm's own motion: in a host, in the mount's frame (a carriage or a pendulum that
+    # carries the arm is the host's mechanism, reported apart: SettleResult.host_moving)
+    nodes = ((lambda: twin.to_arm_frame(twin.node_positions())) if twin.hosted
+             else twin.node_positions)
     for steps in range(1, max_steps + 1):
         twin.step()
-        hist.append(twin.node_positions())
+        hist.append(nodes())
         if on_step is not None:
             on_step(twin, steps)
         if len(hist) < 3:
@@ -310,12 +331,13 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
         d1 = float(np.max(np.abs(x2 - x1)))
         d2 = float(np.max(np.abs(x2 - 2 * x1 + x0)))
         motion = (cv * d1 + ca * d2) / L
-        ok = motion <= tol and float(twin.data.energy[1]) <= ke_max
+        ok = motion <= tol and twin.kinetic_energy() <= ke_max
         if ok and twin.has_activation_dynamics:
             ok = float(np.max(np.abs(twin.activation() - target))) <= act_tol
         streak = streak + 1 if ok else 0
         if streak >= patience:
-            return _result(twin, g, True, steps, t0, wall0, motion, since=since, warm=warm)
+            return _result(twin, g, True, steps, t0, wall0, motion, since=since, warm=warm,
+                           tol=tol)
         # the early-stop test every 5 blocks (a quarter window): ~1 us per step
         if (watch.add(steps, motion, x2[-1], twin.data.ncon) and steps >= 3 * window
                 and len(watch.ends) % 5 == 0):
@@ -323,11 +345,11 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
             if thrash is not None:
                 verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
                 return _result(twin, g, False, steps, t0, wall0, motion, since=since,
-                               verdict=verdict, stopped_early=True, warm=warm)
+                               verdict=verdict, stopped_early=True, warm=warm, tol=tol)
     thrash = watch.thrashing(L, tol, None)
     verdict = _diagnose(twin, watch, steps, motion, tol, act_tol, target, thrash)
     return _result(twin, g, False, steps, t0, wall0, motion, since=since, verdict=verdict,
-                   warm=warm)
+                   warm=warm, tol=tol)
 
 
 class _Watch:
@@ -421,9 +443,32 @@ def _pairs(items: list, join) -> list:
     return [join(items[i], items[i + 1]) for i in range(0, k, 2)] + items[k:]
 
 
-def _diagnose(twin: Twin, watch: _Watch, steps, motion, tol, act_tol, target, thrash):
-    """``(cause, diagnosis, more_steps)`` of a run that did not settle after ``steps``
-    (module docstring)."""
+class SettleCause(StrEnum):
+    """Why a run did not settle (module docstring); the values are ``SettleResult.cause`` and
+    the JSON's strings (``""``: it settled)."""
+
+    SETTLED = ""
+    TIMESTEP = "timestep"
+    ACTIVATION = "activation"
+    CONTACT_CHATTER = "contact_chatter"
+    CREEP = "creep"
+    STALLED = "stalled"
+
+
+class Diagnosis(NamedTuple):
+    """Why a run did not settle: the cause, the cause and remedy in words with numbers, and
+    for ``creep`` and ``activation`` about how many more steps it needs."""
+
+    cause: SettleCause
+    diagnosis: str
+    more_steps: int | None
+
+
+def _diagnose(twin: Twin, watch: _Watch, steps, motion, tol, act_tol, target,
+              thrash) -> Diagnosis:
+    """The :class:`Diagnosis` of a run that did not settle after ``steps`` (module
+    docstring)."""
+    C = SettleCause
     h, tau1, tau_d = twin.timestep, twin.tau1, twin.damping_time
     now = f"h = {h:.3g} = {h / tau1:.3g} tau1, tau1 = {tau1:.3g}, damping tau_d = {tau_d:.3g}"
     limit = twin.load_timestep_limit()
@@ -438,34 +483,39 @@ def _diagnose(twin: Twin, watch: _Watch, steps, motion, tol, act_tol, target, th
         else:
             fix = (f"too little damping for these loads ({now}): raise the damping or check "
                    "the loads (near buckling?)")
-        return ("timestep", f"large motion that {trend}: the tip sweeps {sweep:.2g} L in each of "
-                f"the last {span} steps (motion measure {E3:.2g} L); {fix}", None)
+        return Diagnosis(C.TIMESTEP, f"large motion that {trend}: the tip sweeps {sweep:.2g} L "
+                         f"in each of the last {span} steps (motion measure {E3:.2g} L); {fix}",
+                         None)
     if twin.has_activation_dynamics:
         gap = float(np.max(np.abs(twin.activation() - target)))
         if gap > act_tol:
             tau_a = float(twin.params.activation_timeconst)
             more = math.ceil(tau_a * math.log(gap / act_tol) / h)
-            return ("activation", f"activation dynamics not done: |act - ctrl| = {gap:.3g} > "
-                    f"{act_tol:.3g} with activation_timeconst {tau_a:.3g}; about {more} more "
-                    "steps (raise max_steps) or a shorter activation time constant", more)
+            return Diagnosis(C.ACTIVATION, f"activation dynamics not done: |act - ctrl| = "
+                             f"{gap:.3g} > {act_tol:.3g} with activation_timeconst {tau_a:.3g}; "
+                             f"about {more} more steps (raise max_steps) or a shorter activation "
+                             "time constant", more)
     if len(watch.ends) < 3:  # a decay rate needs 3 blocks (the measure needs 3 positions)
-        return ("creep", f"stopped after {steps} steps, too few to judge the motion: raise "
-                "max_steps", None)
+        return Diagnosis(C.CREEP, f"stopped after {steps} steps, too few to judge the motion: "
+                         "raise max_steps", None)
     last = watch.since(watch.window)
     flips = int(np.sum(watch.flips[last]))
     covered = watch.ends[-1] - watch.ends[last.start] + watch.block
     if flips >= _CHATTER_FLIPS and flips >= _CHATTER_RATE * covered:
         ct = float(twin.params.contact_timeconst or 2 * h)
-        return ("contact_chatter", f"contact chatter: the number of contacts changed {flips} "
-                f"times in the last {covered} steps ({now}): reduce the timestep or soften the "
-                f"contact (contact_timeconst, now {ct:.3g}; contact_solimp)", None)
+        return Diagnosis(C.CONTACT_CHATTER, f"contact chatter: the number of contacts changed "
+                         f"{flips} times in the last {covered} steps ({now}): reduce the timestep "
+                         f"or soften the contact (contact_timeconst, now {ct:.3g}; "
+                         "contact_solimp)", None)
     more = _more_steps(watch, motion, tol)
     if more is not None:
-        return ("creep", f"still converging: motion {motion:.2g} L > tol {tol:.2g} L, decaying "
-                f"steadily; about {more} more steps needed (raise max_steps, now {steps})", more)
+        return Diagnosis(C.CREEP, f"still converging: motion {motion:.2g} L > tol {tol:.2g} L, "
+                         f"decaying steadily; about {more} more steps needed (raise max_steps, "
+                         f"now {steps})", more)
     fix = "reduce the timestep" if h > 0.5 * limit else "raise the damping"
-    return ("stalled", f"not converging: motion stays near {motion:.2g} L (tol {tol:.2g} L) "
-            f"without decaying ({now}): {fix}, or check the loads (near buckling?)", None)
+    return Diagnosis(C.STALLED, f"not converging: motion stays near {motion:.2g} L (tol "
+                     f"{tol:.2g} L) without decaying ({now}): {fix}, or check the loads (near "
+                     "buckling?)", None)
 
 
 def _more_steps(watch: _Watch, motion: float, tol: float) -> int | None:
