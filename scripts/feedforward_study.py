@@ -108,9 +108,9 @@ def row(r: dict) -> str:
             f"{d(f)} | {ratio} | {tail} |")
 
 
-HEADER = ("| scenario (verdict) | first mode: period, zeta | shortest without (too fast) | "
-          "with --feedforward (too fast) | ratio | ff: deviation after the stop | "
-          "residual ringing |\n|---|---|---|---|---|---|---|")
+HEADER = ("| scenario (verdict) | first mode at the goal: period, zeta | shortest without (too "
+          "fast) | with --feedforward (too fast) | ratio | ff at its shortest: deviation after "
+          "the stop | residual ringing |\n|---|---|---|---|---|---|---|")
 
 
 def main(argv=None) -> int:

@@ -222,8 +222,8 @@ def _si(name, n=10, steps=2):
 
 def test_si_two_ring_air_three_times_faster():
     """si_two_ring (5 g payload) in air, fast settings (N = 10, 3 waypoints): the shortest
-    duration within 0.02 L with the feedforward is at least 3x shorter (measured 3.5x at
-    N = 20), and there the arm ends within the tolerance and at rest."""
+    duration within 0.02 L with the feedforward is at least 3x shorter (3.08x at N = 40 and
+    9 waypoints, docs/si_arms.md), and there the arm ends within the tolerance and at rest."""
     sc, params, opts, G, S, Q = _si("si_two_ring_air")
     tol = float(sc.twin.tolerance)
     plain = max_speed(sc.arm, params, G, S, Q, tolerance=tol, settle_kw=opts)
