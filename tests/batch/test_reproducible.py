@@ -1,0 +1,77 @@
+"""A sweep has the same bits whatever runs it: ``--workers 1`` (in this process, with a threaded
+BLAS), ``--workers 2`` (a pool of single-threaded workers), ``--scheduler local:2`` (Dask) and
+a resumed run (issue 25, finding 1). The design is the loaded planning of docs/sweeps.md's
+gravity sweep at high gravity numbers, where SLSQP's iterations amplify any difference in
+the last bit of SciPy's BLAS into a different goal error (measured: 0.5654344967463489
+against ...490 at G = 16 between OPENBLAS_NUM_THREADS=1 and 2, before the fix)."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _design(tmp_path) -> Path:
+    p = tmp_path / "design.toml"
+    p.write_text(f'name = "heavy"\narm = "{ROOT}/models/arms/fig2b.toml"\n'
+                 '[[parameters]]\nname = "gravity_number"\nvalues = [16.0, 32.0]\n'
+                 f'[[goals]]\nscenario = "{ROOT}/models/designs/fig2b_goals/goal1.toml"\n'
+                 'under_loads = true\nstarts = 2\n')
+    return p
+
+
+def _sweep(tmp_path, name, *extra):
+    """``twin sweep`` in a subprocess whose BLAS has two threads (what a 2-core machine's main
+    process has; the pool's workers have one); its table and every chunk's bits."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "2"}
+    env.pop("TWIN_THREADS", None)
+    out = tmp_path / f"{name}.csv"
+    p = subprocess.run([sys.executable, "-m", "twin", "sweep", str(_design(tmp_path)), "--out",
+                        str(out), "--no-plot", "--quiet", *extra], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    chunks = tmp_path / f"{name}_chunks"
+    bits = {}
+    for f in sorted(chunks.glob("*.npz")):
+        with np.load(f) as z:
+            bits[f.name] = b"".join(z[k].tobytes() for k in sorted(z.files))
+    return out.read_bytes(), bits
+
+
+def test_a_sweep_has_the_same_bits_on_any_executor_and_when_resumed(tmp_path):
+    one = _sweep(tmp_path, "one")
+    assert len(one[1]) == 2
+    assert _sweep(tmp_path, "two", "--workers", "2") == one
+    # resumed: design 1's chunk is gone (the run was killed after design 0), it is recomputed
+    # in this process while design 0 is read back
+    shutil.copytree(tmp_path / "one_chunks", tmp_path / "resumed_chunks")
+    (tmp_path / "resumed_chunks" / sorted(one[1])[1]).unlink()
+    assert _sweep(tmp_path, "resumed") == one
+    pytest.importorskip("distributed")
+    assert _sweep(tmp_path, "dask", "--scheduler", "local:2") == one
+
+
+def test_chunks_run_on_one_blas_thread_and_the_count_is_restored():
+    from twin.batch.run import blas_threads, run_chunks, set_blas_threads
+
+    if blas_threads() is None:
+        pytest.skip("no OpenBLAS loaded")
+    before = blas_threads()
+    set_blas_threads(2)
+    try:
+        assert run_chunks(_threads, [()]) == [(1,)]
+        assert blas_threads() == 2
+    finally:
+        set_blas_threads(before)
+
+
+def _threads():
+    from twin.batch.run import blas_threads
+
+    return (blas_threads(),)
