@@ -84,6 +84,21 @@ def _to_json(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def json_safe(obj):
+    """``obj`` with every NaN or infinity (a goal error with no equilibrium, an unreached
+    metric) as ``null``: JSON has no such numbers, and ``--json`` output must parse anywhere
+    (the encoder is strict: ``allow_nan=False``)."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist()) if obj.dtype.kind in "fc" else obj.tolist()
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twin",
@@ -147,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         request_stop(False)
     try:
         if getattr(args, "json", False):
-            print(json.dumps(result.data, default=_to_json, allow_nan=False))
+            print(json.dumps(json_safe(result.data), default=_to_json, allow_nan=False))
         elif result.text:
             print(result.text)
         sys.stdout.flush()

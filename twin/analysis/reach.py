@@ -73,7 +73,7 @@ class Cloud:
     ``gamma``, ``tip``, ``tip_direction`` (``d3(L)``) and ``zeta_hat`` hold only the samples
     that were evaluated (``zeta_hat > 0`` and, for loaded clouds, statics converged), in sample
     order. ``rejected`` counts samples with ``zeta_hat <= 0``; ``failed`` loaded solves that did
-    not converge; ``requested = count + rejected + failed``.
+    not converge and tips that are not finite; ``requested = count + rejected + failed``.
     """
 
     arm: str
@@ -177,6 +177,12 @@ def _eval_chunk(arm: Arm, gamma: np.ndarray, loads: Loads | None):
         keep = ok.copy()
         keep[np.flatnonzero(ok)[~conv]] = False
         tip, dirs = tip[conv], dirs[conv]
+    # a tip that overflowed (activations far outside the paper's range) is a failed sample,
+    # never a reachable point: NaN would pass every metric's comparisons unnoticed
+    finite = np.isfinite(tip).all(axis=1) & np.isfinite(dirs).all(axis=1)
+    if not finite.all():
+        keep[np.flatnonzero(keep)[~finite]] = False
+        tip, dirs = tip[finite], dirs[finite]
     return keep, tip, dirs, z[keep], int((~ok).sum())
 
 

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from twin.commands._args import input_file, integer, output_file
+from twin.commands._args import MAX_MAGNITUDE, input_file, integer, output_file
 from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY, RECORD_DIR_ENV
 from twin.spec.scenario import METHODS
 
@@ -38,6 +38,9 @@ def parse_floats(text: str) -> list[float]:
         ) from None
     if not values or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected finite comma-separated numbers, got {text!r}")
+    if any(abs(v) > MAX_MAGNITUDE for v in values):
+        raise argparse.ArgumentTypeError(f"expected numbers of magnitude at most "
+                                         f"{MAX_MAGNITUDE:g}, got {text!r}")
     return values
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from twin.commands._args import output_dir
+from twin.commands._args import cap_workers, output_dir
 
 
 def scheduler(text: str) -> str:
@@ -13,9 +13,17 @@ def scheduler(text: str) -> str:
     from twin.batch import parse_scheduler
 
     try:
-        return parse_scheduler(text)
+        parsed = parse_scheduler(text)
     except ValueError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
+    if parsed.startswith("local:"):  # a cluster started here: its workers share these cores
+        n = cap_workers(int(parsed.removeprefix("local:")), "--scheduler local:N, N =")
+        return f"local:{n}"
+    if parsed.endswith(".json"):  # Dask would wait for a scheduler file forever
+        from twin.commands._args import input_file
+
+        input_file(parsed)
+    return parsed
 
 
 def add_batch_options(p: argparse.ArgumentParser, chunk_dir_help: str | None = None) -> None:

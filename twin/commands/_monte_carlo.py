@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 
 from twin.commands import CommandResult
-from twin.commands._args import integer
+from twin.commands._args import integer, workers
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
-from twin.commands._work import Progress, check_size
+from twin.commands._work import Progress, check_size, check_starts
 
 
 def add_monte_carlo_options(p: argparse.ArgumentParser) -> None:
@@ -22,7 +22,7 @@ def add_monte_carlo_options(p: argparse.ArgumentParser) -> None:
                    "statics; same summary fields, measured on the twin (docs/sweeps.md)")
     p.add_argument("--seed", type=integer(0), default=None, metavar="S",
                    help="--monte-carlo: seed of the draws (default [monte_carlo] seed)")
-    p.add_argument("--workers", type=integer(1), default=1, metavar="N",
+    p.add_argument("--workers", type=workers, default=1, metavar="N",
                    help="--monte-carlo: local worker processes (default 1)")
     add_batch_options(p)
 
@@ -51,6 +51,8 @@ def run_monte_carlo(args: argparse.Namespace) -> CommandResult:
     from twin.spec.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
+    check_starts("validate", sc.solver.starts, sc.arm.n_gamma, allow=args.allow_long,
+                 quiet=args.quiet)
     workers = (int(args.scheduler.removeprefix("local:")) if args.scheduler
                and args.scheduler.startswith("local:") else args.workers)
     gamma = plan(sc, args.under_loads)

@@ -65,6 +65,25 @@ def check_memory(need: float, what: str, fix: str) -> None:
                          f"of this machine's {have / 2**30:.3g} GiB; {fix}")
 
 
+#: What one multistart point of the planner costs (:func:`twin.control.solver.solve`),
+#: measured with ``twin solve models/scenarios/default.toml --starts N`` on a 2-core machine:
+#: 2,000 starts 2.9 s, 20,000 starts 55 s (the polish of more optima grows faster than the
+#: starts, so the larger rate is used); and its memory: ``--starts 100000000`` asked for
+#: 49.2 GiB with 3 activations (issue 25), about 180 bytes per start and activation.
+SECONDS_PER_START = 2.75e-3
+BYTES_PER_START_AND_GAMMA = 180
+
+
+def check_starts(command: str, starts: int, n_gamma: int, *, allow: bool,
+                 quiet: bool = False) -> None:
+    """Refuse a multistart that would not fit in memory (whatever ``allow``), or take over
+    :data:`REFUSE_S` unless ``allow``: before the planner allocates its starts."""
+    what = f"{starts:,} multistart points"
+    fix = "use fewer starts (--starts or the scenario's [solver] starts)"
+    check_memory(starts * n_gamma * BYTES_PER_START_AND_GAMMA, what, fix)
+    check_size(command, starts * SECONDS_PER_START, what, fix, allow=allow, quiet=quiet)
+
+
 class Progress:
     """``progress(done, total)`` callback printing ``label: done/total unit (pct), elapsed,
     ~left`` once work has run :data:`QUIET_S` seconds, then every :data:`EVERY_S` seconds."""
@@ -93,4 +112,5 @@ class Progress:
             f"{duration(elapsed)}{left}")
 
 
-__all__ = ["Progress", "check_memory", "check_size", "duration", "memory_bytes", "say"]
+__all__ = ["Progress", "check_memory", "check_size", "check_starts", "duration", "memory_bytes",
+           "say"]

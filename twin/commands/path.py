@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from twin.commands import CommandResult, add_option, command_parser
-from twin.commands._work import Progress, check_size
+from twin.commands._work import Progress, check_size, check_starts
 from twin.spec.scenario import load_scenario
 
 
@@ -48,6 +48,8 @@ def run(args: argparse.Namespace) -> CommandResult:
 
     scenario = load_scenario(args.scenario)
     steps = scenario.path_settings.steps if args.steps is None else args.steps
+    check_starts("path", scenario.solver.starts, scenario.arm.n_gamma, allow=args.allow_long,
+                 quiet=args.quiet)
     problem = Problem.from_scenario(scenario)
     if args.kind == "chain":
         check_size("path", _estimate(problem, steps), f"--steps {steps:,}", "lower --steps",

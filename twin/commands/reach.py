@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.commands import CommandResult, add_option, check_gamma_bounds, command_parser
-from twin.commands._args import input_file, integer, number, output_dir
+from twin.commands._args import input_file, integer, number, output_dir, workers
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
 from twin.commands._work import Progress, check_size
 from twin.errors import UsageError
@@ -40,7 +40,7 @@ def add_box_options(p: argparse.ArgumentParser, samples: int | None) -> None:
     p.add_argument("--method", choices=("sobol", "uniform"), default="sobol",
                    help="scrambled Sobol (default) or i.i.d. uniform sampling")
     p.add_argument("--seed", type=integer(0), default=0, help="sampling seed (default 0)")
-    p.add_argument("--workers", type=integer(1), default=None, metavar="N",
+    p.add_argument("--workers", type=workers, default=None, metavar="N",
                    help="worker processes (default 1" + ("; 2 with --under-loads)" if loaded
                                                          else ")"))
     p.add_argument("--chunk", type=integer(1), default=None, metavar="N",
@@ -78,6 +78,12 @@ def register(sub) -> None:
 def check_box(args, arm) -> None:
     """The box options that need the arm or each other, before any work."""
     check_gamma_bounds(args)
+    h = getattr(args, "voxel", None)
+    if h is not None and not arm.length * 1e-6 <= h <= arm.length:
+        # above L one voxel holds the whole workspace; below L/1e6 the voxel indices of a
+        # tip leave int64 for a stretched arm, and no cloud has the samples to fill them
+        raise UsageError(f"--voxel {h:g}: expected an edge between L/1e6 and L = "
+                         f"{arm.length:g} (arm {arm.name!r}; default L/50)")
     color = getattr(args, "color_by", "zeta_hat")
     if color != "zeta_hat":
         j = color.removeprefix("gamma_")

@@ -8,6 +8,7 @@ import numpy as np
 
 from twin.commands import CommandResult, add_option, command_parser
 from twin.commands._args import integer
+from twin.commands._work import check_starts
 from twin.spec.scenario import load_scenario
 
 
@@ -28,12 +29,15 @@ def register(sub) -> None:
     p.add_argument("--under-loads", action="store_true", help="plan on the loaded statics "
                    "under the scenario's [loads], from the intrinsic answer "
                    "(twin.control.loaded); endpoint is then the loaded tip")
+    add_option(p, "--allow-long")
 
 
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.control import solve, solve_loaded
 
     scenario = load_scenario(args.scenario)
+    check_starts("solve", scenario.solver.starts if args.starts is None else args.starts,
+                 scenario.arm.n_gamma, allow=args.allow_long)
     result = solve(scenario, method=args.method, starts=args.starts, seed=args.seed)
     if args.under_loads:
         result = solve_loaded(scenario, intrinsic=result)

@@ -8,9 +8,9 @@ import time
 from pathlib import Path
 
 from twin.commands import CommandResult, add_option, command_parser
-from twin.commands._args import input_file, integer, output_file
+from twin.commands._args import input_file, output_file, workers
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
-from twin.commands._work import Progress, check_size
+from twin.commands._work import Progress, check_size, check_starts
 from twin.errors import UsageError
 
 
@@ -27,7 +27,7 @@ def register(sub) -> None:
     p.add_argument("design", type=input_file, help="design file (TOML, docs/sweeps.md)")
     p.add_argument("--out", type=output_file(), default=None, metavar="TABLE.csv|.parquet",
                    help="the table (default sweep_out/<design>.csv; .parquet needs pyarrow)")
-    p.add_argument("--workers", type=integer(1), default=1, metavar="N",
+    p.add_argument("--workers", type=workers, default=1, metavar="N",
                    help="local worker processes (default 1)")
     add_batch_options(p, "finished designs go here and are read back on a rerun (default: "
                       "<out>_chunks next to the table)")
@@ -53,9 +53,14 @@ def run(args: argparse.Namespace) -> CommandResult:
     from twin.analysis.sweep import evaluate_design, sweep, sweep_chunks, write_table
     from twin.batch import run_chunks
     from twin.spec.design import load_design
+    from twin.spec.scenario import load_scenario
 
     design = load_design(args.design)
     out = _out(args, design.name)
+    for g in design.goals:  # every design plans each goal from these starts: before any work
+        starts = g.starts if g.starts is not None else load_scenario(g.scenario).solver.starts
+        check_starts("sweep", starts, design.arm.n_gamma, allow=args.allow_long,
+                     quiet=args.quiet)
     points, chunks = sweep_chunks(design)  # every design's arm checked before any work
     store = chunk_store(args, out.with_name(f"{out.stem}_chunks"))
     workers = (int(args.scheduler.removeprefix("local:")) if args.scheduler

@@ -17,7 +17,7 @@ from twin.commands import (
 )
 from twin.commands._live import add_live_flag, start_live
 from twin.commands._monte_carlo import add_monte_carlo_options, run_monte_carlo
-from twin.commands._work import check_size
+from twin.commands._work import check_size, check_starts
 
 
 def register(sub) -> None:
@@ -81,6 +81,8 @@ def run(args: argparse.Namespace) -> CommandResult:
     check_size("validate", run_seconds(n, 2 * (steps + 1) * STEPS_PER_WAYPOINT),
                f"{steps:,} path steps on a twin of {n:,} segments", "lower --steps or "
                "--segments", allow=args.allow_long, quiet=args.quiet)
+    check_starts("validate", sc.solver.starts, sc.arm.n_gamma, allow=args.allow_long,
+                 quiet=args.quiet)
 
     def progress(text: str) -> None:
         if not args.quiet:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import SpecError
-from twin.spec.fields import Table
+from twin.spec.fields import Table, read_text
 
 
 @dataclass(frozen=True)
@@ -458,9 +458,6 @@ def load_arm(path: str | Path) -> Arm:
 
 def read_toml(path: Path) -> dict[str, Any]:
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise SpecError("file", f"no such file: {path}") from None
+        return tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as e:
         raise SpecError("file", f"not valid TOML: {e}", source=str(path)) from None

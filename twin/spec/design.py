@@ -63,6 +63,10 @@ ARM_FIELDS = {"length": (0.0, True, math.inf, True), "core_young": (0.0, True, m
 #: arm, :func:`twin.analysis.sweep.gravity_loads`).
 LOAD_FIELDS = {"gravity_number": (0.0, False, math.inf, True)}
 SAMPLE_METHODS = ("grid", "sobol")
+#: The most designs one file may define: each is at least a reach cloud or a planned goal
+#: (about a second), so more is a day of work, and the grid's points are built before any
+#: estimate can be made (``points = 100000000`` hung while building them; issue 25).
+MAX_DESIGNS = 100_000
 _NAME = re.compile(r"^(sectors\.)?([a-z_]+)(?:\[(\d+)\])?$")
 
 
@@ -145,7 +149,7 @@ def _parameter(t: Table, arm: Arm, grid: bool) -> Parameter:
         if not lo < hi:
             raise t.error("range", f"got [{lo}, {hi}], expected lo < hi")
         if grid:
-            k = t.integer("points", ge=2)
+            k = t.integer("points", ge=2, le=MAX_DESIGNS)
             values = tuple(lo + (hi - lo) * i / (k - 1) for i in range(k))
     for v in (values or (lo, hi)):
         _range_check(t, "values" if t.has("values") else "range", name, v, bounds)
@@ -195,7 +199,7 @@ def load_design(path: str | Path) -> Design:
     arm = load_arm(_file(t, "arm", path.parent))
     st = t.table("sample", {})
     method = st.string("method", "grid", choices=SAMPLE_METHODS)
-    count = st.integer("count", 16, ge=1) if method == "sobol" else 0
+    count = st.integer("count", 16, ge=1, le=MAX_DESIGNS) if method == "sobol" else 0
     seed = st.integer("seed", 0, ge=0)
     st.reject_unknown()
     params = tuple(_parameter(pt, arm, method == "grid") for pt in t.tables("parameters"))
@@ -204,6 +208,10 @@ def load_design(path: str | Path) -> Design:
     names = [p.name for p in params]
     if len(set(names)) != len(names):
         raise t.error("parameters", f"a parameter is listed twice: {names}")
+    if method == "grid" and math.prod(len(p.values) for p in params) > MAX_DESIGNS:
+        raise t.error("parameters", f"the grid has {math.prod(len(p.values) for p in params):,} "
+                      f"designs, more than {MAX_DESIGNS:,}: use fewer points, or Sobol "
+                      "sampling ([sample] method = \"sobol\", count = N)")
     reach = _reach(t.table("reach", None), path.parent)
     goals = tuple(_goal(gt, path.parent) for gt in t.tables("goals", []))
     if reach is None and not goals:
@@ -246,6 +254,6 @@ def load_values(parameters: tuple[Parameter, ...], values) -> dict[str, float]:
             if p.ring is None and p.field in LOAD_FIELDS}
 
 
-__all__ = ["ARM_FIELDS", "Design", "GoalTask", "LOAD_FIELDS", "Parameter", "RING_FIELDS",
-           "ReachTask", "SAMPLE_METHODS", "SECTOR_FIELDS", "apply_parameters", "load_design",
-           "load_values"]
+__all__ = ["ARM_FIELDS", "Design", "GoalTask", "LOAD_FIELDS", "MAX_DESIGNS", "Parameter",
+           "RING_FIELDS", "ReachTask", "SAMPLE_METHODS", "SECTOR_FIELDS", "apply_parameters",
+           "load_design", "load_values"]

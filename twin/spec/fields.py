@@ -8,10 +8,63 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
+import stat
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from twin.errors import SpecError
+
+#: The largest magnitude of a number in a spec: beyond it products of a few spec numbers (a
+#: length cubed times a density, a target's squared distance) overflow to inf or NaN, and no
+#: quantity of twin is near it in any unit system (a steel modulus is 2e11 Pa).
+MAX_MAGNITUDE = 1e12
+
+#: The largest text input read (bytes): a spec is kilobytes, a measured CSV megabytes; more
+#: is not an input of twin (``/dev/zero``-like streams are refused before reading anyway).
+MAX_TEXT_BYTES = 256 << 20
+
+
+def read_text(path: str | Path, *, limit: int = MAX_TEXT_BYTES) -> str:
+    """The UTF-8 text of the regular file ``path`` (a leading byte-order mark dropped), or a
+    one-line :class:`SpecError` naming the cause: missing, a directory, not a regular file (a
+    FIFO or a device would block or never end: the file is opened without blocking and
+    checked on its descriptor), larger than ``limit``, binary, or not UTF-8 (the first bad
+    byte and its offset)."""
+    path = Path(path)
+    src = str(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise SpecError("file", f"no such file: {path}") from None
+    except IsADirectoryError:
+        raise SpecError("file", "is a directory, expected a file", source=src) from None
+    except OSError as e:
+        raise SpecError("file", f"cannot read it ({e.strerror})", source=src) from None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise SpecError("file", "is a directory, expected a file", source=src)
+        if not stat.S_ISREG(st.st_mode):
+            raise SpecError("file", "is not a regular file (a FIFO, device or socket), "
+                            "expected a file", source=src)
+        if st.st_size > limit:
+            raise SpecError("file", f"is {st.st_size / 2**20:.0f} MiB, more than the "
+                            f"{limit / 2**20:.0f} MiB a text input may have", source=src)
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise SpecError("file", f"is more than the {limit / 2**20:.0f} MiB a text input may "
+                        "have", source=src)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SpecError("file", f"is not UTF-8 text (byte 0x{data[e.start]:02x} at offset "
+                        f"{e.start}); save it as UTF-8", source=src) from None
+    if "\x00" in text:
+        raise SpecError("file", f"is a binary file (a NUL byte at offset "
+                        f"{text.index(chr(0))}), expected text", source=src)
+    return text.removeprefix("\ufeff")  # a byte-order mark some editors write: not content
 
 
 class Table:
@@ -66,6 +119,7 @@ class Table:
         value = float(value)
         if not math.isfinite(value):
             raise self.error(key, f"got {value!r}, expected a finite number")
+        _check_magnitude(self, key, value)
         _check_range(self, key, value, gt=gt, ge=ge, lt=lt, le=le)
         return value
 
@@ -74,6 +128,7 @@ class Table:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(key, f"got {value!r}, expected an integer")
+        _check_magnitude(self, key, value)
         _check_range(self, key, value, ge=ge, le=le)
         return value
 
@@ -104,6 +159,7 @@ class Table:
         for v in value:
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise self.error(key, f"got {value!r}, expected a list of finite numbers")
+            _check_magnitude(self, key, v)
             out.append(float(v))
         if nonzero and not any(out):
             raise self.error(key, f"got {value!r}, expected a non-zero vector")
@@ -140,6 +196,12 @@ def _edits(a: str, b: str) -> int:
             cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (ca != cb)))
         prev = cur
     return prev[-1]
+
+
+def _check_magnitude(t: Table, key: str, value: float) -> None:
+    if abs(value) > MAX_MAGNITUDE:
+        raise t.error(key, f"got {value!r}, expected a magnitude of at most {MAX_MAGNITUDE:g} "
+                      "(larger numbers overflow the model's products)")
 
 
 def _check_range(t: Table, key: str, value: float, *, gt=None, ge=None, lt=None, le=None) -> None:

@@ -29,6 +29,7 @@ import numpy as np
 
 from twin.errors import SpecError
 from twin.spec.arm import Arm
+from twin.spec.fields import MAX_MAGNITUDE, read_text
 
 #: Header keys (``# key = value`` lines in TOML syntax before the column names; other lines
 #: starting with ``#`` are comments).
@@ -216,6 +217,9 @@ def _number(row: dict, col: str, line: int, path: str) -> float:
     if not math.isfinite(v):
         raise SpecError(f"row {line}, column {col}", f"got {raw!r}, expected a finite number",
                         source=path)
+    if abs(v) > MAX_MAGNITUDE:
+        raise SpecError(f"row {line}, column {col}", f"got {raw!r}, expected a magnitude of at "
+                        f"most {MAX_MAGNITUDE:g}", source=path)
     return v
 
 
@@ -224,10 +228,7 @@ def read_measurements_csv(path: str | Path) -> Measurements:
     in the file) and the column."""
     path = Path(path)
     src = str(path)
-    try:
-        text = path.read_text().splitlines()
-    except FileNotFoundError:
-        raise SpecError("file", f"no such file: {path}") from None
+    text = read_text(path).splitlines()  # UTF-8 (BOM dropped), bounded, no FIFO
     head_lines = [s for s in text if s.startswith("#") and _KEY_LINE.match(s)]  # else comments
     first = next((i for i, s in enumerate(text) if not s.startswith("#")), len(text))
     head = _header(head_lines, src)

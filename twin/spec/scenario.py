@@ -61,7 +61,7 @@ from typing import Any, Union
 
 from twin.errors import SpecError
 from twin.spec.arm import Arm, arm_from_dict, load_arm, read_toml
-from twin.spec.fields import Table
+from twin.spec.fields import MAX_MAGNITUDE, Table
 from twin.spec.loads import Loads, density_of
 from twin.spec.obstacles import (
     FreeObject,
@@ -333,7 +333,7 @@ def _configuration(t: Table, L: float, weight: float) -> ConfigurationTerm:
     for i, p in enumerate(pts):
         if (not isinstance(p, list) or len(p) != 3 or not all(
                 isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c)
-                for c in p)):
+                and abs(c) <= MAX_MAGNITUDE for c in p)):
             raise t.error(f"points[{i}]", f"got {p!r}, expected [x, y, z]")
         points.append(tuple(float(c) for c in p))
     k = len(points)
