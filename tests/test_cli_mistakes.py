@@ -6,6 +6,7 @@ written" is checked on the whole tree a mistaken command could touch.
 """
 
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -19,6 +20,10 @@ ARM = str(ARMS / "fig2b.toml")
 DEFAULT = str(SC / "default.toml")
 SAMPLE = str(ROOT / "recordings" / "sample_default.mcap")
 README = str(ROOT / "README.md")
+SI_ARM = str(ARMS / "si_one_ring.toml")
+MEASURED = str(ROOT / "recordings" / "measured" / "si_one_ring_synthetic.csv")
+BAG = str(ROOT / "recordings" / "measured" / "si_one_ring_synthetic.mcap")
+GOAL1 = ROOT / "models" / "designs" / "fig2b_goals" / "goal1.toml"
 
 TYPO = """name = "typo"
 arm = "{arm}"
@@ -113,6 +118,65 @@ CASES = [
     (["export", SAMPLE, "--csv", README], "README.md"),
     # the command itself
     (["simulat", DEFAULT], "invalid choice"),
+    # -- issue 25: every text input decoded (binary, Latin-1), every blocking read bounded
+    (["forward", "binary.toml", "--gamma=-1,-0.5,-2"], "not UTF-8"),
+    (["forward", "latin1.toml", "--gamma=-1,-0.5,-2"], "byte 0xe9"),
+    (["forward", "nul.toml", "--gamma=-1,-0.5,-2"], "binary file"),
+    (["forward", "fifo.toml", "--gamma=-1,-0.5,-2"], "not a regular file"),
+    (["forward", "/dev/zero", "--gamma=-1,-0.5,-2"], "not a regular file"),
+    (["solve", "binary.toml"], "not UTF-8"),
+    (["solve", "binary_arm.toml"], "not UTF-8"),
+    (["solve", "fifo_arm.toml"], "not a regular file"),
+    (["solve", "dir_arm.toml"], "is a directory"),
+    (["reach", ARM, "--under-loads", "binary.toml"], "not UTF-8"),
+    (["compare-arms", ARM, "binary.toml"], "not UTF-8"),
+    (["sweep", "binary.toml"], "not UTF-8"),
+    (["calibrate", SI_ARM, "binary.csv"], "not UTF-8"),
+    (["calibrate", SI_ARM, "fifo.csv"], "not a regular file"),
+    (["calibrate", SI_ARM, BAG, "--mapping", "binary.toml"], "not UTF-8"),
+    (["replay-measured", SI_ARM, "binary.csv"], "not UTF-8"),
+    (["inspect", "fifo.mcap"], "not a regular file"),
+    # every output path checked for writability before work
+    (["forward", ARM, "--gamma=-1,-1,-1", "--plot", "/proc/x.png"], "cannot write into /proc"),
+    (["simulate", DEFAULT, "--record", "/proc/x.mcap"], "cannot write into /proc"),
+    (["simulate", DEFAULT, "--record", "/sys/x.mcap"], "cannot write into /sys"),
+    (["simulate", DEFAULT, "--mjcf", "/proc/x.xml"], "cannot write into /proc"),
+    (["sweep", "design.toml", "--out", "/dev/null"], "not a regular file"),
+    (["reach", ARM, "--out", "/proc/r"], "cannot write into /proc"),
+    (["reach", ARM, "--chunk-dir", "/proc/x"], "cannot write into /proc"),
+    (["sweep", "design.toml", "--out", "/proc/x.csv"], "cannot write into /proc"),
+    (["replay-measured", SI_ARM, MEASURED, "--record", "/proc/x.mcap"], "cannot write"),
+    (["calibrate", SI_ARM, MEASURED, "--out", "/proc/x.toml"], "cannot write into /proc"),
+    (["export", SAMPLE, "--csv", "/proc"], "cannot write into /proc"),
+    (["export", SAMPLE, "--png", "/sys/x"], "cannot write into /sys"),
+    # every number finite and in a sane range
+    (["solve", "far.toml"], "magnitude"),
+    (["forward", "long_arm.toml", "--gamma=-1,-1,-1"], "magnitude"),
+    (["reach", ARM, "--gamma-max", "1e308"], "magnitude"),
+    (["reach", ARM, "--gamma-min=-1e300"], "magnitude"),
+    (["reach", ARM, "--voxel", "1e300"], "magnitude"),
+    (["reach", ARM, "--voxel", "1e5"], "--voxel"),
+    (["reach", ARM, "--voxel", "1e-9"], "--voxel"),
+    (["replay-measured", SI_ARM, MEASURED, "--base-pose=1e300,0,0,0,0,0"], "magnitude"),
+    (["calibrate", SI_ARM, "huge_cell.csv"], "magnitude"),
+    (["calibrate", SI_ARM, MEASURED, "--noise", "1e300"], "magnitude"),
+    (["validate", DEFAULT, "--duration", "1e300"], "magnitude"),
+    (["validate", DEFAULT, "--duration", "inf"], "finite"),
+    (["view", DEFAULT, "--speed", "1e300"], "magnitude"),
+    (["forward", ARM, "--gamma=1e300,0,0"], "magnitude"),
+    (["forward", ARM, "--gamma=-1,-1,-1", "--points", "1e8"], "memory"),
+    (["forward", ARM, "--gamma=-1,-1,-1", "--points", "1e100"], "memory"),
+    # huge work refused up front, with an estimate or a memory check
+    (["solve", DEFAULT, "--starts", "100000000"], "memory"),
+    (["solve", DEFAULT, "--starts", "1e8"], "memory"),
+    (["solve", DEFAULT, "--starts", "100000"], "--allow-long"),
+    (["solve", "many_starts.toml"], "memory"),
+    (["path", "many_starts.toml"], "memory"),
+    (["validate", "many_starts.toml"], "memory"),
+    (["sweep", "huge_grid.toml"], "designs"),
+    (["sweep", "huge_points.toml"], "points"),
+    (["reach", ARM, "--scheduler", "missing.json"], "no such file"),
+    (["sweep", "design.toml", "--scheduler", "local:x"], "local:N"),
 ]
 
 
@@ -125,9 +189,47 @@ def scratch(tmp_path, monkeypatch):
     (tmp_path / "figs").mkdir()
     (tmp_path / "typo.toml").write_text(TYPO.format(arm=ARM))
     (tmp_path / "enclosed.toml").write_text(ENCLOSED.format(arm=ARM))
+    _issue_25_files(tmp_path)
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("TWIN_RECORD_DIR", str(tmp_path / "recordings"))
     return tmp_path
+
+
+def _issue_25_files(d: Path) -> None:
+    """The inputs of issue 25's attack: binary, Latin-1 and NUL text, FIFOs, a scenario whose
+    arm is binary, a FIFO or a directory, numbers far out of range, huge multistarts and
+    design grids."""
+    noise = bytes(range(128, 256)) * 32  # never valid UTF-8 (a lone continuation byte first)
+    (d / "binary.toml").write_bytes(noise)
+    (d / "binary.csv").write_bytes(noise)
+    (d / "latin1.toml").write_bytes('[arm]\nname = "caf\u00e9"\n'.encode("latin-1"))
+    (d / "nul.toml").write_bytes(b"[arm]\x00\n")
+    for name in ("fifo.toml", "fifo.csv", "fifo.mcap"):
+        os.mkfifo(d / name)
+    goal = GOAL1.read_text().replace('"../../arms/', f'"{ARMS}/')
+    (d / "binary_arm.toml").write_text(goal.replace(f'"{ARMS}/fig2b.toml"', '"binary.toml"'))
+    (d / "fifo_arm.toml").write_text(goal.replace(f'"{ARMS}/fig2b.toml"', '"fifo.toml"'))
+    (d / "dir_arm.toml").write_text(goal.replace(f'"{ARMS}/fig2b.toml"', '"figs"'))
+    (d / "far.toml").write_text(goal.replace("target = [5.0, 0.0, 5.0]",
+                                             "target = [1e300, 0.0, 5.0]"))
+    (d / "many_starts.toml").write_text(goal.replace("starts = 8", "starts = 100000000"))
+    arm = (ARMS / "fig2b.toml").read_text()
+    (d / "long_arm.toml").write_text(re.sub(r"(?m)^length = .*$", "length = 1e308", arm))
+    rows = Path(MEASURED).read_text().splitlines()
+    first = next(i for i, r in enumerate(rows) if r.startswith("0,"))
+    cells = rows[first].split(",")
+    cells[6] = "1e308"
+    rows[first] = ",".join(cells)
+    (d / "huge_cell.csv").write_text("\n".join(rows) + "\n")
+    head = f'arm = "{ARMS}/fig2b.toml"\n'
+    task = f'[[goals]]\nscenario = "{GOAL1}"\nstarts = 1\n'
+    (d / "design.toml").write_text(head + '[[parameters]]\nname = "length"\n'
+                                   'values = [9.0, 10.0]\n' + task)
+    (d / "huge_points.toml").write_text(head + '[[parameters]]\nname = "length"\n'
+                                        'range = [5.0, 10.0]\npoints = 100000000\n' + task)
+    (d / "huge_grid.toml").write_text(head + "".join(
+        f'[[parameters]]\nname = "{p}"\nrange = [1.0, 2.0]\npoints = 1000\n'
+        for p in ("length", "core_young")) + task)
 
 
 def test_there_are_at_least_forty_cases():

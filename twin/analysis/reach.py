@@ -171,7 +171,7 @@ def _eval_chunk(arm: Arm, gamma: np.ndarray, loads: Loads | None):
             shape = intrinsic_shape(arm, g, np.array([arm.length]), check=False)
             tip = shape.r[:, -1, :]
             dirs = shape.D[:, -1, :, 2]
-        keep = ok
+        keep = ok.copy()  # marked below where a tip is not finite; ok counts rejections
     else:
         tip, dirs, conv = _loaded_tips(arm, g, loads)
         keep = ok.copy()

@@ -36,7 +36,7 @@ def _as_integer(text: str) -> int | None:
         value = float(text)
     except ValueError:
         return None
-    if math.isfinite(value) and value == int(value) and abs(value) < 2.0**63:
+    if math.isfinite(value) and value == int(value):
         return int(value)
     return None
 

@@ -303,10 +303,12 @@ def _arm(t: Table, base: Path | None, source: str | None) -> Arm:
         arm_path = Path(value)
         if not arm_path.is_absolute() and base is not None:
             arm_path = base / arm_path
-        if not arm_path.is_file():
+        if arm_path.is_dir():
+            raise t.error("arm", f"{arm_path} is a directory, expected an arm TOML file")
+        if not arm_path.exists():
             raise t.error("arm", f"no such arm file: {arm_path} (paths are relative to the "
                           "scenario file)")
-        return load_arm(arm_path)
+        return load_arm(arm_path)  # read_text refuses a FIFO or a device, names the encoding
     if isinstance(value, dict):
         return arm_from_dict(value, source=source)
     raise t.error("arm", f"got {value!r}, expected a path to an arm TOML file or an [arm] table")
