@@ -168,5 +168,6 @@ def test_fifo_is_refused_without_blocking(tmp_path):
                           capture_output=True, text=True, timeout=30,
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert done.returncode == 2
-    err = done.stderr.strip().splitlines()
-    assert len(err) == 1 and "not a regular file" in err[0], err
+    err = done.stderr.strip().splitlines()  # argparse's usage lines, then the one error
+    assert "not a regular file" in err[-1] and ": error:" in err[-1], err
+    assert all(ln.startswith(("usage:", " ")) for ln in err[:-1]), err

@@ -121,6 +121,10 @@ def record_options(args: argparse.Namespace):
 
     if args.no_record:
         return None
+    if args.record is not None:  # before any work: another run's recording is not replaced
+        from twin.record.writer import check_not_in_use
+
+        check_not_in_use(args.record)
     return RecordOptions(path=args.record, every=args.record_every)
 
 

@@ -14,6 +14,10 @@ class RecorderClosed(RecordingError):
     """A write was attempted on a `Recorder` that has already finished."""
 
 
+class RecordingInUse(RecordingError):
+    """The file is being written by another run (its exclusive lock is held)."""
+
+
 class UnknownSchema(RecordingError):
     """No schema of that name ships with twin, or a topic has no schema assigned."""
 
@@ -45,5 +49,5 @@ class RecordingWarning(UserWarning):
 
 
 __all__ = ["ChannelConflict", "CorruptRecording", "EmptyRecording", "NotAnMcapFile",
-           "RecorderClosed",
+           "RecorderClosed", "RecordingInUse",
            "RecordingError", "RecordingWarning", "TruncatedRecording", "UnknownSchema"]

@@ -20,6 +20,7 @@ the time reached so far as an offset), so topics never go back in time.
 from __future__ import annotations
 
 import datetime as _dt
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -59,14 +60,20 @@ _OBSTACLE_RGBA = (0.55, 0.50, 0.45, 0.6)
 def default_recording_path(command: str, name: str, directory: str | Path = DEFAULT_DIRECTORY,
                            *, now: _dt.datetime | None = None) -> Path:
     """``recordings/<command>_<name>_<YYYYmmdd-HHMMSS>.mcap`` (local time; unique: a counter
-    is appended when the name is taken)."""
+    is appended when the name is taken). The name is taken by creating the file (``O_EXCL``),
+    so two runs started in the same second never pick the same one; the recorder opened next
+    writes its header into it at once."""
     stamp = (now or _dt.datetime.now()).strftime("%Y%m%d-%H%M%S")
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "run"
     base = Path(directory) / f"{command}_{safe}_{stamp}"
+    base.parent.mkdir(parents=True, exist_ok=True)
     path, i = base.with_suffix(".mcap"), 1
-    while path.exists():
-        path, i = Path(f"{base}_{i}.mcap"), i + 1
-    return path
+    while True:
+        try:
+            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            return path
+        except FileExistsError:
+            path, i = Path(f"{base}_{i}.mcap"), i + 1
 
 
 # ------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ on the wall clock.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
@@ -23,7 +24,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from twin.record import foxglove
-from twin.record.errors import ChannelConflict, RecorderClosed
+from twin.record.errors import ChannelConflict, RecorderClosed, RecordingInUse
 from twin.record.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_data, schema_for_topic
 
 LOG_TOPIC = "/log"
@@ -143,6 +144,49 @@ def _describe(exc: BaseException) -> str:
     return f"{kind}: {text}" if text else kind
 
 
+def _lock(fd: int, path: str) -> None:
+    """Hold an exclusive ``flock`` on ``fd`` for as long as it is open, or raise
+    :class:`RecordingInUse` at once: two runs recording to one file both used to finish
+    normally while the file kept only one of them (issue 25). The kernel drops the lock when
+    the process dies, ``kill -9`` included, so no stale lock is ever left behind."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock (twin runs on Linux)
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise RecordingInUse(f"{path} is being recorded by another run right now; record to "
+                             "another file, or wait for that run to end") from None
+
+
+def check_not_in_use(path: str | os.PathLike[str]) -> None:
+    """Raise :class:`RecordingInUse` if another run is recording to ``path`` now (checked
+    before a command starts its work; the recorder itself holds the lock while it writes)."""
+    path = os.fspath(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return  # missing (or unreadable, which the recorder reports): not in use
+    try:
+        _lock(fd, path)
+    finally:
+        os.close(fd)  # releases the probe's lock
+
+
+def _open_exclusive(path: str) -> IO[bytes]:
+    """``path`` opened for writing under :func:`_lock`, truncated only once the lock is held
+    (``open(path, "wb")`` would empty another run's recording before finding it busy)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    try:
+        _lock(fd, path)
+        os.ftruncate(fd, 0)
+        return os.fdopen(fd, "wb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
 class Recorder:
     """One MCAP recording, from construction (header written) to `finish()` (footer written).
 
@@ -182,7 +226,8 @@ class Recorder:
         self._detach = False
         if isinstance(target, str | os.PathLike):
             self.path: str | None = os.fspath(target)
-            self._stream: IO[bytes] = open(self.path, "wb")  # closed by finish()
+            # exclusive: another run's recording is refused, not overwritten (closed by finish)
+            self._stream: IO[bytes] = _open_exclusive(self.path)
             self._owns_stream = True
         else:
             name = getattr(target, "name", None)
@@ -200,6 +245,9 @@ class Recorder:
             self._writer.start(profile=profile, library=_library_id())
         except BaseException:
             self._release_stream()
+            if self._owns_stream:  # no header (Ctrl-C right after the open): not a recording,
+                with contextlib.suppress(OSError):  # never leave an empty file behind
+                    os.unlink(self.path)
             raise
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
@@ -380,6 +428,7 @@ __all__ = [
     "LOG_TOPIC",
     "Recorder",
     "available_compressions",
+    "check_not_in_use",
     "encode_json",
     "to_jsonable",
 ]
