@@ -117,3 +117,28 @@ def test_an_unstated_payload_is_found():
     r = calibrate(arm, d, ["payload"], noise=NOISE)
     assert r.identifiable == (True,)
     assert abs(r.estimates[0] - 0.01) < 4 * r.std_errors[0] < 0.001
+
+
+def test_an_underdetermined_calibration_is_never_identified(setup):
+    """One sample with one marker is 3 numbers; gain (3 sectors) and helix_angle are 4
+    parameters: at least one direction of parameter space leaves the 3 positions unchanged,
+    so not all 4 can be identified, and with as many numbers as identified parameters there
+    is no residual to estimate the noise from (issue 25: "identified 4 of 4", SE 1e-10)."""
+    arm, G, fit, truth, true = setup
+    d = synthetic_run(true, G[:1], Z[-1:], noise=NOISE, seed=3)
+    assert d.positions.size == 3
+    r = calibrate(arm, d, ["gain", "helix_angle"])
+    assert len(r.names) == 4 and sum(r.identifiable) < 3  # rank <= 3, and one residual left
+    for ok, se, why in zip(r.identifiable, r.std_errors, r.why_not, strict=True):
+        assert (se is not None) == ok and bool(why) != ok
+    # 3 numbers for the 3 gains: even if the rank allowed it, no residual is left for sigma
+    r = calibrate(arm, d, ["gain"])
+    assert not any(r.identifiable) and all(se is None for se in r.std_errors)
+    assert all("no residual" in w or "not separable" in w for w in r.why_not)
+    # the same identifiability test on an exactly rank-3 Jacobian of 3 rows and 4 columns
+    from twin.control.calibrate import identifiability
+
+    J = np.random.default_rng(0).normal(size=(3, 4))
+    ok, why = identifiability(J, list("abcd"))
+    assert ok.sum() <= 3
+    assert all(w.startswith("not separable") for w, o in zip(why, ok, strict=True) if not o)

@@ -372,7 +372,10 @@ def identifiability(J: np.ndarray, names) -> tuple[np.ndarray, list[str]]:
     while ok.sum() > 0:
         idx = np.flatnonzero(ok)
         Jn = J[:, idx] / norms[idx]
-        _, s, Vt = np.linalg.svd(Jn, full_matrices=False)
+        # full V: with fewer measured numbers than parameters (m < p) the thin SVD has only m
+        # singular values and never shows the null directions, which are what is missing
+        _, s, Vt = np.linalg.svd(Jn, full_matrices=True)
+        s = np.concatenate([s, np.zeros(len(idx) - s.size)])
         if s[-1] > RANK_TOLERANCE * s[0]:
             break
         v = np.abs(Vt[-1])
@@ -504,6 +507,10 @@ def _report(arm, data, model, params, free, ok, why, res, keep, nfev) -> Calibra
     # a centreline point's residual along the curve is zero (its match is the nearest point)
     m, p = f.size - int((keep & ~model.labelled[None]).sum()), len(free)
     sigma2 = float(f @ f) / max(m - p, 1)
+    if m <= p:  # no residual degree of freedom: the noise, hence any standard error, unknown
+        ok2 = np.zeros(p, bool)
+        why2 = [f"{m} measured numbers for {p} parameters: no residual left to estimate the "
+                "noise (measure more markers or samples)"] * p
     se = np.full(p, np.nan)
     corr = []
     cond = math.inf
