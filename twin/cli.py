@@ -135,12 +135,34 @@ def _interrupted(command: str, terminated: bool) -> int:
     return EXIT_SIGTERM if term else EXIT_SIGINT
 
 
+def _exit_during_cluster_start(command: str, signum: int) -> None:
+    """A signal while a ``local:N`` cluster starts (:func:`twin.batch.run._start_local`, which
+    killed its workers): nothing of the run exists yet, and Dask's half-started threads would
+    print tracebacks at exit or hold it for seconds, so the process ends here, at once."""
+    import multiprocessing.util
+
+    code = _interrupted(command, signum == signal.SIGTERM)
+    # multiprocessing's exit hook (its workers are killed: fast): it unlinks the cluster's
+    # semaphores, which its resource tracker would otherwise report as leaked
+    try:
+        multiprocessing.util._exit_function()
+    except Exception:  # noqa: BLE001  (a best effort on the way out)
+        pass
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import twin.batch.run as batch_run
+
     parser = build_parser()
     args = parser.parse_args(argv)
     request_stop(False)
     _signalled.clear()
     previous = _install_handlers()
+    if previous is not None:  # the main thread of the process: the CLI owns it
+        batch_run.on_startup_signal = lambda signum: _exit_during_cluster_start(args.command,
+                                                                                 signum)
     hook, sys.unraisablehook = sys.unraisablehook, _unraisable
     try:
         result: CommandResult = args.run(args)
@@ -158,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in (previous or {}).items():
             signal.signal(sig, handler)
+        batch_run.on_startup_signal = None
         sys.unraisablehook = hook
         request_stop(False)
     try:

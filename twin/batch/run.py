@@ -255,29 +255,137 @@ def parse_scheduler(text: str) -> str:
     return text
 
 
-def _client(distributed, scheduler: str):
-    """``(client, cluster or None)`` for a parsed scheduler string."""
-    if scheduler.startswith("local:"):
-        import logging
-        import signal
-        import threading
+#: Called with the signal number when SIGINT or SIGTERM arrives while a ``local:N`` cluster
+#: is starting; the CLI sets it to print its one line and end the process at once
+#: (:func:`_start_local`). None (a library caller): the interrupt is raised.
+on_startup_signal: Callable[[int], None] | None = None
 
-        # the workers start with SIGINT ignored (kept across exec), as the local pool's: a
-        # Ctrl-C reaches the whole process group, and this process closes the cluster
-        main = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+
+def _kill_children() -> None:
+    """SIGKILL every process this one started with :mod:`multiprocessing` (a starting
+    cluster's workers), after forbidding new ones: the cluster's start goes on in its threads
+    and would spawn more (a process marked daemonic may not start children; the attempt
+    fails inside Dask, whose logs and thread errors are silenced: the run is being ended)."""
+    import logging
+    import multiprocessing
+    import signal
+    import time
+
+    logging.disable(logging.CRITICAL)
+    threading.excepthook = lambda args: None
+    multiprocessing.current_process()._config["daemon"] = True
+    for _ in range(3):  # again, for a child whose spawn was under way
+        for child in multiprocessing.active_children():
+            with contextlib.suppress(OSError, ValueError):
+                os.kill(child.pid, signal.SIGKILL)
+        for child in multiprocessing.active_children():
+            child.join(0.5)
+        time.sleep(0.02)
+
+
+def _local_cluster(distributed, n: int):
+    import logging
+
+    cluster = distributed.LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        # the scheduler serves HTTP (health, metrics) even without a dashboard, on :8787 by
+        # default ("Port 8787 is already in use" when taken): a private port, no dashboard
+        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+        silence_logs=logging.ERROR, env=WORKER_ENV)
+    try:
+        client = distributed.Client(cluster)
+        pids = list(client.run(os.getpid).values())
+    except BaseException:
+        cluster.close(timeout=2)
+        raise
+    return client, cluster, pids
+
+
+_WRAPPER: list[str] = []
+
+
+def _sigint_ignoring_python() -> str | None:
+    """A tiny ``/bin/sh`` script that execs this Python with SIGINT ignored: what a
+    ``local:N`` cluster's workers are spawned with (``multiprocessing``'s spawn executable).
+    A Ctrl-C reaches the whole process group, and this process decides: it closes the cluster.
+    An ignored signal is kept across ``exec`` and CPython leaves it ignored, so a worker
+    ignores Ctrl-C from its first instruction (before Dask's imports, where it printed a
+    ``KeyboardInterrupt`` traceback), while this process keeps its own handler. None where
+    no script can be made (not POSIX, no writable temporary directory)."""
+    import atexit
+    import shlex
+    import sys
+    import tempfile
+
+    if _WRAPPER:
+        return _WRAPPER[0]
+    if os.name != "posix" or not os.path.exists("/bin/sh"):
+        return None
+    try:
+        fd, path = tempfile.mkstemp(prefix="twin-worker-", suffix=".sh")
+        with os.fdopen(fd, "w") as f:
+            f.write(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(sys.executable)} \"$@\"\n")
+        os.chmod(path, 0o700)
+    except OSError:
+        return None
+    atexit.register(lambda: os.path.exists(path) and os.unlink(path))
+    _WRAPPER.append(path)
+    return path
+
+
+def _start_local(distributed, n: int):
+    """``(client, cluster, worker pids)`` of a new ``local:N`` cluster, interruptible.
+
+    Starting takes seconds (6 s for two workers on a busy 2-core machine). It runs in a helper
+    thread while this (the main) thread waits, so that a Ctrl-C or SIGTERM raises here and not
+    inside Dask's start-up: there the interrupt used to be ignored (SIGINT was ignored for the
+    whole start, so that the workers inherited it) or raised inside Dask, which printed its
+    tracebacks (``AssertionError: Status.init``) and held the exit for 10 s (issue 25). The
+    workers ignore Ctrl-C by :func:`_sigint_ignoring_python` instead. On either signal the
+    workers started so far are killed and :data:`on_startup_signal` (the CLI: its one line,
+    exit 130 or 143 at once) or the ``KeyboardInterrupt`` ends the run; nothing of the run is
+    lost, since no chunk has run on the cluster yet (chunks computed before are in their
+    store)."""
+    import multiprocessing.spawn
+    import signal
+    import threading
+
+    wrapper = _sigint_ignoring_python()
+    if wrapper is not None:
+        multiprocessing.spawn.set_executable(wrapper)
+    if threading.current_thread() is not threading.main_thread():
+        return _local_cluster(distributed, n)
+    box: dict = {}
+
+    def start():
         try:
-            cluster = distributed.LocalCluster(
-                n_workers=int(scheduler.removeprefix("local:")), threads_per_worker=1,
-                processes=True, dashboard_address=None, silence_logs=logging.ERROR,
-                env=WORKER_ENV)
-        finally:
-            if main:
-                signal.signal(signal.SIGINT, previous)
-        return distributed.Client(cluster), cluster
+            box["value"] = _local_cluster(distributed, n)
+        except BaseException as e:  # handed to the main thread
+            box["error"] = e
+
+    try:
+        helper = threading.Thread(target=start, name="twin-local-cluster", daemon=True)
+        helper.start()
+        while helper.is_alive():
+            helper.join(0.05)  # a signal's handler raises here, in this thread
+    except BaseException as e:
+        _kill_children()
+        if on_startup_signal is not None and isinstance(e, KeyboardInterrupt):
+            on_startup_signal(signal.SIGTERM if type(e).__name__ == "Terminated"
+                              else signal.SIGINT)
+        raise
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+def _client(distributed, scheduler: str):
+    """``(client, cluster or None, pids of workers started here)`` for a parsed scheduler."""
+    if scheduler.startswith("local:"):
+        return _start_local(distributed, int(scheduler.removeprefix("local:")))
     kw = {"scheduler_file": scheduler} if scheduler.endswith(".json") else {"address": scheduler}
     try:
-        return distributed.Client(timeout="10s", **kw), None
+        return distributed.Client(timeout="10s", **kw), None, []
     except (OSError, TimeoutError, ValueError) as e:
         raise UsageError(f"--scheduler {scheduler}: cannot connect ({e})") from None
 
@@ -296,10 +404,9 @@ def open_executor(scheduler: str | None = None, workers: int = 1):
             yield ex
         return
     distributed = import_distributed()
-    client, cluster = _client(distributed, parse_scheduler(scheduler))
     # a cluster started here is ours to stop: on Ctrl-C its workers are killed at once (a
     # graceful close would wait for the running chunks)
-    pids = list(client.run(os.getpid).values()) if cluster is not None else []
+    client, cluster, pids = _client(distributed, parse_scheduler(scheduler))
     try:
         yield client.get_executor()
     except BaseException:
@@ -308,12 +415,17 @@ def open_executor(scheduler: str | None = None, workers: int = 1):
         for pid in pids:
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
+        if cluster is not None:
+            # the nannies would restart the killed workers, and the close of futures that
+            # can no longer finish logs tornado's and the scheduler's errors: no new
+            # workers, no logs, the workers dead (the run ends with the exception)
+            _kill_children()
         raise
     finally:
         with contextlib.suppress(Exception):
-            client.close(timeout=2)
+            client.close(timeout=1)
             if cluster is not None:
-                cluster.close(timeout=2)
+                cluster.close(timeout=1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -475,8 +587,11 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
                 else:
                     raise exc
     except BaseException:
-        for fut in pending:
-            fut.cancel()
+        # a Dask executor's cancel is a round trip to the scheduler per chunk (seconds for a
+        # cloud's hundreds): closing the client (open_executor) cancels them all at once
+        if not type(executor).__module__.startswith("distributed"):
+            for fut in pending:
+                fut.cancel()
         raise
     return results
 
