@@ -136,6 +136,8 @@ CASES = [
     (["calibrate", SI_ARM, BAG, "--mapping", "binary.toml"], "not UTF-8"),
     (["replay-measured", SI_ARM, "binary.csv"], "not UTF-8"),
     (["inspect", "fifo.mcap"], "not a regular file"),
+    (["calibrate", SI_ARM, "figs"], "without metadata.yaml"),
+    (["forward", DEFAULT, "--gamma=-1,-1,-1"], "this is a scenario"),
     # every output path checked for writability before work
     (["forward", ARM, "--gamma=-1,-1,-1", "--plot", "/proc/x.png"], "cannot write into /proc"),
     (["simulate", DEFAULT, "--record", "/proc/x.mcap"], "cannot write into /proc"),

@@ -67,3 +67,22 @@ def test_a_tip_that_is_not_finite_is_a_failed_sample(monkeypatch, arms):
     assert np.isfinite(cloud.tip).all() and np.array_equal(cloud.gamma, gamma[1:])
     m = reach.workspace_metrics(cloud, arms["fig2b"])
     assert all(math.isfinite(m[k]) for k in ("volume", "max_distance"))
+
+
+def test_a_ros2_bag_directory_reads_as_its_mcap(tmp_path):
+    import shutil
+
+    from tests.conftest import ROOT
+    from twin.errors import SpecError
+    from twin.record.measured import read_measurements
+
+    bag = ROOT / "recordings" / "measured" / "si_one_ring_synthetic.mcap"
+    mapping = ROOT / "recordings" / "measured" / "si_one_ring_synthetic_ros.toml"
+    d = tmp_path / "run"
+    d.mkdir()
+    shutil.copy(bag, d / "run_0.mcap")
+    (d / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  storage_identifier: mcap\n")
+    assert read_measurements(d, mapping).same_as(read_measurements(bag, mapping))
+    shutil.copy(bag, d / "run_1.mcap")  # a split bag: named, not half read
+    with pytest.raises(SpecError, match="2 .mcap files"):
+        read_measurements(d, mapping)

@@ -190,7 +190,10 @@ def test_cli_progress_shows_completed_chunks_and_an_estimate(tmp_path, monkeypat
     assert main(["sweep", str(_design(tmp_path, GRID)), "--out", str(tmp_path / "s.csv"),
                  "--no-plot"]) == 0
     lines = re.findall(r"(\d+)/6 designs \(\d+%\)[^\n]*", capsys.readouterr().err)
-    assert [int(k) for k in lines] == [1, 2, 3, 4, 5, 6]
+    done = [int(k) for k in lines]
+    # the estimate's probes (designs 0, 3 and 5) are computed first and read back: the count
+    # starts there and goes up one design at a time to the end
+    assert done == list(range(done[0], 7)) and done[0] <= 3
     mc = ROOT / "models" / "scenarios" / "default_monte_carlo.toml"
     code = main(["validate", str(mc), "--monte-carlo", "16", "--in-twin", "--segments", "8"])
     err = capsys.readouterr().err

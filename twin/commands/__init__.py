@@ -14,7 +14,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from twin.commands._args import MAX_MAGNITUDE, input_file, integer, output_file
+from twin.commands._args import (
+    MAX_MAGNITUDE,
+    input_file,
+    input_file_or_bag,
+    integer,
+    output_file,
+)
 from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY, RECORD_DIR_ENV
 from twin.spec.scenario import METHODS
 
@@ -94,9 +100,9 @@ def add_option(p: argparse.ArgumentParser, name: str, *, more_help: str = "", **
 def add_measured_run(p: argparse.ArgumentParser) -> None:
     """``DATA [--mapping MAP.toml]``: a measured run (docs/formats.md; read by
     :func:`twin.record.measured.read_measurements`), for ``calibrate`` and ``replay-measured``."""
-    p.add_argument("data", type=input_file,
+    p.add_argument("data", type=input_file_or_bag,
                    help="measured run: .csv, or .mcap (twin's /measured/sample channel, or a "
-                        "ROS 2 bag with --mapping)")
+                        "ROS 2 bag with --mapping: its .mcap or its directory)")
     p.add_argument("--mapping", type=input_file, default=None, metavar="MAP.toml",
                    help="which ROS 2 topic is what (for a .mcap bag)")
 

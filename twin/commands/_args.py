@@ -142,6 +142,18 @@ def _can_create_in(directory: Path, text: str) -> None:
     os.unlink(probe)
 
 
+def input_file_or_bag(text: str) -> str:
+    """An existing, readable regular file, or a ROS 2 bag directory (``metadata.yaml`` beside
+    its ``.mcap``: :func:`twin.record.measured.bag_file` picks the file)."""
+    p = Path(text)
+    if p.is_dir():
+        if not (p / "metadata.yaml").is_file():
+            _fail(f"{text} is a directory without metadata.yaml, expected a file or a ROS 2 "
+                  "bag directory")
+        return text
+    return input_file(text)
+
+
 def _writable_ancestor(p: Path, text: str) -> None:
     """The nearest existing ancestor of ``p`` must be a directory a file can be created in
     (parents that do not exist yet are created by the command)."""
@@ -191,5 +203,5 @@ def output_dir(text: str) -> str:
     return text
 
 
-__all__ = ["MAX_MAGNITUDE", "cap_workers", "input_file", "integer", "number", "output_dir",
-           "output_file", "usable_cores", "workers"]
+__all__ = ["MAX_MAGNITUDE", "cap_workers", "input_file", "input_file_or_bag", "integer",
+           "number", "output_dir", "output_file", "usable_cores", "workers"]

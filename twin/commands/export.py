@@ -35,6 +35,16 @@ def register(sub) -> None:
                    help="with --png: matplotlib only, no offscreen MuJoCo render")
 
 
+def _shown(path: str) -> str:
+    """One form for every file written (the CSV writer returned them relative, the PNG one
+    absolute): relative to the working directory when inside it, else absolute."""
+    import os
+
+    full = os.path.abspath(path)
+    rel = os.path.relpath(full)
+    return full if rel.startswith(os.pardir) else rel
+
+
 def run(args: argparse.Namespace) -> CommandResult:
     if not args.csv and not args.png:
         raise UsageError("give --csv DIR and/or --png DIR")
@@ -63,5 +73,6 @@ def run(args: argparse.Namespace) -> CommandResult:
     warn_truncated(rec, "export")
     for w in caught:
         print(f"twin export: warning: {w.message}", file=sys.stderr)
+    files = [_shown(f) for f in files]
     return CommandResult(data={"recording": rec.path, "files": files},
                          text="\n".join(f"wrote {f}" for f in files))

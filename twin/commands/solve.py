@@ -65,10 +65,19 @@ def run(args: argparse.Namespace) -> CommandResult:
         from twin.viz.paths import save_solution_figure
 
         path = save_solution_figure(args.plot, result.problem, result.gamma,
-                                    title=f"{scenario.name}: J = {result.cost:.3g}")
+                                    title=_figure_title(scenario, result, verdict))
         data["plot"] = str(path)
         lines.append(f"figure: {path}")
     return CommandResult(data=data, text="\n".join(lines))
+
+
+def _figure_title(scenario, result, verdict: str) -> str:
+    """The figure's title: the verdict, then what is drawn (its legend: the figure has the
+    solution, the scaling path's poses and the targets, no artist labels)."""
+    L = scenario.arm.length
+    return (f"{scenario.name}: {verdict} (J = {result.cost:.3g}, deviation "
+            f"{result.deviation / L:.2g} L)\nsolid: the solution; faint: s Gamma at s = 0, "
+            "0.25, 0.5, 0.75; star: target")
 
 
 def _zeta_line(result) -> str:

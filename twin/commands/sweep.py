@@ -7,6 +7,8 @@ import argparse
 import time
 from pathlib import Path
 
+import numpy as np
+
 from twin.commands import CommandResult, add_option, command_parser
 from twin.commands._args import input_file, output_file, workers
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
@@ -49,9 +51,42 @@ def _out(args, name: str) -> Path:
     return out
 
 
-def run(args: argparse.Namespace) -> CommandResult:
-    from twin.analysis.sweep import evaluate_design, sweep, sweep_chunks, write_table
+def _estimate(design, chunks, store) -> tuple[float, int]:
+    """``(seconds for the designs not yet computed, probe designs computed here)``.
+
+    Probes, kept in the chunk directory: design 0 warms up (its first run is mostly imports
+    and caches: 3.4 s of a 0.4 s design), then the middle and the last design are timed. A
+    grid's cost is interpolated between them geometrically in the design index and
+    extrapolated below the middle (the gravity sweep's designs grow from 4.5 s to 58 s: the
+    old probe of design 0 alone was 3.5x short); a Sobol set's designs are in no order: the
+    probes' mean. Measured on the shipped designs (docs/sweeps.md): within 2x of the run."""
+    from twin.analysis.sweep import evaluate_design
     from twin.batch import run_chunks
+
+    n = len(chunks)
+    probed, times = 0, {}
+    for i in sorted({0, n // 2, n - 1}):
+        hits, t0 = store.hits, time.perf_counter()
+        run_chunks(evaluate_design, chunks[i:i + 1], store=store)
+        if store.hits == hits:  # computed here, not read back: its time is a measurement
+            probed += 1
+            if i > 0:
+                times[i] = max(time.perf_counter() - t0, 1e-6)
+    if not times:
+        per = [0.0] * n  # only design 0 (or everything was read back): nothing to measure
+    elif design.method != "grid" or len(times) < 2:
+        per = [float(np.mean(list(times.values())))] * n
+    else:
+        (i1, t1), (i2, t2) = sorted(times.items())
+        rate = np.log(t2 / t1) / (i2 - i1)  # log-linear in the index, through both probes
+        per = list(t1 * np.exp(rate * (np.arange(n) - i1)))
+    left = [i for i in range(n) if not store.path(store.key(evaluate_design, chunks[i]))
+            .is_file()]
+    return float(sum(per[i] for i in left)), probed
+
+
+def run(args: argparse.Namespace) -> CommandResult:
+    from twin.analysis.sweep import sweep, sweep_chunks, write_table
     from twin.spec.design import load_design
     from twin.spec.scenario import load_scenario
 
@@ -65,17 +100,14 @@ def run(args: argparse.Namespace) -> CommandResult:
     store = chunk_store(args, out.with_name(f"{out.stem}_chunks"))
     workers = (int(args.scheduler.removeprefix("local:")) if args.scheduler
                and args.scheduler.startswith("local:") else args.workers)
-    t0, hits = time.perf_counter(), store.hits
-    run_chunks(evaluate_design, chunks[:1], store=store)  # the probe is design 0, kept
-    probe, probed = time.perf_counter() - t0, int(store.hits == hits)
-    check_size("sweep", probe * (len(chunks) - 1) / workers, f"{len(chunks)} designs of "
-               f"{design.name}", "use fewer designs or samples", allow=args.allow_long,
-               quiet=args.quiet)
+    estimate, probed = _estimate(design, chunks, store)
+    check_size("sweep", estimate / workers, f"{len(chunks)} designs of {design.name}",
+               "use fewer designs or samples", allow=args.allow_long, quiet=args.quiet)
     with batch_executor(args, args.workers) as ex:
         res = sweep(design, executor=ex, store=store,
                     progress=Progress("sweep", design.name, "designs", args.quiet))
     table = write_table(res, out)
-    computed = res.computed + probed  # design 0 was computed by the probe, if it was
+    computed = res.computed + probed  # the probe's designs, if computed, were read back
     data = {**res.to_dict(), "computed": computed, "table": str(table),
             "chunk_dir": str(store.directory), "workers": workers, "scheduler": args.scheduler}
     if not args.no_plot:

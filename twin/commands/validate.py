@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 import numpy as np
 
@@ -17,7 +18,8 @@ from twin.commands import (
 )
 from twin.commands._live import add_live_flag, start_live
 from twin.commands._monte_carlo import add_monte_carlo_options, run_monte_carlo
-from twin.commands._work import check_size, check_starts
+from twin.commands._work import SECONDS_PER_START, check_size, check_starts
+from twin.commands._work import duration as duration_text
 
 
 def register(sub) -> None:
@@ -56,6 +58,9 @@ def _add_dynamic_flags(p) -> None:
                    "resolution 5%%); exit 1 if no bracket is found")
 
 
+#: One sub-problem of the quasi-static path (warm-started solve and its checks): measured
+#: 0.06 s on the default scenario (8 sub-problems in 0.5 s, 2-core machine), for the estimate.
+SECONDS_PER_PATH_STEP = 0.06
 #: Settle steps per waypoint of a played path (measured 26-60 on the shipped scenarios), for
 #: the estimate.
 STEPS_PER_WAYPOINT = 60
@@ -78,15 +83,23 @@ def run(args: argparse.Namespace) -> CommandResult:
     n = args.segments or sc.twin.segments
     steps = args.steps or sc.path_settings.steps
     # a path of K sub-problems has up to ~2 K waypoints, each a short settle
-    check_size("validate", run_seconds(n, 2 * (steps + 1) * STEPS_PER_WAYPOINT),
-               f"{steps:,} path steps on a twin of {n:,} segments", "lower --steps or "
-               "--segments", allow=args.allow_long, quiet=args.quiet)
+    estimate = run_seconds(n, 2 * (steps + 1) * STEPS_PER_WAYPOINT)
+    check_size("validate", estimate, f"{steps:,} path steps on a twin of {n:,} segments",
+               "lower --steps or --segments", allow=args.allow_long, quiet=args.quiet)
     check_starts("validate", sc.solver.starts, sc.arm.n_gamma, allow=args.allow_long,
                  quiet=args.quiet)
+    # the whole run: the multistart, the path's sub-problems, the play
+    estimate += sc.solver.starts * SECONDS_PER_START + steps * SECONDS_PER_PATH_STEP
+    t0 = time.perf_counter()
 
     def progress(text: str) -> None:
+        # every line says how far the run is against its up-front estimate
         if not args.quiet:
-            print(f"twin validate: {text}", file=sys.stderr, flush=True)
+            spent = time.perf_counter() - t0
+            left = estimate - spent
+            print(f"twin validate: {text} [{duration_text(spent)} elapsed, "
+                  + (f"~{duration_text(left)} left (estimate)]" if left > 0 else
+                     "over the estimate]"), file=sys.stderr, flush=True)
 
     duration, want_max = getattr(args, "duration", None), getattr(args, "max_speed", False)
     if duration is not None or want_max:

@@ -72,10 +72,28 @@ MSGDEFS = {
 SAMPLE_TOPIC = "/measured/sample"
 
 
+def bag_file(path: Path) -> Path:
+    """The ``.mcap`` of a ROS 2 bag directory (what ``ros2 bag record`` and rosbags write: a
+    ``metadata.yaml`` beside the storage file), or ``path`` itself when it is a file."""
+    if not path.is_dir():
+        return path
+    if not (path / "metadata.yaml").is_file():
+        raise SpecError("file", f"{path} is a directory without metadata.yaml: expected a "
+                        "measured run file or a ROS 2 bag directory")
+    files = sorted(path.glob("*.mcap"))
+    if len(files) != 1:
+        other = sorted(p.name for p in path.iterdir() if p.name != "metadata.yaml")
+        raise SpecError("file", f"{path}: a ROS 2 bag directory with {len(files)} .mcap "
+                        f"files ({', '.join(other) or 'none'}); twin reads a bag stored as "
+                        "one MCAP file (ros2 bag record -s mcap, without splitting)")
+    return files[0]
+
+
 def read_measurements(path: str | Path, mapping: str | Path | None = None) -> Measurements:
     """A measured run from ``.csv``, from an MCAP file with twin's ``/measured/sample``
-    channel, or from an MCAP ROS 2 bag with its ``mapping`` TOML."""
-    path = Path(path)
+    channel, or from an MCAP ROS 2 bag (the file, or its directory) with its ``mapping``
+    TOML."""
+    path = bag_file(Path(path))
     if path.suffix.lower() == ".csv":
         return read_measurements_csv(path)
     if path.suffix.lower() != ".mcap":
@@ -420,4 +438,4 @@ def ros2_mapping(data: Measurements, *, points: bool = False) -> str:
 
 
 __all__ = ["MSGDEFS", "SAMPLE_TOPIC", "read_measured_mcap", "read_measurements", "read_ros2_bag",
-           "ros2_mapping", "write_measured_mcap", "write_ros2_bag"]
+           "bag_file", "ros2_mapping", "write_measured_mcap", "write_ros2_bag"]

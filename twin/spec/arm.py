@@ -453,6 +453,10 @@ def load_arm(path: str | Path) -> Arm:
     doc = read_toml(path)
     if "arm" not in doc:
         raise SpecError("arm", "missing [arm] table", source=str(path))
+    if isinstance(doc["arm"], str) and "objective" in doc:  # `arm = "..."` and a goal
+        raise SpecError("arm", f"this is a scenario, not an arm spec (its arm is "
+                        f"{doc['arm']!r}): give the arm file, or the scenario to solve, path, "
+                        "simulate or validate", source=str(path))
     return arm_from_dict(doc["arm"], source=str(path))
 
 
