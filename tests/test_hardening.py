@@ -86,3 +86,18 @@ def test_a_ros2_bag_directory_reads_as_its_mcap(tmp_path):
     shutil.copy(bag, d / "run_1.mcap")  # a split bag: named, not half read
     with pytest.raises(SpecError, match="2 .mcap files"):
         read_measurements(d, mapping)
+
+
+def test_live_view_advertises_only_channels_that_carry_data(capsys):
+    pytest.importorskip("foxglove")
+    from types import SimpleNamespace
+
+    from twin.commands._live import start_live
+
+    live = start_live(SimpleNamespace(live=("127.0.0.1", 0)), "view", statics=False)
+    try:
+        assert {"/twin/scene", "/twin/centerline", "/tf"} <= set(live._channels)
+        assert not {"/statics/centerline", "/measured/sample", "/measured/scene"} & set(
+            live._channels)
+    finally:
+        live.stop()

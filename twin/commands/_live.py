@@ -24,15 +24,27 @@ def add_live_flag(p: argparse.ArgumentParser) -> None:
                         "pip install 'twin[live]')")
 
 
-def start_live(args: argparse.Namespace, command: str):
+#: Topics no run of a twin command publishes on (a measured run's: twin replay-measured
+#: records them, it has no --live), and those only a run with the loaded statics has.
+MEASURED_TOPICS = ("/measured/sample", "/measured/scene")
+STATICS_TOPICS = ("/statics/centerline",)
+
+
+def start_live(args: argparse.Namespace, command: str, topics=None, *, statics: bool = True):
     """The :class:`~twin.record.live.LiveServer` of ``--live`` (None without it); says where
-    to connect on stderr. Raises ``LiveUnavailable`` (exit 2) before any work."""
+    to connect on stderr. Raises ``LiveUnavailable`` (exit 2) before any work. ``topics``:
+    the channels to advertise (default: every twin topic but the measured ones, and the
+    statics' only when ``statics``)."""
     if getattr(args, "live", None) is None:
         return None
     from twin.record.live import LiveServer
+    from twin.record.schemas import TOPIC_SCHEMAS
 
+    if topics is None:
+        skip = MEASURED_TOPICS + (() if statics else STATICS_TOPICS)
+        topics = [t for t in TOPIC_SCHEMAS if t not in skip]
     host, port = args.live
-    server = LiveServer(host, port)
+    server = LiveServer(host, port, topics=topics)
     print(f"twin {command}: live on {server.url} (Foxglove: Open connection)", file=sys.stderr,
           flush=True)
     return server

@@ -88,7 +88,7 @@ def _scenario(args) -> CommandResult:
 
     sc = load_scenario(args.source)
     gamma = args.gamma if args.gamma is not None else [0.0] * sc.arm.n_gamma
-    live = start_live(args, "view")
+    live = start_live(args, "view", statics=False)  # the statics are not solved here
     try:
         res = simulate(sc, gamma, segments=args.segments, statics=False, record=None,
                        live=live, mjcf=args.mjcf)
@@ -128,12 +128,18 @@ def _video(sc, gamma, args):
     import numpy as np
 
     from twin.sim import Twin, params_from_scenario, settle_options_from_scenario
-    from twin.viz.video import path_video
+    from twin.viz.video import VideoScene, path_video
 
     kw = {} if args.segments is None else {"n_segments": args.segments}
     twin = Twin(sc.arm, params_from_scenario(sc, **kw))
     path = np.linspace(0.0, 1.0, VIDEO_WAYPOINTS)[:, None] * np.asarray(gamma)[None, :]
-    return path_video(twin, path, args.video, settle_options=settle_options_from_scenario(sc))
+    terms = sc.objective.terms
+    scene = VideoScene(
+        targets=tuple(tuple(t.target) for t in terms if type(t).__name__ == "EndpointTerm"),
+        curves=tuple(tuple(map(tuple, t.points)) for t in terms
+                     if type(t).__name__ == "ConfigurationTerm"))
+    return path_video(twin, path, args.video, settle_options=settle_options_from_scenario(sc),
+                      scene=scene)
 
 
 def _viewer(sc, gamma, segments) -> None:  # pragma: no cover - needs a display
@@ -157,7 +163,10 @@ def _recording(args) -> CommandResult:
     from twin.record.live import stream_recording
 
     run_ = open_run(args.source)
-    live = start_live(args, "view")
+    from twin.record.schemas import TOPIC_SCHEMAS
+
+    live = start_live(args, "view", topics=[t for t in TOPIC_SCHEMAS  # the recording's only
+                                            if t in run_.recording.channels])
     try:
         n = stream_recording(run_.recording, live, speed=args.speed)
         held = _hold(live, args.hold)

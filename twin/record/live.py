@@ -50,7 +50,11 @@ class LiveServer:
     (its channel is advertised on first use with the topic's schema from
     :mod:`twin.record.schemas`)."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8765):
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, topics=None):
+        """``topics``: the channels advertised up front (default every topic of
+        :data:`~twin.record.schemas.TOPIC_SCHEMAS`); a run advertises only those it will
+        publish, so a client never lists a channel that carries nothing (others are
+        advertised on first use anyway)."""
         try:
             import foxglove
         except ImportError:
@@ -68,8 +72,8 @@ class LiveServer:
         self.port  # noqa: B018 (resolved now, while serving)
         self._channels: dict[str, Any] = {}
         self._latest: dict[str, tuple[bytes, int]] = {}
-        for topic in TOPIC_SCHEMAS:  # advertised up front: a client subscribes before the run
-            self.channel(topic)
+        for topic in TOPIC_SCHEMAS if topics is None else topics:  # advertised up front: a
+            self.channel(topic)  # client subscribes before the run
 
     @property
     def port(self) -> int:

@@ -28,22 +28,90 @@ class VideoResult:
     settled: bool
 
 
-def _camera(twin):
+@dataclass(frozen=True)
+class VideoScene:
+    """What a frame shows around the arm (as ``twin export --png`` does): endpoint targets
+    ``(k, 3)`` and target curves (lists of ``(m, 3)`` points), in the world; the floor under
+    everything and the base clamp are added from the twin. The twin's own geoms (its
+    obstacles) render anyway."""
+
+    targets: tuple = ()
+    curves: tuple = ()
+
+
+def _path_points(twin, gammas) -> np.ndarray:
+    """World points of the whole motion: the intrinsic centerline of every waypoint (the twin
+    sags under load about it, so the frame is padded), the clamp."""
+    from twin.model.kinematics import intrinsic_shape
+
+    L = twin.arm.length
+    Z = np.linspace(0.0, L, 24)
+    r = intrinsic_shape(twin.arm, np.asarray(gammas, dtype=float), Z, check=False).r
+    p, R = twin.arm_frame()
+    return np.vstack([p + r.reshape(-1, 3) @ R.T, p[None]])
+
+
+def _camera(twin, points: np.ndarray, fovy: float = 45.0):
+    """A free camera looking at the centre of ``points`` from above and aside, far enough that
+    the sphere around them fits the vertical field of view ``fovy`` (deg) with a margin: the
+    whole motion stays in the frame (a fixed camera at 1.6 L cut a curled arm at the
+    bottom edge, issue 25)."""
     import mujoco
 
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    L = twin.arm.length
-    cam.lookat[:] = twin.clamp_position() + twin.arm_frame()[1] @ np.array([0.0, 0.0, L / 2])
-    cam.distance, cam.azimuth, cam.elevation = 1.6 * L, 135.0, -20.0
+    c = 0.5 * (points.min(0) + points.max(0))
+    radius = max(float(np.max(np.linalg.norm(points - c, axis=1))), 0.1 * twin.arm.length)
+    cam.lookat[:] = c
+    cam.distance = 1.25 * radius / np.sin(np.radians(fovy / 2))
+    cam.azimuth, cam.elevation = 135.0, -25.0
     return cam
 
 
+def _add_geom(scene, kind, size, pos, rgba, mat=None) -> None:
+    import mujoco
+
+    if scene.ngeom >= scene.maxgeom:
+        return
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, int(kind), np.asarray(size, dtype=float),
+                        np.asarray(pos, dtype=float),
+                        (np.eye(3) if mat is None else np.asarray(mat, float)).ravel(),
+                        np.asarray(rgba, dtype=np.float32))
+    scene.ngeom += 1
+
+
+def _dress(scene, twin, points: np.ndarray, extra: VideoScene | None) -> None:
+    """Add the floor, the clamp and the targets to a frame's scene (visual only: the model
+    and its physics are untouched)."""
+    import mujoco
+
+    G = mujoco.mjtGeom
+    L, R0 = twin.arm.length, twin.arm.outer_radius
+    lo, hi = points.min(0), points.max(0)
+    c = 0.5 * (lo + hi)
+    clamp = twin.clamp_position()
+    floor_z = min(float(lo[2]), float(clamp[2])) - 1.5 * R0
+    half = float(np.max(hi - lo)) + L
+    _add_geom(scene, G.mjGEOM_PLANE, [half, half, L / 10], [c[0], c[1], floor_z],
+              [0.62, 0.65, 0.69, 1.0])
+    h = max(0.5 * (float(clamp[2]) - floor_z), 1e-6)
+    _add_geom(scene, G.mjGEOM_CYLINDER, [2.5 * R0, h, 0], [clamp[0], clamp[1], floor_z + h],
+              [0.3, 0.3, 0.32, 1.0])
+    for t in (extra.targets if extra is not None else ()):
+        _add_geom(scene, G.mjGEOM_SPHERE, [1.6 * R0, 0, 0], t, [0.9, 0.1, 0.15, 0.45])
+    for curve in (extra.curves if extra is not None else ()):
+        for t in np.asarray(curve, dtype=float):
+            _add_geom(scene, G.mjGEOM_SPHERE, [0.6 * R0, 0, 0], t, [0.9, 0.1, 0.15, 0.6])
+
+
 def path_video(twin, gammas, out, *, fps: int = 30, every: int = 2, size=(480, 640),
-               settle_options: dict | None = None) -> VideoResult:
+               settle_options: dict | None = None,
+               scene: VideoScene | None = None) -> VideoResult:
     """Play the path ``gammas (K, n_gamma)`` in ``twin`` (:func:`twin.sim.play_path`) and write
     a frame every ``every`` steps to ``out`` (``.mp4``; or a ``.png`` path: numbered frames
-    ``out_0000.png``, ...)."""
+    ``out_0000.png``, ...). Each frame has a floor, the clamp and ``scene``'s targets, lit from
+    the camera, which frames the whole motion."""
     import mujoco
 
     from twin.sim import play_path
@@ -57,11 +125,19 @@ def path_video(twin, gammas, out, *, fps: int = 30, every: int = 2, size=(480, 6
         raise VideoUnavailable(f"--video: no offscreen OpenGL ({e}); set MUJOCO_GL=egl or "
                                "osmesa (Mesa's libEGL / libOSMesa)") from None
     frames: list[np.ndarray] = []
-    cam = _camera(twin)
+    points = _path_points(twin, gammas)
+    if scene is not None:
+        points = np.vstack([points, *[np.asarray(t, float).reshape(-1, 3)
+                                      for t in (*scene.targets, *scene.curves)]])
+    cam = _camera(twin, points)
+    # a model without lights renders black but for the headlight: make it light the scene
+    head = twin.model.vis.headlight
+    head.ambient[:], head.diffuse[:] = [0.35] * 3, [0.65] * 3
 
     def on_step(tw, k):
         if k % every == 0:
             renderer.update_scene(tw.data, cam)
+            _dress(renderer.scene, tw, points, scene)
             frames.append(renderer.render().copy())
 
     try:
@@ -102,4 +178,4 @@ def _write(frames, out: Path, fps: int) -> None:
                                "or give a .png path for frames") from None
 
 
-__all__ = ["VideoResult", "VideoUnavailable", "path_video"]
+__all__ = ["VideoResult", "VideoScene", "VideoUnavailable", "path_video"]
