@@ -40,3 +40,24 @@ def test_video_frames_show_floor_target_and_the_whole_motion(tmp_path):
         # the target: a translucent red sphere (red, little green)
         target = (img[..., 0] > 150) & (img[..., 1] < 110) & (img[..., 2] < 130)
         assert target.sum() > 20
+
+
+def test_a_recording_renders_one_frame_per_logged_state(tmp_path):
+    imageio = pytest.importorskip("imageio.v2")
+    from twin.record.replay import load_run, topic_messages
+
+    sample = ROOT / "recordings" / "sample_default.mcap"
+    states = len(topic_messages(load_run(sample).recording, "/twin/state"))
+    out = tmp_path / "r.png"
+    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-m", "twin", "view", str(sample), "--video",
+                           str(out), "--json"], capture_output=True, text=True, env=env,
+                          cwd=tmp_path, timeout=180)
+    if done.returncode == 2 and "no offscreen OpenGL" in done.stderr:
+        pytest.skip("no EGL on this machine")
+    assert done.returncode == 0, done.stderr
+    video = json.loads(done.stdout)["video"]
+    assert video["frames"] == states == len(list(tmp_path.glob("r_*.png")))
+    assert video["settled"] is None  # nothing was settled here: no verdict
+    img = np.asarray(imageio.imread(sorted(tmp_path.glob("r_*.png"))[-1]), float)[..., :3]
+    assert np.mean(img[img.shape[0] // 2:].max(axis=-1) > 60) > 0.8  # the lit floor

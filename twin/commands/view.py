@@ -53,9 +53,8 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> CommandResult:
     is_recording = args.source.endswith(".mcap")
-    if is_recording and (args.viewer or args.mjcf or args.video or args.gamma is not None):
-        raise UsageError("--viewer, --mjcf, --video and --gamma apply to a scenario, not a "
-                         "recording")
+    if is_recording and (args.viewer or args.mjcf or args.gamma is not None):
+        raise UsageError("--viewer, --mjcf and --gamma apply to a scenario, not a recording")
     if args.video and not args.video.endswith((".mp4", ".png")):
         raise UsageError(f"--video: got {args.video!r}, expected an .mp4 file or a .png "
                          "frame pattern")
@@ -163,6 +162,17 @@ def _recording(args) -> CommandResult:
     from twin.record.live import stream_recording
 
     run_ = open_run(args.source)
+    video = None
+    if args.video:  # one frame per logged state, the export's scene
+        from twin.viz.video import recording_video
+
+        v = recording_video(run_, args.video)
+        video = {"path": v.path, "frames": v.frames, "settled": None}
+        if not args.live:
+            return CommandResult(
+                data={"source": args.source, "kind": "recording", "live": None,
+                      "video": video},
+                text=f"twin view {args.source}: video {v.path} ({v.frames} frames)")
     from twin.record.schemas import TOPIC_SCHEMAS
 
     live = start_live(args, "view", topics=[t for t in TOPIC_SCHEMAS  # the recording's only
@@ -173,6 +183,6 @@ def _recording(args) -> CommandResult:
     finally:
         live.stop()
     data = {"source": args.source, "kind": "recording", "messages": n, "live": live.url,
-            "held_s": held}
+            "held_s": held, "video": video}
     return CommandResult(data=data, text=f"twin view {args.source}: streamed {n} messages on "
                                          f"{live.url}")

@@ -21,11 +21,12 @@ class VideoUnavailable(TwinError):
 
 @dataclass(frozen=True)
 class VideoResult:
-    """A written video: its ``path``, ``frames`` and the path's ``settled`` verdict."""
+    """A written video: its ``path``, ``frames`` and the path's ``settled`` verdict (None for
+    a recording's video: nothing was settled here)."""
 
     path: str
     frames: int
-    settled: bool
+    settled: bool | None
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,67 @@ def path_video(twin, gammas, out, *, fps: int = 30, every: int = 2, size=(480, 6
     return VideoResult(path=str(out), frames=len(frames), settled=res.settled)
 
 
+def recording_video(run, out, *, fps: int = 30, size=(480, 640)) -> VideoResult:
+    """Video of a recorded run (a :class:`twin.record.replay.RunRecording`): one frame per
+    logged ``/twin/state`` (every ``record_every`` steps), the twin rebuilt from the
+    recording and set to each state (its rest configuration that of the state's activation),
+    with the scene of :func:`path_video` and the run's targets
+    (:func:`twin.viz.recording.run_targets`)."""
+    import mujoco
+
+    from twin.errors import RecordingError
+    from twin.record.replay import topic_messages
+    from twin.viz.recording import run_targets
+
+    out = Path(out)
+    _encoder(out)
+    states = [st for _t, st in topic_messages(run.recording, "/twin/state")]
+    if not states:
+        raise RecordingError(f"{run.path}: no /twin/state to render")
+    twin = run.build_twin()
+
+    def set_state(st) -> None:
+        twin.data.ctrl[:] = st["ctrl"]
+        if twin.model.na:
+            twin.data.act[:] = st["act"]
+        twin.sync()
+        twin.data.qpos[:] = st["qpos"]
+        twin.data.qvel[:] = st["qvel"]
+        twin.forward()
+
+    targets = run_targets(run)
+    scene = VideoScene(targets=tuple(tuple(t.points[0]) for t in targets
+                                     if t.kind == "endpoint"),
+                       curves=tuple(tuple(map(tuple, t.points)) for t in targets
+                                    if t.kind == "curve"))
+    nodes = []
+    for st in states:  # the whole motion first: the camera frames all of it
+        set_state(st)
+        nodes.append(twin.node_positions())
+    points = np.vstack([*nodes, *[np.asarray(t, float).reshape(-1, 3)
+                                  for t in (*scene.targets, *scene.curves)]])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        renderer = mujoco.Renderer(twin.model, *size)
+    except Exception as e:  # no GL context: MuJoCo raises its own error types
+        raise VideoUnavailable(f"--video: no offscreen OpenGL ({e}); set MUJOCO_GL=egl or "
+                               "osmesa (Mesa's libEGL / libOSMesa)") from None
+    cam = _camera(twin, points)
+    head = twin.model.vis.headlight
+    head.ambient[:], head.diffuse[:] = [0.35] * 3, [0.65] * 3
+    frames = []
+    try:
+        for st in states:
+            set_state(st)
+            renderer.update_scene(twin.data, cam)
+            _dress(renderer.scene, twin, points, scene)
+            frames.append(renderer.render().copy())
+    finally:
+        renderer.close()
+    _write(frames, out, fps)
+    return VideoResult(path=str(out), frames=len(frames), settled=None)
+
+
 def _encoder(out: Path):
     """``imageio.v2``, and for an MP4 its ffmpeg plugin, or :class:`VideoUnavailable`."""
     try:
@@ -178,4 +240,4 @@ def _write(frames, out: Path, fps: int) -> None:
                                "or give a .png path for frames") from None
 
 
-__all__ = ["VideoResult", "VideoScene", "VideoUnavailable", "path_video"]
+__all__ = ["VideoResult", "VideoScene", "VideoUnavailable", "path_video", "recording_video"]
