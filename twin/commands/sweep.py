@@ -56,10 +56,10 @@ def _estimate(design, chunks, store) -> tuple[float, int]:
 
     Probes, kept in the chunk directory: design 0 warms up (its first run is mostly imports
     and caches: 3.4 s of a 0.4 s design), then the middle and the last design are timed. A
-    grid's cost is interpolated between them geometrically in the design index and
-    extrapolated below the middle (the gravity sweep's designs grow from 4.5 s to 58 s: the
-    old probe of design 0 alone was 3.5x short); a Sobol set's designs are in no order: the
-    probes' mean. Measured on the shipped designs (docs/sweeps.md): within 2x of the run."""
+    grid's cost is interpolated between them geometrically in the design index, and taken as
+    the middle's below it (the gravity sweep's designs grow from 4.5 s to 58 s: the old probe
+    of design 0 alone was 3.5x short); a Sobol set's designs are in no order: the probes'
+    mean. Measured on the shipped designs (docs/sweeps.md): within 2x of the run."""
     from twin.analysis.sweep import evaluate_design
     from twin.batch import run_chunks
 
@@ -78,8 +78,9 @@ def _estimate(design, chunks, store) -> tuple[float, int]:
         per = [float(np.mean(list(times.values())))] * n
     else:
         (i1, t1), (i2, t2) = sorted(times.items())
-        rate = np.log(t2 / t1) / (i2 - i1)  # log-linear in the index, through both probes
-        per = list(t1 * np.exp(rate * (np.arange(n) - i1)))
+        rate = np.log(t2 / t1) / (i2 - i1)  # log-linear in the index, through both probes,
+        # and below the middle as the middle (a grid's cost may fall there, or rise again)
+        per = list(t1 * np.exp(rate * np.maximum(np.arange(n) - i1, 0)))
     left = [i for i in range(n) if not store.path(store.key(evaluate_design, chunks[i]))
             .is_file()]
     return float(sum(per[i] for i in left)), probed
