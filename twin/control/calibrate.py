@@ -363,8 +363,7 @@ def _fit(model, params, keep, x0, loss, f_scale):
 
 def identifiability(J: np.ndarray, names) -> tuple[np.ndarray, list[str]]:
     """``(identifiable (p,), why)`` from ``J`` with unit-norm columns (module docstring)."""
-    p = J.shape[1]
-    ok, why = np.ones(p, bool), [""] * p
+    ok, why = np.ones(J.shape[1], bool), [""] * J.shape[1]
     norms = np.linalg.norm(J, axis=0)
     scale = max(float(norms.max(initial=0.0)), 1e-300)
     for j in np.flatnonzero(norms <= RANK_TOLERANCE * scale):
@@ -372,10 +371,9 @@ def identifiability(J: np.ndarray, names) -> tuple[np.ndarray, list[str]]:
     while ok.sum() > 0:
         idx = np.flatnonzero(ok)
         Jn = J[:, idx] / norms[idx]
-        # full V: with fewer measured numbers than parameters (m < p) the thin SVD has only m
-        # singular values and never shows the null directions, which are what is missing
-        _, s, Vt = np.linalg.svd(Jn, full_matrices=True)
-        s = np.concatenate([s, np.zeros(len(idx) - s.size)])
+        # p zero rows: with fewer measured numbers than parameters, the SVD of Jn alone has too
+        # few singular values to show its null space (issue 25: "identified 4 of 4")
+        _, s, Vt = np.linalg.svd(np.vstack([Jn, np.zeros((len(idx),) * 2)]), full_matrices=False)
         if s[-1] > RANK_TOLERANCE * s[0]:
             break
         v = np.abs(Vt[-1])
@@ -507,13 +505,8 @@ def _report(arm, data, model, params, free, ok, why, res, keep, nfev) -> Calibra
     # a centreline point's residual along the curve is zero (its match is the nearest point)
     m, p = f.size - int((keep & ~model.labelled[None]).sum()), len(free)
     sigma2 = float(f @ f) / max(m - p, 1)
-    if m <= p:  # no residual degree of freedom: the noise, hence any standard error, unknown
-        ok2 = np.zeros(p, bool)
-        why2 = [f"{m} measured numbers for {p} parameters: no residual left to estimate the "
-                "noise (measure more markers or samples)"] * p
-    se = np.full(p, np.nan)
-    corr = []
-    cond = math.inf
+    ok2, why2 = (ok2, why2) if m > p else (ok2 & False, [f"no residual ({m} numbers)"] * p)
+    se, corr, cond = np.full(p, np.nan), [], math.inf  # m <= p: the noise is unknown
     if ok2.any():
         idx = np.flatnonzero(ok2)
         Jk = J[:, idx]
