@@ -82,12 +82,16 @@ def _until_playing(proc):
 @pytest.mark.parametrize("fault", ["concurrent", "kill -9"])
 def test_recording_faults_on_real_processes(tmp_path, fault):
     rec = tmp_path / "same.mcap"
-    first = _start(["validate", DEFAULT, "--record", str(rec), "--record-every", "1"], tmp_path)
+    # a long path (many waypoints), so the first run still records while the second starts
+    # on a loaded machine; it is interrupted once the second was refused
+    first = _start(["validate", DEFAULT, "--steps", "80", "--allow-long", "--record", str(rec),
+                    "--record-every", "1"], tmp_path)
     lines = _until_playing(first)
     if fault == "concurrent":
         second = subprocess.run([sys.executable, "-m", "twin", "validate", DEFAULT, "--record",
                                  str(rec)], cwd=tmp_path, capture_output=True, text=True,
                                 env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120)
+        assert first.poll() is None, "the first run ended before the second started"
         assert second.returncode == 2, second.stderr
         assert "being recorded by another run" in second.stderr
         assert "Traceback" not in second.stderr
