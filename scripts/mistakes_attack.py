@@ -96,8 +96,8 @@ def scratch() -> Path:
     return d
 
 
-def run_one(argv: list[str], cwd: Path, timeout: float) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "TWIN_RECORD_DIR": str(cwd / "recordings")}
+def run_one(argv: list[str], cwd: Path, timeout: float, tree: Path = ROOT) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree), "TWIN_RECORD_DIR": str(cwd / "recordings")}
     t0 = time.perf_counter()
     try:
         p = subprocess.run([sys.executable, "-m", "twin", *argv], cwd=cwd, env=env,
@@ -152,12 +152,15 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2, help="commands run at once (default 2)")
     ap.add_argument("--timeout", type=float, default=90.0, help="seconds before a hang")
     ap.add_argument("--json", action="store_true", help="print the counts as JSON")
+    ap.add_argument("--tree", type=Path, default=ROOT, help="the twin source tree to attack "
+                    "(default this one; another checkout shows its own counts)")
     args = ap.parse_args()
     d = scratch()
     jobs = [("mistake", argv, cause) for argv, cause in CASES]
     jobs += [("correct", argv, None) for argv in CORRECT]
     with ThreadPoolExecutor(args.jobs) as ex:
-        results = list(ex.map(lambda j: (j, run_one(j[1], d, args.timeout)), jobs))
+        results = list(ex.map(lambda j: (j, run_one(j[1], d, args.timeout, args.tree)),
+                              jobs))
     counts = {"clean refusals": 0, "correct runs": 0, "failures": 0}
     failures = []
     for (kind, argv, cause), r in results:
