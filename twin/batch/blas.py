@@ -59,7 +59,14 @@ def single_blas_thread():
     alone changes nothing, so SciPy's is loaded here before it is pinned. Every chunk runs
     inside this context (:func:`run_chunks`), in this process, a pool worker or a Dask worker
     alike, so a result has the same bits wherever and on however many threads it ran."""
-    import scipy.linalg  # noqa: F401  (loads SciPy's OpenBLAS, so that it is pinned too)
+    import os
+    import sys
+
+    if "scipy.linalg" not in sys.modules and os.environ.get("OPENBLAS_NUM_THREADS") != "1":
+        # SciPy's OpenBLAS is loaded now, so that it is pinned too; where the environment
+        # says one thread (the pool's and Dask's workers) a later load takes it from there,
+        # and a worker is spared the import (1.5 s on a busy machine) in chunks without SciPy
+        import scipy.linalg  # noqa: F401
 
     before = blas_threads()
     if before is None or before == 1:

@@ -87,6 +87,7 @@ def tune_worker() -> None:
     import signal
 
     os.environ["TWIN_THREADS"] = "1"  # the pool shares the cores: no kernel threads on top
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # and an OpenBLAS loaded later starts on one
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the CLI's handler a fork inherits
 
