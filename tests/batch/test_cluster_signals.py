@@ -5,6 +5,7 @@ with exit 130 / 143 within 2 s, one line on stderr (no Dask traceback, no dashbo
 subprocesses, real signals."""
 
 import contextlib
+import importlib.util
 import os
 import signal
 import socket
@@ -17,7 +18,10 @@ import pytest
 
 from tests.test_interrupt import STOP_WITHIN_S, _alive, _children
 
-pytest.importorskip("distributed")
+# not imported in this process (the runs are subprocesses): its tblib pickling would change
+# how other tests' exceptions cross a process pool
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("distributed") is None,
+                                reason="no dask.distributed")
 
 ROOT = Path(__file__).resolve().parents[2]
 ARM = str(ROOT / "models" / "arms" / "fig2b.toml")

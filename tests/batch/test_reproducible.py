@@ -5,6 +5,7 @@ gravity sweep at high gravity numbers, where SLSQP's iterations amplify any diff
 the last bit of SciPy's BLAS into a different goal error (measured: 0.5654344967463489
 against ...490 at G = 16 between OPENBLAS_NUM_THREADS=1 and 2, before the fix)."""
 
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -53,7 +54,8 @@ def test_a_sweep_has_the_same_bits_on_any_executor_and_when_resumed(tmp_path):
     shutil.copytree(tmp_path / "one_chunks", tmp_path / "resumed_chunks")
     (tmp_path / "resumed_chunks" / sorted(one[1])[1]).unlink()
     assert _sweep(tmp_path, "resumed") == one
-    pytest.importorskip("distributed")
+    if importlib.util.find_spec("distributed") is None:  # not imported here: its tblib
+        pytest.skip("no dask.distributed")  # pickling would change other tests' exceptions
     assert _sweep(tmp_path, "dask", "--scheduler", "local:2") == one
 
 
