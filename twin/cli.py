@@ -124,6 +124,21 @@ class _Version(argparse.Action):
         parser.exit(0)
 
 
+def json_safe(obj):
+    """``obj`` with every NaN or infinity (a goal error with no equilibrium, an unreached
+    metric) as ``null``: JSON has no such numbers, and ``--json`` output must parse anywhere
+    (the encoder is strict: ``allow_nan=False``)."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist()) if obj.dtype.kind in "fc" else obj.tolist()
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twin",
@@ -160,16 +175,37 @@ def _interrupted(command: str, terminated: bool) -> int:
     return EXIT_SIGTERM if term else EXIT_SIGINT
 
 
+def _exit_during_cluster_start(command: str, signum: int) -> None:
+    """A signal while a ``local:N`` cluster starts (:func:`twin.batch.run._start_local`, which
+    killed its workers): nothing of the run exists yet, and Dask's half-started threads would
+    print tracebacks at exit or hold it for seconds, so the process ends here, at once."""
+    import multiprocessing.util
+
+    code = _interrupted(command, signum == signal.SIGTERM)
+    # multiprocessing's exit hook (its workers are killed: fast): it unlinks the cluster's
+    # semaphores, which its resource tracker would otherwise report as leaked
+    try:
+        multiprocessing.util._exit_function()
+    except Exception:  # noqa: BLE001  (a best effort on the way out)
+        pass
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     # imported once a command runs (twin.batch.run brings multiprocessing and concurrent):
     # --help and --version stay at the cost of importing twin
+    import twin.batch.run as batch_run
     from twin.batch.run import request_stop, stop_requested
 
     request_stop(False)
     _signalled.clear()
     previous = _install_handlers()
+    if previous is not None:  # the main thread of the process: the CLI owns it
+        batch_run.on_startup_signal = lambda signum: _exit_during_cluster_start(args.command,
+                                                                                 signum)
     hook, sys.unraisablehook = sys.unraisablehook, _unraisable
     try:
         result: CommandResult = args.run(args)
@@ -187,11 +223,12 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in (previous or {}).items():
             signal.signal(sig, handler)
+        batch_run.on_startup_signal = None
         sys.unraisablehook = hook
         request_stop(False)
     try:
         if getattr(args, "json", False):
-            print(json.dumps(result.data, default=_to_json, allow_nan=False))
+            print(json.dumps(json_safe(result.data), default=_to_json, allow_nan=False))
         elif result.text:
             print(result.text)
         sys.stdout.flush()

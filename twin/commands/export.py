@@ -54,8 +54,19 @@ def _export_control(args: argparse.Namespace) -> CommandResult:
     except OSError as e:
         raise UsageError(f"cannot write {e.filename or 'the export'}: "
                          f"{e.strerror or e}") from None
+    files = [_shown(f) for f in files]
     return CommandResult(data={"recording": rec.path, "kind": "control", "files": files},
                          text="\n".join(f"wrote {f}" for f in files))
+
+
+def _shown(path: str) -> str:
+    """One form for every file written (the CSV writer returned them relative, the PNG one
+    absolute): relative to the working directory when inside it, else absolute."""
+    import os
+
+    full = os.path.abspath(path)
+    rel = os.path.relpath(full)
+    return full if rel.startswith(os.pardir) else rel
 
 
 def run(args: argparse.Namespace) -> CommandResult:
@@ -90,5 +101,6 @@ def run(args: argparse.Namespace) -> CommandResult:
     warn_truncated(rec, "export")
     for w in caught:
         print(f"twin export: warning: {w.message}", file=sys.stderr)
+    files = [_shown(f) for f in files]
     return CommandResult(data={"recording": rec.path, "files": files},
                          text="\n".join(f"wrote {f}" for f in files))

@@ -8,6 +8,7 @@ import numpy as np
 
 from twin.commands import CommandResult, add_option, command_parser
 from twin.commands._args import integer
+from twin.commands._work import check_starts
 from twin.spec.scenario import load_scenario
 
 
@@ -28,12 +29,15 @@ def register(sub) -> None:
     p.add_argument("--under-loads", action="store_true", help="plan on the loaded statics "
                    "under the scenario's [loads], from the intrinsic answer "
                    "(twin.control.loaded); endpoint is then the loaded tip")
+    add_option(p, "--allow-long")
 
 
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.control import solve, solve_loaded
 
     scenario = load_scenario(args.scenario)
+    check_starts("solve", scenario.solver.starts if args.starts is None else args.starts,
+                 scenario.arm.n_gamma, allow=args.allow_long)
     result = solve(scenario, method=args.method, starts=args.starts, seed=args.seed)
     if args.under_loads:
         result = solve_loaded(scenario, intrinsic=result)
@@ -61,10 +65,19 @@ def run(args: argparse.Namespace) -> CommandResult:
         from twin.viz.paths import save_solution_figure
 
         path = save_solution_figure(args.plot, result.problem, result.gamma,
-                                    title=f"{scenario.name}: J = {result.cost:.3g}")
+                                    title=_figure_title(scenario, result, verdict))
         data["plot"] = str(path)
         lines.append(f"figure: {path}")
     return CommandResult(data=data, text="\n".join(lines))
+
+
+def _figure_title(scenario, result, verdict: str) -> str:
+    """The figure's title: the verdict, then what is drawn (its legend: the figure has the
+    solution, the scaling path's poses and the targets, no artist labels)."""
+    L = scenario.arm.length
+    return (f"{scenario.name}: {verdict} (J = {result.cost:.3g}, deviation "
+            f"{result.deviation / L:.2g} L)\nsolid: the solution; faint: s Gamma at s = 0, "
+            "0.25, 0.5, 0.75; star: target")
 
 
 def _zeta_line(result) -> str:

@@ -53,9 +53,8 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> CommandResult:
     is_recording = args.source.endswith(".mcap")
-    if is_recording and (args.viewer or args.mjcf or args.video or args.gamma is not None):
-        raise UsageError("--viewer, --mjcf, --video and --gamma apply to a scenario, not a "
-                         "recording")
+    if is_recording and (args.viewer or args.mjcf or args.gamma is not None):
+        raise UsageError("--viewer, --mjcf and --gamma apply to a scenario, not a recording")
     if args.video and not args.video.endswith((".mp4", ".png")):
         raise UsageError(f"--video: got {args.video!r}, expected an .mp4 file or a .png "
                          "frame pattern")
@@ -88,7 +87,7 @@ def _scenario(args) -> CommandResult:
 
     sc = load_scenario(args.source)
     gamma = args.gamma if args.gamma is not None else [0.0] * sc.arm.n_gamma
-    live = start_live(args, "view")
+    live = start_live(args, "view", statics=False)  # the statics are not solved here
     try:
         res = simulate(sc, gamma, segments=args.segments, statics=False, record=None,
                        live=live, mjcf=args.mjcf)
@@ -128,12 +127,18 @@ def _video(sc, gamma, args):
     import numpy as np
 
     from twin.sim import Twin, params_from_scenario, settle_options_from_scenario
-    from twin.viz.video import path_video
+    from twin.viz.video import VideoScene, path_video
 
     kw = {} if args.segments is None else {"n_segments": args.segments}
     twin = Twin(sc.arm, params_from_scenario(sc, **kw))
     path = np.linspace(0.0, 1.0, VIDEO_WAYPOINTS)[:, None] * np.asarray(gamma)[None, :]
-    return path_video(twin, path, args.video, settle_options=settle_options_from_scenario(sc))
+    terms = sc.objective.terms
+    scene = VideoScene(
+        targets=tuple(tuple(t.target) for t in terms if type(t).__name__ == "EndpointTerm"),
+        curves=tuple(tuple(map(tuple, t.points)) for t in terms
+                     if type(t).__name__ == "ConfigurationTerm"))
+    return path_video(twin, path, args.video, settle_options=settle_options_from_scenario(sc),
+                      scene=scene)
 
 
 def _viewer(sc, gamma, segments) -> None:  # pragma: no cover - needs a display
@@ -157,13 +162,27 @@ def _recording(args) -> CommandResult:
     from twin.record.live import stream_recording
 
     run_ = open_run(args.source)
-    live = start_live(args, "view")
+    video = None
+    if args.video:  # one frame per logged state, the export's scene
+        from twin.viz.video import recording_video
+
+        v = recording_video(run_, args.video)
+        video = {"path": v.path, "frames": v.frames, "settled": None}
+        if not args.live:
+            return CommandResult(
+                data={"source": args.source, "kind": "recording", "live": None,
+                      "video": video},
+                text=f"twin view {args.source}: video {v.path} ({v.frames} frames)")
+    from twin.record.schemas import TOPIC_SCHEMAS
+
+    live = start_live(args, "view", topics=[t for t in TOPIC_SCHEMAS  # the recording's only
+                                            if t in run_.recording.channels])
     try:
         n = stream_recording(run_.recording, live, speed=args.speed)
         held = _hold(live, args.hold)
     finally:
         live.stop()
     data = {"source": args.source, "kind": "recording", "messages": n, "live": live.url,
-            "held_s": held}
+            "held_s": held, "video": video}
     return CommandResult(data=data, text=f"twin view {args.source}: streamed {n} messages on "
                                          f"{live.url}")

@@ -406,7 +406,9 @@ def identifiability(J: np.ndarray, names) -> Identifiability:
     while ok.sum() > 0:
         idx = np.flatnonzero(ok)
         Jn = J[:, idx] / norms[idx]
-        _, s, Vt = np.linalg.svd(Jn, full_matrices=False)
+        # p zero rows: with fewer measured numbers than parameters, the SVD of Jn alone has too
+        # few singular values to show its null space (issue 25: "identified 4 of 4")
+        _, s, Vt = np.linalg.svd(np.vstack([Jn, np.zeros((len(idx),) * 2)]), full_matrices=False)
         if s[-1] > RANK_TOLERANCE * s[0]:
             break
         v = np.abs(Vt[-1])
@@ -472,6 +474,8 @@ def calibrate(arm: Arm, data: Measurements, fit=("young", "helix_angle", "gain")
     # a centreline point's residual along the curve is zero (its match is the nearest point)
     m, p = f.size - int((keep & ~model.labelled[None]).sum()), len(free)
     sigma2 = float(f @ f) / max(m - p, 1)
+    # no residual degree of freedom: the noise is unknown, so nothing is identified
+    ok2, why2 = (ok2, why2) if m > p else (ok2 & False, [f"no residual ({m} numbers)"] * p)
     se, corr, cond = _uncertainty(J, ok2, sigma2, [q.name for q in free])
     fitted = dict(zip([q.name for q in free], _values(free, x), strict=True))
     fse = {q.name: float(q.scale * se[k]) if ok2[k] else None for k, q in enumerate(free)}

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import SpecError
-from twin.spec.fields import Table
+from twin.spec.fields import Table, read_text
 
 
 @dataclass(frozen=True)
@@ -453,14 +453,15 @@ def load_arm(path: str | Path) -> Arm:
     doc = read_toml(path)
     if "arm" not in doc:
         raise SpecError("arm", "missing [arm] table", source=str(path))
+    if isinstance(doc["arm"], str) and "objective" in doc:  # `arm = "..."` and a goal
+        raise SpecError("arm", f"this is a scenario, not an arm spec (its arm is "
+                        f"{doc['arm']!r}): give the arm file, or the scenario to solve, path, "
+                        "simulate or validate", source=str(path))
     return arm_from_dict(doc["arm"], source=str(path))
 
 
 def read_toml(path: Path) -> dict[str, Any]:
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise SpecError("file", f"no such file: {path}") from None
+        return tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as e:
         raise SpecError("file", f"not valid TOML: {e}", source=str(path)) from None

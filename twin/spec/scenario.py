@@ -61,7 +61,7 @@ from typing import Any, Union
 
 from twin.errors import SpecError
 from twin.spec.arm import Arm, arm_from_dict, load_arm, read_toml
-from twin.spec.fields import Table
+from twin.spec.fields import MAX_MAGNITUDE, Table
 from twin.spec.loads import FIELDS as LOAD_FIELDS
 from twin.spec.loads import Loads, density_of
 from twin.spec.obstacles import (
@@ -304,10 +304,12 @@ def _arm(t: Table, base: Path | None, source: str | None) -> Arm:
         arm_path = Path(value)
         if not arm_path.is_absolute() and base is not None:
             arm_path = base / arm_path
-        if not arm_path.is_file():
+        if arm_path.is_dir():
+            raise t.error("arm", f"{arm_path} is a directory, expected an arm TOML file")
+        if not arm_path.exists():
             raise t.error("arm", f"no such arm file: {arm_path} (paths are relative to the "
                           "scenario file)")
-        return load_arm(arm_path)
+        return load_arm(arm_path)  # read_text refuses a FIFO or a device, names the encoding
     if isinstance(value, dict):
         return arm_from_dict(value, source=source)
     raise t.error("arm", f"got {value!r}, expected a path to an arm TOML file or an [arm] table")
@@ -334,7 +336,7 @@ def _configuration(t: Table, L: float, weight: float) -> ConfigurationTerm:
     for i, p in enumerate(pts):
         if (not isinstance(p, list) or len(p) != 3 or not all(
                 isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c)
-                for c in p)):
+                and abs(c) <= MAX_MAGNITUDE for c in p)):
             raise t.error(f"points[{i}]", f"got {p!r}, expected [x, y, z]")
         points.append(tuple(float(c) for c in p))
     k = len(points)
