@@ -11,7 +11,9 @@ from twin.errors import TwinError
 
 #: Exceptions that are bugs by design, not deliberate errors: they must stay out of TwinError
 #: (the CLI reports them as internal errors, exit 70).
-BUGS = {"twin.batch.run.ChunkCrash"}
+#: A kernel wrapper refusing an array of the wrong shape, dtype or layout is refusing twin's own
+#: caller (users never reach the kernels directly): a bug.
+BUGS = {"twin.batch.run.ChunkCrash", "twin.model.kernels.KernelArgumentError"}
 
 
 def defined_exceptions():
