@@ -141,7 +141,10 @@ def test_cli_reach_json(tmp_path, capsys):
                 "max_distance", "reach_+x", "reach_-x", "reach_+y", "reach_-y", "reach_+z",
                 "reach_-z"):
         assert key in data
-    assert out.err == ""  # a run of a second stays quiet; progress would go to stderr
+    # a run of a second stays quiet; on a slow (shared) machine the progress reporter may
+    # speak after QUIET_S, but nothing else may reach stderr (no warning, no traceback)
+    assert all(line.startswith("twin reach: ") and "/" in line
+               for line in out.err.splitlines()), out.err
     with np.load(data["cloud"]) as f:
         n = data["count"]
         assert f["gamma"].shape == (n, 3)
