@@ -144,6 +144,8 @@ TWIN = {
     "settle_max_steps": (twin_key(settle_max_steps=500), {"settle"}),
     "host": (None, None),  # tests/sim/test_host.py: the arm in a host model
     "mount": (None, None),
+    # twin simulate's (tests/loop/test_simulate_defect.py); the model and a plain settle: not
+    "defect_correction": (twin_key(defect_correction=True), set()),
 }
 TABLES = [(Arm, ARM), (Ring, RING), (Sectors, SECTORS), (Loads, LOADS), (TwinSettings, TWIN)]
 

@@ -43,6 +43,7 @@ from twin.sim import (
     settle_options_from_scenario,
 )
 from twin.sim.build import drag_note
+from twin.sim.defect import DefectCorrection, corrected_reset, statics_steps
 from twin.spec.scenario import EndpointTerm, Scenario, load_scenario
 
 
@@ -105,6 +106,7 @@ class SimulateResult:
     verdict_cause: str = ""  # the verdict in words, one line (empty when settled)
     host_options: tuple = ()  # twin.sim.host.HostOption: the host's options the twin changed
     drag_note: str = ""  # the twin's viscous drag is not slender-body theory's (build.drag_note)
+    correction: DefectCorrection | None = None  # [twin] defect_correction (twin.sim.defect)
 
     @property
     def settled(self) -> bool:
@@ -142,6 +144,7 @@ class SimulateResult:
             d["host_options"] = [o._asdict() for o in self.host_options]
         if self.drag_note:
             d["drag_note"] = self.drag_note
+        d["defect_correction"] = self._correction_dict()
         if res is None:
             d.update(settled=False, error=self.error, tip_twin=None, tip_statics=None,
                      time_s=self.wall_s, wall_s=self.wall_s)
@@ -172,6 +175,20 @@ class SimulateResult:
                 np.linalg.norm(self.tip_model - self.target)) / L, target_error_twin_over_L=err,
                 reached_under_load=bool(err <= sc.twin.tolerance))
         return d
+
+    def _correction_dict(self) -> dict | None:
+        """The ``defect_correction`` object: its steps, residual (over ``L``) and the
+        *uncorrected* chain's tip vs the statics it was built from (over ``L``), the
+        independent measure of the twin's discretisation (docs/twin.md, "Heavy arms")."""
+        c = self.correction
+        if c is None:
+            return None
+        L = self.scenario.arm.length
+        tip = c.target.nodes[-1]
+        return {"steps": c.iterations, "residual_over_L": c.residual,
+                "statics_steps": c.n_steps, "size_rad": c.size,
+                "uncorrected_twin_vs_statics_over_L":
+                    float(np.linalg.norm(c.uncorrected_nodes[-1] - tip)) / L}
 
 
 _SUMMARY_KEYS = ("tip_model", "tip_twin", "tip_statics", "settled", "steps", "sag_over_L",
@@ -223,13 +240,15 @@ def simulate(
     wall0 = time.perf_counter()
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     arm = sc.arm
+    # the twin's parameters first: a bad combination (e.g. defect_correction with free
+    # objects) is refused before the solve
+    params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
     sol = None
     if gamma is None:
         sol = solve(sc)
         g = np.asarray(sol.gamma, dtype=float)
     else:
         g = check_gamma(sc, gamma)
-    params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
     opts = settle_options_from_scenario(sc)
     if max_steps is not None:
         opts["max_steps"] = max_steps
@@ -246,14 +265,24 @@ def simulate(
             base["recording"] = logger.path
             logger.describe(build_gamma=g, scenario=sc, solver=solver_metadata(sc, sol, g),
                             settle_options=opts)
-            logger.expect_warm_start(warm_start)
+            logger.expect_warm_start(warm_start and not params.defect_correction)
             logger.log("info", f"simulate {sc.name} ({arm.name}), N = {params.n_segments}, "
                        f"gravity number {base['gravity_number']:.6g}")
             if base["drag_note"]:
                 logger.log("warning", base["drag_note"])
+        ref = corr = None
+        if params.defect_correction:
+            ref, corr = _correct(twin, g)
+            base["correction"] = corr
+            if logger is not None:
+                logger.expect_defect_correction()
+                logger.log("info", f"defect correction: {corr.iterations} steps, residual "
+                           f"{corr.residual:.3g} L")
         watch = PenetrationWatch(twin, _on_step(logger, progress, opts["max_steps"]))
         try:
-            res = settle(twin, g, on_step=watch, warm_start=warm_start, **opts)
+            # corrected: the settle starts from the corrected rest's equilibrium (no reset)
+            res = settle(twin, g, on_step=watch, warm_start=warm_start,
+                         reset=corr is None, **opts)
         except TwinUnstable as e:
             if logger is not None:
                 logger.fail(str(e))
@@ -264,11 +293,12 @@ def simulate(
             logger.settle_results([res])
         pen = watch.verdict() if res.settled else None
         stability = rest_stability(twin, sc.loads) if res.settled and pen is None else None
-        tip_statics = statics_error = stable = ref = None
+        tip_statics = statics_error = stable = None
         note = ""
         if res.contacts.count == 0 and statics:
             try:
-                ref = equilibrium(arm, g, sc.loads)
+                # corrected: the statics the correction was built from (the same rod)
+                ref = ref if ref is not None else equilibrium(arm, g, sc.loads)
             except StaticsError as e:  # e.g. beyond a buckling load: report, do not fail
                 statics_error = str(e)
                 if logger is not None:
@@ -291,6 +321,24 @@ def simulate(
             data = out.to_dict()
             logger.summary("twin.result", {k: data[k] for k in _SUMMARY_KEYS if k in data})
     return out
+
+
+def _correct(twin: Twin, g: np.ndarray):
+    """``(statics, correction)``: the loaded statics of ``twin`` at ``g`` on the correction's
+    grid and the defect correction from it (:mod:`twin.sim.defect`), written into ``twin`` (at
+    rest on its loaded equilibrium). The same computation :func:`twin.record.replay.replay`
+    repeats at a corrected reset (:func:`twin.sim.defect.corrected_reset`), so the replay is
+    bitwise."""
+    try:
+        ref = equilibrium(twin.arm, g, twin.params.loads,
+                          n_steps=statics_steps(twin.n_segments))
+    except StaticsError as e:
+        raise LoopError(f"[twin] defect_correction: the loaded statics are not available: "
+                        f"{e}") from None
+    try:
+        return ref, corrected_reset(twin, g, ref)
+    except ValueError as e:
+        raise LoopError(f"[twin] defect_correction: {e}") from None
 
 
 def _verdict(res: SettleResult, pen: Penetration | None, stability: Stability | None, ref,

@@ -26,6 +26,7 @@ from twin.record.errors import CorruptRecording, EmptyRecording, RecordingError
 from twin.record.metadata import MODEL_ATTACHMENT, params_from_dict, time_ns, versions
 from twin.record.reader import Recording, Source, open_recording
 from twin.sim import Twin, TwinParams, to_mjcf
+from twin.sim.defect import corrected_reset
 from twin.sim.run import reset_twin
 from twin.spec.arm import Arm, arm_from_dict
 
@@ -54,6 +55,9 @@ class RunRecording:
     #: per reset: whether it asked for the static warm start (``"warm"`` in ``twin.resets``;
     #: absent in older recordings: cold)
     warm: tuple[bool, ...] = ()
+    #: per reset: whether it was defect-corrected (``"defect_correction"`` in ``twin.resets``;
+    #: :func:`twin.sim.defect.corrected_reset`)
+    corrected: tuple[bool, ...] = ()
 
     @property
     def path(self) -> str:
@@ -100,6 +104,7 @@ def load_run(source: Source | Recording) -> RunRecording:
         resets = tuple((int(r["log_time_ns"]), np.asarray(r["gamma"], dtype=float))
                        for r in records)
         warm = tuple(bool(r.get("warm", False)) for r in records)
+        corrected = tuple(bool(r.get("defect_correction", False)) for r in records)
         record_every = int(md.get("twin.run", {}).get("record_every", "1"))
     except (KeyError, ValueError, TypeError, SpecError, SimError) as e:
         raise CorruptRecording(f"{rec.path}: cannot rebuild the run from its metadata: "
@@ -107,7 +112,8 @@ def load_run(source: Source | Recording) -> RunRecording:
     return RunRecording(recording=rec, arm=arm, params=params, build_gamma=build_gamma,
                         versions=dict(md.get("twin.versions", {})), record_every=record_every,
                         command=md.get("twin.run", {}).get("command", ""), resets=resets,
-                        outcome=dict(md.get("twin.outcome", {})), warm=warm)
+                        outcome=dict(md.get("twin.outcome", {})), warm=warm,
+                        corrected=corrected)
 
 
 def check_recoverable(run: RunRecording) -> None:
@@ -199,10 +205,11 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
     twin = run.build_twin()
     attached = next((a for a in rec.attachments if a.name == MODEL_ATTACHMENT), None)
     matches = None if attached is None else attached.data.decode() == to_mjcf(twin.spec)
-    resets = [(t, g, w) for (t, g), w in zip(run.resets, run.warm or (False,) * len(run.resets),
-                                              strict=True)]
+    n = len(run.resets)
+    resets = [(t, g, w, c) for (t, g), w, c in zip(run.resets, run.warm or (False,) * n,
+                                                   run.corrected or (False,) * n, strict=True)]
     resets = resets or [(states[0][0],
-                         np.asarray(states[0][1]["ctrl"], float)[twin.ctrl_index], False)]
+                         np.asarray(states[0][1]["ctrl"], float)[twin.ctrl_index], False, False)]
     offset, p, steps, compared = 0.0, 0, 0, 0
     max_err = max_rel = 0.0
     ok, message = True, ""
@@ -230,8 +237,14 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
             while resets and resets[0][0] <= t:
                 advance_to(resets[0][0])
                 offset += twin.time
-                _, gamma, warm = resets.pop(0)
-                reset_twin(twin, gamma, warm_start=warm)  # as settle did (deterministic)
+                _, gamma, warm, corrected = resets.pop(0)
+                if corrected:  # as simulate did: the same correction from the same statics
+                    try:
+                        corrected_reset(twin, gamma)
+                    except ValueError as e:
+                        raise SimError(f"the defect correction: {e}") from None
+                else:
+                    reset_twin(twin, gamma, warm_start=warm)  # as settle did (deterministic)
             advance_to(t)
             if now_ns() != t:
                 ok = False

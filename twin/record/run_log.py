@@ -223,6 +223,7 @@ class RunLogger:
         self._last_sample_step = -1
         self._resets: list[dict[str, Any]] = []
         self._warm = False  # the resets ask for the static warm start (expect_warm_start)
+        self._corrected = False  # the resets are defect-corrected (expect_defect_correction)
         self._ends: list[dict[str, Any]] = []  # per waypoint: end time, step, max |qvel|
         self._end: dict[str, Any] | None = None
         self._failure: str | None = None
@@ -312,6 +313,12 @@ class RunLogger:
         true`` in their ``twin.resets`` record, so that the replay repeats it."""
         self._warm = bool(warm)
 
+    def expect_defect_correction(self, on: bool = True) -> None:
+        """The resets to come are :func:`twin.sim.defect.corrected_reset` (``twin simulate``
+        with ``[twin] defect_correction``): recorded as ``"defect_correction": true`` in their
+        ``twin.resets`` record, so that the replay rebuilds the corrected rest."""
+        self._corrected = bool(on)
+
     # time ----------------------------------------------------------------------------------
 
     def time_ns(self) -> int:
@@ -347,6 +354,8 @@ class RunLogger:
             reset = {"log_time_ns": self.time_ns(), "gamma": twin.ctrl.tolist()}
             if self._warm:  # additive: a record without it is a cold reset (older recordings)
                 reset["warm"] = True
+            if self._corrected:  # additive, like "warm"
+                reset["defect_correction"] = True
             self._resets.append(reset)
             self.recorder.add_metadata("twin.resets",
                                        {str(len(self._resets) - 1): encode_metadata(reset)})

@@ -77,6 +77,9 @@ class DefectCorrection:
         iterations: correction steps taken.
         n_steps: intervals of the statics the correction was taken from.
         size: the largest change of a joint's rest rotation (radians) from the intrinsic rest.
+        uncorrected_nodes: ``(N+1, 3)`` the chain's loaded equilibrium on the intrinsic rest
+            (the first step's; without contact): the uncorrected twin's discretisation error
+            stays measurable against the statics.
     """
 
     gamma: np.ndarray
@@ -87,6 +90,7 @@ class DefectCorrection:
     iterations: int
     n_steps: int
     size: float
+    uncorrected_nodes: np.ndarray | None = None
 
 
 #: The correction's residual: node distance to the statics over ``L`` (far below the chain's
@@ -223,6 +227,7 @@ def defect_correction(twin: Twin, gamma=None, statics=None, *, tol: float = TOL,
     start = twin.model.qpos0.copy()
     hist_f: list[np.ndarray] = []
     hist_g: list[np.ndarray] = []
+    uncorrected = None
     try:
         for step in range(1, max_iter + 1):
             iterations = step
@@ -234,6 +239,8 @@ def defect_correction(twin: Twin, gamma=None, statics=None, *, tol: float = TOL,
                                  "found (twin.sim.warm.static_equilibrium, then a settle)")
             start = twin.data.qpos.copy()
             nodes = twin.node_positions()
+            if uncorrected is None:
+                uncorrected = nodes.copy()
             residual = float(np.max(np.linalg.norm(nodes - target.nodes, axis=1))) / L
             if residual <= tol:
                 break
@@ -263,7 +270,7 @@ def defect_correction(twin: Twin, gamma=None, statics=None, *, tol: float = TOL,
     size = float(np.max(np.linalg.norm(x[:3 * (N + 1)].reshape(N + 1, 3), axis=1)))
     return DefectCorrection(gamma=np.array(g), rest=rest, qpos=qpos, target=target,
                             residual=residual, iterations=iterations, n_steps=len(statics.r) - 1,
-                            size=size)
+                            size=size, uncorrected_nodes=uncorrected)
 
 
 def apply_defect_correction(twin: Twin, correction: DefectCorrection) -> None:
@@ -278,11 +285,20 @@ def apply_defect_correction(twin: Twin, correction: DefectCorrection) -> None:
     twin.forward()
 
 
+def corrected_reset(twin: Twin, gamma, statics=None) -> DefectCorrection:
+    """:func:`defect_correction` of ``twin`` at ``gamma`` (``statics``: as there), written
+    into it (:func:`apply_defect_correction`): the reset of ``twin simulate`` with ``[twin]
+    defect_correction`` and of its replay (deterministic: the same rest, bitwise)."""
+    corr = defect_correction(twin, gamma, statics)
+    apply_defect_correction(twin, corr)
+    return corr
+
+
 def remove_defect_correction(twin: Twin) -> None:
     """The intrinsic rest again: the twin reset at rest in it."""
     twin.reset(twin.rest_gamma)
 
 
 __all__ = ["ANDERSON", "DefectCorrection", "MAX_ITER", "MIN_STATICS_STEPS", "TOL",
-           "apply_defect_correction", "defect_correction", "loaded_geometry",
+           "apply_defect_correction", "corrected_reset", "defect_correction", "loaded_geometry",
            "remove_defect_correction", "statics_steps"]

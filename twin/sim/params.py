@@ -101,6 +101,9 @@ class TwinParams:
     mount: str | None = None
     #: name prefix of every twin element in a host model
     prefix: str = "twin/"
+    #: ``twin simulate`` corrects the rest from the exact statics before the settle
+    #: (:mod:`twin.sim.defect`; the standalone twin only)
+    defect_correction: bool = False
 
     def __post_init__(self):
         def bad(name, msg):
@@ -138,6 +141,14 @@ class TwinParams:
             bad("contact_solimp", "expected (d0, dwidth, width) with 0 < d0, dwidth < 1, width > 0")
         if not (math.isfinite(self.friction) and self.friction >= 0):
             bad("friction", "expected >= 0")
+        if not isinstance(self.defect_correction, bool | np.bool_):
+            bad("defect_correction", "expected true or false")
+        object.__setattr__(self, "defect_correction", bool(self.defect_correction))
+        if self.defect_correction and self.host is not None:
+            bad("defect_correction", "not with a host model (the standalone twin only)")
+        if self.defect_correction and self.objects:  # their free joints have no static
+            # equilibrium of their own: the correction's steps would settle them (twin.sim.defect)
+            bad("defect_correction", "not with free objects ([[objects]])")
         if self.representation != "auto" and self.representation not in REPRESENTATIONS:
             bad("representation", f"expected 'auto' or one of {REPRESENTATIONS}")
         object.__setattr__(self, "obstacles", _parsed(self.obstacles, obstacle_from_dict,
@@ -306,6 +317,8 @@ def params_from_scenario(scenario: Scenario, **overrides) -> TwinParams:
         obstacles=tuple(scenario.obstacles),
         gamma_range=(tuple(scenario.constraints.gamma_min), tuple(scenario.constraints.gamma_max)))
     kw.update(_citizen_params(scenario))
+    if getattr(tw, "defect_correction", False):
+        kw["defect_correction"] = True
     kw.update(overrides)
     return TwinParams(**kw)
 

@@ -204,6 +204,8 @@ class TwinSettings:
     host: str = field(default="", metadata=_toml("string"))
     #: the host's site the arm's clamp is mounted at (required with host)
     mount: str = field(default="", metadata=_toml("string"))
+    #: twin simulate: correct the rest from the exact statics (twin.sim.defect; standalone only)
+    defect_correction: bool = field(default=False, metadata=_toml("boolean"))
 
 
 @dataclass(frozen=True)
@@ -435,6 +437,9 @@ __all__ = [
 def _twin_host(tw: TwinSettings, base: Path | None, source: str | None) -> TwinSettings:
     """``[twin] host`` resolved against the scenario's directory (it must exist) and checked
     together with ``mount``; the site itself is checked when the twin is built."""
+    if tw.defect_correction and tw.host:
+        raise SpecError("twin.defect_correction", "not with a host model ([twin] host): the "
+                        "correction is for the standalone twin", source=source)
     if not tw.host:
         if tw.mount:
             raise SpecError("twin.mount", "a mount site needs a host model ([twin] host)",
