@@ -93,8 +93,10 @@ def test_loaded_run_with_statics(arms):
     loads = Loads(density=2e-4, gravity=(0.0, -1.0, 0.0))
     run = _record(arms, loads=loads, statics=True, obstacles=())
     fig = viz.centerline_figure(run)
+    # G = rho |g| A L^3 / (E I) = 4 rho |g| L^3 / (E R0^2) (filled section) = 5 for fig2b
     assert _labels(fig) == ["twin (loaded)", "intrinsic model (no loads)",
-                            "loaded statics (Kirchhoff rod)", "base (clamp) and its axis"]
+                            "loaded statics (Kirchhoff rod)", "base (clamp) and its axis",
+                            "gravity: gravity number 5 (|g| = 1)"]
     assert "gravity (0, -1, 0)" in fig.get_suptitle()
 
 
@@ -170,3 +172,73 @@ def test_export_writes_nothing_in_the_working_directory(tmp_path, arms, monkeypa
         assert img.shape[:2] == (480, 640)
         # floor and sky fill the frame: almost no pixel is black (the bare model: ~85 %)
         assert np.mean(img.max(axis=-1) < 0.05) < 0.01
+
+
+def _gravity_artists(fig) -> list:
+    return [a for ax in fig.axes for a in (*ax.lines, *ax.texts, *ax.collections)
+            if a.get_gid() == "gravity"]
+
+
+def test_validate_figure_shows_each_waypoint_and_gravity(tmp_path, capsys):
+    """A validate recording (the README's job, small): one faint line per waypoint, the
+    settled pose there (its tip is the one the run reported), the final pose bold, and an
+    arrow along the recorded gravity labelled with its gravity number."""
+    import json
+
+    path = tmp_path / "v.mcap"
+    sc = ROOT / "models" / "scenarios" / "default.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        code = main(["validate", str(sc), "--under-loads", "--segments", "8", "--steps", "3",
+                     "--record", str(path), "--json", "--quiet"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["segments"] == 8
+    tips = np.array([w["tip_twin"] for w in out["waypoints"]])
+    assert len(tips) == 4
+    run = load_run(path)
+    poses = viz.waypoint_poses(run)
+    assert [p.shape for p in poses] == [(9, 3)] * 4
+    # the recorded sample at each waypoint's end is the state the run judged (same floats)
+    assert np.allclose([p[-1] for p in poses], tips, rtol=0, atol=1e-12)
+    fig = viz.centerline_figure(run)
+    for ax in fig.axes:
+        lines = [ln for ln in ax.lines if ln.get_gid() == "waypoint"]
+        assert len(lines) == 4
+        assert all(ln.get_alpha() < 1 and ln.get_linewidth() < 2 for ln in lines)
+    labels = _labels(fig)
+    assert labels[:2] == ["twin (loaded), final pose", "twin settled at each of the 4 waypoints"]
+    # default.toml: gravity (-4e-5, 0, 0) with density 1 is gravity number 1.0 (its comment)
+    assert "gravity: gravity number 1 (|g| = 4e-05)" in labels
+    # the arrow points along -x: in the x-y and x-z views its head is left of its tail
+    arrows = [a for ax in fig.axes[1:3] for a in ax.texts
+              if a.get_gid() == "gravity" and a.arrow_patch is not None]
+    assert len(arrows) == 2
+    for a in arrows:
+        (hx, hy), (tx, ty) = a.xy, a.xyann
+        assert hx < tx and hy == pytest.approx(ty, abs=1e-12)
+    # the y-z view looks along -x (out of the page is +x): gravity goes into it, a cross
+    (mark,) = [ln for ln in fig.axes[3].lines if ln.get_gid() == "gravity"]
+    assert mark.get_marker() == r"$\otimes$"
+
+
+def test_simulate_figure_without_gravity_has_no_arrow_nor_waypoints(arms):
+    fig = viz.centerline_figure(_record(arms, obstacles=()))
+    assert _gravity_artists(fig) == []
+    assert not any("gravity" in label or "waypoint" in label for label in _labels(fig))
+    # one waypoint: its settled pose is the final one, drawn once
+    assert not any(ln.get_gid() == "waypoint" for ax in fig.axes for ln in ax.lines)
+
+
+def test_gravity_arrow_follows_a_tilted_gravity(arms):
+    loads = Loads(density=2e-4, gravity=(0.0, -3.0, 4.0))
+    run = _record(arms, loads=loads, obstacles=())
+    # 4 rho |g| L^3 / (E R0^2) = 4 * 2e-4 * 5 * 1000 / 0.16 (fig2b: L = 10, R0 = 0.4, E = 1)
+    assert viz.gravity_label(run) == "gravity: gravity number 25 (|g| = 5)"
+    fig = viz.centerline_figure(run)
+    (quiver,) = [a for a in fig.axes[0].collections if a.get_gid() == "gravity"]
+    # every projection sees part of it: an arrow in each, along the projected (g_i, g_j)
+    for ax, (i, j) in zip(fig.axes[1:], ((0, 1), (0, 2), (1, 2)), strict=True):
+        (a,) = [t for t in ax.texts if t.get_gid() == "gravity" and t.arrow_patch is not None]
+        d = np.subtract(a.xy, a.xyann)
+        g = np.array(loads.gravity)[[i, j]]
+        assert np.allclose(d / np.linalg.norm(d), g / np.linalg.norm(g), atol=1e-12)

@@ -1,11 +1,13 @@
 """Pictures of a twin run recording: the final state as a matplotlib figure (3-D view and three
-projections: centerlines, base, target, obstacles) and MuJoCo's offscreen render of the last
-logged state (EGL or OSMesa, headless) with a floor, lights, the target and a framing camera.
+projections: centerlines, the twin's settled pose at each waypoint of a path, base, target,
+obstacles, the direction of gravity) and MuJoCo's offscreen render of the last logged state
+(EGL or OSMesa, headless) with a floor, lights, the target and a framing camera.
 
 Everything drawn comes from the recording: the centerlines from their channels, the target
 from the scenario in the ``twin.scenario`` metadata (else the ``target`` entity of
 ``/twin/scene``), the obstacles and loads from ``twin.params``, the verdict from
-``twin.result``. The legend says only what the run had: "twin (loaded)" only under a load.
+``twin.result``, the waypoint ends from ``/twin/settle`` (docs/formats.md). The legend says
+only what the run had: "twin (loaded)" only under a load, a gravity arrow only under gravity.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import mujoco
 import numpy as np
 
 from twin.errors import RecordingError, TwinError
+from twin.model.rod import gravity_number
 from twin.record.errors import EmptyRecording
 from twin.record.metadata import MODEL_ATTACHMENT, arm_to_dict
 from twin.record.replay import RunRecording, load_run, topic_messages
@@ -39,6 +42,7 @@ CENTERLINE_STYLES = {  # topic: (label, colour, line style); None: it depends on
 }
 _TARGET_COLOR = "crimson"
 _OBSTACLE_COLOR = "slategray"
+_GRAVITY_COLOR = "darkgreen"
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,36 @@ def _final(run: RunRecording, topic: str) -> tuple[int, np.ndarray] | None:
     for t, m in topic_messages(run.recording, topic)[-1:]:
         return t, np.array([[p["x"], p["y"], p["z"]] for p in m["points"]], dtype=float)
     return None
+
+
+def _points_of(m) -> np.ndarray:
+    return np.array([[p["x"], p["y"], p["z"]] for p in m["points"]], dtype=float)
+
+
+def waypoint_poses(run: RunRecording) -> list[np.ndarray]:
+    """The twin's settled centerline ``(N+1, 3)`` at the end of each waypoint, in order.
+
+    ``/twin/settle`` is stamped with each waypoint's end time (docs/formats.md). The pose there
+    is the first ``/twin/centerline`` sample at that time: the next waypoint's start sample
+    (its control applied, the state not yet stepped) or the run's final one. Where none has
+    that time exactly (another version of twin), the last sample before it. A waypoint whose
+    end is a later reset's time is left out: the samples there are of the reset state (twin
+    validate resets only before its first waypoint)."""
+    lines = topic_messages(run.recording, "/twin/centerline")
+    ends = [t for t, _m in topic_messages(run.recording, "/twin/settle")]
+    reset_times = {t for t, _g in run.resets}
+    poses = []
+    for t in ends:
+        if t in reset_times and t != ends[-1]:
+            continue
+        exact = next((m for tm, m in lines if tm == t), None)
+        if exact is None:
+            before = [m for tm, m in lines if tm <= t]
+            if not before:
+                continue
+            exact = before[-1]
+        poses.append(_points_of(exact))
+    return poses
 
 
 def check_plottable(run: RunRecording) -> None:
@@ -312,10 +346,16 @@ def centerline_figure(run: RunRecording):
 
     L, units = run.arm.length, run.arm.units
     lines, t_last = _lines(run)
+    # a path's settled poses, faint; one waypoint's is the final pose, drawn bold anyway
+    waypoints = waypoint_poses(run)
+    if len(waypoints) < 2:
+        waypoints = []
+    elif lines[0][0].startswith("twin"):
+        lines[0] = (f"{lines[0][0]}, final pose", *lines[0][1:])
     targets = run_targets(run)
     tip = lines[0][3][-1]  # the twin's when recorded (it comes first), else the model's
     axis = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.15 * L]])  # the clamp's d3 = +z
-    pts = [x for *_, x in lines] + [axis]
+    pts = [x for *_, x in lines] + waypoints + [axis]
     pts += [tg.points if tg.kind != "direction" else tip + 0.25 * L * tg.points
             for tg in targets]
     lo, hi = view_box(np.vstack(pts), run.params.obstacles, L)
@@ -326,11 +366,18 @@ def centerline_figure(run: RunRecording):
              ((2, (0, 1), "top view (x-y)"), (3, (0, 2), "side view (x-z)"),
               (4, (1, 2), "side view (y-z)"))]
     handles = []
+    for x in waypoints:
+        ax3.plot(x[:, 0], x[:, 1], x[:, 2], "-", color="C0", lw=1, alpha=0.35, gid="waypoint")
+        for ax, (i, j), _ in views:
+            ax.plot(x[:, i], x[:, j], "-", color="C0", lw=1, alpha=0.35, gid="waypoint")
     for label, color, ls, x in lines:
         ax3.plot(x[:, 0], x[:, 1], x[:, 2], ls, color=color, lw=2)
         for ax, (i, j), _ in views:
             ax.plot(x[:, i], x[:, j], ls, color=color, lw=2)
         handles.append(Line2D([], [], color=color, ls=ls, lw=2, label=label))
+        if waypoints and color == "C0":
+            handles.append(Line2D([], [], color="C0", lw=1, alpha=0.35, label=(
+                f"twin settled at each of the {len(waypoints)} waypoints")))
     ax3.quiver(*axis[0], *(axis[1] - axis[0]), color="k", lw=1.5, arrow_length_ratio=0.3)
     ax3.scatter([0], [0], [0], marker="s", s=60, color="k", depthshade=False)
     for ax, (i, j), _ in views:
@@ -341,6 +388,8 @@ def centerline_figure(run: RunRecording):
                           label="base (clamp) and its axis"))
     for tg in targets:
         handles.append(_draw_target(ax3, views, tg, tip, L))
+    if np.any(run.params.loads.gravity):
+        handles.append(_draw_gravity(ax3, views, run, lo, hi))
     for i, ob in enumerate(run.params.obstacles):
         handles.append(_draw_obstacle(ax3, views, i, ob, lo, hi))
     unit = f" ({units})" if units else ""
@@ -378,6 +427,46 @@ def _draw_obstacle(ax3, views, i: int, ob: Obstacle, lo: np.ndarray, hi: np.ndar
             ax.add_patch(Polygon(_hull(pts[:, [a, b]]), closed=True, alpha=alpha,
                                  facecolor=_OBSTACLE_COLOR, edgecolor=_OBSTACLE_COLOR))
     return Patch(facecolor=_OBSTACLE_COLOR, alpha=0.4, label=_obstacle_label(i, ob, bool(grids)))
+
+
+def gravity_label(run: RunRecording) -> str:
+    """The gravity arrow's legend: the gravity number (8.12) of the recorded arm and loads
+    (docs/physics.md Sec. 8.7) and ``|g|`` (the arm's units); ``|g|`` alone when the number
+    cannot be formed (no density recorded)."""
+    loads = run.params.loads
+    g = float(np.linalg.norm(loads.gravity))
+    try:
+        G = gravity_number(run.arm, loads)
+    except (TwinError, ValueError, ZeroDivisionError):
+        return f"gravity: |g| = {g:.3g}"
+    return f"gravity: gravity number {G:.3g} (|g| = {g:.3g})"
+
+
+def _draw_gravity(ax3, views, run: RunRecording, lo: np.ndarray, hi: np.ndarray):
+    """An arrow along gravity, a fifth of the view across, in the view's upper corner at low
+    x, high y (away from the base at the origin); in a projection that gravity is normal to, a
+    dot (out of the page) or a cross (into it). Returns its legend handle."""
+    from matplotlib.lines import Line2D
+
+    span = float(np.max(hi - lo))
+    d = np.asarray(run.params.loads.gravity, dtype=float)
+    d = 0.2 * span * d / np.linalg.norm(d)
+    m = 0.14 * span
+    c = np.array([lo[0] + m, hi[1] - m, hi[2] - m])
+    a = c - d / 2
+    ax3.quiver(*a, *d, color=_GRAVITY_COLOR, lw=2, arrow_length_ratio=0.3, gid="gravity")
+    for ax, (i, j), _ in views:
+        if math.hypot(d[i], d[j]) > 0.05 * np.linalg.norm(d):
+            ax.annotate("", xy=(a[i] + d[i], a[j] + d[j]), xytext=(a[i], a[j]), gid="gravity",
+                        arrowprops=dict(arrowstyle="-|>", color=_GRAVITY_COLOR, lw=2))
+        else:  # along the viewing axis: the sign of its component out of the page
+            out = float(np.cross(np.eye(3)[i], np.eye(3)[j]) @ d)
+            ax.plot([c[i]], [c[j]], marker=r"$\odot$" if out > 0 else r"$\otimes$", ms=14,
+                    color=_GRAVITY_COLOR, ls="", gid="gravity")
+        ax.annotate("g", (c[i], c[j]), xytext=(8, 8), textcoords="offset points",
+                    color=_GRAVITY_COLOR, fontsize=10)
+    return Line2D([], [], color=_GRAVITY_COLOR, marker=">", ms=8, lw=2,
+                  label=gravity_label(run))
 
 
 def _draw_target(ax3, views, tg: Target, tip: np.ndarray, L: float):
@@ -614,7 +703,8 @@ def _main(argv: list[str]) -> int:
 
 
 __all__ = ["CENTERLINE_STYLES", "Target", "centerline_figure", "check_plottable", "export_png",
-           "render_final", "render_spec", "run_targets", "view_box"]
+           "gravity_label", "render_final", "render_spec", "run_targets", "view_box",
+           "waypoint_poses"]
 
 
 if __name__ == "__main__":
