@@ -46,3 +46,31 @@ def test_a_floating_twin_is_judged_by_its_transition():
     assert s.method == "transition" and s.stable
     with pytest.raises(ValueError, match="applied forces"):
         equilibrium_stability(tw, "stiffness")
+
+
+@pytest.mark.parametrize("gravity,gamma", [((0.0, 0.0, -9.81), (0.0, 0.0, 0.0)),
+                                           ((-9.81, 0.0, 0.0), (-0.03, 0.0, -0.01))])
+def test_tangent_stiffness_is_mujocos_inverse_dynamics_derivative(gravity, gamma):
+    """``K`` from O(N) static-force differences (twin.sim.warm.tangent_stiffness) is MuJoCo's
+    own ``d qfrc_inverse / dq`` (``mjd_inverseFD``, centred, the whole inverse dynamics) at a
+    rest: both are central differences of the same forces (qacc ~ 0 at rest), so they agree to
+    the differences' truncation and round-off, ~1e-10 of the largest entry; the state is left
+    as it was."""
+    import mujoco
+
+    from twin.sim.warm import tangent_stiffness
+
+    arm = load_arm(ARM)
+    tw = Twin(arm, TwinParams(n_segments=12, loads=Loads(gravity=gravity, density=arm.density)))
+    assert settle(tw, np.array(gamma)).settled
+    m, d = tw.model, tw.data
+    qpos = d.qpos.copy()
+    K = tangent_stiffness(m, d)
+    assert np.array_equal(d.qpos, qpos)
+    ref = np.zeros((m.nv, m.nv))
+    mujoco.mjd_inverseFD(m, d, 1e-6, 1, ref, None, None, None, None, None, None)
+    scale = np.abs(ref).max()
+    # mjd_inverseFD's matrices are transposed (row = the perturbed coordinate); K is symmetric
+    # at an equilibrium to the same accuracy, so either orientation compares
+    assert np.abs(K - ref.T).max() < 1e-7 * scale
+    assert np.abs(K - K.T).max() < 1e-7 * scale

@@ -346,12 +346,15 @@ def equilibrium_stability(twin: Twin, method: str = "auto") -> Stability:
     ``transition``: the eigenvalue moduli of one step's linearised transition (MuJoCo's
     forward-difference ``mjd_transitionFD``, ``2 nv`` steps, a ``2 nv`` nonsymmetric
     eigenproblem): any forces, contacts included. ``stiffness``: the tangent stiffness
-    ``K = d qfrc_inverse / dq`` at rest (``mjd_inverseFD``: ``nv`` inverse-dynamics calls) and
-    the generalised eigenproblem ``K v = lambda M v``; with conservative position forces
+    ``K = -df/dq`` at rest (:func:`twin.sim.warm.tangent_stiffness`: ``2 nv`` O(N) static-force
+    evaluations) and the generalised eigenproblem ``K v = lambda M v``, skipped when a Cholesky
+    factorisation shows ``K`` positive definite (then every ``lambda > 0``); with conservative
+    position forces
     (joint springs, gravity, buoyancy and payloads as constant forces) and positive damping the
     rest is stable iff ``K`` is positive definite (Kelvin-Tait-Chetaev; docs/physics.md Sec. 11),
     and a mode with ``lambda < 0`` grows like ``exp(sqrt(-lambda) t)`` when undamped, the
-    ``growth`` reported (an upper bound: damping slows it). About 3x cheaper at N = 40. Contact
+    ``growth`` reported (an upper bound: damping slows it). O(N^2) plus, on an unstable rest,
+    the O(N^3) eigenproblem. Contact
     and friction forces are not conservative and applied forces (buoyancy) are not part of
     the inverse dynamics, so ``auto`` uses ``transition`` when the twin touches anything or
     carries an applied force."""
@@ -373,13 +376,21 @@ def equilibrium_stability(twin: Twin, method: str = "auto") -> Stability:
         mod = np.abs(np.linalg.eigvals(A))
         grow = int(np.sum(mod > 1 + STABILITY_MARGIN))
         return Stability(stable=grow == 0, growth=float(np.max(mod)), growing_modes=grow)
-    from scipy.linalg import eigh
+    from scipy.linalg import cho_factor, eigh
 
-    K, M = np.zeros((m.nv, m.nv)), np.zeros((m.nv, m.nv))
+    from twin.sim.warm import tangent_stiffness
+
     with twin.capture_warnings():
-        mujoco.mjd_inverseFD(m, d, 1e-6, 0, K, None, None, None, None, None, None)
+        K = tangent_stiffness(m, d)
+    K = 0.5 * (K + K.T)  # symmetric at an equilibrium
+    try:  # positive definite: every lambda > 0, the result below is (stable, growth 1, 0 modes)
+        cho_factor(K, check_finite=True)
+        return Stability(stable=True, growth=1.0, growing_modes=0, method="stiffness")
+    except np.linalg.LinAlgError:
+        pass
+    M = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, M)
-    lam = eigh(0.5 * (K + K.T), M, eigvals_only=True)  # symmetric at an equilibrium
+    lam = eigh(K, M, eigvals_only=True)
     rate = np.sqrt(np.maximum(-lam, 0.0)) * m.opt.timestep  # growth exponent per step
     grow = int(np.sum(rate > math.log1p(STABILITY_MARGIN)))
     return Stability(stable=grow == 0, growth=float(np.exp(rate.max())), growing_modes=grow,

@@ -88,6 +88,34 @@ def static_force(model: mujoco.MjModel, data: mujoco.MjData, bodies: np.ndarray)
     return f
 
 
+def tangent_stiffness(model: mujoco.MjModel, data: mujoco.MjData, eps: float = 1e-6) -> np.ndarray:
+    """The chain's tangent stiffness ``K = -df/dq (nv, nv)`` at ``data.qpos`` (``qvel = 0``):
+    central differences of :func:`static_force` (springs, gravity; the applied loads of the
+    bodies whose ``xfrc_applied`` is nonzero) along each DOF, ``q (+) +-eps e_j`` on the
+    joints' manifold (``mj_integratePos``). Each evaluation is position-level kinematics, the
+    passive forces and Newton-Euler without accelerations, O(N) on the chain, so ``K`` costs
+    O(N^2); ``mjd_inverseFD`` runs MuJoCo's whole inverse dynamics (mass matrix and its
+    factorisation, O(nv^3) on a chain) per column. ``data`` is not changed."""
+    nv = model.nv
+    work = mujoco.MjData(model)
+    work.qpos[:], work.act[:], work.ctrl[:] = data.qpos, data.act, data.ctrl
+    work.xfrc_applied[:] = data.xfrc_applied
+    bodies = np.flatnonzero(np.any(data.xfrc_applied != 0.0, axis=1))
+    q0 = data.qpos.copy()
+    K = np.empty((nv, nv))
+    step = np.zeros(nv)
+    for j in range(nv):
+        step[j] = eps
+        mujoco.mj_integratePos(model, work.qpos, step, 1.0)
+        plus = static_force(model, work, bodies)
+        work.qpos[:] = q0
+        mujoco.mj_integratePos(model, work.qpos, step, -1.0)
+        K[:, j] = (static_force(model, work, bodies) - plus) / (2.0 * eps)
+        work.qpos[:] = q0
+        step[j] = 0.0
+    return K
+
+
 def _iterate(m, d, k, scale, bodies, omega: float, budget: int) -> tuple[bool, int]:
     """The relaxed Jacobi iteration from ``d.qpos`` (in place): ``(converged, iterations)``."""
     prev = np.inf
