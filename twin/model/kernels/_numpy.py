@@ -272,7 +272,10 @@ def rest_frames(N, nodes, D, lengths, frames, w, s, c):
     V = np.zeros((N, 3, 3))
     V[:, 0, 1], V[:, 0, 2], V[:, 1, 2] = -v2, v1, -v0
     V[:, 1, 0], V[:, 2, 0], V[:, 2, 1] = v2, -v1, v0
-    R = (np.eye(3) + V) + _mat3_mul(V, V) / (1 + cc)[:, None, None]
+    # a reversed chord (cc = -1) divides by zero, silently as in the C: the caller refuses it
+    # from the returned smallest cosine
+    with np.errstate(divide="ignore", invalid="ignore"):
+        R = (np.eye(3) + V) + _mat3_mul(V, V) / (1 + cc)[:, None, None]
     frames[:] = _mat3_mul(R, Dm)
     parents = np.concatenate([np.eye(3)[None], frames])
     children = np.concatenate([frames, D[-1:]])
