@@ -9,19 +9,8 @@ import sys
 
 from twin.commands import CommandResult, add_option, command_parser, parse_floats
 from twin.commands._args import input_file, integer, number, output_file
+from twin.commands._monte_carlo import estimate_groups
 from twin.record.layout import DEFAULT_DIRECTORY, RECORD_DIR_ENV
-
-
-def _groups(text: str) -> tuple[str, ...]:
-    from twin.loop.closed_loop import ESTIMATE_GROUPS
-
-    out = tuple(t.strip() for t in text.split(",") if t.strip())
-    bad = [t for t in out if t not in ESTIMATE_GROUPS]
-    if bad or not out:
-        raise argparse.ArgumentTypeError(
-            f"got {text!r}, expected one or more of {', '.join(ESTIMATE_GROUPS)}, comma "
-            "separated")
-    return out
 
 
 def register(sub) -> None:
@@ -54,7 +43,7 @@ def register(sub) -> None:
     p.add_argument("--markers", type=parse_floats, default=None, metavar="Z1,Z2,...",
                    help="also measure markers at these reference arclengths (recorded, and "
                    "used by --estimate)")
-    p.add_argument("--estimate", type=_groups, default=(), metavar="PARAMS",
+    p.add_argument("--estimate", type=estimate_groups, default=(), metavar="PARAMS",
                    help="re-estimate these parameters (extended Kalman filter): young, "
                    "helix_angle, gain, payload, tilt (comma separated)")
     p.add_argument("--estimator", choices=("ekf", "rls"), default="ekf",

@@ -262,15 +262,15 @@ class CallablePlant(Plant):
 
 
 def parse_address(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
-    """``[HOST:]PORT`` as ``(host, port)``; a :class:`LoopError` names a bad one."""
-    host, _, port = str(text).rpartition(":")
+    """``[HOST:]PORT`` as ``(host, port)`` (the live view's parser,
+    :func:`twin.record.live.parse_address`); a :class:`LoopError` names a bad one."""
+    from twin.record.live import LiveUnavailable
+    from twin.record.live import parse_address as parse
+
     try:
-        p = int(port)
-    except ValueError:
-        p = -1
-    if not 0 <= p <= 65535:
-        raise LoopError(f"--live: got {text!r}, expected [HOST:]PORT with 0 <= PORT <= 65535")
-    return (host.strip("[]") or default_host), p
+        return parse(text, default_host)
+    except LiveUnavailable as e:
+        raise LoopError(str(e)) from None
 
 
 class LivePlant(Plant):
