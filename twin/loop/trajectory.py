@@ -496,37 +496,35 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
     states = [tw.spring_state(rest_configuration(arm, g, tw.n_segments)) for g in gam(grid)]
     splines = {key: CubicSpline(grid, np.stack([st[key] for st in states]), axis=0)
                for key in states[0]}
-    n = len(traj.times) - 1
-    tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
-    contacts = np.zeros(n + 1, dtype=int)
-    tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
-    for k in range(1, n + 1):
-        # the activation at the end of the step (the implicit step's forces are evaluated there)
-        tw.data.ctrl[:] = traj.activations[k]
-        tw.write_spring_state({key: sp(v[k]) for key, sp in splines.items()}, tw.activation())
-        tw.step()
-        tips[k] = tw.tip_position()
-        contacts[k] = tw.data.ncon
-        if on_step is not None:
-            on_step(tw, k)
-    speed[1:] = np.linalg.norm(np.diff(tips, axis=0), axis=1) / traj.timestep
-    return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
+    return _run(tw, traj, lambda k: {key: sp(v[k]) for key, sp in splines.items()}, on_step)
 
 
 def _play_steps(arm: Arm, tw: Twin, traj: Trajectory, on_step) -> Response:
     """:func:`play` with the springs' rest of each step's own activation (rest_configuration
     costs ~1 ms at N = 40; the stop window's, constant, once)."""
+    cache: dict = {}
+
+    def state_of(k: int) -> dict:
+        g = traj.activations[k]
+        if cache.get("gamma") is None or not np.array_equal(g, cache["gamma"]):
+            cache.update(gamma=g, state=tw.spring_state(rest_configuration(arm, g,
+                                                                          tw.n_segments)))
+        return cache["state"]
+
+    return _run(tw, traj, state_of, on_step)
+
+
+def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
+    """Step ``tw`` through ``traj``: at step ``k`` the activation ``traj.activations[k]`` (the
+    end of the step, where the implicit step's forces are evaluated) and the springs' rest
+    ``state_of(k)``; the tips, speeds and contacts of every step."""
     n = len(traj.times) - 1
     tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
     contacts = np.zeros(n + 1, dtype=int)
     tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
-    last, state = None, None
     for k in range(1, n + 1):
-        g = traj.activations[k]
-        if last is None or not np.array_equal(g, last):
-            state, last = tw.spring_state(rest_configuration(arm, g, tw.n_segments)), g
-        tw.data.ctrl[:] = g
-        tw.write_spring_state(state, tw.activation())
+        tw.data.ctrl[:] = traj.activations[k]
+        tw.write_spring_state(state_of(k), tw.activation())
         tw.step()
         tips[k] = tw.tip_position()
         contacts[k] = tw.data.ncon
