@@ -170,6 +170,19 @@ class ReplayResult:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
+def restore_state(twin: Twin, st: dict) -> None:
+    """Set ``twin`` to a logged ``/twin/state`` message ``st`` (docs/formats.md): its controls
+    (and activations), the rest configuration they drive, then ``qpos``, ``qvel`` and the
+    derived quantities (``mj_forward``)."""
+    twin.data.ctrl[:] = st["ctrl"]
+    if twin.model.na:
+        twin.data.act[:] = st["act"]
+    twin.sync()
+    twin.data.qpos[:] = st["qpos"]
+    twin.data.qvel[:] = st["qvel"]
+    twin.forward()
+
+
 def _state_error(twin: Twin, st: dict) -> tuple[float, float, bool]:
     d = twin.data
     err, scale, exact = 0.0, 1.0, True
@@ -267,4 +280,4 @@ def replay(run: RunRecording | Source, *, tolerance: float | None = None) -> Rep
 
 
 __all__ = ["CROSS_VERSION_TOLERANCE", "NotARunRecording", "ReplayResult", "RunRecording",
-           "check_recoverable", "load_run", "replay", "topic_messages"]
+           "check_recoverable", "load_run", "replay", "restore_state", "topic_messages"]

@@ -29,7 +29,7 @@ from twin.errors import RecordingError, TwinError
 from twin.model.rod import gravity_number
 from twin.record.errors import EmptyRecording
 from twin.record.metadata import MODEL_ATTACHMENT, arm_to_dict
-from twin.record.replay import RunRecording, load_run, topic_messages
+from twin.record.replay import RunRecording, load_run, restore_state, topic_messages
 from twin.sim import to_mjcf
 from twin.spec.obstacles import Obstacle, by_kind
 from twin.spec.scenario import ConfigurationTerm, DirectionTerm, EndpointTerm, scenario_from_dict
@@ -631,15 +631,8 @@ def _logged_twin(run: RunRecording):
     states = topic_messages(run.recording, "/twin/state")
     if not states:
         raise RecordingError(f"{run.path}: no /twin/state to render")
-    st = states[-1][1]
     twin = run.build_twin()
-    twin.data.ctrl[:] = st["ctrl"]
-    if twin.model.na:
-        twin.data.act[:] = st["act"]
-    twin.sync()
-    twin.data.qpos[:] = st["qpos"]
-    twin.data.qvel[:] = st["qvel"]
-    twin.forward()
+    restore_state(twin, states[-1][1])
     return twin
 
 

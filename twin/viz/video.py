@@ -113,18 +113,13 @@ def path_video(twin, gammas, out, *, fps: int = 30, every: int = 2, size=(480, 6
     a frame every ``every`` steps to ``out`` (``.mp4``; or a ``.png`` path: numbered frames
     ``out_0000.png``, ...). Each frame has a floor, the clamp and ``scene``'s targets, lit from
     the camera, which frames the whole motion."""
-    import mujoco
 
     from twin.sim import play_path
 
     out = Path(out)
     _encoder(out)  # a missing encoder is said before the path is played, not after
     out.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        renderer = mujoco.Renderer(twin.model, *size)
-    except Exception as e:  # no GL context: MuJoCo raises its own error types
-        raise VideoUnavailable(f"--video: no offscreen OpenGL ({e}); set MUJOCO_GL=egl or "
-                               "osmesa (Mesa's libEGL / libOSMesa)") from None
+    renderer = _renderer(twin.model, size)
     frames: list[np.ndarray] = []
     points = _path_points(twin, gammas)
     if scene is not None:
@@ -156,10 +151,9 @@ def recording_video(run, out, *, fps: int = 30, size=(480, 640)) -> VideoResult:
     recording and set to each state (its rest configuration that of the state's activation),
     with the scene of :func:`path_video` and the run's targets
     (:func:`twin.viz.recording.run_targets`)."""
-    import mujoco
 
     from twin.errors import RecordingError
-    from twin.record.replay import topic_messages
+    from twin.record.replay import restore_state, topic_messages
     from twin.viz.recording import run_targets
 
     out = Path(out)
@@ -169,15 +163,6 @@ def recording_video(run, out, *, fps: int = 30, size=(480, 640)) -> VideoResult:
         raise RecordingError(f"{run.path}: no /twin/state to render")
     twin = run.build_twin()
 
-    def set_state(st) -> None:
-        twin.data.ctrl[:] = st["ctrl"]
-        if twin.model.na:
-            twin.data.act[:] = st["act"]
-        twin.sync()
-        twin.data.qpos[:] = st["qpos"]
-        twin.data.qvel[:] = st["qvel"]
-        twin.forward()
-
     targets = run_targets(run)
     scene = VideoScene(targets=tuple(tuple(t.points[0]) for t in targets
                                      if t.kind == "endpoint"),
@@ -185,23 +170,19 @@ def recording_video(run, out, *, fps: int = 30, size=(480, 640)) -> VideoResult:
                                     if t.kind == "curve"))
     nodes = []
     for st in states:  # the whole motion first: the camera frames all of it
-        set_state(st)
+        restore_state(twin, st)
         nodes.append(twin.node_positions())
     points = np.vstack([*nodes, *[np.asarray(t, float).reshape(-1, 3)
                                   for t in (*scene.targets, *scene.curves)]])
     out.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        renderer = mujoco.Renderer(twin.model, *size)
-    except Exception as e:  # no GL context: MuJoCo raises its own error types
-        raise VideoUnavailable(f"--video: no offscreen OpenGL ({e}); set MUJOCO_GL=egl or "
-                               "osmesa (Mesa's libEGL / libOSMesa)") from None
+    renderer = _renderer(twin.model, size)
     cam = _camera(twin, points)
     head = twin.model.vis.headlight
     head.ambient[:], head.diffuse[:] = [0.35] * 3, [0.65] * 3
     frames = []
     try:
         for st in states:
-            set_state(st)
+            restore_state(twin, st)
             renderer.update_scene(twin.data, cam)
             _dress(renderer.scene, twin, points, scene)
             frames.append(renderer.render().copy())
@@ -209,6 +190,18 @@ def recording_video(run, out, *, fps: int = 30, size=(480, 640)) -> VideoResult:
         renderer.close()
     _write(frames, out, fps)
     return VideoResult(path=str(out), frames=len(frames), settled=None)
+
+
+def _renderer(model, size):
+    """MuJoCo's offscreen renderer of ``size = (height, width)``, or a one-line
+    :class:`VideoUnavailable` where no OpenGL context can be had."""
+    import mujoco
+
+    try:
+        return mujoco.Renderer(model, *size)
+    except Exception as e:  # no GL context: MuJoCo raises its own error types
+        raise VideoUnavailable(f"--video: no offscreen OpenGL ({e}); set MUJOCO_GL=egl or "
+                               "osmesa (Mesa's libEGL / libOSMesa)") from None
 
 
 def _encoder(out: Path):
