@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "twin"
-ORDER = ["errors", "lie", "spec", "model", "control", "sim", "record", "loop", "batch",
-         "analysis", "viz", "commands", "cli", "__main__"]
+ORDER = ["_lazy", "_version", "errors", "interrupt", "lie", "spec", "model", "control", "sim",
+         "record", "loop", "batch", "analysis", "viz", "commands", "cli", "__main__"]
 #: The top-level package re-exports the cheap stages only.
 TOP_LEVEL_REACHES = "model"
 #: Third-party packages a stage must not need: the physics and the planner are pure numpy/scipy.
@@ -143,10 +143,54 @@ def test_the_circle_check_catches_a_circle():
     assert not cycles({"twin": {"springs", "build"}, "springs": {"build"}, "build": set()})
 
 
-def test_no_lazy_exports():
-    # the old control/__init__ resolved names on attribute access, so that `from twin.control
-    # import solve` could be the module or the function; every package now exports eagerly
+def defines_getattr(src: str) -> bool:
+    """Whether a module's source defines a module-level ``__getattr__`` (``def`` or ``=``)."""
+    tree = ast.parse(src)
+    defined = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    defined |= {t.id for n in tree.body if isinstance(n, ast.Assign)
+                for e in n.targets for t in ast.walk(e) if isinstance(t, ast.Name)}
+    return "__getattr__" in defined
+
+
+def lazy_packages() -> list[str]:
+    """The packages whose ``__init__`` defines a module ``__getattr__`` (PEP 562); a module
+    that is not a package's ``__init__`` must not."""
+    out = []
     for path in modules():
-        tree = ast.parse(path.read_text())
-        names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
-        assert "__getattr__" not in names, path
+        if defines_getattr(path.read_text()):
+            assert path.name == "__init__.py", f"{path}: only a package exports lazily"
+            out.append(".".join(path.parent.relative_to(PACKAGE.parent).parts))
+    return out
+
+
+def test_lazy_exports_are_tables_of_the_objects_an_eager_import_gives():
+    # the old control/__init__ resolved names on attribute access, so that `from twin.control
+    # import solve` could be the module or the function; a lazy export (twin._lazy) is a table
+    # of names and defining modules, none of them a submodule's name, each resolving to the
+    # very object its module defines, and none reaching past the package's stage
+    import importlib
+    import pkgutil
+
+    packages = lazy_packages()
+    assert {"twin", "twin.model", "twin.record", "twin.spec"} <= set(packages)
+    for name in packages:
+        package = importlib.import_module(name)
+        table = package._EXPORTS
+        submodules = {m.name for m in pkgutil.iter_modules(package.__path__)}
+        assert not set(table) & submodules, name
+        here = stage_of(Path(*name.split(".")[1:], "__init__.py")) if "." in name else "__init__"
+        for attr, module in table.items():
+            assert getattr(package, attr) is getattr(importlib.import_module(module), attr)
+            assert rank(module.split(".")[1]) <= rank(here), (name, attr, module)
+        assert set(package.__all__) >= set(table) and len(set(package.__all__)) == len(
+            package.__all__), name
+        assert set(package.__all__) <= set(dir(package)), name
+        with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+            package.no_such_name  # noqa: B018
+
+
+def test_the_lazy_check_sees_a_module_getattr():
+    # the guard can fail: both spellings of a module __getattr__ are seen, a local one is not
+    assert defines_getattr("def __getattr__(name):\n    raise AttributeError(name)\n")
+    assert defines_getattr("__getattr__, __dir__ = exports('p', {}, globals())\n")
+    assert not defines_getattr("def f():\n    def __getattr__(name):\n        pass\n")

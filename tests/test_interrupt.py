@@ -156,7 +156,7 @@ def test_an_interrupt_lost_in_a_hook_still_ends_the_command(monkeypatch, capsys)
     """The handler's exception is swallowed (``__del__`` during the command); the command
     finishes, and main still reports the signal: exit 143, "terminated", no result printed,
     and no "Exception ignored" traceback. The stop request is cleared for the next call."""
-    import twin.commands.forward as forward
+    import twin.spec.arm as forward  # the command imports load_arm from there as it runs
     from twin import cli
     from twin.batch.run import stop_requested
 
@@ -180,7 +180,7 @@ def test_an_error_a_signal_caused_is_not_reported_as_a_bug(monkeypatch, capsys):
     """A signal that lands in a C extension's module init makes the import fail
     (``ImportError: initialization failed``, seen in a stress loop of SIGTERMs): with a stop
     requested, main reports the signal (143), not an internal error (70)."""
-    import twin.commands.forward as forward
+    import twin.spec.arm as forward  # the command imports load_arm from there as it runs
     from twin import cli
 
     def broken_by_the_signal(path):

@@ -1,10 +1,12 @@
 """Start-up of the ``twin`` program: what ``twin --help`` / ``twin --version`` import.
 
 Every command pays its start-up before it does anything, so the parser (``twin.cli`` and every
-``twin/commands`` module's ``register``) imports only what building it needs: the top-level
-``twin`` (numpy, the specs and the model) and the commands' own option code. scipy, MuJoCo
-and matplotlib (0.2-0.5 s each to import: docs/benchmarks.md) and the stages after the model
-are imported by the command that runs. A fresh interpreter per check: the test process itself
+``twin/commands`` module's ``register``) imports only what building it needs: the commands'
+own option code and two constant modules (twin.spec.defaults, twin.record.layout); the
+packages' exports are imported on first use (twin._lazy). numpy (~0.1 s), scipy, MuJoCo and
+matplotlib (0.2-0.5 s each: docs/benchmarks.md), the model and the stages after it are
+imported by the command that runs; ``--version`` loads the kernels it names (numpy and the
+model's kernel layer), nothing later. A fresh interpreter per check: the test process itself
 has imported everything already.
 """
 
@@ -17,7 +19,9 @@ import sys
 import pytest
 
 #: Imported by no command before it runs.
-HEAVY = ("scipy", "mujoco", "matplotlib")
+HEAVY = ("scipy", "mujoco", "matplotlib", "mcap")
+#: Not needed to build the parser nor for ``--help`` (``--version`` loads the kernels).
+NUMPY = ("numpy",)
 #: The stages a parser must not need (twin.batch.run is imported once a command runs).
 LATE_STAGES = ("twin.control", "twin.sim", "twin.loop", "twin.batch", "twin.analysis",
                "twin.viz")
@@ -43,15 +47,34 @@ def late(mods: set[str]) -> list[str]:
                   or any(m == s or m.startswith(s + ".") for s in LATE_STAGES))
 
 
-@pytest.mark.parametrize("action", [
-    "twin.cli.build_parser()",
-    "try:\n    twin.cli.main(['--help'])\nexcept SystemExit:\n    pass",
-    "try:\n    twin.cli.main(['--version'])\nexcept SystemExit:\n    pass",
-])
+PARSE = "twin.cli.build_parser()"
+HELP = "try:\n    twin.cli.main(['--help'])\nexcept SystemExit:\n    pass"
+VERSION = "try:\n    twin.cli.main(['--version'])\nexcept SystemExit:\n    pass"
+
+
+@pytest.mark.parametrize("action", [PARSE, HELP, VERSION])
 def test_the_parser_imports_no_heavy_package_nor_a_late_stage(action):
     mods = modules_after(action)
     assert "twin.commands.simulate" in mods  # the parser was built
     assert late(mods) == []
+
+
+@pytest.mark.parametrize("action", [PARSE, HELP])
+def test_the_parser_and_help_import_neither_numpy_nor_the_model(action):
+    mods = modules_after(action)
+    assert "twin.commands.validate" in mods
+    assert sorted(m for m in mods if m.split(".")[0] in NUMPY) == []
+    assert sorted(m for m in mods if m == "twin.model" or m.startswith("twin.model.")) == []
+    assert "twin.spec.arm" not in mods
+
+
+def test_import_twin_is_cheap_and_its_exports_arrive_on_first_use():
+    probe = ("import sys, twin\nbefore = 'numpy' in sys.modules\nf = twin.intrinsic_shape\n"
+             "print(before, 'numpy' in sys.modules, f.__module__, twin.__version__ != '')")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "True", "twin.model.kinematics", "True"]
 
 
 def test_the_check_sees_a_late_import():

@@ -7,35 +7,24 @@ shape, loaded statics) -> ``control`` (inverse problem, paths, load-aware planni
 together: ``simulate``, ``validate``, twin-in-the-loop correction) -> ``analysis``
 (reachability) -> ``viz`` (figures) -> ``commands`` / ``cli`` (the ``twin`` program).
 
-This top level re-exports the specs and the model (numpy only, cheap to import); the later
+This top level re-exports the specs and the model, each imported on first use; the later
 stages pull in scipy.optimize and MuJoCo and are imported by name, e.g.
 ``from twin.control import solve``, ``from twin.loop import validate``.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
+from twin._lazy import exports
 from twin.errors import TwinError
-from twin.model import (
-    NonPhysicalActivation,
-    Shape,
-    curvature_torsion,
-    fourier_coefficients,
-    intrinsic_shape,
-    intrinsic_strains,
-    section,
-    shape_jacobian,
-    tip,
-)
-from twin.spec import Arm, Loads, Ring, Scenario, Sectors, SpecError, load_arm, load_scenario
 
-try:  # one version, pyproject.toml's
-    __version__ = version("twin")
-except PackageNotFoundError:  # pragma: no cover - a source tree that was never installed
-    __version__ = "0+unknown"
+#: Each exported name and the module that defines it, imported on first use (twin._lazy):
+#: ``twin --help`` and the specs' users pay for numpy and the model only when they use them.
+_EXPORTS = {
+    "__version__": "twin._version",
+    **dict.fromkeys(["NonPhysicalActivation", "Shape", "curvature_torsion",
+                     "fourier_coefficients", "intrinsic_shape", "intrinsic_strains", "section",
+                     "shape_jacobian", "tip"], "twin.model"),
+    **dict.fromkeys(["Arm", "Loads", "Ring", "Scenario", "Sectors", "SpecError", "load_arm",
+                     "load_scenario"], "twin.spec"),
+}
+__getattr__, __dir__ = exports(__name__, _EXPORTS, globals())
 
-__all__ = [
-    "Arm", "Loads", "NonPhysicalActivation", "Ring", "Scenario", "Sectors", "Shape",
-    "SpecError", "TwinError", "__version__", "curvature_torsion", "fourier_coefficients",
-    "intrinsic_shape", "intrinsic_strains", "load_arm", "load_scenario", "section",
-    "shape_jacobian", "tip",
-]
+__all__ = ["TwinError", *sorted(_EXPORTS)]

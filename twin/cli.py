@@ -28,12 +28,12 @@ import sys
 import tempfile
 import traceback
 
-import numpy as np
-
 import twin
 import twin.commands
+from twin import interrupt
 from twin.commands import CommandResult
 from twin.errors import TwinError
+from twin.interrupt import request_stop, stop_requested
 
 #: Exit code of an internal error (a bug), from BSD's sysexits EX_SOFTWARE.
 EXIT_INTERNAL = 70
@@ -53,8 +53,6 @@ _signalled: dict[str, int] = {}
 def _on_signal(signum, frame):
     """SIGINT and SIGTERM: record which, ask the batch loop to stop (the exception raised here
     is lost where Python drops exceptions: twin.batch.run's module docstring), unwind."""
-    from twin.batch.run import request_stop
-
     _signalled["signum"] = signum
     request_stop()
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
@@ -63,8 +61,6 @@ def _on_signal(signum, frame):
 def _unraisable(info) -> None:
     """``sys.unraisablehook`` during a command: an interrupt that a hook swallowed is carried
     on by the stop request, so it is not printed as a traceback; anything else is."""
-    from twin.batch.run import stop_requested
-
     if isinstance(info.exc_value, KeyboardInterrupt) and stop_requested():
         return
     sys.__unraisablehook__(info)
@@ -80,6 +76,8 @@ def _install_handlers() -> dict | None:
 
 
 def _to_json(obj):
+    import numpy as np
+
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
@@ -92,6 +90,8 @@ def version_text() -> str:
     (:func:`twin.model.kernels.describe`). Cheap: versions from the installed metadata, no
     import of MuJoCo or scipy."""
     from importlib.metadata import PackageNotFoundError, version
+
+    import numpy as np
 
     from twin.model import kernels
 
@@ -128,6 +128,8 @@ def json_safe(obj):
     """``obj`` with every NaN or infinity (a goal error with no equilibrium, an unreached
     metric) as ``null``: JSON has no such numbers, and ``--json`` output must parse anywhere
     (the encoder is strict: ``allow_nan=False``)."""
+    import numpy as np
+
     if isinstance(obj, float | np.floating):
         return float(obj) if np.isfinite(obj) else None
     if isinstance(obj, np.ndarray):
@@ -195,16 +197,11 @@ def _exit_during_cluster_start(command: str, signum: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    # imported once a command runs (twin.batch.run brings multiprocessing and concurrent):
-    # --help and --version stay at the cost of importing twin
-    import twin.batch.run as batch_run
-    from twin.batch.run import request_stop, stop_requested
-
     request_stop(False)
     _signalled.clear()
     previous = _install_handlers()
     if previous is not None:  # the main thread of the process: the CLI owns it
-        batch_run.on_startup_signal = lambda signum: _exit_during_cluster_start(args.command,
+        interrupt.on_startup_signal = lambda signum: _exit_during_cluster_start(args.command,
                                                                                  signum)
     hook, sys.unraisablehook = sys.unraisablehook, _unraisable
     try:
@@ -223,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in (previous or {}).items():
             signal.signal(sig, handler)
-        batch_run.on_startup_signal = None
+        interrupt.on_startup_signal = None
         sys.unraisablehook = hook
         request_stop(False)
     try:

@@ -38,8 +38,10 @@ from pathlib import Path
 
 import numpy as np
 
+from twin import interrupt
 from twin.batch.blas import blas_threads, set_blas_threads, single_blas_thread
 from twin.errors import BatchError, TwinError, UsageError
+from twin.interrupt import request_stop, stop_requested
 
 Progress = Callable[[int, int], None]  # (done, total), weighted by the chunk sizes
 
@@ -54,22 +56,6 @@ WORKER_ENV = {"TWIN_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
 CLUSTER_HINT = 'pip install -e ".[cluster]"'
 #: How often :func:`run_chunks` looks for a stop request while it waits for chunks (s).
 STOP_POLL_S = 0.2
-_stop = threading.Event()
-
-
-def request_stop(stop: bool = True) -> None:
-    """Ask the running :func:`run_chunks` to stop at its next look (``stop=False`` clears
-    the request)."""
-    if stop:
-        _stop.set()
-    else:
-        _stop.clear()
-
-
-def stop_requested() -> bool:
-    """Whether a stop was asked for (:func:`request_stop`) and not cleared."""
-    return _stop.is_set()
-
 
 # ---------------------------------------------------------------------------------------------
 # local process pools
@@ -192,12 +178,6 @@ def parse_scheduler(text: str) -> str:
     return text
 
 
-#: Called with the signal number when SIGINT or SIGTERM arrives while a ``local:N`` cluster
-#: is starting; the CLI sets it to print its one line and end the process at once
-#: (:func:`_start_local`). None (a library caller): the interrupt is raised.
-on_startup_signal: Callable[[int], None] | None = None
-
-
 def _kill_children() -> None:
     """SIGKILL every process this one started with :mod:`multiprocessing` (a starting
     cluster's workers), after forbidding new ones: the cluster's start goes on in its threads
@@ -279,7 +259,7 @@ def _start_local(distributed, n: int):
     whole start, so that the workers inherited it) or raised inside Dask, which printed its
     tracebacks (``AssertionError: Status.init``) and held the exit for 10 s (issue 25). The
     workers ignore Ctrl-C by :func:`_sigint_ignoring_python` instead. On either signal the
-    workers started so far are killed and :data:`on_startup_signal` (the CLI: its one line,
+    workers started so far are killed and `twin.interrupt.on_startup_signal` (the CLI: its one line,
     exit 130 or 143 at once) or the ``KeyboardInterrupt`` ends the run; nothing of the run is
     lost, since no chunk has run on the cluster yet (chunks computed before are in their
     store)."""
@@ -307,8 +287,9 @@ def _start_local(distributed, n: int):
             helper.join(0.05)  # a signal's handler raises here, in this thread
     except BaseException as e:
         _kill_children()
-        if on_startup_signal is not None and isinstance(e, KeyboardInterrupt):
-            on_startup_signal(signal.SIGTERM if type(e).__name__ == "Terminated"
+        hook = interrupt.on_startup_signal
+        if hook is not None and isinstance(e, KeyboardInterrupt):
+            hook(signal.SIGTERM if type(e).__name__ == "Terminated"
                               else signal.SIGINT)
         raise
     if "error" in box:
@@ -519,7 +500,7 @@ def run_chunks(fn: Callable, chunks: Sequence[tuple], *, executor: Executor | No
     try:
         while pending:
             finished, _ = wait(pending, timeout=STOP_POLL_S, return_when=FIRST_COMPLETED)
-            if _stop.is_set():
+            if stop_requested():
                 raise KeyboardInterrupt("stop requested")
             for fut in sorted(finished, key=pending.get):
                 i = pending.pop(fut)

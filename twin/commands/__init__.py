@@ -22,7 +22,7 @@ from twin.commands._args import (
     output_file,
 )
 from twin.record.layout import DEFAULT_DIRECTORY, DEFAULT_RECORD_EVERY, RECORD_DIR_ENV
-from twin.spec.scenario import METHODS
+from twin.spec.defaults import METHODS
 
 
 @dataclass

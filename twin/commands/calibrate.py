@@ -9,8 +9,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-import numpy as np
-
 from twin.commands import CommandResult, add_measured_run, add_option, command_parser
 from twin.commands._args import number, output_file
 from twin.commands._work import Progress, check_size
@@ -86,6 +84,8 @@ def _text(res, arm_name: str) -> str:
 
 
 def _plot(path, arm, data, res) -> str:
+    import numpy as np
+
     from twin.control.calibrate import MeasurementModel, parameters
     from twin.viz.measured import save_fit_figure
 

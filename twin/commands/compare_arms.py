@@ -10,7 +10,6 @@ from twin.commands._args import input_file
 from twin.commands._batch import batch_executor
 from twin.commands.reach import add_box_options, batch_workers, check_box, compute_cloud
 from twin.errors import UsageError
-from twin.spec.arm import load_arm
 
 _COLUMNS = (("arm", "arm", "s"), ("count", "tips", ",d"), ("rejected", "rejected", ",d"),
             ("volume", "volume", ".4g"), ("ball_fraction", "ball frac", ".4f"),
@@ -53,6 +52,7 @@ def format_table(rows: list[dict]) -> str:
 
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.analysis.reach import save_cloud, workspace_metrics
+    from twin.spec.arm import load_arm
     from twin.viz.reach import plot_clouds
 
     arms = [load_arm(a) for a in args.arms]

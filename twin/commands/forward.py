@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from twin.commands import (
     CommandResult,
     add_option,
@@ -16,15 +14,7 @@ from twin.commands import (
 from twin.commands._args import integer, number
 from twin.commands._work import check_memory, check_size
 from twin.errors import UsageError
-from twin.model.activation import check_bounds
-from twin.model.kinematics import (
-    current_length,
-    curvature_torsion,
-    intrinsic_shape,
-    reference_grid,
-)
-from twin.spec.arm import load_arm
-from twin.spec.scenario import Constraints
+from twin.spec.defaults import GAMMA_MAX, GAMMA_MIN
 
 
 def register(sub) -> None:
@@ -37,10 +27,10 @@ def register(sub) -> None:
     add_option(p, "--gamma", required=True)
     p.add_argument("--points", type=integer(1), default=10, metavar="N",
                    help="number of intervals: N+1 points from Z=0 to L (default 10)")
-    p.add_argument("--gamma-min", type=number(), default=Constraints.DEFAULT_GAMMA_MIN,
+    p.add_argument("--gamma-min", type=number(), default=GAMMA_MIN,
                    metavar="G", help="lower activation bound (default: the paper's -8); "
                    "activations outside the bounds are refused, as in every command")
-    p.add_argument("--gamma-max", type=number(), default=Constraints.DEFAULT_GAMMA_MAX,
+    p.add_argument("--gamma-max", type=number(), default=GAMMA_MAX,
                    metavar="G", help="upper activation bound (default 0)")
     add_option(p, "--allow-long")
     add_option(p, "--plot", help="draw the arm as a tube, to PNG")
@@ -48,7 +38,7 @@ def register(sub) -> None:
                    help="camera elevation and azimuth in degrees for --plot")
 
 
-def _span(values: np.ndarray) -> str:
+def _span(values) -> str:
     lo, hi = float(values.min()), float(values.max())
     return f"{lo:.6f}" if hi - lo < 5e-7 else f"{lo:.6f} .. {hi:.6f}"
 
@@ -66,6 +56,8 @@ def _estimate(arm, gamma, points: int, json: bool) -> float:
     in the number of points; the JSON text is ~20 numbers a point)."""
     import time
 
+    from twin.model.kinematics import curvature_torsion, intrinsic_shape, reference_grid
+
     Z = reference_grid(arm, 1000)
     t0 = time.perf_counter()
     intrinsic_shape(arm, gamma, Z)
@@ -75,6 +67,17 @@ def _estimate(arm, gamma, points: int, json: bool) -> float:
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    import numpy as np
+
+    from twin.model.activation import check_bounds
+    from twin.model.kinematics import (
+        current_length,
+        curvature_torsion,
+        intrinsic_shape,
+        reference_grid,
+    )
+    from twin.spec.arm import load_arm
+
     arm = load_arm(args.arm)
     gamma = np.asarray(args.gamma, dtype=float)
     if gamma.shape != (arm.n_gamma,):

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from twin.commands import CommandResult, command_parser
 from twin.commands.replay import open_run, user_error, warn_truncated
 from twin.errors import RecordingError
@@ -43,6 +41,8 @@ def open_control_run(path: str, command: str):
 
 def _inspect_control(path: str) -> CommandResult:
     """A ``twin control`` recording (:func:`twin.record.inspect.inspect_control_run`)."""
+    import numpy as np
+
     from twin.record.inspect import inspect_control_run
 
     info = inspect_control_run(open_control_run(path, "inspect"))
@@ -84,6 +84,8 @@ def _inspect_control(path: str) -> CommandResult:
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    import numpy as np
+
     from twin.record.control_log import is_control_run
     from twin.record.inspect import inspect_run
 

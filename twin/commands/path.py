@@ -4,11 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from twin.commands import CommandResult, add_option, command_parser
 from twin.commands._work import Progress, check_size, check_starts
-from twin.spec.scenario import load_scenario
 
 
 def register(sub) -> None:
@@ -35,6 +32,8 @@ def _estimate(problem, steps: int) -> float:
     here, times the chain's budget per step (about 1.5 sub-solves and four chains at most)."""
     import time
 
+    import numpy as np
+
     from twin.control import solve
 
     t0 = time.perf_counter()
@@ -43,8 +42,11 @@ def _estimate(problem, steps: int) -> float:
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    import numpy as np
+
     from twin.control import Problem, obstacle_aware_path, scaling_path, solve
     from twin.control.objectives import goal_error
+    from twin.spec.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     steps = scenario.path_settings.steps if args.steps is None else args.steps

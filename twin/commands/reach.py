@@ -6,15 +6,12 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
 from twin.commands import CommandResult, add_option, check_gamma_bounds, command_parser
 from twin.commands._args import input_file, integer, number, output_dir, workers
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
 from twin.commands._work import Progress, check_size
 from twin.errors import UsageError
-from twin.spec.arm import load_arm
-from twin.spec.scenario import Constraints
+from twin.spec.defaults import GAMMA_MAX, GAMMA_MIN
 
 CSV_AUTO_MAX = 200_000  # write the CSV by default only up to this many tips
 #: Default sample counts: the intrinsic cloud is cheap, a loaded one solves a BVP per sample.
@@ -32,10 +29,10 @@ def add_box_options(p: argparse.ArgumentParser, samples: int | None) -> None:
                    help="number of sampled activations (default "
                    + (f"{samples:,}" if samples else f"{DEFAULT_SAMPLES:,}, "
                       f"{DEFAULT_SAMPLES_LOADED:,} with --under-loads") + ")")
-    p.add_argument("--gamma-min", type=number(), default=Constraints.DEFAULT_GAMMA_MIN,
+    p.add_argument("--gamma-min", type=number(), default=GAMMA_MIN,
                    metavar="G", help="lower activation bound (default: the paper's -8; write "
                    "--gamma-min=-8)")
-    p.add_argument("--gamma-max", type=number(), default=Constraints.DEFAULT_GAMMA_MAX,
+    p.add_argument("--gamma-max", type=number(), default=GAMMA_MAX,
                    metavar="G", help="upper activation bound (default 0)")
     p.add_argument("--method", choices=("sobol", "uniform"), default="sobol",
                    help="scrambled Sobol (default) or i.i.d. uniform sampling")
@@ -96,7 +93,10 @@ def check_box(args, arm) -> None:
 def _estimate(arm, samples: int, workers: int, loads) -> float:
     """Seconds for ``samples`` from timing a few in this process (the first call's imports and
     caches excluded by a warm-up sample)."""
+    import numpy as np
+
     from twin.analysis.reach import reach_cloud
+    from twin.spec.scenario import Constraints
 
     probe = 8 if loads is not None else 512
     rng = np.random.default_rng(0)
@@ -138,6 +138,7 @@ def compute_cloud(args, arm, loads=None, label="reach", executor=None):
 
 def run(args: argparse.Namespace) -> CommandResult:
     from twin.analysis.reach import save_cloud, workspace_metrics
+    from twin.spec.arm import load_arm
     from twin.spec.scenario import load_scenario
 
     arm = load_arm(args.arm)

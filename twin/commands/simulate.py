@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from twin.commands import (
     CommandResult,
     add_option,
@@ -74,6 +72,8 @@ def run(args: argparse.Namespace) -> CommandResult:
 
 
 def _text(res, data) -> str:
+    import numpy as np
+
     sc, s = res.scenario, res.settle
     fmt = lambda v: np.array2string(np.asarray(v), precision=4)  # noqa: E731
     state = "NOT settled" if not s.settled else "settled" if res.ok else (

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from twin.commands import CommandResult, add_option, command_parser
 from twin.commands._args import integer
 from twin.commands._work import check_starts
-from twin.spec.scenario import load_scenario
 
 
 def register(sub) -> None:
@@ -33,7 +30,10 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> CommandResult:
+    import numpy as np
+
     from twin.control import solve, solve_loaded
+    from twin.spec.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     check_starts("solve", scenario.solver.starts if args.starts is None else args.starts,

@@ -7,8 +7,6 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
 from twin.commands import CommandResult, add_option, command_parser
 from twin.commands._args import input_file, output_file, workers
 from twin.commands._batch import add_batch_options, batch_executor, chunk_store
@@ -60,6 +58,8 @@ def _estimate(design, chunks, store) -> tuple[float, int]:
     the middle's below it (the gravity sweep's designs grow from 4.5 s to 58 s: the old probe
     of design 0 alone was 3.5x short); a Sobol set's designs are in no order: the probes'
     mean. Measured on the shipped designs (docs/sweeps.md): within 2x of the run."""
+    import numpy as np
+
     from twin.analysis.sweep import evaluate_design
     from twin.batch import run_chunks
 

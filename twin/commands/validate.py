@@ -7,8 +7,6 @@ import argparse
 import sys
 import time
 
-import numpy as np
-
 from twin.commands import (
     CommandResult,
     add_option,
@@ -191,6 +189,8 @@ def _clearance(res) -> str:
 
 
 def _text(res) -> str:
+    import numpy as np
+
     sc = res.scenario
     lines = [f"twin validate {sc.name} ({sc.arm.name}, N = {res.segments}): "
              f"{res.n_waypoints} waypoints "
@@ -209,6 +209,8 @@ def _text(res) -> str:
 
 def _object_lines(objects) -> list[str]:
     """One line per free object: where it ended, and against its target when it has one."""
+    import numpy as np
+
     out = []
     for o in objects:
         at = np.array2string(o.position, precision=4)

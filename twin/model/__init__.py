@@ -7,34 +7,28 @@ Eq. 1) -> ``kinematics`` (the shape and its Jacobian, whichever evaluator fits) 
 and ``rod`` (the loaded rod, docs/physics.md Sec. 8).
 """
 
-from twin.model.activation import amplitude_phase, fourier_coefficients, fourier_matrix
-from twin.model.deltas import deltas, tapered_deltas
-from twin.model.kinematics import (
-    Shape,
-    ShapeJacobian,
-    current_length,
-    curvature_torsion,
-    intrinsic_shape,
-    reference_grid,
-    shape_jacobian,
-    tip,
-)
-from twin.model.rod import equilibrium, gravity_number, loads_for_gravity_number, rod_fields
-from twin.model.section import Section, section
-from twin.model.statics import StaticsError, StaticsResult, solve_statics
-from twin.model.strains import (
-    NonPhysicalActivation,
-    StrainField,
-    Strains,
-    intrinsic_strains,
-    strain_field,
-)
+from twin._lazy import exports
 
-__all__ = [
-    "NonPhysicalActivation", "Section", "Shape", "ShapeJacobian", "StaticsError",
-    "StaticsResult", "StrainField", "Strains", "amplitude_phase", "current_length",
-    "curvature_torsion", "deltas", "equilibrium", "fourier_coefficients", "fourier_matrix",
-    "gravity_number", "intrinsic_shape", "intrinsic_strains", "loads_for_gravity_number",
-    "reference_grid", "rod_fields", "section", "shape_jacobian", "solve_statics",
-    "strain_field", "tapered_deltas", "tip",
-]
+# ``deltas`` and ``section`` are also submodules' names: bound eagerly, so ``twin.model.section``
+# is the function whatever was imported first (a lazy name would be the module after an
+# ``import twin.model.section``; twin._lazy)
+from twin.model.deltas import deltas, tapered_deltas
+from twin.model.section import Section, section
+
+#: The other exported names and their modules, imported on first use (twin._lazy):
+#: ``twin --version`` reaches twin.model.kernels without the whole model.
+_EXPORTS = {
+    **dict.fromkeys(["amplitude_phase", "fourier_coefficients", "fourier_matrix"],
+                    "twin.model.activation"),
+    **dict.fromkeys(["Shape", "ShapeJacobian", "current_length", "curvature_torsion",
+                     "intrinsic_shape", "reference_grid", "shape_jacobian", "tip"],
+                    "twin.model.kinematics"),
+    **dict.fromkeys(["equilibrium", "gravity_number", "loads_for_gravity_number",
+                     "rod_fields"], "twin.model.rod"),
+    **dict.fromkeys(["StaticsError", "StaticsResult", "solve_statics"], "twin.model.statics"),
+    **dict.fromkeys(["NonPhysicalActivation", "StrainField", "Strains", "intrinsic_strains",
+                     "strain_field"], "twin.model.strains"),
+}
+__getattr__, __dir__ = exports(__name__, _EXPORTS, globals())
+
+__all__ = ["Section", "deltas", "section", "tapered_deltas", *sorted(_EXPORTS)]

@@ -4,12 +4,19 @@ The first stage of the pipeline: plain frozen dataclasses read from TOML, with e
 checked where it is read (the error names the dotted field, the value and the allowed range).
 """
 
+from twin._lazy import exports
 from twin.errors import SpecError
-from twin.spec.arm import Arm, RadiusProfile, Ring, Sectors, arm_from_dict, load_arm
-from twin.spec.loads import Loads, density_of
-from twin.spec.obstacles import Box, Capsule, Cylinder, HalfSpace, Obstacle, Sphere
-from twin.spec.scenario import Scenario, load_scenario, scenario_from_dict
 
-__all__ = ["Arm", "Box", "Capsule", "Cylinder", "HalfSpace", "Loads", "Obstacle", "RadiusProfile",
-           "Ring", "Scenario", "Sectors", "SpecError", "Sphere", "arm_from_dict", "density_of",
-           "load_arm", "load_scenario", "scenario_from_dict"]
+#: Exported names and their modules, imported on first use (twin._lazy): the CLI's parser
+#: reads numpy-free spec modules (twin.spec.defaults) without importing the arm's numpy.
+_EXPORTS = {
+    **dict.fromkeys(["Arm", "RadiusProfile", "Ring", "Sectors", "arm_from_dict", "load_arm"],
+                    "twin.spec.arm"),
+    **dict.fromkeys(["Loads", "density_of"], "twin.spec.loads"),
+    **dict.fromkeys(["Box", "Capsule", "Cylinder", "HalfSpace", "Obstacle", "Sphere"],
+                    "twin.spec.obstacles"),
+    **dict.fromkeys(["Scenario", "load_scenario", "scenario_from_dict"], "twin.spec.scenario"),
+}
+__getattr__, __dir__ = exports(__name__, _EXPORTS, globals())
+
+__all__ = ["SpecError", *sorted(_EXPORTS)]

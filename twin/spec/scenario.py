@@ -61,6 +61,7 @@ from typing import Any, Union
 
 from twin.errors import SpecError
 from twin.spec.arm import Arm, arm_from_dict, load_arm, read_toml
+from twin.spec.defaults import GAMMA_MAX, GAMMA_MIN, METHODS
 from twin.spec.fields import MAX_MAGNITUDE, Table
 from twin.spec.loads import FIELDS as LOAD_FIELDS
 from twin.spec.loads import Loads, density_of
@@ -136,17 +137,14 @@ class Constraints:
     direction_tolerance: float = 0.0  # radians
 
     #: The paper's activation box (RA-L 2023, Figs. 2-3).
-    DEFAULT_GAMMA_MIN = -8.0
-    DEFAULT_GAMMA_MAX = 0.0
+    DEFAULT_GAMMA_MIN = GAMMA_MIN
+    DEFAULT_GAMMA_MAX = GAMMA_MAX
 
 
 #: ``zeta_hat <= 0`` is not physical (docs/physics.md Sec. 3); without ``zeta_min`` the solver
 #: keeps ``zeta_hat >= ZETA_FLOOR`` so that every answer is a real arm.
 ZETA_FLOOR = 0.05
 
-
-#: The inverse solvers: SLSQP with analytic Jacobians, and the paper's Nelder-Mead baseline.
-METHODS = ("gradient", "nelder-mead")
 
 
 @dataclass(frozen=True)
