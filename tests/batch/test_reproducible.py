@@ -77,3 +77,31 @@ def _threads():
     from twin.batch.run import blas_threads
 
     return (blas_threads(),)
+
+
+def test_the_openblas_scan_finds_every_loaded_library_once_per_import_state():
+    # the libraries are those a regular expression finds in /proc/self/maps (the scan before
+    # issue 27), numpy's and SciPy's; the cached answer is the scan's, and a scan is made
+    # again only when the imports that load OpenBLAS changed
+    import re
+    import sys
+    from pathlib import Path
+
+    import scipy.linalg  # noqa: F401  (its OpenBLAS is loaded)
+
+    from twin.batch import blas
+
+    maps = Path("/proc/self/maps")
+    if not maps.exists():
+        pytest.skip("no /proc/self/maps")
+    libs = sorted(set(re.findall(r"\S*openblas\S*\.so\S*", maps.read_text())))
+    if not libs:
+        pytest.skip("no OpenBLAS loaded")
+    found = blas._scan("get_num_threads")
+    assert len(found) == len(libs) >= 1  # one function per library, numpy's and SciPy's
+    blas._FOUND.clear()
+    first = blas._openblas_calls("get_num_threads")
+    assert blas._openblas_calls("get_num_threads") is first  # cached
+    key = ("get_num_threads", "numpy" in sys.modules, "scipy.linalg" in sys.modules)
+    assert list(blas._FOUND) == [key]
+    assert [fn() for fn in first] == [fn() for fn in found]

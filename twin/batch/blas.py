@@ -6,17 +6,36 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 
+#: The OpenBLAS functions found so far, by (name, which of numpy and SciPy's linalg were
+#: imported): the scan reads /proc/self/maps (~70 kB; 3-30 ms), and a batch asks three times
+#: per chunk (issue 27: 1-3 s of a 34-chunk reach cloud). The libraries are loaded by
+#: numpy's and scipy.linalg's imports, so a new import is a new key and a new scan.
+_FOUND: dict[tuple, list] = {}
+
 
 def _openblas_calls(name: str) -> list:
     """The ``{name}`` functions of every OpenBLAS this process has loaded (numpy's and
     scipy's may be two libraries; found in ``/proc/self/maps``, no dependency), under any of
     its symbol spellings (``scipy_openblas_..64_``, ``openblas_...``)."""
+    import sys
+
+    key = (name, "numpy" in sys.modules, "scipy.linalg" in sys.modules)
+    calls = _FOUND.get(key)
+    if calls is None:
+        calls = _FOUND[key] = _scan(name)
+    return calls
+
+
+def _scan(name: str) -> list:
     import ctypes
-    import re
 
     try:
         with open("/proc/self/maps") as f:
-            libs = sorted(set(re.findall(r"\S*openblas\S*\.so\S*", f.read())))
+            # the path is the sixth field (it may hold spaces); the line test is ~10x faster
+            # than a regular expression over the whole text
+            libs = sorted({parts[5].strip() for line in f if "openblas" in line
+                           and len(parts := line.split(maxsplit=5)) == 6
+                           and ".so" in parts[5]})
     except OSError:
         return []
     calls = []
