@@ -20,8 +20,9 @@ from twin.errors import TwinError
 _EXPORTS = {
     "__version__": "twin._version",
     **dict.fromkeys(["NonPhysicalActivation", "Shape", "curvature_torsion",
-                     "fourier_coefficients", "intrinsic_shape", "intrinsic_strains", "section",
+                     "fourier_coefficients", "intrinsic_shape", "intrinsic_strains",
                      "shape_jacobian", "tip"], "twin.model"),
+    "section": "twin.model.section",
     **dict.fromkeys(["Arm", "Loads", "Ring", "Scenario", "Sectors", "SpecError", "load_arm",
                      "load_scenario"], "twin.spec"),
 }

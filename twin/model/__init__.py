@@ -9,26 +9,25 @@ and ``rod`` (the loaded rod, docs/physics.md Sec. 8).
 
 from twin._lazy import exports
 
-# ``deltas`` and ``section`` are also submodules' names: bound eagerly, so ``twin.model.section``
-# is the function whatever was imported first (a lazy name would be the module after an
-# ``import twin.model.section``; twin._lazy)
-from twin.model.deltas import deltas, tapered_deltas
-from twin.model.section import Section, section
-
-#: The other exported names and their modules, imported on first use (twin._lazy):
-#: ``twin --version`` reaches twin.model.kernels without the whole model.
+#: Exported names and their modules, imported on first use (twin._lazy): ``twin --version``
+#: reaches twin.model.kernels without the whole model. ``twin.model.section`` and
+#: ``twin.model.deltas`` are the modules (their functions are ``twin.section`` and
+#: ``twin.model.section.section``): a lazily exported function of a submodule's name would be
+#: the function or the module depending on what was imported first.
 _EXPORTS = {
     **dict.fromkeys(["amplitude_phase", "fourier_coefficients", "fourier_matrix"],
                     "twin.model.activation"),
+    "tapered_deltas": "twin.model.deltas",
     **dict.fromkeys(["Shape", "ShapeJacobian", "current_length", "curvature_torsion",
                      "intrinsic_shape", "reference_grid", "shape_jacobian", "tip"],
                     "twin.model.kinematics"),
     **dict.fromkeys(["equilibrium", "gravity_number", "loads_for_gravity_number",
                      "rod_fields"], "twin.model.rod"),
+    "Section": "twin.model.section",
     **dict.fromkeys(["StaticsError", "StaticsResult", "solve_statics"], "twin.model.statics"),
     **dict.fromkeys(["NonPhysicalActivation", "StrainField", "Strains", "intrinsic_strains",
                      "strain_field"], "twin.model.strains"),
 }
 __getattr__, __dir__ = exports(__name__, _EXPORTS, globals())
 
-__all__ = ["Section", "deltas", "section", "tapered_deltas", *sorted(_EXPORTS)]
+__all__ = sorted(_EXPORTS)
