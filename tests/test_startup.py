@@ -5,14 +5,15 @@ Every command pays its start-up before it does anything, so the parser (``twin.c
 own option code and two constant modules (twin.spec.defaults, twin.record.layout); the
 packages' exports are imported on first use (twin._lazy). numpy (~0.1 s), scipy, MuJoCo and
 matplotlib (0.2-0.5 s each: docs/benchmarks.md), the model and the stages after it are
-imported by the command that runs; ``--version`` loads the kernels it names (numpy and the
-model's kernel layer), nothing later. A fresh interpreter per check: the test process itself
-has imported everything already.
+imported by the command that runs; ``--version`` loads the kernels it names (the compiled
+extension without numpy; the numpy kernels where it is not built), nothing later. A fresh
+interpreter per check: the test process itself has imported everything already.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -34,10 +35,11 @@ print(json.dumps(sorted(sys.modules)), file=sys.__stderr__)
 """
 
 
-def modules_after(action: str) -> set[str]:
+def modules_after(action: str, **env: str) -> set[str]:
     """The modules a fresh interpreter holds after ``import twin.cli`` and ``action``."""
     out = subprocess.run([sys.executable, "-c", PROBE.format(action=action)],
-                         capture_output=True, text=True, timeout=60)
+                         capture_output=True, text=True, timeout=60,
+                         env={**os.environ, **env})
     assert out.returncode in (0, 2), out.stderr
     return set(json.loads(out.stderr.strip().splitlines()[-1]))
 
@@ -66,6 +68,17 @@ def test_the_parser_and_help_import_neither_numpy_nor_the_model(action):
     assert sorted(m for m in mods if m.split(".")[0] in NUMPY) == []
     assert sorted(m for m in mods if m == "twin.model" or m.startswith("twin.model.")) == []
     assert "twin.spec.arm" not in mods
+
+
+def test_version_on_the_native_kernels_imports_neither_numpy_nor_the_model():
+    from twin.model import kernels
+
+    if not kernels.native_available():
+        pytest.skip("the compiled kernels are not built here (numpy kernels: numpy is loaded)")
+    mods = modules_after(VERSION, TWIN_KERNELS="native")
+    assert "twin.model.kernels._native" in mods  # the kernels it names were loaded
+    assert sorted(m for m in mods if m.split(".")[0] in NUMPY) == []
+    assert "twin.model.kernels._entries" not in mods and "twin.model.kinematics" not in mods
 
 
 def test_import_twin_is_cheap_and_its_exports_arrive_on_first_use():

@@ -55,6 +55,8 @@ def _on_signal(signum, frame):
     is lost where Python drops exceptions: twin.batch.run's module docstring), unwind."""
     _signalled["signum"] = signum
     request_stop()
+    if interrupt.defer(signum):  # inside a section a signal must not cut (a recorder's write)
+        return
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
@@ -88,10 +90,8 @@ def _to_json(obj):
 def version_text() -> str:
     """``twin --version``: twin's version and those of what it runs on, and which kernels
     (:func:`twin.model.kernels.describe`). Cheap: versions from the installed metadata, no
-    import of MuJoCo or scipy."""
+    import of MuJoCo, scipy or (on the native kernels) numpy."""
     from importlib.metadata import PackageNotFoundError, version
-
-    import numpy as np
 
     from twin.model import kernels
 
@@ -102,7 +102,7 @@ def version_text() -> str:
             return "not installed"
 
     return "\n".join([f"twin {twin.__version__}", f"MuJoCo {of('mujoco')}",
-                      f"numpy {np.__version__}", f"scipy {of('scipy')}",
+                      f"numpy {of('numpy')}", f"scipy {of('scipy')}",
                       f"Python {sys.version.split()[0]}", f"kernels: {kernels.describe()}"])
 
 
