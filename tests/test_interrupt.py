@@ -195,3 +195,75 @@ def test_an_error_a_signal_caused_is_not_reported_as_a_bug(monkeypatch, capsys):
         ImportError("initialization failed")))
     assert cli.main(["forward", ARM, "--gamma=-1,-0.5,-2"]) == cli.EXIT_INTERNAL  # a real bug
     assert "internal error" in capsys.readouterr().err
+
+
+def _cli_handler():
+    """Install the CLI's SIGINT handler (as ``twin`` does) for the test; return the old one."""
+    from twin import cli
+
+    return signal.signal(signal.SIGINT, cli._on_signal)
+
+
+def test_a_signal_inside_a_deferred_section_arrives_at_its_end():
+    from twin.interrupt import deferred_signals, request_stop, stop_requested
+
+    old = _cli_handler()
+    done = []
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with deferred_signals():
+                with deferred_signals():  # nested: held to the outermost end
+                    signal.raise_signal(signal.SIGINT)
+                    done.append("inner")
+                assert stop_requested()  # the request is set at once, the raise waits
+                done.append("outer")
+        assert done == ["inner", "outer"]
+        with pytest.raises(KeyboardInterrupt):  # outside a section: at once, as before
+            signal.raise_signal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, old)
+        request_stop(False)
+
+
+def test_a_recording_interrupted_while_it_compresses_a_chunk_keeps_the_chunk(
+        tmp_path, monkeypatch):
+    # The MCAP writer counts a message, then takes a full chunk's messages and compresses
+    # them before writing: a Ctrl-C there lost the chunk and kept the count (statistics 1515,
+    # the file 1477, seen in tests/record/test_in_use.py on a loaded machine). The signal now
+    # waits for the write; the recording holds every message it counts.
+    import mcap.writer
+
+    from twin.interrupt import request_stop
+    from twin.record.reader import open_recording
+    from twin.record.writer import Recorder
+
+    real = mcap.writer.zstandard.compress if hasattr(mcap.writer, "zstandard") else None
+    if real is None:
+        pytest.skip("no zstd in mcap here")
+    fired = []
+
+    def compress_and_signal(data, *a, **kw):
+        if not fired:
+            fired.append(len(data))
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C in the middle of the chunk
+        return real(data, *a, **kw)
+
+    monkeypatch.setattr(mcap.writer.zstandard, "compress", compress_and_signal)
+    old = _cli_handler()
+    path = tmp_path / "run.mcap"
+    started = 0
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with Recorder(path, compression="zstd", chunk_size=4096) as rec:
+                rec.channel("/x", "foxglove.Log")
+                for k in range(10_000):
+                    started += 1
+                    rec.write_plain("/x", {"k": k, "pad": "x" * 200}, 1_000 + k)
+    finally:
+        signal.signal(signal.SIGINT, old)
+        request_stop(False)
+    assert fired and started < 10_000  # it was interrupted inside a chunk's compression
+    got = open_recording(path)  # the statistics agree with the file, or this raises
+    assert got.complete
+    # every message whose write began is in, the interrupted one too (the signal waited)
+    assert sum(1 for _ in got.messages(["/x"])) == started

@@ -23,6 +23,7 @@ from typing import IO, Any
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from twin.interrupt import deferred_signals
 from twin.record import foxglove
 from twin.record.errors import ChannelConflict, RecorderClosed, RecordingInUse
 from twin.record.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_data, schema_for_topic
@@ -296,7 +297,8 @@ class Recorder:
             return
         self._finished = True
         try:
-            self._writer.finish()
+            with deferred_signals():  # the last chunk and the summary, whole
+                self._writer.finish()
         finally:
             self._release_stream()
 
@@ -311,7 +313,8 @@ class Recorder:
     def flush(self) -> None:
         """Write the chunk in progress to the stream now (costs compression ratio)."""
         self._check_open()
-        self._writer.flush()
+        with deferred_signals():
+            self._writer.flush()
 
     def _check_open(self) -> None:
         if self._finished:
@@ -338,13 +341,15 @@ class Recorder:
             return known[0]
         schema_id = self._schema_ids.get(schema_name)
         if schema_id is None:
-            schema_id = self._writer.register_schema(
-                name=schema_name, encoding=SCHEMA_ENCODING, data=schema_data(schema_name)
-            )
+            with deferred_signals():
+                schema_id = self._writer.register_schema(
+                    name=schema_name, encoding=SCHEMA_ENCODING, data=schema_data(schema_name)
+                )
             self._schema_ids[schema_name] = schema_id
-        channel_id = self._writer.register_channel(
-            topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id
-        )
+        with deferred_signals():
+            channel_id = self._writer.register_channel(
+                topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id
+            )
         self._channels[topic] = (channel_id, schema_name)
         return channel_id
 
@@ -375,9 +380,13 @@ class Recorder:
     def _append(self, topic: str, data: bytes, t: int) -> None:
         channel_id = self.channel(topic)
         sequence = self._sequence.get(channel_id, 0)
-        self._writer.add_message(
-            channel_id=channel_id, log_time=t, publish_time=t, data=data, sequence=sequence
-        )
+        # a signal is held until the message is in (twin.interrupt): the writer counts a
+        # message before its chunk is written, and an interrupt while a full chunk is
+        # compressed would lose the chunk but keep the count
+        with deferred_signals():
+            self._writer.add_message(
+                channel_id=channel_id, log_time=t, publish_time=t, data=data, sequence=sequence
+            )
         self._sequence[channel_id] = (sequence + 1) & 0xFFFFFFFF
         self._last_time_ns = max(self._last_time_ns, t)
 
@@ -401,7 +410,8 @@ class Recorder:
         bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
         if bad:
             raise TypeError(f"metadata {name!r}: keys and values must be str (bad keys: {bad})")
-        self._writer.add_metadata(name=name, data=dict(data))
+        with deferred_signals():
+            self._writer.add_metadata(name=name, data=dict(data))
 
     def add_attachment(
         self,
@@ -414,13 +424,14 @@ class Recorder:
     ) -> None:
         """Embed a file (e.g. the MJCF model) in the recording."""
         self._check_open()
-        self._writer.add_attachment(
-            create_time=_check_time(create_time_ns, "create_time_ns"),
-            log_time=_check_time(log_time_ns, "log_time_ns"),
-            name=name,
-            media_type=media_type,
-            data=bytes(data),
-        )
+        with deferred_signals():
+            self._writer.add_attachment(
+                create_time=_check_time(create_time_ns, "create_time_ns"),
+                log_time=_check_time(log_time_ns, "log_time_ns"),
+                name=name,
+                media_type=media_type,
+                data=bytes(data),
+            )
 
 
 __all__ = [
