@@ -1,6 +1,6 @@
 """Issue 27 rows: whole ``twin`` commands paired against an old tree, and the twin's cost by N.
 
-    python scripts/bench_startup.py --cli --old OLD_TREE [--rounds 7] [--row NAME ...]
+    python scripts/bench_startup.py --cli --old OLD_TREE [--rounds 7] [--row NAME ...] [--bytecode]
     python scripts/bench_startup.py --twin-by-n [--old OLD_TREE] [--rounds 5] [--n 20,40,80,160]
 
 ``--cli``: each row is a whole command (``python -m twin ...``, what a user waits for) run
@@ -8,7 +8,10 @@ alternately with ``PYTHONPATH=OLD_TREE`` and with this tree, ``--rounds`` times 
 same run (this machine is shared: its load changes within minutes, so only pairs compare).
 Prints the median and minimum wall time of each, their ratio, and for commands with a
 ``--json`` ``time_s`` (the command's own work) its median too; and the process CPU time
-(user + system of the child), which a loaded machine disturbs less than wall time.
+(user + system of the child), which a loaded machine disturbs less than wall time. With
+``--bytecode`` both trees run from compiled modules (each its own ``PYTHONPYCACHEPREFIX``,
+filled by one untimed run of every row), as an installed twin does; without it the
+environment decides (``PYTHONDONTWRITEBYTECODE=1`` compiles twin's sources in every command).
 
 ``--twin-by-n``: for the default scenario (fig2b, gravity number 5, gamma = (-1, -0.5, -2))
 at each N: the build (``Twin(...)``) split into ``MjSpec.compile`` and the rest, and the warm
@@ -50,9 +53,18 @@ ROWS = {
 }
 
 
+#: ``--bytecode``: each tree's compiled modules (and the libraries', compiled once per tree)
+#: in a directory of their own, as an installed twin has them; else the environment decides
+#: (``PYTHONDONTWRITEBYTECODE=1``: every command compiles twin's sources afresh).
+BYTECODE: dict[str, str] = {}
+
+
 def run_command(tree: str, args: list[str]) -> tuple[float, float, float | None]:
     """``(wall s, child CPU s, JSON time_s or None)`` of ``python -m twin ARGS`` in ``tree``."""
     env = {**os.environ, "PYTHONPATH": tree}
+    if tree in BYTECODE:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = BYTECODE[tree]
     with tempfile.TemporaryDirectory() as tmp:  # a command's files go there, not into a tree
         argv = [a.replace("{out}", tmp) for a in args]
         before = os.times()
@@ -73,8 +85,14 @@ def run_command(tree: str, args: list[str]) -> tuple[float, float, float | None]
     return wall, cpu, time_s
 
 
-def cli(old: str, rounds: int, rows: list[str]) -> None:
-    print(f"machine load average {os.getloadavg()[0]:.2f}; old = {old}, new = {ROOT}")
+def cli(old: str, rounds: int, rows: list[str], bytecode: bool = False) -> None:
+    if bytecode:
+        for tree in (old, str(ROOT)):
+            BYTECODE[tree] = tempfile.mkdtemp(prefix="twin-bench-pyc-")
+            for name in rows:  # compile every module the rows import, untimed
+                run_command(tree, ROWS[name])
+    print(f"machine load average {os.getloadavg()[0]:.2f}; old = {old}, new = {ROOT}; "
+          f"bytecode: {'yes' if bytecode else os.environ.get('PYTHONDONTWRITEBYTECODE') != '1'}")
     print("| row | old wall median (min) | new wall median (min) | new/old | old CPU | new CPU "
           "| old time_s | new time_s |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
@@ -171,6 +189,8 @@ def main(argv=None) -> None:
     ap.add_argument("--twin-by-n", action="store_true")
     ap.add_argument("--old", default=None, metavar="OLD_TREE")
     ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--bytecode", action="store_true",
+                    help="--cli with compiled modules, as an installed twin has them")
     ap.add_argument("--row", action="append", choices=sorted(ROWS), default=None)
     ap.add_argument("--n", default="20,40,80,160")
     ap.add_argument("--json-out", action="store_true", help=argparse.SUPPRESS)
@@ -178,7 +198,7 @@ def main(argv=None) -> None:
     if a.cli:
         if a.old is None:
             ap.error("--cli needs --old OLD_TREE")
-        cli(a.old, a.rounds, a.row or list(ROWS))
+        cli(a.old, a.rounds, a.row or list(ROWS), a.bytecode)
     if a.twin_by_n:
         ns = [int(x) for x in a.n.split(",")]
         if a.json_out:
