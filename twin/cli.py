@@ -19,6 +19,7 @@ the signal.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import os
@@ -194,9 +195,37 @@ def _exit_during_cluster_start(command: str, signum: int) -> None:
     os._exit(code)
 
 
+@contextlib.contextmanager
+def _blas_as_the_environment_says():
+    """Where numpy was loaded before :func:`main` (a library caller, the tests), its OpenBLAS
+    runs the command on the threads ``OPENBLAS_NUM_THREADS`` says, then gets its count back."""
+    n = os.environ.get("OPENBLAS_NUM_THREADS", "")
+    if "numpy" not in sys.modules or not n.isdigit():
+        yield
+        return
+    from twin.batch.blas import blas_threads, set_blas_threads
+
+    before = blas_threads()
+    if before is None or before == int(n):
+        yield
+        return
+    set_blas_threads(int(n))
+    try:
+        yield
+    finally:
+        set_blas_threads(before)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # One BLAS thread in every command, as in every batch chunk (twin.batch.blas): SciPy's
+    # threaded products split their sums by the thread count, so a plan's last bits (and,
+    # amplified, a goal error) would depend on the machine's cores, and a command would
+    # disagree with the same work in a sweep; on a shared machine idle BLAS threads also spin
+    # against the work (docs/benchmarks.md). Set before numpy loads (the parser loads none);
+    # a variable the user set is kept.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     request_stop(False)
     _signalled.clear()
     previous = _install_handlers()
@@ -205,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
                                                                                  signum)
     hook, sys.unraisablehook = sys.unraisablehook, _unraisable
     try:
-        result: CommandResult = args.run(args)
+        with _blas_as_the_environment_says():
+            result: CommandResult = args.run(args)
         if stop_requested():  # a signal whose exception was lost where nothing polled for it
             raise KeyboardInterrupt
     except TwinError as e:

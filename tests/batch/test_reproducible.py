@@ -105,3 +105,63 @@ def test_the_openblas_scan_finds_every_loaded_library_once_per_import_state():
     key = ("get_num_threads", "numpy" in sys.modules, "scipy.linalg" in sys.modules)
     assert list(blas._FOUND) == [key]
     assert [fn() for fn in first] == [fn() for fn in found]
+
+
+def _blas_probe(env_threads: str | None) -> tuple[int, int | None]:
+    """``(exit code, OpenBLAS threads after the command)`` of ``twin forward`` in a fresh
+    interpreter, with ``OPENBLAS_NUM_THREADS`` unset or set to ``env_threads``."""
+    import json
+
+    arm = ROOT / "models" / "arms" / "fig2b.toml"
+    probe = ("import contextlib, io, json, twin.cli\n"
+             "with contextlib.redirect_stdout(io.StringIO()):\n"
+             f"    code = twin.cli.main(['forward', {str(arm)!r}, '--gamma=-1,-0.5,-2',"
+             " '--json'])\n"
+             "from twin.batch.blas import blas_threads\n"
+             "print(json.dumps([code, blas_threads()]))")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if env_threads is not None:
+        env["OPENBLAS_NUM_THREADS"] = env_threads
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    code, threads = json.loads(out.stdout.strip().splitlines()[-1])
+    return code, threads
+
+
+def test_every_command_runs_on_one_blas_thread_unless_the_user_says_otherwise():
+    # a command's numbers must not depend on the machine's cores (SciPy's threaded products
+    # split their sums by the thread count): the CLI sets one thread before numpy loads
+    code, threads = _blas_probe(None)
+    if threads is None:
+        pytest.skip("no OpenBLAS loaded")
+    assert (code, threads) == (0, 1)
+    if (os.cpu_count() or 1) >= 2:
+        assert _blas_probe("2") == (0, 2)  # the user's own setting is kept
+
+
+def test_a_command_called_in_process_runs_on_one_blas_thread_and_restores_the_count(
+        monkeypatch):
+    import twin.spec.arm as spec_arm
+    from twin import cli
+    from twin.batch.blas import blas_threads, set_blas_threads
+
+    if blas_threads() is None:
+        pytest.skip("no OpenBLAS loaded")
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
+    seen = []
+    real = spec_arm.load_arm
+
+    def load_and_look(path):
+        seen.append(blas_threads())
+        return real(path)
+
+    monkeypatch.setattr(spec_arm, "load_arm", load_and_look)
+    before = blas_threads()
+    set_blas_threads(2)
+    try:
+        arm = str(ROOT / "models" / "arms" / "fig2b.toml")
+        assert cli.main(["forward", arm, "--gamma=-1,-0.5,-2", "--json"]) == 0
+        assert seen == [1] and blas_threads() == 2
+    finally:
+        set_blas_threads(before)
