@@ -57,7 +57,21 @@ def register(sub) -> None:
                    help="write the run to this MCAP (default: control_<scenario>_<time>.mcap "
                    f"in ${RECORD_DIR_ENV} or {DEFAULT_DIRECTORY}/)")
     g.add_argument("--no-record", action="store_true", help="do not record the run")
-    add_option(p, "--segments", more_help="; --plant with the twin")
+    add_option(p, "--segments", more_help="; --plant with the twin, and the --trajectory's twin")
+    t = p.add_argument_group("playing a trajectory (docs/control.md \"Playing a trajectory\")")
+    t.add_argument("--trajectory", choices=("feedforward", "quasi-static"), default=None,
+                   help="play the activation trajectory of `twin validate --under-loads "
+                   "--duration T [--feedforward]` in closed loop on a plant that moves in time "
+                   "(needs --duration), then correct at rest")
+    t.add_argument("--duration", type=number(gt=0.0), default=None, metavar="T",
+                   help="--trajectory: its motion's duration (the arm's time unit)")
+    t.add_argument("--period", type=number(gt=0.0), default=None, metavar="DT",
+                   help="--trajectory: the control period (default: the first mode's period "
+                   "/ 50)")
+    t.add_argument("--integral-gain", type=number(ge=0.0), default=None, metavar="KI",
+                   help="--trajectory: integral gain of the tracking (1 / time unit; default "
+                   "zeta1 omega1 of the first mode at rest; 0: no feedback during the play)")
+    add_option(t, "--steps", more_help="; --trajectory's path")
     add_option(p, "--quiet")
 
 
@@ -99,6 +113,34 @@ def _plant(args, sc, source):
             f"twin of {args.plant}")
 
 
+def _trajectory(args, sc):
+    """The planned trajectory of ``--trajectory`` (:func:`twin.loop.tracking.plan_trajectory`)
+    or ``None``; a flag without its partner is a usage error (exit 2)."""
+    from twin.errors import UsageError
+
+    if args.trajectory is None:
+        for flag, v in (("--duration", args.duration), ("--period", args.period),
+                        ("--integral-gain", args.integral_gain), ("--steps", args.steps)):
+            if v is not None:
+                raise UsageError(f"{flag} is for playing a trajectory: add --trajectory "
+                                 "feedforward|quasi-static")
+        return None
+    if args.duration is None:
+        raise UsageError("--trajectory needs --duration T (the motion's duration)")
+    from twin.loop.tracking import plan_trajectory
+
+    say = (lambda text: None) if args.quiet or args.json else \
+        (lambda text: print(f"twin control: {text}", file=sys.stderr, flush=True))
+    return plan_trajectory(sc, args.trajectory, args.duration, segments=args.segments,
+                           steps=args.steps, progress=say)
+
+
+def _play_options(planned, args) -> dict:
+    """``closed_loop``'s ``period`` and ``gain`` (the defaults from the mode at rest)."""
+    ps = planned.settings(args.period, args.integral_gain)
+    return {"period": ps.period, "gain": ps.gain}
+
+
 def run(args: argparse.Namespace) -> CommandResult:
     import numpy as np
 
@@ -115,8 +157,13 @@ def run(args: argparse.Namespace) -> CommandResult:
 
     from twin.loop.closed_loop import Controller
 
+    planned = _trajectory(args, sc)
     source = _plant_source(args, sc)
-    first = Controller(sc, settings)  # plans and checks the options before any plant is up
+    # plans and checks the options before any plant is up
+    first = Controller(sc, settings) if planned is None else \
+        Controller(sc, settings, gamma0=planned.trajectory.activations[-1])
+    play = {} if planned is None else {"trajectory": planned.trajectory,
+                                       **_play_options(planned, args)}
     if first.certified:
         plant, kind = _plant(args, sc, source)
     else:  # a verdict (exit 1): no plant is started, no rig waited for, nothing sent
@@ -142,7 +189,7 @@ def run(args: argparse.Namespace) -> CommandResult:
             if hasattr(plant, "accept"):
                 plant.accept()
             res = closed_loop(sc, plant, settings, gamma0=first.planned, logger=logger,
-                              progress=progress, controller=first)
+                              progress=progress, controller=first, **play)
             if hasattr(plant, "accept"):
                 plant.close({"goal_met": res.goal_met, "gamma": res.gamma.tolist()})
     finally:
@@ -157,6 +204,14 @@ def run(args: argparse.Namespace) -> CommandResult:
     lines = [f"twin control {sc.name} on the {kind}: {res.iterations} measurement(s), "
              f"open-loop error {pct(res.open_loop_error)}, final {pct(res.error)} "
              f"(tolerance {res.tolerance:g} L)"]
+    if res.play is not None:
+        pl = res.play
+        lines[0] = (f"twin control {sc.name} on the {kind}: {pl.trajectory.method} trajectory "
+                    f"in {pl.trajectory.duration:g}, {len(pl.steps)} control periods of "
+                    f"{pl.settings.period:.4g} (integral gain {pl.settings.gain:.4g}), largest "
+                    f"deviation from the expected tip {pl.max_deviation:.4g} L, error at the "
+                    f"end of the play {pct(pl.end_error)}; {res.iterations} measurement(s) at "
+                    f"rest, final {pct(res.error)} (tolerance {res.tolerance:g} L)")
     for k, s in enumerate(res.history, 1):
         lines.append(f"  {k}: gamma {np.array2string(s.gamma, precision=5, separator=', ')} "
                      f"error {s.error:.4g} L" + (f" (cut back {s.cut_backs}x)"

@@ -5,7 +5,11 @@ built at), re-run from the logged inputs (``/twin/activation``, one per step) an
 ``/twin/state`` is compared with the re-run: bit for bit under the recording's versions of
 twin, MuJoCo and numpy, else to a relative tolerance (``twin.record.replay``). Exit code 1 when
 it does not verify; a file that is not a readable twin recording is a one-line error (exit 2);
-a truncated one gives a warning and replays what it holds.
+a truncated one gives a warning and replays what it holds. A recording with a timed play
+(``twin validate --duration T``: ``/timed/trajectory``, ``/timed/response``) has it played
+again from the recorded trajectory and every tip compared (``"timed"`` in ``--json``); a
+``twin control`` run (with or without ``--trajectory``) re-runs its controller on the recorded
+measurements and compares every command.
 """
 
 from __future__ import annotations
@@ -69,6 +73,7 @@ def run(args: argparse.Namespace) -> CommandResult:
         res = replay(rec, tolerance=args.tolerance)
     except RecordingError as e:
         raise user_error(rec, e) from None
+    timed = _replay_timed(rec, res)
     warn_truncated(rec, "replay")
     data = {"recording": rec.path, **res.as_dict(), "versions": rec.versions}
     how = "bitwise" if res.bitwise else f"within relative {res.tolerance:g}"
@@ -77,7 +82,36 @@ def run(args: argparse.Namespace) -> CommandResult:
             f"{res.max_state_error:.3g}"
             + ("" if res.complete else " (recording truncated: replayed what it holds)")
             + (f"\n  {res.message}" if res.message else ""))
-    return CommandResult(data=data, text=text, exit_code=0 if res.verified else 1)
+    ok = res.verified
+    if timed is not None:
+        data["timed"] = timed.to_dict()
+        ok = ok and timed.verified
+        text += (f"\n  timed play {'verified' if timed.verified else 'NOT verified'} "
+                 f"({'bitwise' if timed.tolerance == 0 else f'within relative {timed.tolerance:g}'}"
+                 f"): {timed.steps} steps replayed, tips "
+                 f"{'bit for bit' if timed.bitwise else 'not bit for bit'} (max difference "
+                 f"{timed.max_difference:.3g})")
+    return CommandResult(data=data, text=text, exit_code=0 if ok else 1)
+
+
+def _replay_timed(rec, res):
+    """The recorded timed play of ``twin validate --duration T`` (``/timed/*``), played again
+    from its recorded trajectory and compared tip by tip
+    (:func:`twin.loop.timed_record.replay_timed_play`) with the tolerance of the states'
+    replay ``res``; ``None`` when the recording has none."""
+    import json
+
+    from twin.loop.timed_record import METADATA, replay_timed_play
+
+    md = rec.recording.metadata
+    if METADATA not in md:
+        return None
+    opts = json.loads(md["twin.params"].get("settle_json", "{}"))
+    try:
+        return replay_timed_play(rec.recording, rec.arm, rec.params, opts,
+                                 tolerance=res.tolerance)
+    except ValueError as e:  # an incomplete timed play (a truncated file)
+        raise user_error(rec, RecordingError(f"{rec.path}: timed play: {e}")) from None
 
 
 def _replay_control(args: argparse.Namespace) -> CommandResult:

@@ -155,6 +155,9 @@ class ClosedLoopResult:
     time_s: float
     settings: ControlSettings = field(default_factory=ControlSettings)
     threshold: float | None = None  # measured error / L at which the goal counts as met
+    #: a trajectory play's every control period (twin.loop.tracking.PlayRecord; None: the
+    #: quasi-static loop)
+    play: object = None
 
     @property
     def iterations(self) -> int:
@@ -192,7 +195,8 @@ class ClosedLoopResult:
                                   "mean": 1e3 * float(c.mean()) if c.size else None,
                                   "cpu_max": 1e3 * float(cpu.max()) if c.size else None,
                                   "cpu_mean": 1e3 * float(cpu.mean()) if c.size else None},
-                "settings": self.settings.to_dict(), "time_s": self.time_s}
+                "settings": self.settings.to_dict(), "time_s": self.time_s,
+                **({} if self.play is None else {"play": self.play.to_dict()})}
 
 
 class Controller:
@@ -440,7 +444,8 @@ def _result(ctl: Controller, history: tuple, cause: str, t0: float,
 
 def closed_loop(sc: Scenario, plant: Plant | None,
                 settings: ControlSettings = ControlSettings(), *, gamma0=None, logger=None,
-                progress=None, controller: Controller | None = None) -> ClosedLoopResult:
+                progress=None, controller: Controller | None = None, trajectory=None,
+                period: float | None = None, gain: float | None = None) -> ClosedLoopResult:
     """Run the loop on ``plant`` (module docstring) until the measured goal error is within
     tolerance or ``settings.iterations`` measurements are spent. ``gamma0`` is the open-loop
     command (default :func:`plan_command`); ``controller`` a fresh :class:`Controller` of
@@ -452,8 +457,18 @@ def closed_loop(sc: Scenario, plant: Plant | None,
     touched and may be ``None``), the result has no measurement, ``goal_met`` is false and the
     cause starts with :data:`PLAN_NOT_CERTIFIED`. Mistakes in the input (a ``gamma0`` outside
     the bounds, markers outside the arm, a noise above the tolerance) raise a
-    :class:`~twin.errors.LoopError`."""
+    :class:`~twin.errors.LoopError`.
+
+    ``trajectory`` (a :class:`twin.loop.trajectory.Trajectory` with its first mode): play it
+    in closed loop on a plant that moves in time instead (:mod:`twin.loop.tracking`,
+    docs/control.md "Playing a trajectory"): every control period ``period`` (default the first
+    period / 50) the trajectory's activation plus an integral correction (gain ``gain``,
+    default ``zeta1 omega1``), then corrections at rest; ``gamma0`` is then the trajectory's
+    last activation, and the result's ``play`` holds every period."""
     t0 = time.perf_counter()
+    if trajectory is not None:
+        return _play(sc, plant, settings, trajectory, period, gain, controller, logger,
+                     progress, t0)
     ctl = Controller(sc, settings, gamma0=gamma0) if controller is None else controller
     settings = ctl.settings
     if logger is not None:
@@ -507,6 +522,66 @@ def closed_loop(sc: Scenario, plant: Plant | None,
     return _result(ctl, tuple(history), cause, t0, logger)
 
 
+def _play(sc, plant, settings, traj, period, gain, controller, logger, progress, t0):
+    """:func:`closed_loop` with a trajectory (:mod:`twin.loop.tracking`)."""
+    from twin.loop.tracking import Tracker, play_record, play_settings, schedule
+
+    ps = play_settings(traj, period, gain)
+    ctl = Controller(sc, settings, gamma0=traj.activations[-1]) if controller is None \
+        else controller
+    tracker = Tracker(ctl, traj, ps, MAX_CUT_BACKS)
+    if logger is not None:
+        from twin.loop.timed_record import write_trajectory
+
+        logger.start(ctl)
+        logger.play(ps.to_dict())
+        write_trajectory(logger.rec, traj, 0)
+    markers = ctl.markers
+
+    def measure(k, t, g):
+        return plant.move(g, t, markers)
+
+    try:
+        steps, history, cause, rest, worst = schedule(tracker, measure, ctl.settings,
+                                                      ControlStep, logger, progress)
+    except PlantError as e:  # the play cannot go on: a verdict with what was measured
+        raise LoopError(f"plant: {e}") from None
+    res = _result(ctl, tuple(history), cause, t0, None)
+    res = dataclasses.replace(res, planned=np.asarray(traj.activations[-1], dtype=float),
+                              play=play_record(tracker, steps, history, rest, worst))
+    if logger is not None:
+        logger.finish(res)
+    return res
+
+
+def replay_play(sc: Scenario, settings: ControlSettings, traj, ps, measurements) -> list:
+    """The commands :func:`closed_loop` with ``trajectory=traj`` sends on recorded
+    ``measurements`` (one per control period, in order; ``ps`` the recorded
+    :class:`twin.loop.tracking.PlaySettings`): what ``twin replay`` compares, bit for bit,
+    with the recorded ones."""
+    from twin.loop.tracking import Tracker, schedule
+
+    tracker = Tracker(Controller(sc, settings, gamma0=traj.activations[-1]), traj, ps,
+                      MAX_CUT_BACKS)
+    meas = list(measurements)
+    sent: list[np.ndarray] = []
+
+    class _Spent(Exception):
+        """The recording has no measurement of this command: the run ended before it."""
+
+    def measure(k, t, g):
+        sent.append(np.asarray(g, dtype=float).copy())
+        if k >= len(meas):
+            raise _Spent
+        return meas[k]
+
+    try:
+        schedule(tracker, measure, settings, ControlStep)
+    except _Spent:
+        sent.pop()
+    return sent
+
+
 def replay_commands(sc: Scenario, settings: ControlSettings, planned, measurements) -> list:
     """The commands a new :class:`Controller` sends on recorded ``measurements`` (the first
     is ``planned``; none when it is not certified): what ``twin replay`` compares, bit for
@@ -555,7 +630,14 @@ def replay_control_run(run) -> ControlReplay:
                                markers=tuple(s["markers"]),
                                estimator=s.get("estimator", "ekf"))  # older runs: the EKF
     meas = [Measurement.from_dict(m) for m in run.measurements]
-    got = replay_commands(sc, settings, run.planned, meas)
+    if run.play is not None:  # a trajectory play: every control period's command
+        from twin.loop.timed_record import read_trajectory
+        from twin.loop.tracking import PlaySettings
+
+        traj = read_trajectory(run.recording)
+        got = replay_play(sc, settings, traj, PlaySettings(**run.play), meas)
+    else:
+        got = replay_commands(sc, settings, run.planned, meas)
     rec = list(run.commands)
     n = min(len(got), len(rec))
     diff = [float(np.max(np.abs(a - b))) if a.shape == b.shape else math.inf
@@ -570,4 +652,4 @@ def replay_control_run(run) -> ControlReplay:
 __all__ = ["ESTIMATE_GROUPS", "PLAN_NOT_CERTIFIED", "ClosedLoopResult", "ControlSettings",
            "ControlStep", "ControlReplay", "Controller", "Estimated", "closed_loop",
            "estimate_parameters", "estimated_system", "plan_command", "replay_commands",
-           "replay_control_run", "tilt_axes"]
+           "replay_control_run", "replay_play", "tilt_axes"]

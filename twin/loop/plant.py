@@ -16,6 +16,14 @@ at given reference arclengths ``Z``, with a time stamp. Every plant has the same
 
 Measurement noise (``noise``, length units, seeded by ``seed``) is added by the simulated
 plants only: a real rig's measurements are noisy by themselves.
+
+Playing a trajectory (:mod:`twin.loop.tracking`, docs/control.md "Playing a trajectory"): a
+plant that can move in time also has ``move(gamma, t, markers=()) -> Measurement``: go from the
+previous command to ``gamma`` linearly in time until ``t`` (the play's clock, from 0 at the
+first command, where the arm starts at rest in its loaded equilibrium) and measure then, at
+rest or not. The twin steps its physical (damped, inertial) model; the statics have no dynamics
+(the arm is at each command's equilibrium at once); a rig receives ``t`` in its command; a
+callable built with ``timed=True`` is called with ``t``.
 """
 
 from __future__ import annotations
@@ -108,6 +116,11 @@ class Plant:
     def measure(self, gamma, markers: Sequence[float] = ()) -> Measurement:
         raise NotImplementedError
 
+    def move(self, gamma, t: float, markers: Sequence[float] = ()) -> Measurement:
+        """Move to ``gamma`` linearly in time until ``t`` and measure then (module docstring);
+        a plant that cannot move in time says so."""
+        raise PlantError(f"the {self.kind} plant cannot play a trajectory in time")
+
     def close(self, summary: dict | None = None) -> None:
         """Release the plant; ``summary`` is the controller's last word (a rig hears it)."""
 
@@ -186,6 +199,12 @@ class StaticsPlant(Plant):
         tip, mk, R = self.noise(m.tip, m.markers, m.orientation)
         return Measurement(tip=tip, t=m.t, Z=m.Z, markers=mk, orientation=R)
 
+    def move(self, gamma, t: float, markers: Sequence[float] = ()) -> Measurement:
+        """The statics have no dynamics: the arm is at ``gamma``'s equilibrium at ``t``."""
+        m = self.measure(gamma, markers)
+        return Measurement(tip=m.tip, t=float(t), Z=m.Z, markers=m.markers,
+                           orientation=m.orientation, settled=True)
+
 
 class TwinPlant(Plant):
     """The MuJoCo twin of ``scenario``'s arm under its ``[loads]`` (and obstacles) as a plant.
@@ -210,6 +229,8 @@ class TwinPlant(Plant):
         self.twin = Twin(arm, self.params, np.zeros(arm.n_gamma))
         self.noise = _Noise(noise, seed, arm.length)
         self.t, self.count, self.last = 0.0, 0, None
+        self.physical = None  # the physical twin of move() (a trajectory play)
+        self._k, self._g, self._rest = 0, None, {}
 
     def exact(self, gamma, markers: Sequence[float] = ()) -> Measurement:
         from twin.sim import TwinUnstable, settle
@@ -235,30 +256,87 @@ class TwinPlant(Plant):
         tip, mk, R = self.noise(m.tip, m.markers, m.orientation)
         return Measurement(tip=tip, t=m.t, Z=m.Z, markers=mk, orientation=R, settled=m.settled)
 
+    def move(self, gamma, t: float, markers: Sequence[float] = ()) -> Measurement:
+        """The physical twin (:func:`twin.sim.params.physical_params`: the material's damping,
+        inertia, drag; the activation driving the springs' rest, docs/physics.md (11.5)), from
+        rest in the loaded equilibrium of the first command
+        (:func:`twin.loop.trajectory.start_at_rest`), stepped on its own timestep ``h`` up to
+        the step nearest ``t``: the activation of each step linear between the previous command
+        and ``gamma`` (exactly ``gamma`` at the last step), the springs' rest that of the
+        step's activation. ``settled`` is false: the arm is measured as it moves."""
+        from twin.loop.trajectory import start_at_rest
+        from twin.sim import TwinUnstable
+        from twin.sim.params import physical_params
+        from twin.sim.rest import rest_configuration
+
+        g = np.asarray(gamma, dtype=float)
+        arm = self.scenario.arm
+        if self.physical is None:
+            try:
+                self.physical = start_at_rest(arm, self.params, physical_params(arm, self.params),
+                                              g, self.options)
+            except RuntimeError as e:
+                raise PlantError(f"plant twin: {e}") from None
+            self._g = g.copy()
+        tw = self.physical
+        k0, g0 = self._k, self._g
+        k1 = max(k0, int(round(float(t) / tw.timestep)))
+        try:
+            for k in range(k0 + 1, k1 + 1):
+                gk = g if k == k1 else g0 + (k - k0) / (k1 - k0) * (g - g0)
+                key = gk.tobytes()
+                if key not in self._rest:  # the stop window repeats one activation
+                    self._rest = {key: tw.spring_state(rest_configuration(arm, gk,
+                                                                          tw.n_segments))}
+                tw.data.ctrl[:] = gk
+                tw.write_spring_state(self._rest[key], tw.activation())
+                tw.step()
+        except TwinUnstable as e:
+            raise PlantError(f"plant twin went unstable: {e}") from None
+        self._k, self._g = k1, g.copy()
+        L = arm.length
+        x = tw.node_positions()
+        Zc = np.linspace(0.0, L, len(x))
+        Z = np.asarray(markers, dtype=float).reshape(-1)
+        mk = np.stack([np.interp(Z, Zc, x[:, i]) for i in range(3)], -1).reshape(-1, 3)
+        tip, mk, R = self.noise(tw.tip_position(), mk, tw.tip_frame())
+        return Measurement(tip=tip, t=k1 * tw.timestep, Z=Z, markers=mk, orientation=R,
+                           settled=False)
+
 
 class CallablePlant(Plant):
     """A Python callable ``fn(gamma, markers) -> Measurement | dict | tip (3,)`` as a plant
-    (a dict as a rig's ``measurement`` message, docs/control.md)."""
+    (a dict as a rig's ``measurement`` message, docs/control.md). With ``timed=True`` it can
+    play a trajectory: :meth:`move` calls ``fn(gamma, markers, t)``."""
 
     kind = "callable"
 
-    def __init__(self, fn: Callable):
+    def __init__(self, fn: Callable, *, timed: bool = False):
         self.fn = fn
+        self.timed = bool(timed)
         self.t0 = time.monotonic()
 
-    def measure(self, gamma, markers: Sequence[float] = ()) -> Measurement:
-        out = self.fn(np.asarray(gamma, dtype=float).copy(), tuple(float(z) for z in markers))
+    def move(self, gamma, t: float, markers: Sequence[float] = ()) -> Measurement:
+        if not self.timed:
+            return super().move(gamma, t, markers)
+        return self.measure(gamma, markers, t=float(t))
+
+    def measure(self, gamma, markers: Sequence[float] = (), *, t: float | None = None
+                ) -> Measurement:
+        args = (np.asarray(gamma, dtype=float).copy(), tuple(float(z) for z in markers))
+        out = self.fn(*args) if t is None else self.fn(*args, t)
         if isinstance(out, Measurement):
             return out
+        now = time.monotonic() - self.t0 if t is None else t
         if isinstance(out, dict):
-            return Measurement.from_dict({"t": time.monotonic() - self.t0, **out}, markers)
+            return Measurement.from_dict({"t": now, **out}, markers)
         tip = np.asarray(out, dtype=float)
         if tip.shape != (3,) or not np.all(np.isfinite(tip)):
             raise PlantError(f"plant callable returned {out!r}, expected a Measurement, a "
                              "measurement dict or a finite tip (3,)")
         if markers:
             raise PlantError("plant callable returned a tip only, but markers were asked for")
-        return Measurement(tip=tip, t=time.monotonic() - self.t0)
+        return Measurement(tip=tip, t=now)
 
 
 def parse_address(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
@@ -283,7 +361,10 @@ class LivePlant(Plant):
     then for every command twin sends ``{"type": "command", "seq": k, "gamma": [...],
     "markers": [Z...]}`` and the rig answers ``{"type": "measurement", "seq": k, "tip": [x, y,
     z], "t": seconds, ...}`` once its arm has settled (or ``{"type": "error", "message":
-    ...}``). At the end twin sends ``{"type": "done", ...}`` and closes."""
+    ...}``). At the end twin sends ``{"type": "done", ...}`` and closes. A trajectory play
+    (:meth:`move`) adds ``"t"`` to each command: the time on the play's clock (s from its
+    first command) at which to measure, having moved linearly from the previous command; the
+    rig answers at once then, at rest or not."""
 
     kind = "live"
 
@@ -344,13 +425,20 @@ class LivePlant(Plant):
             raise PlantError("rig sent JSON that is not an object")
         return msg
 
-    def measure(self, gamma, markers: Sequence[float] = ()) -> Measurement:
+    def move(self, gamma, t: float, markers: Sequence[float] = ()) -> Measurement:
+        return self.measure(gamma, markers, t=float(t))
+
+    def measure(self, gamma, markers: Sequence[float] = (), *, t: float | None = None
+                ) -> Measurement:
         if self._conn is None:
             self.accept()
         self.seq += 1
-        self._send({"type": "command", "seq": self.seq,
-                    "gamma": [float(x) for x in np.asarray(gamma, dtype=float)],
-                    "markers": [float(z) for z in markers]})
+        cmd = {"type": "command", "seq": self.seq,
+               "gamma": [float(x) for x in np.asarray(gamma, dtype=float)],
+               "markers": [float(z) for z in markers]}
+        if t is not None:
+            cmd["t"] = t
+        self._send(cmd)
         msg = self._read()
         if msg.get("type") == "error":
             raise PlantError(f"rig: {str(msg.get('message', ''))[:300]}")

@@ -26,6 +26,7 @@ from twin.record.metadata import time_ns
 
 TRAJECTORY_TOPIC = "/timed/trajectory"
 RESPONSE_TOPIC = "/timed/response"
+METADATA = "twin.timed_trajectory"
 
 
 def record_timed_play(logger, timed) -> None:
@@ -35,61 +36,90 @@ def record_timed_play(logger, timed) -> None:
     if traj is None or resp is None:
         return
     rec, t0 = logger.recorder, logger.time_ns()
-    rec.channel(TRAJECTORY_TOPIC, "twin.TimedTrajectory")
+    write_trajectory(rec, traj, t0)
     rec.channel(RESPONSE_TOPIC, "twin.TimedResponse")
     L = logger.twin.arm.length
     dev = np.linalg.norm(resp.tips - traj.expected_tips, axis=1) / L
     for k, t in enumerate(traj.times):
-        stamp = t0 + time_ns(float(t))
+        rec.write_plain(RESPONSE_TOPIC, {
+            "t": float(t), "tip": resp.tips[k].tolist(), "tip_speed": float(resp.tip_speed[k]),
+            "deviation": float(dev[k]), "contacts": int(resp.contacts[k])},
+            t0 + time_ns(float(t)))
+
+
+def write_trajectory(rec, traj: Trajectory, t0: int) -> None:
+    """``/timed/trajectory`` (every step of ``traj``, log time ``t0 + t``) and the metadata
+    ``twin.timed_trajectory`` into the recorder ``rec`` (a
+    :class:`twin.record.writer.Recorder`): what :func:`recorded_trajectory` rebuilds the
+    trajectory from, bit for bit (a timed play of ``twin validate``, a play of ``twin
+    control --trajectory``)."""
+    from twin.record.metadata import encode_metadata
+
+    rec.channel(TRAJECTORY_TOPIC, "twin.TimedTrajectory")
+    for k, t in enumerate(traj.times):
         rec.write_plain(TRAJECTORY_TOPIC, {
             "t": float(t), "gamma": traj.activations[k].tolist(),
             "commanded": float(traj.commanded[k]), "expected": float(traj.expected[k]),
-            "expected_tip": traj.expected_tips[k].tolist()}, stamp)
-        rec.write_plain(RESPONSE_TOPIC, {
-            "t": float(t), "tip": resp.tips[k].tolist(), "tip_speed": float(resp.tip_speed[k]),
-            "deviation": float(dev[k]), "contacts": int(resp.contacts[k])}, stamp)
-    logger.summary("twin.timed_trajectory", {
-        "method": traj.method, "duration": traj.duration, "timestep": traj.timestep,
-        "gammas": traj.gammas.tolist(), "waypoint_times": traj.waypoint_times.tolist(),
-        "mode": traj.mode.to_dict() if traj.mode is not None else None,
-        "within_bounds": traj.within_bounds})
+            "expected_tip": traj.expected_tips[k].tolist()}, t0 + time_ns(float(t)))
+    md = {"method": traj.method, "duration": traj.duration, "timestep": traj.timestep,
+          "gammas": traj.gammas.tolist(), "waypoint_times": traj.waypoint_times.tolist(),
+          "mode": traj.mode.to_dict() if traj.mode is not None else None,
+          "within_bounds": traj.within_bounds}
+    rec.add_metadata(METADATA, {k: v if k == "method" else encode_metadata(v)
+                                for k, v in md.items()})
 
 
 @dataclass(frozen=True)
 class TimedReplay:
-    """What :func:`replay_timed_play` found: the recorded and replayed tips, bit for bit."""
+    """What :func:`replay_timed_play` found: the recorded and replayed tips, bit for bit (or,
+    under other versions of twin, MuJoCo or numpy, within a tolerance relative to
+    ``max(1, |tip|)``, as :func:`twin.record.replay.replay` compares states)."""
 
     steps: int
     bitwise: bool  # every replayed tip has the recorded bits
     max_difference: float  # largest |replayed - recorded| tip distance
+    verified: bool = True  # bitwise where required, else within the tolerance
+    tolerance: float = 0.0  # the relative tolerance applied (0: bitwise required)
 
     def to_dict(self) -> dict:
         return {"steps": self.steps, "bitwise": self.bitwise,
-                "max_difference": self.max_difference}
+                "max_difference": self.max_difference, "verified": self.verified,
+                "tolerance": self.tolerance}
+
+
+def read_trajectory(run) -> Trajectory:
+    """The :class:`Trajectory` of a recording (``run`` from
+    :func:`twin.record.reader.open_recording`: ``/timed/trajectory`` and its metadata, written
+    by :func:`write_trajectory`), bit for bit."""
+    import json
+
+    if METADATA not in run.metadata:
+        raise ValueError(f"the recording has no timed play ({METADATA} metadata)")
+    md = dict(run.metadata[METADATA])  # strings as written, the rest JSON
+    md = {k: v if k == "method" else json.loads(v) for k, v in md.items()}
+    msgs = [m for _, m in _messages(run, TRAJECTORY_TOPIC)]
+    if not msgs:
+        raise ValueError(f"the recording has no {TRAJECTORY_TOPIC} messages")
+    mode = md["mode"]
+    return Trajectory(
+        times=np.array([m["t"] for m in msgs]),
+        activations=np.array([m["gamma"] for m in msgs]),
+        expected_tips=np.array([m["expected_tip"] for m in msgs]),
+        commanded=np.array([m["commanded"] for m in msgs]),
+        expected=np.array([m["expected"] for m in msgs]),
+        waypoint_times=np.array(md["waypoint_times"]), gammas=np.array(md["gammas"]),
+        duration=float(md["duration"]), timestep=float(md["timestep"]), method=md["method"],
+        mode=None if mode is None else Mode(mode["omega"], mode["zeta"], mode["method"]),
+        within_bounds=bool(md["within_bounds"]))
 
 
 def recorded_trajectory(run) -> tuple[Trajectory, np.ndarray]:
     """The :class:`Trajectory` and the response's tips ``(n + 1, 3)`` of a recording
     (``run`` from :func:`twin.record.reader.open_recording`)."""
-    import json
-
-    md = dict(run.metadata["twin.timed_trajectory"])  # strings as written, the rest JSON
-    md = {k: v if k == "method" else json.loads(v) for k, v in md.items()}
-    traj_msgs = [m for _, m in _messages(run, TRAJECTORY_TOPIC)]
+    traj = read_trajectory(run)
     resp_msgs = [m for _, m in _messages(run, RESPONSE_TOPIC)]
-    if not traj_msgs or len(traj_msgs) != len(resp_msgs):
+    if len(traj.times) != len(resp_msgs):
         raise ValueError("the recording has no complete timed play")
-    mode = md["mode"]
-    traj = Trajectory(
-        times=np.array([m["t"] for m in traj_msgs]),
-        activations=np.array([m["gamma"] for m in traj_msgs]),
-        expected_tips=np.array([m["expected_tip"] for m in traj_msgs]),
-        commanded=np.array([m["commanded"] for m in traj_msgs]),
-        expected=np.array([m["expected"] for m in traj_msgs]),
-        waypoint_times=np.array(md["waypoint_times"]), gammas=np.array(md["gammas"]),
-        duration=float(md["duration"]), timestep=float(md["timestep"]), method=md["method"],
-        mode=None if mode is None else Mode(mode["omega"], mode["zeta"], mode["method"]),
-        within_bounds=bool(md["within_bounds"]))
     return traj, np.array([m["tip"] for m in resp_msgs])
 
 
@@ -97,15 +127,21 @@ def _messages(run, topic):
     return [(m.log_time_ns, m.data) for m in run.messages([topic])]
 
 
-def replay_timed_play(run, arm, params, settle_kw: dict | None = None) -> TimedReplay:
+def replay_timed_play(run, arm, params, settle_kw: dict | None = None, *,
+                      tolerance: float = 0.0) -> TimedReplay:
     """Play the recorded trajectory again on the twin of ``arm, params`` (the scenario's) and
-    compare its tips with the recorded ones, bit for bit."""
+    compare its tips with the recorded ones: bit for bit with ``tolerance`` 0 (the
+    recording's versions), else every component within ``tolerance`` relative to
+    ``max(1, |tip|)``."""
     traj, tips = recorded_trajectory(run)
     again = play(arm, params, traj, settle_kw=settle_kw).tips
     diff = float(np.max(np.linalg.norm(again - tips, axis=1)))
-    return TimedReplay(steps=len(tips) - 1, bitwise=bool(np.array_equal(again, tips)),
-                       max_difference=diff)
+    same = bool(np.array_equal(again, tips))
+    rel = float(np.max(np.abs(again - tips) / np.maximum(1.0, np.abs(tips))))
+    return TimedReplay(steps=len(tips) - 1, bitwise=same, max_difference=diff,
+                       verified=same if tolerance == 0 else bool(rel <= tolerance),
+                       tolerance=float(tolerance))
 
 
-__all__ = ["RESPONSE_TOPIC", "TRAJECTORY_TOPIC", "TimedReplay", "record_timed_play",
-           "recorded_trajectory", "replay_timed_play"]
+__all__ = ["METADATA", "RESPONSE_TOPIC", "TRAJECTORY_TOPIC", "TimedReplay", "read_trajectory",
+           "record_timed_play", "recorded_trajectory", "replay_timed_play", "write_trajectory"]

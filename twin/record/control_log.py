@@ -16,6 +16,16 @@ in each measurement):
 
 Metadata ``twin.control`` holds what a replay needs to rebuild the controller: the scenario
 (with its arm inline), the settings, the planned command, the plant's kind, the versions.
+
+A trajectory play (``twin control --trajectory``, :mod:`twin.loop.tracking`) logs at the play's
+clock instead (log time ``t`` of each control period): ``/control/command`` and
+``/control/measurement`` once per period (``seq`` = period + 1; the measurement adds
+``deviation``, ``|tip - expected tip| / L``, ``expected_tip`` and ``phase``: ``track`` or
+``hold``; ``certified`` is false there: a period's command is only held within the bounds, the
+set is checked at rest), ``/control/estimate``, ``/control/scene`` and ``/log`` at each
+measurement at rest, the trajectory on ``/timed/trajectory`` with metadata
+``twin.timed_trajectory`` (as ``twin validate --duration T`` writes them,
+:mod:`twin.loop.timed_record`) and the play's settings in ``twin.control.play``.
 :func:`read_control_run` reads it all back; ``twin replay`` re-runs the controller on the
 recorded measurements and compares its commands bit for bit
 (:func:`twin.loop.closed_loop.replay_commands`).
@@ -31,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.record import foxglove
-from twin.record.metadata import arm_to_dict, encode_metadata, versions
+from twin.record.metadata import arm_to_dict, encode_metadata, time_ns, versions
 from twin.record.reader import open_recording
 from twin.record.writer import Recorder
 
@@ -40,6 +50,7 @@ MEASUREMENT_TOPIC = "/control/measurement"
 ESTIMATE_TOPIC = "/control/estimate"
 SCENE_TOPIC = "/control/scene"
 METADATA = "twin.control"
+PLAY_METADATA = "twin.control.play"
 RESULT_METADATA = "twin.control.result"  # written last: absent from a run cut short
 _SCHEMAS = {COMMAND_TOPIC: "twin.ControlCommand", MEASUREMENT_TOPIC: "twin.ControlMeasurement",
             ESTIMATE_TOPIC: "twin.ControlEstimate", SCENE_TOPIC: "foxglove.SceneUpdate"}
@@ -100,6 +111,7 @@ class ControlLogger:
         self.plant, self.command = plant, command
         self._target = None
         self._d = 0.02
+        self._play = False
 
     def __enter__(self):
         return self
@@ -127,15 +139,38 @@ class ControlLogger:
         plan = np.array2string(ctl.planned, precision=6, separator=", ")
         self.rec.log("info", f"control {sc.name}: plan {plan} on plant {self.plant}", 0)
 
+    def play(self, settings: dict) -> None:
+        """A trajectory play: its settings (``twin.control.play``, the
+        :class:`twin.loop.tracking.PlaySettings` as a dict; the caller writes the trajectory,
+        :func:`twin.loop.timed_record.write_trajectory`)."""
+        self._play = True
+        self.rec.add_metadata(PLAY_METADATA, {k: encode_metadata(v)
+                                              for k, v in settings.items()})
+
+    def track(self, st) -> None:
+        """One control period of a play (a :class:`twin.loop.tracking.TrackStep`)."""
+        t, k = time_ns(st.t), st.k + 1
+        self.rec.write(COMMAND_TOPIC, {"seq": k, "gamma": st.gamma.tolist(),
+                                       "predicted_tip": _xyz(st.expected_tip),
+                                       "cut_backs": 0, "certified": False}, t)
+        msg = measurement_message(k, st.measured, st.error)
+        msg.update(deviation=float(st.deviation), expected_tip=_xyz(st.expected_tip),
+                   phase=st.phase)
+        self.rec.write(MEASUREMENT_TOPIC, msg, t)
+
     def step(self, k: int, step, next_command) -> None:
-        """Measurement ``k`` (from 1) of ``step`` (a ControlStep)."""
-        t = k * _NS
+        """Measurement ``k`` (from 1) of ``step`` (a ControlStep); in a play, a measurement
+        at rest (its commands and measurements are the periods', :meth:`track`)."""
         m = step.measured
-        self.rec.write(COMMAND_TOPIC, {"seq": k, "gamma": step.gamma.tolist(),
-                                       "predicted_tip": _xyz(step.predicted),
-                                       "cut_backs": int(step.cut_backs),
-                                       "certified": bool(step.certified)}, t)
-        self.rec.write(MEASUREMENT_TOPIC, measurement_message(k, m, step.error), t)
+        if self._play:
+            t = time_ns(float(m.t))
+        else:
+            t = k * _NS
+            self.rec.write(COMMAND_TOPIC, {"seq": k, "gamma": step.gamma.tolist(),
+                                           "predicted_tip": _xyz(step.predicted),
+                                           "cut_backs": int(step.cut_backs),
+                                           "certified": bool(step.certified)}, t)
+            self.rec.write(MEASUREMENT_TOPIC, measurement_message(k, m, step.error), t)
         self.rec.write(ESTIMATE_TOPIC, {"seq": k, "estimates": [
             {"name": plot_name(n), "value": float(v)} for n, v in step.estimates.items()]}, t)
         spheres = [foxglove.sphere(step.predicted, self._d, COMMAND_RGBA),
@@ -152,6 +187,8 @@ class ControlLogger:
 
     def finish(self, result) -> None:
         t = (len(result.history) + 1) * _NS
+        if self._play:
+            t = time_ns(float(result.play.steps[-1].t)) + 1
         text = (f"goal met: measured error {result.error:.4g} L" if result.goal_met else
                 f"goal NOT met: {result.cause}")
         self.rec.log("info" if result.goal_met else "warning", text, t)
@@ -180,6 +217,7 @@ class ControlRun:
     measurement_messages: tuple[dict, ...] = ()
     estimates: tuple[dict, ...] = ()
     result: dict | None = None  # the decoded ``twin.control.result`` (None: run cut short)
+    play: dict | None = None  # the decoded ``twin.control.play`` (None: the quasi-static loop)
     recording: object = None  # the :class:`twin.record.reader.Recording`
 
     @property
@@ -226,7 +264,10 @@ def read_control_run(path: str | Path) -> ControlRun:
     res = rec.metadata.get(RESULT_METADATA)
     if res is not None:
         res = {k: (v if k == "cause" else json.loads(v)) for k, v in res.items()}
-    return ControlRun(path=str(path), scenario=json.loads(md["scenario"]),
+    play = rec.metadata.get(PLAY_METADATA)
+    if play is not None:
+        play = {k: json.loads(v) for k, v in play.items()}
+    return ControlRun(path=str(path), scenario=json.loads(md["scenario"]), play=play,
                       settings=json.loads(md["settings"]),
                       planned=np.asarray(json.loads(md["planned"]), dtype=float),
                       commands=tuple(cmds), measurements=tuple(meas), metadata=dict(md),
@@ -234,7 +275,8 @@ def read_control_run(path: str | Path) -> ControlRun:
                       estimates=tuple(est), result=res, recording=rec)
 
 
-__all__ = ["COMMAND_TOPIC", "ESTIMATE_TOPIC", "MEASUREMENT_TOPIC", "METADATA", "RESULT_METADATA",
+__all__ = ["COMMAND_TOPIC", "ESTIMATE_TOPIC", "MEASUREMENT_TOPIC", "METADATA", "PLAY_METADATA",
+           "RESULT_METADATA",
            "SCENE_TOPIC",
            "ControlLogger", "ControlRun", "is_control_run", "measurement_dict",
            "measurement_message", "plot_name", "read_control_run", "scenario_document"]
