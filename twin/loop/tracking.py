@@ -106,12 +106,14 @@ class TrackStep:
     measured: Measurement
     deviation: float
     error: float
+    controller_cpu_s: float = 0.0  # the controller's work of this period (process CPU time)
 
     def to_dict(self) -> dict:
         return {"k": self.k, "t": self.t, "phase": self.phase, "gamma": self.gamma.tolist(),
                 "reference": self.reference.tolist(),
                 "expected_tip": self.expected_tip.tolist(), "tip": self.measured.tip.tolist(),
-                "deviation": self.deviation, "error": self.error}
+                "deviation": self.deviation, "error": self.error,
+                "controller_cpu_s": self.controller_cpu_s}
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,6 +135,8 @@ class PlayRecord:
                 "periods": len(self.steps), "end_error": self.end_error,
                 "max_deviation": self.max_deviation, "window_error": self.window_error,
                 "at_rest": self.at_rest, "corrections": self.corrections,
+                "controller_cpu_ms_max": 1e3 * max((s.controller_cpu_s for s in self.steps),
+                                                   default=0.0),
                 "steps": [s.to_dict() for s in self.steps]}
 
 
@@ -303,8 +307,9 @@ def schedule(tracker: Tracker, measure, settings, step_type, logger=None, progre
     steps: list[TrackStep] = []
     history: list = []
 
-    def one(t, g, ref, q, phase):
+    def one(t, g, ref, q, phase, work):
         m = measure(len(steps), float(t), g)
+        w0 = time.process_time()
         if phase == "track":
             dev, err = tracker.observe(m, q)
         else:
@@ -312,14 +317,15 @@ def schedule(tracker: Tracker, measure, settings, step_type, logger=None, progre
             dev = float(np.linalg.norm(m.tip - q)) / tracker.L
         st = TrackStep(k=len(steps), t=float(t), phase=phase, gamma=g.copy(),
                        reference=ref.copy(), expected_tip=q.copy(), measured=m, deviation=dev,
-                       error=err)
+                       error=err, controller_cpu_s=work + time.process_time() - w0)
         steps.append(st)
         if logger is not None:
             logger.track(st)
 
     for t in tracker.track_times():
+        w0 = time.process_time()
         g, ref, q = tracker.command(float(t))
-        one(t, g, ref, q, "track")
+        one(t, g, ref, q, "track", time.process_time() - w0)
     cause, cut_backs = "", 0
     while True:
         w0, c0 = time.perf_counter(), time.process_time()
@@ -358,7 +364,7 @@ def schedule(tracker: Tracker, measure, settings, step_type, logger=None, progre
             break
         t0, q = last.t, tracker.reference(tracker.end)[1]
         for t in tracker.hold_times(t0):
-            one(t, tracker.ramp(g, nxt, t0, float(t)), nxt, q, "hold")
+            one(t, tracker.ramp(g, nxt, t0, float(t)), nxt, q, "hold", 0.0)
     return steps, history, cause, rest, worst
 
 
