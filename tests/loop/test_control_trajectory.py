@@ -213,3 +213,48 @@ def test_cli_trajectory_flags_need_each_other(extra, needle, capsys):
     code = main(["control", SCENARIO, "--plant", SCENARIO, "--no-record", *extra])
     err = capsys.readouterr().err
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_live_rig_plays_the_trajectory(planned):
+    """A rig written from the documented protocol alone (socket + json; its arm the loaded
+    statics, answering at once): every command of a play carries ``t``, the play's clock in
+    control periods, and the loop meets the goal on it as on the statics plant."""
+    import socket
+    import threading
+
+    from twin.loop.plant import PROTOCOL, LivePlant
+    from twin.model.rod import equilibrium
+
+    sc, pt = planned
+    traj, ps = pt.trajectory, pt.settings()
+    plant = LivePlant("127.0.0.1", 0, timeout=60)
+    got, errors = [], []
+
+    def rig():
+        try:
+            with socket.create_connection(plant.address, timeout=60) as sock:
+                f = sock.makefile("rwb")
+                f.write(json.dumps({"type": "hello", "protocol": PROTOCOL}).encode() + b"\n")
+                f.flush()
+                f.readline()
+                while (msg := json.loads(f.readline()))["type"] == "command":
+                    got.append(msg)
+                    st = equilibrium(sc.arm, np.array(msg["gamma"]), sc.loads)
+                    f.write(json.dumps({"type": "measurement", "seq": msg["seq"],
+                                        "tip": st.r[-1].tolist(), "t": msg["t"],
+                                        "settled": False}).encode() + b"\n")
+                    f.flush()
+        except Exception as e:  # reported below
+            errors.append(e)
+
+    th = threading.Thread(target=rig, daemon=True)
+    th.start()
+    with plant:
+        res = closed_loop(sc, plant, trajectory=traj, period=ps.period, gain=ps.gain)
+    th.join(30)
+    assert not errors and res.goal_met
+    t = np.array([m["t"] for m in got])
+    assert len(got) == len(res.play.steps) and t[0] == 0.0
+    assert np.allclose(np.diff(t)[:-1], ps.period) and t[-1] == pytest.approx(traj.times[-1])
+    assert all(np.array_equal(m["gamma"], s.gamma) for m, s in zip(got, res.play.steps,
+                                                                   strict=True))
