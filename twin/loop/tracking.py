@@ -343,8 +343,9 @@ def schedule(tracker: Tracker, measure, settings, step_type, logger=None, progre
             else:
                 nxt = ctl.update(last.measured)
                 ctl.goal_met = False
+        predicted = ctl.predict(ctl.lp, g)[0]  # the model's tip at the command, at rest
         step = step_type(gamma=g.copy(), measured=last.measured, error=last.error,
-                         estimates=ctl.estimates, predicted=last.expected_tip,
+                         estimates=ctl.estimates, predicted=predicted,
                          cut_backs=cut_backs, certified=ctl.certify(None, g)[0],
                          controller_s=time.perf_counter() - w0,
                          controller_cpu_s=time.process_time() - c0)
