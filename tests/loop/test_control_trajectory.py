@@ -258,3 +258,21 @@ def test_a_live_rig_plays_the_trajectory(planned):
     assert np.allclose(np.diff(t)[:-1], ps.period) and t[-1] == pytest.approx(traj.times[-1])
     assert all(np.array_equal(m["gamma"], s.gamma) for m, s in zip(got, res.play.steps,
                                                                    strict=True))
+
+
+def test_with_noise_and_estimation_the_loop_still_meets(planned):
+    """Measurement noise of 1e-3 L on every period (seeded) and the gains re-estimated at rest:
+    the loop meets the goal on a perturbed plant the open loop misses (the verdict window's 50
+    noisy measurements all within the tolerance less 3 sigma), and the same seed gives the same
+    commands (determinism)."""
+    sc, pt = planned
+    traj, ps = pt.trajectory, pt.settings()
+    psc = next(_perturbed_plants(sc, (3,)))
+    sigma = 1e-3 * sc.arm.length
+    settings = ControlSettings(noise=sigma, estimate=("gain",))
+    runs = [closed_loop(sc, TwinPlant(psc, segments=N, noise=sigma, seed=1), settings,
+                        trajectory=traj, period=ps.period, gain=ps.gain) for _ in range(2)]
+    res = runs[0]
+    assert res.goal_met and res.play.window_error <= res.threshold < res.tolerance
+    assert np.array_equal(np.array([s.gamma for s in runs[0].play.steps]),
+                          np.array([s.gamma for s in runs[1].play.steps]))
