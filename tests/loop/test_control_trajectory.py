@@ -60,8 +60,8 @@ def test_unperturbed_the_loop_ends_where_the_open_loop_play_ends(planned):
     sc, pt = planned
     traj = pt.trajectory
     ps = pt.settings()
-    res = closed_loop(sc, TwinPlant(sc, segments=N), trajectory=traj, period=ps.period,
-                      gain=ps.gain)
+    res = closed_loop(sc, TwinPlant(sc, segments=N), trajectory=pt)  # the defaults
+    assert res.play.settings == ps and ps.gain == pt.mode.zeta * pt.mode.omega
     assert res.goal_met and res.iterations == 1 and res.play.at_rest
     ol = play(sc.arm, params_from_scenario(sc, n_segments=N), traj,
               settle_kw=settle_options_from_scenario(sc))

@@ -135,12 +135,6 @@ def _trajectory(args, sc):
                            steps=args.steps, progress=say)
 
 
-def _play_options(planned, args) -> dict:
-    """``closed_loop``'s ``period`` and ``gain`` (the defaults from the mode at rest)."""
-    ps = planned.settings(args.period, args.integral_gain)
-    return {"period": ps.period, "gain": ps.gain}
-
-
 def run(args: argparse.Namespace) -> CommandResult:
     import numpy as np
 
@@ -162,8 +156,8 @@ def run(args: argparse.Namespace) -> CommandResult:
     # plans and checks the options before any plant is up
     first = Controller(sc, settings) if planned is None else \
         Controller(sc, settings, gamma0=planned.trajectory.activations[-1])
-    play = {} if planned is None else {"trajectory": planned.trajectory,
-                                       **_play_options(planned, args)}
+    play = {} if planned is None else {"trajectory": planned, "period": args.period,
+                                       "gain": args.integral_gain}
     if first.certified:
         plant, kind = _plant(args, sc, source)
     else:  # a verdict (exit 1): no plant is started, no rig waited for, nothing sent

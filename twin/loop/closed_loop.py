@@ -459,12 +459,16 @@ def closed_loop(sc: Scenario, plant: Plant | None,
     the bounds, markers outside the arm, a noise above the tolerance) raise a
     :class:`~twin.errors.LoopError`.
 
-    ``trajectory`` (a :class:`twin.loop.trajectory.Trajectory` with its first mode): play it
-    in closed loop on a plant that moves in time instead (:mod:`twin.loop.tracking`,
-    docs/control.md "Playing a trajectory"): every control period ``period`` (default the first
-    period / 50) the trajectory's activation plus an integral correction (gain ``gain``,
-    default ``zeta1 omega1``), then corrections at rest; ``gamma0`` is then the trajectory's
-    last activation, and the result's ``play`` holds every period."""
+    ``trajectory`` (a :class:`twin.loop.tracking.PlannedTrajectory` from
+    :func:`twin.loop.tracking.plan_trajectory`, or a :class:`twin.loop.trajectory.Trajectory`
+    with its first mode): play it in closed loop on a plant that moves in time instead
+    (:mod:`twin.loop.tracking`, docs/control.md "Playing a trajectory"): every control period
+    ``period`` (default the first period / 50) the trajectory's activation plus an integral
+    correction (gain ``gain``, default ``zeta1 omega1`` of the planned trajectory's mode at
+    rest, or of a bare trajectory's own mode: a learned feedforward's is the mode at speed,
+    more damped, and its ``zeta1 omega1`` can exceed the margin at rest), then corrections at
+    rest; ``gamma0`` is then the trajectory's last activation, and the result's ``play`` holds
+    every period."""
     t0 = time.perf_counter()
     if trajectory is not None:
         return _play(sc, plant, settings, trajectory, period, gain, controller, logger,
@@ -524,9 +528,12 @@ def closed_loop(sc: Scenario, plant: Plant | None,
 
 def _play(sc, plant, settings, traj, period, gain, controller, logger, progress, t0):
     """:func:`closed_loop` with a trajectory (:mod:`twin.loop.tracking`)."""
-    from twin.loop.tracking import Tracker, play_record, play_settings, schedule
+    from twin.loop.tracking import PlannedTrajectory, Tracker, play_record, play_settings, schedule
 
-    ps = play_settings(traj, period, gain)
+    if isinstance(traj, PlannedTrajectory):  # the gain from the mode at rest
+        ps, traj = traj.settings(period, gain), traj.trajectory
+    else:
+        ps = play_settings(traj, period, gain)
     ctl = Controller(sc, settings, gamma0=traj.activations[-1]) if controller is None \
         else controller
     tracker = Tracker(ctl, traj, ps, MAX_CUT_BACKS)
