@@ -221,11 +221,13 @@ def run(args: argparse.Namespace) -> CommandResult:
     if res.play is not None:
         lines.append(f"  controller work per control period: CPU max "
                      f"{res.play.to_dict()['controller_cpu_ms_max']:.2f} ms")
-    met = (f"goal MET: measured error {res.error:.4g} L <= {res.threshold:.4g} L"
-           if res.play is None else
-           f"goal MET: measured error at most {res.play.window_error:.4g} L over the last first "
-           f"period <= {res.threshold:.4g} L, at rest")
-    lines.append(met if res.goal_met else f"goal NOT met: {res.cause}")
+    if not res.goal_met:
+        lines.append(f"goal NOT met: {res.cause}")
+    elif res.play is None:
+        lines.append(f"goal MET: measured error {res.error:.4g} L <= {res.threshold:.4g} L")
+    else:
+        lines.append(f"goal MET: measured error at most {res.play.window_error:.4g} L over the "
+                     f"last first period <= {res.threshold:.4g} L, at rest")
     if path:
         lines.append(f"recording {path}")
     return CommandResult(data=data, text="\n".join(lines), exit_code=0 if res.goal_met else 1)
