@@ -276,3 +276,26 @@ def test_with_noise_and_estimation_the_loop_still_meets(planned):
     assert res.goal_met and res.play.window_error <= res.threshold < res.tolerance
     assert np.array_equal(np.array([s.gamma for s in runs[0].play.steps]),
                           np.array([s.gamma for s in runs[1].play.steps]))
+
+
+def test_cli_a_heavier_plant_open_loop_exit_1_closed_loop_exit_0(tmp_path, capsys):
+    """The plant carries a 30 g payload the controller's scenario does not know: with no
+    feedback and no correction at rest (``--integral-gain 0 --iterations 1``) the play ends
+    outside the tolerance, exit 1 with the cause; the loop meets the goal, exit 0."""
+    from pathlib import Path
+
+    text = Path(SCENARIO).read_text().replace(
+        'arm = "../arms/si_one_ring.toml"',
+        f'arm = "{Path("models/arms/si_one_ring.toml").resolve()}"')
+    text = text.replace("[loads]\n", "[loads]\ntip_mass = 0.03\n")
+    plant = tmp_path / "heavy.toml"
+    plant.write_text(text)
+    base = ["control", SCENARIO, "--plant", str(plant), "--trajectory", "feedforward",
+            "--duration", str(T), *FAST, "--no-record", "--json"]
+    code = main(base + ["--integral-gain", "0", "--iterations", "1"])
+    ol = json.loads(capsys.readouterr().out)
+    assert code == 1 and not ol["goal_met"] and "budget spent" in ol["cause"]
+    assert ol["play"]["window_error"] > ol["tolerance"] and ol["play"]["gain"] == 0.0
+    code = main(base)
+    cl = json.loads(capsys.readouterr().out)
+    assert code == 0 and cl["goal_met"] and cl["play"]["window_error"] <= cl["met_threshold"]
