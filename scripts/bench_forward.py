@@ -18,6 +18,11 @@ Wall times on a machine shared with other jobs carry their load (printed); CPU t
 calling thread (one-thread runs) do not.
 
     python scripts/bench_forward.py [--max-batch 100000] [--reference-rows 100000]
+
+Issue 27's 2e6-tip rows paired against another tree (``git archive`` of it, its kernel built
+with ``python setup.py build_ext --inplace``), child processes alternating between the trees:
+
+    python scripts/bench_forward.py --old /tmp/fwd_base [--rounds 3] [--rows one-ring,two-ring]
 """
 
 from __future__ import annotations
@@ -45,15 +50,22 @@ from twin.spec.arm import load_arm
 from twin.spec.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # the slow references live in tests/
-from tests.reference import helix_numpy, magnus_numpy, shape_ivp  # noqa: E402
+# the slow references live in tests/; appended, so that PYTHONPATH's twin (a tree paired
+# against this one, --old) is the one imported
+sys.path.append(str(ROOT))
 
 TWO_MILLION = 2_000_000
 
 
+def _references():
+    from tests.reference import helix_numpy, magnus_numpy, shape_ivp
+
+    return helix_numpy, magnus_numpy, shape_ivp
+
+
 def baseline(arm, gamma, Z):
     """Eq. 1 by scipy's DOP853 at rtol 1e-10 (tests/reference.py)."""
-    return shape_ivp(arm, gamma, Z, rtol=1e-10, atol=1e-12)
+    return _references()[2](arm, gamma, Z, rtol=1e-10, atol=1e-12)
 
 
 def per_call(fn, budget=0.5):
@@ -72,26 +84,44 @@ def timed(fn):
     return time.perf_counter() - t0, time.thread_time() - c0, time.process_time() - p0
 
 
-def _helix_reference(constants, x, Z, *, jac=False, frames=True, slice_rows=None):
+def _helix_reference(constants, x, Z, *, jac=False, frames=True, strains=True,
+                     slice_rows=None, threads=None):
+    """:func:`twin.model.helix.helix_shape` by the numpy array formula (tests/reference.py)
+    and the strains by numpy: ``u_hat(Z)`` rotated from ``U0 x`` (docs/physics.md Eqs. 4-6)."""
+    from twin.model.helix import HelixShape, helix_shape  # not in a tree before issue 27
+
     if jac:  # derivatives are not benchmarked against a reference
-        return helix(constants, x, Z, jac=True, frames=frames, slice_rows=slice_rows)
+        return helix_shape(constants, x, Z, jac=True, frames=frames, strains=strains,
+                           slice_rows=slice_rows)
     x = np.asarray(x, dtype=float)
     batch = x.shape[:-1]
-    r, D = helix_numpy(constants, x.reshape(-1, x.shape[-1]), Z, frames=frames)
-    return r.reshape(batch + r.shape[1:]), D.reshape(batch + D.shape[1:]), None, None, None
+    flat = x.reshape(-1, x.shape[-1])
+    r, D = _references()[0](constants, flat, Z, frames=frames)
+    U0, dzeta, k = constants
+    z = 1.0 + flat @ dzeta
+    u = None
+    if strains:
+        u0 = flat @ U0.T
+        c, s = np.cos(k * Z), np.sin(k * Z)
+        u = np.stack([c * u0[:, :1] - s * u0[:, 1:2], s * u0[:, :1] + c * u0[:, 1:2],
+                      np.broadcast_to(u0[:, 2:], (len(flat), len(Z)))], axis=-1)
+        u = u.reshape(batch + u.shape[1:])
+    return HelixShape(r.reshape(batch + r.shape[1:]), D.reshape(batch + D.shape[1:]),
+                      z.reshape(batch), None, None, u, int(np.count_nonzero(~(z > 0))))
 
 
 @contextlib.contextmanager
 def numpy_references():
     """``intrinsic_shape`` and the solvers' Problem on the numpy references."""
-    saved = kinematics_module.magnus, kinematics_module.helix, problem_module.magnus
+    magnus_numpy = _references()[1]
+    saved = kinematics_module.magnus, kinematics_module.helix_shape, problem_module.magnus
     kinematics_module.magnus = magnus_numpy
-    kinematics_module.helix = _helix_reference
+    kinematics_module.helix_shape = _helix_reference
     problem_module.magnus = magnus_numpy
     try:
         yield
     finally:
-        kinematics_module.magnus, kinematics_module.helix, problem_module.magnus = saved
+        kinematics_module.magnus, kinematics_module.helix_shape, problem_module.magnus = saved
 
 
 @contextlib.contextmanager
@@ -145,7 +175,7 @@ def two_ring_tips(rng, reference_rows):
     coef = fourier_coefficients(arm, g)
     k1 = timed(lambda: magnus(field, coef, Z, threads=1))
     sub = coef[:reference_rows]
-    ref = timed(lambda: magnus_numpy(field, sub, Z, max_step=None))
+    ref = timed(lambda: _references()[1](field, sub, Z, max_step=None))
     scale = TWO_MILLION / len(sub)
     print(f"  Magnus kernel alone, 1 thread: {k1[0]:.2f} s wall, {k1[1]:.2f} s cpu "
           f"({k1[1] / TWO_MILLION * 1e6:.3f} us/tip, {kernels.describe()}); numpy reference on "
@@ -179,7 +209,7 @@ def one_ring_tips(rng):
 
     def alone_numpy():
         for c in chunks:
-            helix_numpy(C, c, Z)
+            _references()[0](C, c, Z)
 
     alone_new()
     alone, alone_ref = timed(alone_new), timed(alone_numpy)
@@ -197,7 +227,7 @@ def fig3a_jacobian():
     coef = fourier_coefficients(P.arm, g[None])
     field, dirs, p = strain_field(P.arm), unit_coefficients(P.arm), P.plan
     res = {}
-    for label, fn in (("kernel", magnus), ("numpy", magnus_numpy)):
+    for label, fn in (("kernel", magnus), ("numpy", _references()[1])):
         res[label] = (per_call(lambda fn=fn: fn(field, coef, p.Zs, max_step=p.max_step,
                                                 directions=dirs), 0.3),
                       per_call(lambda fn=fn: fn(field, coef, p.Zs, max_step=p.max_step), 0.3))
@@ -213,12 +243,107 @@ def fig3a_jacobian():
     return ev, ev_ref, res
 
 
+PAIRED_ROWS = ("one-ring", "two-ring")
+
+
+def child_row(row: str) -> dict:
+    """One of issue 27's 2e6-tip rows in this process (``--child``), with the twin that
+    PYTHONPATH gives (this tree or the one paired against it): the same activations in every
+    process (seed 27). one-ring: 20 calls of 1e5 ``intrinsic_shape(fig2b, gamma, [L])``, best
+    of 7 by process CPU (the parent sets ``TWIN_THREADS=1``); two-ring: one call of 2e6
+    ``intrinsic_shape(fig3c, gamma, [L])`` on 1 and on 2 threads."""
+    import twin.model.kinematics as kin
+
+    rng = np.random.default_rng(27)
+    if row == "one-ring":
+        arm = load_arm(ROOT / "models" / "arms" / "fig2b.toml")
+        Z = np.array([arm.length])
+        chunks = np.array_split(rng.uniform(-4, 0, (TWO_MILLION, arm.n_gamma)), 20)
+
+        def run():
+            for chunk in chunks:  # each result dropped: its memory is reused
+                kin.intrinsic_shape(arm, chunk, Z)
+
+        run()
+        best = min((timed(run) for _ in range(7)), key=lambda t: t[2])
+        return {"row": row, "wall": best[0], "cpu": best[2], "threads": default_threads()}
+    arm = load_arm(ROOT / "models" / "arms" / "fig3c.toml")
+    Z = np.array([arm.length])
+    g = rng.uniform(-3, 0, (TWO_MILLION, arm.n_gamma))
+    out = {"row": row}
+    for n in (1, 2):
+        with threads(n):
+            kin.intrinsic_shape(arm, g[:1000], Z)
+            t = timed(lambda: kin.intrinsic_shape(arm, g, Z))
+        out[f"wall{n}"], out[f"cpu{n}"] = t[0], t[2]
+    return out
+
+
+def paired(old: str, rounds: int, rows) -> None:
+    """Issue 27's rows against the tree ``old`` (a ``git archive`` with its kernel built):
+    child processes alternate between the trees (the order swapped every round), each
+    importing its tree's twin through PYTHONPATH; medians and minima of the rounds."""
+    import json
+    import statistics
+    import subprocess
+
+    trees = {"old": str(Path(old).resolve()), "new": str(ROOT)}
+    res = {(row, t): [] for row in rows for t in trees}
+    load0 = os.getloadavg()
+    for k in range(rounds):
+        for row in rows:
+            for t in (("old", "new") if k % 2 == 0 else ("new", "old")):
+                env = dict(os.environ, PYTHONPATH=trees[t])
+                if row == "one-ring":
+                    env["TWIN_THREADS"] = "1"
+                p = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child",
+                                    row], env=env, capture_output=True, text=True, check=True)
+                res[row, t].append(json.loads(p.stdout.strip().splitlines()[-1]))
+                print(f"round {k + 1} {row} {t}: {res[row, t][-1]}", flush=True)
+    load1 = os.getloadavg()
+    keys = {"one-ring": [("cpu", "2e6 one-ring tips, 1 thread, process CPU s (best of 7)"),
+                         ("wall", "the same, wall s")],
+            "two-ring": [("wall1", "2e6 two-ring tips, 1 thread, wall s"),
+                         ("cpu1", "the same, process CPU s"),
+                         ("wall2", "2e6 two-ring tips, 2 threads, wall s")]}
+    print(f"\n{rounds} rounds, load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the "
+          f"end; old = {trees['old']}\n")
+    print("| row | old median (min) | new median (min) | new / old (medians) |")
+    print("|---|---:|---:|---:|")
+    for row in rows:
+        for key, label in keys[row]:
+            o = [r[key] for r in res[row, "old"]]
+            n = [r[key] for r in res[row, "new"]]
+            print(f"| {label} | {statistics.median(o):.3f} ({min(o):.3f}) | "
+                  f"{statistics.median(n):.3f} ({min(n):.3f}) | "
+                  f"{statistics.median(n) / statistics.median(o):.2f} |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-batch", type=int, default=100_000)
     ap.add_argument("--reference-rows", type=int, default=100_000,
                     help="two-ring tips the numpy Magnus reference evaluates (scaled to 2e6)")
+    ap.add_argument("--old", metavar="TREE",
+                    help="pair issue 27's 2e6-tip rows against this tree (kernel built) "
+                         "instead of the full run")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of --old")
+    ap.add_argument("--rows", default=",".join(PAIRED_ROWS),
+                    help="rows of --old, comma-separated: one-ring, two-ring")
+    ap.add_argument("--child", choices=PAIRED_ROWS, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        import json
+
+        print(json.dumps(child_row(args.child)))
+        return
+    if args.old:
+        rows = [r.strip() for r in args.rows.split(",") if r.strip()]
+        bad = [r for r in rows if r not in PAIRED_ROWS]
+        if bad or not rows:
+            ap.error(f"--rows takes {', '.join(PAIRED_ROWS)}, got {args.rows!r}")
+        paired(args.old, args.rounds, rows)
+        return
     rng = np.random.default_rng(0)
     load = os.getloadavg()[0]
     rows = batch_table(rng, args.max_batch)

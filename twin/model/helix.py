@@ -31,6 +31,7 @@ controller's inner loop).
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -74,6 +75,18 @@ def _cross_e3(v):
     return out
 
 
+class HelixShape(NamedTuple):
+    """:func:`helix_shape`'s outputs; the first five are :func:`helix`'s, in its order."""
+
+    r: np.ndarray  # (..., nZ, 3) centerline
+    D: np.ndarray  # (..., nZ, 3, 3) frames (frames=False: d3 (..., nZ, 3))
+    zeta_hat: np.ndarray  # (...) the stretch (constant along a uniform arm)
+    dr: np.ndarray | None  # (..., nZ, 3, n) with jac
+    dtheta: np.ndarray | None  # (..., nZ, 3, n) with jac
+    u_hat: np.ndarray | None  # (..., nZ, 3) the strains (docs/physics.md Eqs. 4-6), or None
+    nonphysical: int  # how many rows have zeta_hat <= 0 (or NaN)
+
+
 def helix(constants, x, Z, *, jac: bool = False, frames: bool = True,
           slice_rows: int | None = None, threads: int | None = None):
     """The closed-form shape for inputs ``x (..., n)`` at ``Z (nZ,)``.
@@ -89,6 +102,21 @@ def helix(constants, x, Z, *, jac: bool = False, frames: bool = True,
     their temporaries stay in cache; numpy's matrix products may round a row differently in
     another slice, so a caller keeps its slicing). No checks: the solvers' inner loop.
     """
+    return tuple(helix_shape(constants, x, Z, jac=jac, frames=frames, strains=False,
+                             slice_rows=slice_rows, threads=threads))[:5]
+
+
+def helix_shape(constants, x, Z, *, jac: bool = False, frames: bool = True,
+                strains: bool = True, slice_rows: int | None = None,
+                threads: int | None = None) -> HelixShape:
+    """:func:`helix` and, in the same kernel pass (``strains``), the strains ``u_hat (..., nZ,
+    3)`` at ``Z`` and the count of rows with ``zeta_hat <= 0``: the batch path of
+    :func:`~twin.model.kinematics.intrinsic_shape`, which then needs no numpy temporaries of
+    the Fourier coefficients. With one helix rate ``k`` the bending strains turn rigidly with
+    the fiber phase ``k Z`` (docs/physics.md Eqs. 4-6), ``u_hat(Z) = R_e3(k Z)^T``-rotated
+    ``u_hat(0) = U0 x``; they equal :func:`~twin.model.strains.u_hat` to rounding (the same
+    sums in another order: tests/model/test_helix_strains.py). Every output of a row is its own
+    sequence of operations, independent of the batch, its split and ``threads``."""
     U0, dzeta, k = constants
     x = np.asarray(x, dtype=float)
     Z = np.ascontiguousarray(Z, dtype=float)
@@ -98,20 +126,25 @@ def helix(constants, x, Z, *, jac: bool = False, frames: bool = True,
     out = (np.empty((B, nZ, 3)), np.empty((B, nZ, 3, 3) if frames else (B, nZ, 3)),
            np.empty(B), np.empty((B, nZ, 3, n)) if jac else None,
            np.empty((B, nZ, 3, n)) if jac else None)
+    u = np.empty((B, nZ, 3)) if strains else None
     rot = (np.ascontiguousarray(np.cos(k * Z)), np.ascontiguousarray(np.sin(k * Z)))
     r, D, z, dr, dtheta = out
     if jac:
         chunk = max(1, B if slice_rows is None else int(slice_rows))
+        bad = 0
         for s in range(0, B, chunk):
             sl = slice(s, s + chunk)
-            _slice_with_derivatives(U0, dzeta, k, x[sl], Z, rot, [o[sl] for o in out])
+            bad += _slice_with_derivatives(U0, dzeta, k, x[sl], Z, rot, [o[sl] for o in out],
+                                           None if u is None else u[sl])
     else:
-        map_rows(lambda sl: kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, None, None,
-                                               None, sl.start, sl.stop), B, threads)
+        bad = sum(map_rows(lambda sl: kernels.helix_rows(
+            x, U0, dzeta, k, Z, *rot, r, D, z, None, None, None, sl.start, sl.stop, u=u),
+            B, threads))
     shape = batch + (nZ,)
-    return (r.reshape(shape + (3,)), D.reshape(shape + D.shape[2:]), z.reshape(batch),
-            None if dr is None else dr.reshape(shape + (3, n)),
-            None if dtheta is None else dtheta.reshape(shape + (3, n)))
+    return HelixShape(r.reshape(shape + (3,)), D.reshape(shape + D.shape[2:]), z.reshape(batch),
+                      None if dr is None else dr.reshape(shape + (3, n)),
+                      None if dtheta is None else dtheta.reshape(shape + (3, n)),
+                      None if u is None else u.reshape(shape + (3,)), int(bad))
 
 
 def rows_per_slice(nZ: int) -> int:
@@ -119,17 +152,19 @@ def rows_per_slice(nZ: int) -> int:
     return max(1, CHUNK_ELEMENTS // max(1, nZ))
 
 
-def _slice_with_derivatives(U0, dzeta, k, x, Z, rot, out):
+def _slice_with_derivatives(U0, dzeta, k, x, Z, rot, out, u=None) -> int:
     """One slice of :func:`helix` with derivatives, written into ``out = [r, D, z, dr,
-    dtheta]``: the values and the coefficients ``a .. e`` from the kernel, the derivatives from
-    them in numpy."""
+    dtheta]`` (and the strains into ``u``): the values and the coefficients ``a .. e`` from the
+    kernel, the derivatives from them in numpy; returns the kernel's count of rows with
+    ``zeta_hat <= 0``."""
     r, D, z = out[0], out[1], out[2]
     B, nZ = len(x), len(Z)
     u0, co, Je3 = np.empty((B, 3)), np.empty((5, B, nZ)), np.empty((B, nZ, 3))
-    kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, u0, co, Je3, 0, B)
+    bad = kernels.helix_rows(x, U0, dzeta, k, Z, *rot, r, D, z, u0, co, Je3, 0, B, u=u)
     w = z[:, None] * u0  # the kernel's w = zeta u0 + k e3, the same two roundings
     w[:, 2] += k
     _derivatives(U0, dzeta, z, u0, hat(w), co, Z, Je3, r, out[3], out[4])
+    return bad
 
 
 def _derivatives(U0, dzeta, z, u0, W, co, Z, Je3, r, dr_out, dtheta_out):
@@ -203,5 +238,5 @@ def helix_tip(arm: Arm, gamma) -> np.ndarray:
     return r[0, 0]
 
 
-__all__ = ["CHUNK_ELEMENTS", "coefficient_constants", "helix", "helix_tip",
-           "rows_per_slice"]
+__all__ = ["CHUNK_ELEMENTS", "HelixShape", "coefficient_constants", "helix", "helix_shape",
+           "helix_tip", "rows_per_slice"]

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.model.activation import model_input
-from twin.model.helix import coefficient_constants, helix, helix_tip, rows_per_slice
+from twin.model.helix import coefficient_constants, helix_shape, helix_tip, rows_per_slice
 from twin.model.magnus import magnus, map_rows
 from twin.model.strains import (
     as_coefficients,
@@ -102,6 +102,10 @@ def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, j
     ``strains=False`` leaves ``Shape.u_hat`` out (``None``)."""
     Z = _grid(arm, Z)
     field = strain_field(arm)
+    if (gamma is None) == (coefficients is None):
+        as_coefficients(arm, gamma, coefficients)  # raises its error
+    if _method(field, method) == "closed":
+        return _closed(arm, gamma, coefficients, Z, check, jac, strains)
     coef = as_coefficients(arm, gamma, coefficients)
     z = zeta_hat(field, coef, Z)
     if check:
@@ -109,31 +113,41 @@ def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, j
         if not field.uniform:  # the shape at Z integrates zeta_hat over [0, Z]: check it there
             grid = bound_grid(field)
             check_physical(zeta_hat(field, coef, grid[grid <= Z.max()]))
+    batch = coef.shape[:-2]
+    flat = coef.reshape((-1,) + coef.shape[-2:])
+    r, D, eta_w, eta_v = magnus(field, flat, Z, max_step=max_step,
+                                directions=unit_coefficients(arm) if jac else None)
+    r, D = r.reshape(batch + r.shape[1:]), D.reshape(batch + D.shape[1:])
     dr = dtheta = None
-    if _method(field, method) == "closed":
-        if coefficients is None:
-            x, constants = model_input(arm, np.asarray(gamma, dtype=float)), gamma_constants(arm)
-        else:  # derivatives (jac) are always with respect to gamma
-            x, constants = coef.reshape(coef.shape[:-2] + (-1,)), coefficient_constants(arm)
-        r, D, _, dr, dtheta = helix(constants, x, Z, jac=jac, slice_rows=rows_per_slice(len(Z)))
-    else:
-        batch = coef.shape[:-2]
-        flat = coef.reshape((-1,) + coef.shape[-2:])
-        r, D, eta_w, eta_v = magnus(field, flat, Z, max_step=max_step,
-                                    directions=unit_coefficients(arm) if jac else None)
-        r, D = r.reshape(batch + r.shape[1:]), D.reshape(batch + D.shape[1:])
-        if jac:
-            dtheta = eta_w.reshape(batch + eta_w.shape[1:])
-            dr = eta_v.reshape(dtheta.shape) + np.cross(dtheta, r[..., :, None], axis=-2)
-        if not strains:
-            return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=None), dr, dtheta
-        # the strains of a large batch in slices on the kernels' threads (row-wise numpy)
-        parts = map_rows(lambda sl: u_hat(field, flat[sl], Z), len(flat))
-        u = (parts[0] if len(parts) == 1 else np.concatenate(parts)).reshape(
-            batch + (len(Z), 3))
-        return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u), dr, dtheta
-    u = u_hat(field, coef, Z) if strains else None
+    if jac:
+        dtheta = eta_w.reshape(batch + eta_w.shape[1:])
+        dr = eta_v.reshape(dtheta.shape) + np.cross(dtheta, r[..., :, None], axis=-2)
+    if not strains:
+        return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=None), dr, dtheta
+    # the strains of a large batch in slices on the kernels' threads (row-wise numpy)
+    parts = map_rows(lambda sl: u_hat(field, flat[sl], Z), len(flat))
+    u = (parts[0] if len(parts) == 1 else np.concatenate(parts)).reshape(batch + (len(Z), 3))
     return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u), dr, dtheta
+
+
+def _closed(arm: Arm, gamma, coefficients, Z, check: bool, jac: bool, strains: bool):
+    """:func:`_evaluate` on the closed form: shape, ``zeta_hat``, the strains and the count of
+    ``zeta_hat <= 0`` in one kernel pass (:func:`~twin.model.helix.helix_shape`), from the
+    activations directly (no Fourier coefficients are formed)."""
+    if coefficients is None:  # derivatives (jac) are always with respect to gamma
+        g = np.asarray(gamma, dtype=float)
+        if g.shape[-1:] != (arm.n_gamma,):
+            as_coefficients(arm, g, None)  # raises the shape error
+        x, constants = model_input(arm, g), gamma_constants(arm)
+    else:
+        coef = as_coefficients(arm, None, coefficients)
+        x, constants = coef.reshape(coef.shape[:-2] + (-1,)), coefficient_constants(arm)
+    h = helix_shape(constants, x, Z, jac=jac, strains=strains,
+                    slice_rows=rows_per_slice(len(Z)))
+    z = np.broadcast_to(h.zeta_hat[..., None], h.zeta_hat.shape + Z.shape)  # uniform: const
+    if check and h.nonphysical:
+        check_physical(z)
+    return Shape(Z=Z, r=h.r, D=h.D, zeta_hat=z, u_hat=h.u_hat), h.dr, h.dtheta
 
 
 def intrinsic_shape(

@@ -230,11 +230,14 @@ def magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K: int, n: int, row0: int
 
 
 def helix_rows(x, U0, dzeta, k: float, Z, ck, sk, r, D, z, u0=None, co=None, Je3=None,
-               row0: int = 0, row1: int | None = None) -> None:
+               row0: int = 0, row1: int | None = None, *, u=None, variant: int = 0) -> int:
     """Rows ``[row0, row1)`` of the closed-form one-rate helix (twin/model/helix.py):
     ``x (B, n)``, ``U0 (3, n)``, ``dzeta (n,)``, ``Z``, ``ck``, ``sk (nZ,)`` -> ``r (B, nZ,
-    3)``, ``D (B, nZ, 3, 3)`` (or ``d3 (B, nZ, 3)``), ``z (B,)``, and when ``u0`` is given
-    ``u0 (B, 3)``, ``co (5, B, nZ)`` = ``a .. e``, ``Je3 (B, nZ, 3)``."""
+    3)``, ``D (B, nZ, 3, 3)`` (or ``d3 (B, nZ, 3)``), ``z (B,)``, when ``u0`` is given
+    ``u0 (B, 3)``, ``co (5, B, nZ)`` = ``a .. e``, ``Je3 (B, nZ, 3)``, and when ``u`` is given
+    the strains ``u_hat (B, nZ, 3)`` (``ck u0_1 - sk u0_2, sk u0_1 + ck u0_2, u0_3``; ``ck, sk``
+    the cosine and sine of the fiber phase ``k Z``). Returns how many of the rows have
+    ``zeta_hat <= 0`` (or NaN). ``variant`` 1: the portable native build (the same bits)."""
     e = "helix_rows"
     B, n = _dims(e, "x", x, 2)
     nZ = _dims(e, "Z", Z, 1)[0]
@@ -253,12 +256,16 @@ def helix_rows(x, U0, dzeta, k: float, Z, ck, sk, r, D, z, u0=None, co=None, Je3
         _check(e, "u0", u0, (B, 3), out=True)
         _check(e, "co", co, (5, B, nZ), out=True)
         _check(e, "Je3", Je3, (B, nZ, 3), out=True)
+    if u is not None:
+        _check(e, "u", u, (B, nZ, 3), out=True)
     row1 = B if row1 is None else row1
     if n < 1:
         raise KernelArgumentError("kernels.helix_rows: n >= 1 inputs required")
+    if variant not in (0, 1):
+        raise KernelArgumentError(f"kernels.helix_rows: variant must be 0 or 1, got {variant!r}")
     _rows(e, row0, row1, B)
-    backend().helix_rows(x, U0, dzeta, float(k), Z, ck, sk, r, D, z, u0, co, Je3, row0, row1,
-                         frames)
+    return backend().helix_rows(x, U0, dzeta, float(k), Z, ck, sk, r, D, z, u0, co, Je3, u,
+                                row0, row1, frames, variant)
 
 
 def helix_tip_row(x, plan: tuple, r, d3, z) -> None:
@@ -270,7 +277,7 @@ def helix_tip_row(x, plan: tuple, r, d3, z) -> None:
     if type(x) is not np.ndarray or x.dtype is not _F8 or x.shape != (1, len(plan[1])):
         _check("helix_tip_row", "x", x, (1, len(plan[1])))
     _state.get("module", None) or backend()
-    _state["module"].helix_rows(x, *plan, r, d3, z, None, None, None, 0, 1, False)
+    _state["module"].helix_rows(x, *plan, r, d3, z, None, None, None, None, 0, 1, False, 0)
 
 
 def exp_coefficients(t2: float) -> tuple:

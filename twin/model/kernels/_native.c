@@ -1,6 +1,6 @@
 /* twin.model.kernels._native: the compiled sixth-order Magnus integrator of the intrinsic shape, its
  * exact tangent map (twin/model/magnus.py states the scheme; this is its one implementation),
- * the closed-form helix of one-rate arms (helix_rows below), the loaded statics
+ * the closed-form helix of one-rate arms (_helix_core.h, helix_rows below), the loaded statics
  * (_statics_core.h) and the twin's rest geometry, for the
  * CPython C API and the buffer protocol only (no numpy headers).
  *
@@ -66,11 +66,21 @@ typedef struct {
     const int64_t *rec;
 } plan_t;
 
+/* the one-rate helix's call (_helix_core.h) */
+typedef struct {
+    Py_ssize_t B, n, nZ;
+    int frames;
+    const double *x, *U0, *dz, *Z, *ck, *sk;
+    double k;
+    double *r, *D, *z, *u0, *co, *Je3, *uZ;
+} helix_t;
+
 typedef void (*rows_fn)(const plan_t *, const double *, Py_ssize_t, Py_ssize_t, double *,
                         double *, double *, double *, double *);
 
 #define SFX(name) name##_generic
 #include "_magnus_core.h"
+#include "_helix_core.h"
 #undef SFX
 
 #include "_statics_core.h"
@@ -81,6 +91,7 @@ typedef void (*rows_fn)(const plan_t *, const double *, Py_ssize_t, Py_ssize_t, 
 #pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
 #define SFX(name) name##_avx2
 #include "_magnus_core.h"
+#include "_helix_core.h"
 #undef SFX
 #pragma clang attribute pop
 #elif defined(__x86_64__) && defined(__GNUC__)
@@ -89,11 +100,14 @@ typedef void (*rows_fn)(const plan_t *, const double *, Py_ssize_t, Py_ssize_t, 
 #pragma GCC target("avx2")
 #define SFX(name) name##_avx2
 #include "_magnus_core.h"
+#include "_helix_core.h"
 #undef SFX
 #pragma GCC pop_options
 #endif
 
+typedef Py_ssize_t (*helix_fn)(const helix_t *, Py_ssize_t, Py_ssize_t);
 static rows_fn best_rows = magnus_rows_generic;
+static helix_fn best_helix = helix_rows_generic;
 static const char *best_name = "generic";
 
 /* ---------------------------------------------------------------------------------------- */
@@ -213,119 +227,31 @@ done:
     return result;
 }
 
-/* helix_rows: the closed-form helix of a uniform one-rate arm (twin/model/helix.py) for rows
- * [row0, row1) of inputs x (B, n), entry by entry: zeta = 1 + dzeta . x, u0 = U0 x (U0 (3, n)),
- * w = zeta u0 + k e3, and at each Z (t^2 = Z^2 |w|^2, a, b, c (d, e) its Rodrigues and
- * left-Jacobian coefficients)
- *     J e3 = e3 + b Z W e3 + c Z^2 W^2 e3,   r = zeta Z J e3,
- *     D = (I + a Z W + b Z^2 W^2) R_e3(-k Z),
- * with W e3 = w x e3 = (w1, -w0, 0) and W^2 = w w^T - |w|^2 I (its diagonal -(w_j^2 + w_k^2),
- * without the cancellation of w_i^2 - |w|^2). The coefficients are the Magnus kernel's
- * (_magnus_core.h): its series up to t^2 = SERIES_BELOW (a = 2 cos(t/2) sin(t/2)/t, b = 2
- * (sin(t/2)/t)^2), the closed forms above. Writes r (B, nZ, 3), D (B, nZ, 3, 3) (or d3
- * (B, nZ, 3) when frames = 0), zeta (B,) and, when u0 is given (the derivatives), u0 (B, 3),
- * co (5, B, nZ) = a, b, c, d, e and J e3 (B, nZ, 3). Each row is its own sequence of IEEE
- * operations, so a row's values do not depend on the batch, its split or the outputs asked. */
-static void helix_rows(Py_ssize_t B, Py_ssize_t n, Py_ssize_t nZ, int frames, const double *x,
-                       const double *U0, const double *dz, double k, const double *Z,
-                       const double *ck, const double *sk, double *r, double *D, double *zo,
-                       double *u0o, double *co, double *Je3, Py_ssize_t row0, Py_ssize_t row1)
-{
-    const Py_ssize_t N = B * nZ;
-    for (Py_ssize_t i = row0; i < row1; i++) {
-        const double *xi = x + n * i;
-        double z = 1.0, u[3] = {0.0, 0.0, 0.0};
-        for (Py_ssize_t j = 0; j < n; j++) {
-            z += dz[j] * xi[j];
-            for (int l = 0; l < 3; l++)
-                u[l] += U0[n * l + j] * xi[j];
-        }
-        zo[i] = z;
-        if (u0o)
-            for (int l = 0; l < 3; l++)
-                u0o[3 * i + l] = u[l];
-        const double w0 = z * u[0], w1 = z * u[1], w2 = z * u[2] + k;
-        const double s0 = w0 * w0, s1 = w1 * w1, s2 = w2 * w2, n2 = s0 + s1 + s2;
-        const double W[3][3] = {{0.0, -w2, w1}, {w2, 0.0, -w0}, {-w1, w0, 0.0}};
-        const double V[3][3] = {{-(s1 + s2), w0 * w1, w0 * w2},
-                                {w0 * w1, -(s0 + s2), w1 * w2},
-                                {w0 * w2, w1 * w2, -(s0 + s1)}};
-        for (Py_ssize_t m = 0; m < nZ; m++) {
-            const Py_ssize_t o = i * nZ + m;
-            const double Zm = Z[m], t2 = Zm * Zm * n2;
-            double a, b, c, d = 0.0, e = 0.0;
-            if (t2 <= SERIES_BELOW) {
-                const double h = series_ch_generic(t2), s = series_s_generic(t2);
-                a = 2.0 * h * s;
-                b = 2.0 * s * s;
-                c = series_c_generic(t2);
-                if (co) {
-                    d = series_d_generic(t2);
-                    e = series_e_generic(t2);
-                }
-            } else {
-                const double t = sqrt(t2), st = sin(t), ct = cos(t);
-                a = st / t;
-                b = (1.0 - ct) / t2;
-                closed_cde_generic(t2, t, st, ct, &c, co ? &d : NULL, &e);
-            }
-            if (co) {
-                co[o] = a;
-                co[N + o] = b;
-                co[2 * N + o] = c;
-                co[3 * N + o] = d;
-                co[4 * N + o] = e;
-            }
-            const double bZ = b * Zm, cZZ = c * Zm * Zm, zZ = z * Zm;
-            const double aZ = a * Zm, bZZ = b * Zm * Zm;
-            double j[3], re[3][3];
-            for (int l = 0; l < 3; l++)
-                j[l] = bZ * W[l][2] + cZZ * V[l][2];
-            j[2] += 1.0;
-            for (int l = 0; l < 3; l++) {
-                r[3 * o + l] = zZ * j[l];
-                if (Je3)
-                    Je3[3 * o + l] = j[l];
-            }
-            for (int l = 0; l < 3; l++)
-                for (int q = 0; q < 3; q++)
-                    re[l][q] = aZ * W[l][q] + bZZ * V[l][q];
-            for (int l = 0; l < 3; l++)
-                re[l][l] += 1.0;
-            if (!frames) {
-                for (int l = 0; l < 3; l++)
-                    D[3 * o + l] = re[l][2];
-                continue;
-            }
-            for (int l = 0; l < 3; l++) {
-                D[9 * o + 3 * l] = re[l][0] * ck[m] - re[l][1] * sk[m];
-                D[9 * o + 3 * l + 1] = re[l][0] * sk[m] + re[l][1] * ck[m];
-                D[9 * o + 3 * l + 2] = re[l][2];
-            }
-        }
-    }
-}
+#define HBUF 13
 
-#define HBUF 12
-
-/* helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, row0, row1): see helix_rows;
- * u0, co and Je3 all None (values only) or all given. */
+/* helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, uZ, row0, row1, frames,
+ * variant): the closed-form helix of a uniform one-rate arm (_helix_core.h) for rows
+ * [row0, row1) of x (B, n), GIL released. Writes r (B, nZ, 3), D (B, nZ, 3, 3) (or d3
+ * (B, nZ, 3) when frames = 0), zeta (B,); when u0 is given (the derivatives) u0 (B, 3),
+ * co (5, B, nZ) = a, b, c, d, e and J e3 (B, nZ, 3), all three or none; when uZ is given the
+ * strains u_hat (B, nZ, 3). Returns how many of the rows have !(zeta > 0). variant 0 the
+ * fastest instruction set, 1 the portable build (the same bits). */
 static PyObject *py_helix_rows(PyObject *self, PyObject *args)
 {
     PyObject *o[HBUF];
     double k;
     Py_ssize_t row0, row1;
-    int frames;
-    if (!PyArg_ParseTuple(args, "OOOdOOOOOOOOOnnp", &o[0], &o[1], &o[2], &k, &o[3], &o[4],
-                          &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &row0, &row1,
-                          &frames))
+    int frames, variant;
+    if (!PyArg_ParseTuple(args, "OOOdOOOOOOOOOOnnpi", &o[0], &o[1], &o[2], &k, &o[3], &o[4],
+                          &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &row0,
+                          &row1, &frames, &variant))
         return NULL;
     Py_buffer v[HBUF];
     memset(v, 0, sizeof v);
     PyObject *result = NULL;
     static const char *names[HBUF] = {"x", "U0", "dzeta", "Z", "ck", "sk", "r", "D", "z", "u0",
-                                    "co", "Je3"};
-    const int jac = o[9] != Py_None;
+                                      "co", "Je3", "u"};
+    const int jac = o[9] != Py_None, strains = o[12] != Py_None;
     if ((o[10] != Py_None) != jac || (o[11] != Py_None) != jac) {
         PyErr_SetString(PyExc_ValueError, "u0, co and Je3: all None or all given");
         return NULL;
@@ -337,10 +263,11 @@ static PyObject *py_helix_rows(PyObject *self, PyObject *args)
         goto done;
     const Py_ssize_t B = v[0].shape[0], n = v[0].shape[1], nZ = v[3].shape[0];
     const Py_ssize_t shapes[HBUF][4] = {{B, n}, {3, n}, {n}, {nZ}, {nZ}, {nZ}, {B, nZ, 3},
-                                        {B, nZ, 3, 3}, {B}, {B, 3}, {5, B, nZ}, {B, nZ, 3}};
-    const int ndims[HBUF] = {2, 2, 1, 1, 1, 1, 3, frames ? 4 : 3, 1, 2, 3, 3};
+                                        {B, nZ, 3, 3}, {B}, {B, 3}, {5, B, nZ}, {B, nZ, 3},
+                                        {B, nZ, 3}};
+    const int ndims[HBUF] = {2, 2, 1, 1, 1, 1, 3, frames ? 4 : 3, 1, 2, 3, 3, 3};
     for (int i = 1; i < HBUF; i++) {
-        if ((i >= 9 && !jac) || i == 3)
+        if ((i >= 9 && i <= 11 && !jac) || (i == 12 && !strains) || i == 3)
             continue;
         if (get_buffer(o[i], &v[i], i >= 6, 0, ndims[i], shapes[i], names[i]) < 0)
             goto done;
@@ -349,12 +276,16 @@ static PyObject *py_helix_rows(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "n >= 1 inputs and rows in range required");
         goto done;
     }
+    const helix_t H = {B, n, nZ, frames, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf,
+                       v[5].buf, k, v[6].buf, v[7].buf, v[8].buf, jac ? v[9].buf : NULL,
+                       jac ? v[10].buf : NULL, jac ? v[11].buf : NULL,
+                       strains ? v[12].buf : NULL};
+    helix_fn fn = variant == 1 ? helix_rows_generic : best_helix;
+    Py_ssize_t bad;
     Py_BEGIN_ALLOW_THREADS
-    helix_rows(B, n, nZ, frames, v[0].buf, v[1].buf, v[2].buf, k, v[3].buf, v[4].buf, v[5].buf,
-               v[6].buf, v[7].buf, v[8].buf, jac ? v[9].buf : NULL, jac ? v[10].buf : NULL,
-               jac ? v[11].buf : NULL, row0, row1);
+    bad = fn(&H, row0, row1);
     Py_END_ALLOW_THREADS
-    result = Py_NewRef(Py_None);
+    result = PyLong_FromSsize_t(bad);
 done:
     for (int i = 0; i < HBUF; i++)
         if (v[i].obj)
@@ -970,6 +901,7 @@ static int exec_module(PyObject *m)
     __builtin_cpu_init();
     if (__builtin_cpu_supports("avx2")) {
         best_rows = magnus_rows_avx2;
+        best_helix = helix_rows_avx2;
         best_name = "avx2";
     }
 #endif

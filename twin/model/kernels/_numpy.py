@@ -193,13 +193,20 @@ def magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n, row0, row1, variant
 # the closed-form helix (twin/model/helix.py states it)
 
 
-def helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, row0, row1, frames):
+def helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, u, row0, row1, frames,
+               variant=0):
     """Rows ``[row0, row1)`` of the one-rate helix: the outputs of _native.c's ``helix_rows``
-    (``co = (a, b, c, d, e)`` and ``Je3`` when ``u0`` is given)."""
+    (``co = (a, b, c, d, e)`` and ``Je3`` when ``u0`` is given, the strains when ``u`` is) and
+    its count of rows with ``!(zeta > 0)``; ``variant`` is the native build's (ignored)."""
     sl = slice(row0, row1)
     x = x[sl]
     zi = _affine(dzeta, x, 1.0)  # the kernel's sums: 1 + dzeta . x, U0 x, left to right
     ui = _affine(U0, x)
+    bad = int(np.count_nonzero(~(zi > 0)))
+    if u is not None:  # the strains turn rigidly with the fiber phase k Z (_helix_core.h)
+        u[sl, :, 0] = ck * ui[:, 0, None] - sk * ui[:, 1, None]
+        u[sl, :, 1] = sk * ui[:, 0, None] + ck * ui[:, 1, None]
+        u[sl, :, 2] = ui[:, 2, None]
     w = zi[:, None] * ui
     w[:, 2] += k
     t2 = (Z * Z) * (w * w).sum(axis=-1)[:, None]  # (b, nZ)
@@ -227,10 +234,11 @@ def helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, row0, row1, fra
     RE[..., [0, 1, 2], [0, 1, 2]] += 1.0
     if not frames:
         D[sl] = RE[..., 2]
-        return
+        return bad
     D[sl, :, :, 0] = RE[..., 0] * ck[:, None] - RE[..., 1] * sk[:, None]
     D[sl, :, :, 1] = RE[..., 0] * sk[:, None] + RE[..., 1] * ck[:, None]
     D[sl, :, :, 2] = RE[..., 2]
+    return bad
 
 
 def exp_coefficients(t2: float):
