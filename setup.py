@@ -72,7 +72,8 @@ setup(
         Extension(
             "twin.model.kernels._native",
             sources=["twin/model/kernels/_native.c"],
-            depends=["twin/model/kernels/_magnus_core.h", "twin/model/kernels/_statics_core.h"],
+            depends=["twin/model/kernels/_magnus_core.h", "twin/model/kernels/_helix_core.h",
+                     "twin/model/kernels/_statics_core.h"],
             py_limited_api=LIMITED,
             define_macros=[("Py_LIMITED_API", "0x030B0000")] if LIMITED else [],
             optional=not REQUIRED,
