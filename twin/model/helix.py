@@ -115,7 +115,7 @@ def helix_shape(constants, x, Z, *, jac: bool = False, frames: bool = True,
     the Fourier coefficients. With one helix rate ``k`` the bending strains turn rigidly with
     the fiber phase ``k Z`` (docs/physics.md Eqs. 4-6), ``u_hat(Z) = R_e3(k Z)^T``-rotated
     ``u_hat(0) = U0 x``; they equal :func:`~twin.model.strains.u_hat` to rounding (the same
-    sums in another order: tests/model/test_helix_strains.py). Every output of a row is its own
+    sums in another order: tests/model/test_batch_strains.py). Every output of a row is its own
     sequence of operations, independent of the batch, its split and ``threads``."""
     U0, dzeta, k = constants
     x = np.asarray(x, dtype=float)

@@ -25,7 +25,7 @@ import numpy as np
 
 from twin.model.activation import model_input
 from twin.model.helix import coefficient_constants, helix_shape, helix_tip, rows_per_slice
-from twin.model.magnus import magnus, map_rows
+from twin.model.magnus import batch_strains, magnus
 from twin.model.strains import (
     as_coefficients,
     bound_grid,
@@ -124,9 +124,7 @@ def _evaluate(arm: Arm, gamma, coefficients, Z, method, max_step, check: bool, j
         dr = eta_v.reshape(dtheta.shape) + np.cross(dtheta, r[..., :, None], axis=-2)
     if not strains:
         return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=None), dr, dtheta
-    # the strains of a large batch in slices on the kernels' threads (row-wise numpy)
-    parts = map_rows(lambda sl: u_hat(field, flat[sl], Z), len(flat))
-    u = (parts[0] if len(parts) == 1 else np.concatenate(parts)).reshape(batch + (len(Z), 3))
+    u = batch_strains(field, flat, Z).reshape(batch + (len(Z), 3))  # one kernel pass
     return Shape(Z=Z, r=r, D=D, zeta_hat=z, u_hat=u), dr, dtheta
 
 

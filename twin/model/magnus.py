@@ -197,6 +197,35 @@ def magnus(field: StrainField, coef: np.ndarray, Z, *, max_step: float | None = 
     return r, D, ew, ev
 
 
+@lru_cache(maxsize=16)
+def _strain_basis(field: StrainField, Z_bytes: bytes) -> np.ndarray:
+    """``u_hat`` of the unit coefficients at ``Z``, ``(nZ 3, K)``: the strains' affine map
+    (Eqs. 4-6; the strains are linear in the coefficients)."""
+    Z = np.frombuffer(Z_bytes, dtype=float)
+    K = 3 * len(field.arm.rings)
+    out = np.ascontiguousarray(np.moveaxis(u_hat(field, np.eye(K).reshape(K, -1, 3), Z),
+                                           0, -1).reshape(-1, K))
+    out.setflags(write=False)
+    return out
+
+
+def batch_strains(field: StrainField, coef: np.ndarray, Z, threads: int | None = None):
+    """``u_hat (B, nZ, 3)`` of coefficients ``coef (B, M, 3)`` at ``Z``: the strains' affine map
+    applied row by row in one kernel pass (``kernels.affine_rows``, on the kernels' threads for
+    a large batch) instead of numpy temporaries of every ring's phase. The same function as
+    :func:`~twin.model.strains.u_hat`, summed over the coefficients instead of the rings, so
+    equal to rounding (tests/model/test_batch_strains.py); a row's bits depend on nothing
+    else."""
+    Z = np.ascontiguousarray(Z, dtype=float)
+    basis = _strain_basis(field, Z.tobytes())
+    x = np.ascontiguousarray(coef, dtype=float).reshape(len(coef), -1)
+    out = np.empty((len(x), basis.shape[0]))
+    start = np.zeros(basis.shape[0])
+    map_rows(lambda sl: kernels.affine_rows(x, basis, start, out, sl.start, sl.stop), len(x),
+             threads)
+    return out.reshape(len(x), len(Z), 3)
+
+
 class StepPlan(NamedTuple):
     """The kernel's inputs for one output grid and step bound (:func:`_setup`)."""
 
@@ -241,5 +270,5 @@ def _run(args, B: int, work: int, threads: int | None) -> None:
         f.result()
 
 
-__all__ = ["GAUSS", "STEP_ROTATION", "StepPlan", "batch_rate_bound", "default_threads", "magnus",
-           "map_rows", "step_grid"]
+__all__ = ["GAUSS", "STEP_ROTATION", "StepPlan", "batch_rate_bound", "batch_strains",
+           "default_threads", "magnus", "map_rows", "step_grid"]

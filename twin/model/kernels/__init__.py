@@ -280,6 +280,23 @@ def helix_tip_row(x, plan: tuple, r, d3, z) -> None:
     _state["module"].helix_rows(x, *plan, r, d3, z, None, None, None, None, 0, 1, False, 0)
 
 
+def affine_rows(x, basis, start, out, row0: int = 0, row1: int | None = None) -> None:
+    """Rows ``[row0, row1)`` of ``out (B, P) = start (P,) + x (B, K) basis (P, K)^T``, each
+    entry summed ``start + basis[p, 0] x[i, 0] + basis[p, 1] x[i, 1] + ...`` left to right on
+    both backends (so a row's bits depend on nothing else): a batch's strains from their
+    affine maps (:func:`twin.model.magnus.batch_strains`)."""
+    e = "affine_rows"
+    B, K = _dims(e, "x", x, 2)
+    P = _dims(e, "basis", basis, 2)[0]
+    _check(e, "x", x, (B, K))
+    _check(e, "basis", basis, (P, K))
+    _check(e, "start", start, (P,))
+    _check(e, "out", out, (B, P), out=True)
+    row1 = B if row1 is None else row1
+    _rows(e, row0, row1, B)
+    backend().affine_rows(x, basis, start, out, row0, row1)
+
+
 def exp_coefficients(t2: float) -> tuple:
     """``(cos(t/2), sin(t/2)/t, b, c, d, e)`` of ``t^2 >= 0`` as the backend evaluates them."""
     t2 = float(t2)
@@ -498,7 +515,8 @@ def statics_tangents(stage, dstage, params, lam: float, D, m, J, R) -> None:
 
 
 __all__ = ["BACKENDS", "ENV", "ContinuationOut", "KernelArgumentError", "KernelsUnavailable",
-           "ModesOut", "NewtonOut", "backend", "backend_name", "describe", "exp_coefficients",
+           "ModesOut", "NewtonOut", "affine_rows", "backend", "backend_name", "describe",
+           "exp_coefficients",
            "helix_tip_row",
            "helix_rows", "lanes", "magnus", "native_available",
            "rest_frames", "rest_joints", "statics_batch", "statics_condense",

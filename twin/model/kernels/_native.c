@@ -293,6 +293,52 @@ done:
     return result;
 }
 
+/* affine_rows(x, basis, start, out, row0, row1): out[i, p] = start[p] + sum_j basis[p, j]
+ * x[i, j] for rows [row0, row1) of x (B, K), basis (P, K), start (P,), out (B, P), summed j = 0,
+ * 1, ... from start (the numpy backend's order), GIL released: the strains of a batch from
+ * their affine maps (twin/model/magnus.py batch_strains). */
+static PyObject *py_affine_rows(PyObject *self, PyObject *args)
+{
+    PyObject *o[4];
+    Py_ssize_t row0, row1;
+    if (!PyArg_ParseTuple(args, "OOOOnn", &o[0], &o[1], &o[2], &o[3], &row0, &row1))
+        return NULL;
+    Py_buffer v[4];
+    memset(v, 0, sizeof v);
+    PyObject *result = NULL;
+    if (get_buffer(o[0], &v[0], 0, 0, 2, SHAPE(ANY, ANY), "x") < 0
+        || get_buffer(o[1], &v[1], 0, 0, 2, SHAPE(ANY, v[0].shape[1]), "basis") < 0
+        || get_buffer(o[2], &v[2], 0, 0, 1, SHAPE(v[1].shape[0]), "start") < 0
+        || get_buffer(o[3], &v[3], 1, 0, 2, SHAPE(v[0].shape[0], v[1].shape[0]), "out") < 0)
+        goto done;
+    const Py_ssize_t B = v[0].shape[0], K = v[0].shape[1], P = v[1].shape[0];
+    if (row0 < 0 || row1 > B || row0 > row1) {
+        PyErr_SetString(PyExc_ValueError, "rows out of range");
+        goto done;
+    }
+    const double *x = v[0].buf, *b = v[1].buf, *st = v[2].buf;
+    double *out = v[3].buf;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = row0; i < row1; i++) {
+        const double *xi = x + K * i;
+        double *oi = out + P * i;
+        for (Py_ssize_t p = 0; p < P; p++) {
+            const double *bp = b + K * p;
+            double acc = st[p];
+            for (Py_ssize_t j = 0; j < K; j++)
+                acc += bp[j] * xi[j];
+            oi[p] = acc;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    result = Py_NewRef(Py_None);
+done:
+    for (int i = 0; i < 4; i++)
+        if (v[i].obj)
+            PyBuffer_Release(&v[i]);
+    return result;
+}
+
 /* The exponential's coefficients (ch, s, b, c, d, e) of t^2 as the kernel evaluates them (for
  * the accuracy test against mpmath). */
 static PyObject *py_exp_coefficients(PyObject *self, PyObject *arg)
@@ -879,6 +925,8 @@ static PyMethodDef methods[] = {
     {"magnus", py_magnus, METH_VARARGS, "Rows of the Magnus kernel (module docstring)."},
     {"helix_rows", py_helix_rows, METH_VARARGS,
      "Rows of the closed-form one-rate helix (see helix_rows)."},
+    {"affine_rows", py_affine_rows, METH_VARARGS,
+     "Rows of an affine map of a batch (see affine_rows)."},
     {"exp_coefficients", py_exp_coefficients, METH_O,
      "(cos(t/2), sin(t/2)/t, b, c, d, e) of t^2 as the kernel evaluates them."},
     {"statics_newton", py_statics_newton, METH_VARARGS, "Newton on one loaded statics grid."},

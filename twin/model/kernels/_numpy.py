@@ -241,6 +241,12 @@ def helix_rows(x, U0, dzeta, k, Z, ck, sk, r, D, z, u0, co, Je3, u, row0, row1, 
     return bad
 
 
+def affine_rows(x, basis, start, out, row0, row1):
+    """Rows ``[row0, row1)`` of ``out = start + x basis^T`` in _native.c's order (``_affine``)."""
+    sl = slice(row0, row1)
+    out[sl] = _affine(basis, x[sl], start)
+
+
 def exp_coefficients(t2: float):
     """``(cos(t/2), sin(t/2)/t, b, c, d, e)`` of ``t^2`` (the native kernel's series and closed
     forms; here :func:`twin.lie.jl_coefficients`'s)."""

@@ -1,7 +1,8 @@
-"""The batch path of one-rate arms (issue 27): ``intrinsic_shape`` takes the shape, ``zeta_hat``,
-the strains ``u_hat`` and the ``zeta_hat <= 0`` count from one kernel pass
+"""The strains of a batch in the kernels (issue 27). One-rate arms: ``intrinsic_shape`` takes the
+shape, ``zeta_hat``, the strains ``u_hat`` and the ``zeta_hat <= 0`` count from one kernel pass
 (``twin.model.helix.helix_shape``, ``kernels.helix_rows(..., u=...)``) instead of numpy
-temporaries of the Fourier coefficients.
+temporaries of the Fourier coefficients; Magnus arms (several rates, tapers): ``u_hat`` from its
+affine map in one kernel pass (``twin.model.magnus.batch_strains``, ``kernels.affine_rows``).
 
 * against the package's strains (twin.model.strains, Eqs. 3-6 summed over the Fourier
   coefficients): the same affine maps summed in another order, so they agree within the
@@ -27,7 +28,7 @@ from twin.model import kernels
 from twin.model.activation import fourier_coefficients, fourier_matrix, model_input
 from twin.model.helix import coefficient_constants, helix, helix_shape, helix_tip
 from twin.model.kinematics import intrinsic_shape
-from twin.model.magnus import ROW_SLICE
+from twin.model.magnus import ROW_SLICE, batch_strains
 from twin.model.strains import (
     NonPhysicalActivation,
     check_physical,
@@ -49,15 +50,15 @@ def arms():
     return out + [random_one_rate_arm(s) for s in range(4)]  # two rings at seeds 1, 3
 
 
-def term_sums(arm, gamma):
-    """Per row, ``1 + sum |c_zeta| |a0|`` and ``sum_i |c_bend_i| (|a1_i| + |b1_i|) +
+def term_sums(arm, gamma, Z):
+    """Per row and ``Z``, ``1 + sum |c_zeta| |a0|`` and ``sum_i |c_bend_i| (|a1_i| + |b1_i|) +
     |c_twist_i| |a0_i|`` with each coefficient's terms in absolute value: the scale of the
-    rounding of every sum in either order."""
-    f = strain_field(arm)
+    rounding of every sum in either order ``(B, nZ)``."""
+    p = strain_field(arm).factors(Z)
     A = np.einsum("mcg,...g->...mc", np.abs(fourier_matrix(arm)),
                   np.abs(model_input(arm, gamma)))
-    sz = 1.0 + A[..., 0] @ np.abs(f.c_zeta)
-    su = (A[..., 1] + A[..., 2]) @ np.abs(f.c_bend) + A[..., 0] @ np.abs(f.c_twist)
+    sz = 1.0 + A[..., 0] @ np.abs(p.c_zeta)
+    su = (A[..., 1] + A[..., 2]) @ np.abs(p.c_bend) + A[..., 0] @ np.abs(p.c_twist)
     return sz, su
 
 
@@ -72,11 +73,11 @@ def test_fused_strains_are_the_package_strains_to_rounding(backend):
         sh = on(backend, intrinsic_shape, arm, g, Z, check=False)
         coef = fourier_coefficients(arm, g)
         f = strain_field(arm)
-        sz, su = term_sums(arm, g)
+        sz, su = term_sums(arm, g, Z)
         tol = (2 * n + 16) * EPS
-        assert np.all(np.abs(sh.zeta_hat - zeta_hat(f, coef, Z)) <= tol * sz[:, None])
+        assert np.all(np.abs(sh.zeta_hat - zeta_hat(f, coef, Z)) <= tol * sz)
         du = np.abs(sh.u_hat - u_hat(f, coef, Z))
-        assert np.all(du <= tol * su[:, None, None]), arm.name
+        assert np.all(du <= tol * su[..., None]), arm.name
         # what the centerline was computed with: the kernel's zeta_hat
         assert np.array_equal(sh.zeta_hat, np.broadcast_to(
             on(backend, helix, gamma_constants(arm), model_input(arm, g), Z)[2][:, None],
@@ -95,7 +96,6 @@ def test_one_ring_coefficients_keep_zeta_hat_bitwise(backend):
         Z = np.linspace(0, arm.length, 5)
         sh = on(backend, intrinsic_shape, arm, coefficients=coef, Z=Z, check=False)
         assert np.array_equal(sh.zeta_hat, zeta_hat(strain_field(arm), coef, Z))
-        sz, su = term_sums(arm, rng.uniform(-4, 1, (1, arm.n_gamma)))  # shape only
         du = np.abs(sh.u_hat - u_hat(strain_field(arm), coef, Z))
         scale = np.abs(coef[..., 1:]).sum(-1) @ np.abs(strain_field(arm).c_bend) + \
             np.abs(coef[..., 0]) @ np.abs(strain_field(arm).c_twist)
@@ -209,3 +209,43 @@ def test_nonphysical_rows_are_counted_and_refused(backend):
         intrinsic_shape(arm, g[:, :2], Z)
     with pytest.raises(ValueError, match="exactly one"):
         intrinsic_shape(arm, g, Z, coefficients=fourier_coefficients(arm, g))
+
+
+MAGNUS_ARMS = ("fig3a", "fig3c", "si_two_ring", "trunk", "si_octopus_taper")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_magnus_batch_strains_are_the_package_strains_to_rounding(backend):
+    """``u_hat`` of several-rate and tapered arms: the affine map summed over the ``K = 3 M``
+    coefficients (each basis entry one rounding) against the sum over the rings: both within
+    ``(2 K + 16) eps`` of the absolute terms; ``r``, ``D`` and ``zeta_hat`` untouched (the
+    Magnus kernel's and numpy's, as before)."""
+    rng = np.random.default_rng(29)
+    for name in MAGNUS_ARMS:
+        arm = load_arm(ARMS / f"{name}.toml")
+        g = rng.uniform(-2, 0.5, (200, arm.n_gamma))
+        Z = np.linspace(0, arm.length, 6)
+        sh = on(backend, intrinsic_shape, arm, g, Z)
+        coef = fourier_coefficients(arm, g)
+        f = strain_field(arm)
+        _, su = term_sums(arm, g, Z)
+        tol = (2 * 3 * len(arm.rings) + 16) * EPS
+        assert np.all(np.abs(sh.u_hat - u_hat(f, coef, Z)) <= tol * su[..., None]), name
+        assert np.array_equal(sh.zeta_hat, zeta_hat(f, coef, Z))
+        bare = on(backend, intrinsic_shape, arm, g, Z, strains=False)
+        assert np.array_equal(bare.r, sh.r) and np.array_equal(bare.D, sh.D)
+
+
+@needs_native
+def test_magnus_batch_strains_native_numpy_threads_and_split(monkeypatch):
+    """The same sums in the same order on both backends (bitwise), and for any thread count
+    and slice of the batch (several ROW_SLICE slices)."""
+    arm = load_arm(ARMS / "fig3c.toml")
+    coef = fourier_coefficients(arm, np.random.default_rng(31).uniform(-3, 0, (
+        2 * ROW_SLICE + 5, arm.n_gamma)))
+    Z = np.array([0.5 * arm.length, arm.length])
+    f = strain_field(arm)
+    runs = [on("native", batch_strains, f, coef, Z, threads=t) for t in (1, 2)]
+    assert np.array_equal(runs[0], runs[1])
+    assert np.array_equal(runs[0][7:9], on("native", batch_strains, f, coef[7:9], Z))
+    assert np.array_equal(runs[0][:300], on("numpy", batch_strains, f, coef[:300], Z))
