@@ -23,6 +23,10 @@ Issue 27's 2e6-tip rows paired against another tree (``git archive`` of it, its 
 with ``python setup.py build_ext --inplace``), child processes alternating between the trees:
 
     python scripts/bench_forward.py --old /tmp/fwd_base [--rounds 3] [--rows one-ring,two-ring]
+                                    [--check-bits]
+
+(``--check-bits``: first the two trees' compiled kernels, loaded side by side, bit for bit on
+every shipped arm.)
 """
 
 from __future__ import annotations
@@ -279,6 +283,86 @@ def child_row(row: str) -> dict:
     return out
 
 
+def kernel_bits(old: str) -> None:
+    """The compiled kernels of this tree against those of ``old`` (a tree before issue 27:
+    ``helix_rows`` without the strains output), both loaded in this process: the helix rows
+    (values, frames or d3, with the derivatives' coefficients) of every one-rate arm and the
+    Magnus rows (with and without tangents, both instruction-set variants) of every other
+    shipped arm on random activations, compared bit for bit (``tobytes``)."""
+    import glob
+    import importlib.util
+
+    from twin.model.helix import coefficient_constants
+    from twin.model.magnus import _direction_plan, _setup, batch_rate_bound
+
+    def load(path):
+        spec = importlib.util.spec_from_file_location("_native", path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    paths = [sorted(glob.glob(str(Path(t) / "twin/model/kernels/_native*.so")))
+             for t in (old, ROOT)]
+    if not all(paths):
+        raise SystemExit(f"no built kernel in {old} or {ROOT}")
+    was, now = load(paths[0][0]), load(paths[1][0])
+    rng = np.random.default_rng(27)
+    arrays = 0
+    for path in sorted((ROOT / "models" / "arms").glob("*.toml")):
+        arm = load_arm(path)
+        field = strain_field(arm)
+        Zs = (np.array([arm.length]), np.linspace(0, arm.length, 9))
+        if field.single_rate:
+            for C in (gamma_constants(arm), coefficient_constants(arm)):
+                U0, dz, k = C
+                x = rng.uniform(-6, 1, (1003, len(dz)))
+                x[:40] *= 1e-4  # the series regime
+                for Z in Zs:
+                    ck, sk = np.cos(k * Z), np.sin(k * Z)
+                    for frames in (True, False):
+                        for jac in (False, True):
+                            got = []
+                            for mod, variant in ((was, None), (now, 0), (now, 1)):
+                                B, nZ = len(x), len(Z)
+                                o = [np.empty((B, nZ, 3)), np.empty(
+                                    (B, nZ, 3, 3) if frames else (B, nZ, 3)), np.empty(B)]
+                                j = ([np.empty((B, 3)), np.empty((5, B, nZ)),
+                                      np.empty((B, nZ, 3))] if jac else [None] * 3)
+                                if variant is None:
+                                    mod.helix_rows(x, U0, dz, k, Z, ck, sk, *o, *j, 0, B, frames)
+                                else:
+                                    mod.helix_rows(x, U0, dz, k, Z, ck, sk, *o, *j,
+                                                   np.empty((B, nZ, 3)), 0, B, frames, variant)
+                                got.append([a.tobytes() for a in o + j if a is not None])
+                            if not got[0] == got[1] == got[2]:
+                                raise SystemExit(f"helix rows of {arm.name} differ")
+                            arrays += 2 * len(got[0])
+            continue
+        coef = np.ascontiguousarray(fourier_coefficients(arm, rng.uniform(
+            -3, 0.5, (203, arm.n_gamma))))
+        B, K = len(coef), 3 * len(arm.rings)
+        for Z in Zs:
+            plan = _setup(field, Z.tobytes(), float(0.15 / batch_rate_bound(field, coef)))
+            for tan in (False, True):
+                if tan:
+                    d = np.ascontiguousarray(unit_coefficients(arm)).reshape(-1, K)
+                    n, (du, dzs) = len(d), _direction_plan(field, plan.key, plan.m, d.tobytes())
+                else:
+                    n, du, dzs = 0, None, None
+                got = []
+                for mod, variant in ((was, 0), (now, 0), (now, 1)):
+                    o = [np.empty((B, len(Z), 3)), np.empty((B, len(Z), 3, 3))]
+                    t = [np.empty((B, len(Z), 3, n)) for _ in range(2)] if tan else [None] * 2
+                    mod.magnus(coef.reshape(B, K), plan.ub, plan.zs, plan.h, plan.rec, *o, du,
+                               dzs, *t, K, n, 0, B, variant)
+                    got.append([a.tobytes() for a in o + t if a is not None])
+                if not got[0] == got[1] == got[2]:
+                    raise SystemExit(f"Magnus rows of {arm.name} differ")
+                arrays += 2 * len(got[0])
+    print(f"kernels bitwise the same as {paths[0][0]}'s: {arrays} arrays compared "
+          f"(every shipped arm, both instruction-set variants)", flush=True)
+
+
 def paired(old: str, rounds: int, rows) -> None:
     """Issue 27's rows against the tree ``old`` (a ``git archive`` with its kernel built):
     child processes alternate between the trees (the order swapped every round), each
@@ -330,6 +414,8 @@ def main():
     ap.add_argument("--rounds", type=int, default=3, help="rounds of --old")
     ap.add_argument("--rows", default=",".join(PAIRED_ROWS),
                     help="rows of --old, comma-separated: one-ring, two-ring")
+    ap.add_argument("--check-bits", action="store_true",
+                    help="with --old: first compare the two trees' compiled kernels bitwise")
     ap.add_argument("--child", choices=PAIRED_ROWS, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -342,6 +428,8 @@ def main():
         bad = [r for r in rows if r not in PAIRED_ROWS]
         if bad or not rows:
             ap.error(f"--rows takes {', '.join(PAIRED_ROWS)}, got {args.rows!r}")
+        if args.check_bits:
+            kernel_bits(args.old)
         paired(args.old, args.rounds, rows)
         return
     rng = np.random.default_rng(0)
