@@ -24,8 +24,10 @@ kernel (:func:`twin.model.kernels.helix_rows`, compiled or numpy, with the Magnu
 series of the coefficients below ``t = 1``), the derivatives from the kernel's coefficients in
 numpy. tests/reference.py holds the numpy array formula the kernel replaced (``helix_numpy``)
 and the slow obvious version (6x6 blocks at every ``Z``) it is checked against.
-:func:`helix_tip` is the same kernel on one activation without the batch's set-up (a
-controller's inner loop).
+:func:`helix_shape` is :func:`helix` with the strains ``u_hat(Z)`` and the ``zeta_hat <= 0``
+count from the same kernel pass (the batch path of
+:func:`~twin.model.kinematics.intrinsic_shape`). :func:`helix_tip` is the same kernel on one
+activation without the batch's set-up (a controller's inner loop).
 """
 
 from __future__ import annotations
@@ -113,10 +115,12 @@ def helix_shape(constants, x, Z, *, jac: bool = False, frames: bool = True,
     3)`` at ``Z`` and the count of rows with ``zeta_hat <= 0``: the batch path of
     :func:`~twin.model.kinematics.intrinsic_shape`, which then needs no numpy temporaries of
     the Fourier coefficients. With one helix rate ``k`` the bending strains turn rigidly with
-    the fiber phase ``k Z`` (docs/physics.md Eqs. 4-6), ``u_hat(Z) = R_e3(k Z)^T``-rotated
-    ``u_hat(0) = U0 x``; they equal :func:`~twin.model.strains.u_hat` to rounding (the same
-    sums in another order: tests/model/test_batch_strains.py). Every output of a row is its own
-    sequence of operations, independent of the batch, its split and ``threads``."""
+    the fiber phase ``k Z`` (docs/physics.md Eqs. 4-6): with ``u = u_hat(0) = U0 x`` and
+    ``ck, sk = cos, sin (k Z)``, ``u_hat(Z) = (ck u1 - sk u2, sk u1 + ck u2, u3)``. They equal
+    :func:`~twin.model.strains.u_hat` to rounding (the same affine map summed in another order:
+    tests/model/test_batch_strains.py); ``zeta_hat`` is the kernel's ``1 + dzeta . x``, the
+    stretch ``r`` was computed with. Every output of a row is its own sequence of operations,
+    independent of the batch, its split and ``threads``."""
     U0, dzeta, k = constants
     x = np.asarray(x, dtype=float)
     Z = np.ascontiguousarray(Z, dtype=float)
