@@ -249,3 +249,64 @@ def test_magnus_batch_strains_native_numpy_threads_and_split(monkeypatch):
     assert np.array_equal(runs[0], runs[1])
     assert np.array_equal(runs[0][7:9], on("native", batch_strains, f, coef[7:9], Z))
     assert np.array_equal(runs[0][:300], on("numpy", batch_strains, f, coef[:300], Z))
+
+
+def _new_entry_calls():
+    """Good arguments of the two new entries (helix_rows' strains output, affine_rows) and the
+    bad variants of each: a transposed array of the right size, float32, non-contiguous, a
+    read-only output."""
+    arm = load_arm(ARMS / "fig2b.toml")
+    U0, dzeta, k = gamma_constants(arm)
+    x, Z = np.full((4, 3), -0.5), np.array([0.5, arm.length])
+    hx = [x, U0, dzeta, k, Z, np.cos(k * Z), np.sin(k * Z), np.empty((4, 2, 3)),
+          np.empty((4, 2, 3, 3)), np.empty(4)]
+    u = np.empty((4, 2, 3))
+    ro = np.empty((4, 2, 3))
+    ro.setflags(write=False)
+    bad_u = [(np.empty((4, 3, 2)), "shape"), (u.astype(np.float32), "float64"),
+             (np.asfortranarray(np.empty((4, 2, 3))), "contiguous"), (ro, "writable")]
+    af = [np.ones((5, 6)), np.ones((9, 6)), np.zeros(9), np.empty((5, 9))]
+    ro2 = np.empty((5, 9))
+    ro2.setflags(write=False)
+    bad_af = [(0, np.ones((6, 5)), "shape"), (1, np.ones((6, 9)), "shape"),
+              (0, af[0].astype(np.float32), "float64"), (1, np.asfortranarray(af[1]), "contiguous"),
+              (3, ro2, "writable"), (2, np.zeros(8), "shape")]
+    return hx, u, bad_u, af, bad_af
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_new_entries_refuse_bad_arguments(backend):
+    hx, u, bad_u, af, bad_af = _new_entry_calls()
+    assert on(backend, kernels.helix_rows, *hx, u=u) == 0  # the good calls run
+    on(backend, kernels.affine_rows, *af)
+    assert np.array_equal(af[3], np.full((5, 9), 6.0))
+    for a, msg in bad_u:
+        with pytest.raises(kernels.KernelArgumentError, match=msg):
+            on(backend, kernels.helix_rows, *hx, u=a)
+    for i, a, msg in bad_af:
+        bad = list(af)
+        bad[i] = a
+        with pytest.raises(kernels.KernelArgumentError, match=msg):
+            on(backend, kernels.affine_rows, *bad)
+    with pytest.raises(kernels.KernelArgumentError, match="variant"):
+        on(backend, kernels.helix_rows, *hx, u=u, variant=2)
+
+
+@needs_native
+def test_the_c_code_of_the_new_entries_refuses_them_too():
+    """Behind the wrappers the extension reads every size from the leading shapes."""
+    from twin.model.kernels import _native
+
+    hx, u, bad_u, af, bad_af = _new_entry_calls()
+    assert _native.helix_rows(*hx, None, None, None, u, 0, 4, True, 0) == 0
+    for a, _ in bad_u:
+        with pytest.raises((ValueError, BufferError, TypeError)):
+            _native.helix_rows(*hx, None, None, None, a, 0, 4, True, 0)
+    _native.affine_rows(*af, 0, 5)
+    for i, a, _ in bad_af:
+        bad = list(af)
+        bad[i] = a
+        with pytest.raises((ValueError, BufferError, TypeError)):
+            _native.affine_rows(*bad, 0, 5)
+    with pytest.raises(ValueError, match="rows"):
+        _native.affine_rows(*af, 0, 6)
