@@ -30,19 +30,21 @@
  * shape (sizes are read from the shapes, never from byte lengths), so a transposed or
  * reshaped array of the right size is refused here too.
  *
- * SIMD dispatch: the Magnus rows (_magnus_core.h) are compiled twice on x86-64 with GCC or
- * clang, once portable (SSE2, the x86-64 baseline) and once with the AVX2 instruction set
- * (GCC: #pragma GCC target, clang: #pragma clang attribute), and PyInit picks the AVX2 copy
- * when the CPU reports it (__builtin_cpu_supports); ISA names the choice. Neither copy may
- * fuse multiply-adds (-ffp-contract=off; the "avx2" target does not enable FMA), so both give
- * the same bits (tests/model/test_native_kernels.py). MSVC, other architectures (aarch64,
- * whose baseline already has NEON) and other compilers build the portable copy only.
+ * SIMD dispatch: the Magnus rows (_magnus_core.h) and the helix rows (_helix_core.h) are
+ * compiled twice on x86-64 with GCC or clang, once portable (SSE2, the x86-64 baseline) and
+ * once with the AVX2 instruction set (GCC: #pragma GCC target, clang: #pragma clang
+ * attribute), and PyInit picks the AVX2 copies when the CPU reports it
+ * (__builtin_cpu_supports); ISA names the choice. Neither copy may fuse multiply-adds
+ * (-ffp-contract=off; the "avx2" target does not enable FMA), so both give the same bits
+ * (tests/model/test_native_kernels.py, tests/model/test_batch_strains.py). MSVC, other
+ * architectures (aarch64, whose baseline already has NEON) and other compilers build the
+ * portable copy only.
  *
- * Free threading: no mutable global state (best_rows / best_name are written once, at module
- * execution, with the same values by every interpreter), every entry works on its own
- * buffers and workspace, so the module declares Py_MOD_GIL_NOT_USED where the slot exists
- * (CPython >= 3.13 built without the limited API; the abi3 wheels target 3.11, which has no
- * such slot and no free-threaded build).
+ * Free threading: no mutable global state (best_rows / best_helix / best_name are written
+ * once, at module execution, with the same values by every interpreter), every entry works
+ * on its own buffers and workspace, so the module declares Py_MOD_GIL_NOT_USED where the slot
+ * exists (CPython >= 3.13 built without the limited API; the abi3 wheels target 3.11, which
+ * has no such slot and no free-threaded build).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
