@@ -156,7 +156,7 @@ def test_an_interrupt_lost_in_a_hook_still_ends_the_command(monkeypatch, capsys)
     """The handler's exception is swallowed (``__del__`` during the command); the command
     finishes, and main still reports the signal: exit 143, "terminated", no result printed,
     and no "Exception ignored" traceback. The stop request is cleared for the next call."""
-    import twin.commands.forward as forward
+    import twin.spec.arm as forward  # the command imports load_arm from there as it runs
     from twin import cli
     from twin.batch.run import stop_requested
 
@@ -180,7 +180,7 @@ def test_an_error_a_signal_caused_is_not_reported_as_a_bug(monkeypatch, capsys):
     """A signal that lands in a C extension's module init makes the import fail
     (``ImportError: initialization failed``, seen in a stress loop of SIGTERMs): with a stop
     requested, main reports the signal (143), not an internal error (70)."""
-    import twin.commands.forward as forward
+    import twin.spec.arm as forward  # the command imports load_arm from there as it runs
     from twin import cli
 
     def broken_by_the_signal(path):
@@ -195,3 +195,75 @@ def test_an_error_a_signal_caused_is_not_reported_as_a_bug(monkeypatch, capsys):
         ImportError("initialization failed")))
     assert cli.main(["forward", ARM, "--gamma=-1,-0.5,-2"]) == cli.EXIT_INTERNAL  # a real bug
     assert "internal error" in capsys.readouterr().err
+
+
+def _cli_handler():
+    """Install the CLI's SIGINT handler (as ``twin`` does) for the test; return the old one."""
+    from twin import cli
+
+    return signal.signal(signal.SIGINT, cli._on_signal)
+
+
+def test_a_signal_inside_a_deferred_section_arrives_at_its_end():
+    from twin.interrupt import deferred_signals, request_stop, stop_requested
+
+    old = _cli_handler()
+    done = []
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with deferred_signals():
+                with deferred_signals():  # nested: held to the outermost end
+                    signal.raise_signal(signal.SIGINT)
+                    done.append("inner")
+                assert stop_requested()  # the request is set at once, the raise waits
+                done.append("outer")
+        assert done == ["inner", "outer"]
+        with pytest.raises(KeyboardInterrupt):  # outside a section: at once, as before
+            signal.raise_signal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, old)
+        request_stop(False)
+
+
+def test_a_recording_interrupted_while_it_compresses_a_chunk_keeps_the_chunk(
+        tmp_path, monkeypatch):
+    # The MCAP writer counts a message, then takes a full chunk's messages and compresses
+    # them before writing: a Ctrl-C there lost the chunk and kept the count (statistics 1515,
+    # the file 1477, seen in tests/record/test_in_use.py on a loaded machine). The signal now
+    # waits for the write; the recording holds every message it counts.
+    import mcap.writer
+
+    from twin.interrupt import request_stop
+    from twin.record.reader import open_recording
+    from twin.record.writer import Recorder
+
+    real = mcap.writer.zstandard.compress if hasattr(mcap.writer, "zstandard") else None
+    if real is None:
+        pytest.skip("no zstd in mcap here")
+    fired = []
+
+    def compress_and_signal(data, *a, **kw):
+        if not fired:
+            fired.append(len(data))
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C in the middle of the chunk
+        return real(data, *a, **kw)
+
+    monkeypatch.setattr(mcap.writer.zstandard, "compress", compress_and_signal)
+    old = _cli_handler()
+    path = tmp_path / "run.mcap"
+    started = 0
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with Recorder(path, compression="zstd", chunk_size=4096) as rec:
+                rec.channel("/x", "foxglove.Log")
+                for k in range(10_000):
+                    started += 1
+                    rec.write_plain("/x", {"k": k, "pad": "x" * 200}, 1_000 + k)
+    finally:
+        signal.signal(signal.SIGINT, old)
+        request_stop(False)
+    assert fired and started < 10_000  # it was interrupted inside a chunk's compression
+    got = open_recording(path)  # the statistics agree with the file, or this raises
+    assert got.complete
+    # every message whose write began is in, the interrupted one too (the signal waited)
+    assert sum(1 for _ in got.messages(["/x"])) == started

@@ -19,6 +19,7 @@ the signal.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import os
@@ -28,12 +29,12 @@ import sys
 import tempfile
 import traceback
 
-import numpy as np
-
 import twin
 import twin.commands
+from twin import interrupt
 from twin.commands import CommandResult
 from twin.errors import TwinError
+from twin.interrupt import request_stop, stop_requested
 
 #: Exit code of an internal error (a bug), from BSD's sysexits EX_SOFTWARE.
 EXIT_INTERNAL = 70
@@ -53,18 +54,16 @@ _signalled: dict[str, int] = {}
 def _on_signal(signum, frame):
     """SIGINT and SIGTERM: record which, ask the batch loop to stop (the exception raised here
     is lost where Python drops exceptions: twin.batch.run's module docstring), unwind."""
-    from twin.batch.run import request_stop
-
     _signalled["signum"] = signum
     request_stop()
+    if interrupt.defer(signum):  # inside a section a signal must not cut (a recorder's write)
+        return
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
 def _unraisable(info) -> None:
     """``sys.unraisablehook`` during a command: an interrupt that a hook swallowed is carried
     on by the stop request, so it is not printed as a traceback; anything else is."""
-    from twin.batch.run import stop_requested
-
     if isinstance(info.exc_value, KeyboardInterrupt) and stop_requested():
         return
     sys.__unraisablehook__(info)
@@ -80,6 +79,8 @@ def _install_handlers() -> dict | None:
 
 
 def _to_json(obj):
+    import numpy as np
+
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
@@ -90,7 +91,7 @@ def _to_json(obj):
 def version_text() -> str:
     """``twin --version``: twin's version and those of what it runs on, and which kernels
     (:func:`twin.model.kernels.describe`). Cheap: versions from the installed metadata, no
-    import of MuJoCo or scipy."""
+    import of MuJoCo, scipy or (on the native kernels) numpy."""
     from importlib.metadata import PackageNotFoundError, version
 
     from twin.model import kernels
@@ -102,7 +103,7 @@ def version_text() -> str:
             return "not installed"
 
     return "\n".join([f"twin {twin.__version__}", f"MuJoCo {of('mujoco')}",
-                      f"numpy {np.__version__}", f"scipy {of('scipy')}",
+                      f"numpy {of('numpy')}", f"scipy {of('scipy')}",
                       f"Python {sys.version.split()[0]}", f"kernels: {kernels.describe()}"])
 
 
@@ -128,6 +129,8 @@ def json_safe(obj):
     """``obj`` with every NaN or infinity (a goal error with no equilibrium, an unreached
     metric) as ``null``: JSON has no such numbers, and ``--json`` output must parse anywhere
     (the encoder is strict: ``allow_nan=False``)."""
+    import numpy as np
+
     if isinstance(obj, float | np.floating):
         return float(obj) if np.isfinite(obj) else None
     if isinstance(obj, np.ndarray):
@@ -192,23 +195,47 @@ def _exit_during_cluster_start(command: str, signum: int) -> None:
     os._exit(code)
 
 
+@contextlib.contextmanager
+def _blas_as_the_environment_says():
+    """Where numpy was loaded before :func:`main` (a library caller, the tests), its OpenBLAS
+    runs the command on the threads ``OPENBLAS_NUM_THREADS`` says, then gets its count back."""
+    n = os.environ.get("OPENBLAS_NUM_THREADS", "")
+    if "numpy" not in sys.modules or not n.isdigit():
+        yield
+        return
+    from twin.batch.blas import blas_threads, set_blas_threads
+
+    before = blas_threads()
+    if before is None or before == int(n):
+        yield
+        return
+    set_blas_threads(int(n))
+    try:
+        yield
+    finally:
+        set_blas_threads(before)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    # imported once a command runs (twin.batch.run brings multiprocessing and concurrent):
-    # --help and --version stay at the cost of importing twin
-    import twin.batch.run as batch_run
-    from twin.batch.run import request_stop, stop_requested
-
+    # One BLAS thread in every command, as in every batch chunk (twin.batch.blas): SciPy's
+    # threaded products split their sums by the thread count, so a plan's last bits (and,
+    # amplified, a goal error) would depend on the machine's cores, and a command would
+    # disagree with the same work in a sweep; on a shared machine idle BLAS threads also spin
+    # against the work (docs/benchmarks.md). Set before numpy loads (the parser loads none);
+    # a variable the user set is kept.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     request_stop(False)
     _signalled.clear()
     previous = _install_handlers()
     if previous is not None:  # the main thread of the process: the CLI owns it
-        batch_run.on_startup_signal = lambda signum: _exit_during_cluster_start(args.command,
+        interrupt.on_startup_signal = lambda signum: _exit_during_cluster_start(args.command,
                                                                                  signum)
     hook, sys.unraisablehook = sys.unraisablehook, _unraisable
     try:
-        result: CommandResult = args.run(args)
+        with _blas_as_the_environment_says():
+            result: CommandResult = args.run(args)
         if stop_requested():  # a signal whose exception was lost where nothing polled for it
             raise KeyboardInterrupt
     except TwinError as e:
@@ -223,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in (previous or {}).items():
             signal.signal(sig, handler)
-        batch_run.on_startup_signal = None
+        interrupt.on_startup_signal = None
         sys.unraisablehook = hook
         request_stop(False)
     try:
