@@ -154,8 +154,8 @@ def lanes() -> int:
 
 #: The entries and their results (twin.model.kernels._entries), imported on first use.
 _EXPORTS = dict.fromkeys(
-    ["ContinuationOut", "ModesOut", "NewtonOut", "ST_W", "exp_coefficients", "helix_rows",
-     "helix_tip_row", "magnus", "rest_frames", "rest_joints", "statics_batch",
+    ["ContinuationOut", "ModesOut", "NewtonOut", "ST_W", "affine_rows", "exp_coefficients",
+     "helix_rows", "helix_tip_row", "magnus", "rest_frames", "rest_joints", "statics_batch",
      "statics_condense", "statics_continuation", "statics_modes", "statics_newton",
      "statics_tangents"], "twin.model.kernels._entries")
 __getattr__, __dir__ = exports(__name__, _EXPORTS, globals())
