@@ -151,7 +151,8 @@ def test_on_the_cantilever_the_twin_follows_the_modal_answer(arms):
     arm, params, G, S, Q = _cantilever(arms, 0.05, gamma=np.array([-0.01, 0.0, 0.0]), K=2)
     mode = first_mode(arm, params, G[-1])
     T = 0.5 * mode.period
-    ff = play_timed(arm, params, G, S, Q, T, tolerance=0.02, feedforward=mode, iterations=0)
+    ff = play_timed(arm, params, G, S, Q, T, tolerance=0.02, feedforward=mode, iterations=0,
+                    learning=0)
     qs = play_timed(arm, params, G, S, Q, T, tolerance=0.02)
     traj, tips = ff.trajectory, ff.response.tips
     assert traj.mode == mode and traj.iteration == 0  # the modal inverse, no learning
@@ -167,7 +168,8 @@ def test_on_the_cantilever_the_twin_follows_the_modal_answer(arms):
     lo, hi = params.bounds(arm.n_gamma) or (-np.inf, np.inf)
     assert np.all(traj.activations >= lo) and np.all(traj.activations <= hi)
     # deterministic: the same trajectory, the same bits
-    again = play_timed(arm, params, G, S, Q, T, tolerance=0.02, feedforward=mode, iterations=0)
+    again = play_timed(arm, params, G, S, Q, T, tolerance=0.02, feedforward=mode, iterations=0,
+                    learning=0)
     assert np.array_equal(again.response.tips, tips)
 
 
@@ -187,7 +189,7 @@ def test_every_pose_is_checked_clear_on_the_twin(arms):
     kw = dict(tolerance=0.02, contacts_allowed=False)
     T = 0.5 * mode.period
     qs = play_timed(arm, params, G, S, Q, T, **kw)
-    ff = play_timed(arm, params, G, S, Q, T, feedforward=mode, iterations=0, **kw)
+    ff = play_timed(arm, params, G, S, Q, T, feedforward=mode, iterations=0, learning=0, **kw)
     assert qs.contact_steps > 0 and not qs.clear and not qs.ok
     assert ff.contact_steps == 0 and ff.clear and ff.ok
 
@@ -272,3 +274,32 @@ def test_cli_feedforward_needs_a_timed_play(capsys):
     code = main(["validate", "models/scenarios/si_one_ring_water.toml", "--feedforward",
                  "--no-record"])
     assert code == 2 and "--duration" in capsys.readouterr().err
+
+
+def test_the_command_learning_converges_as_its_lifted_model_predicts(arms):
+    """(11.12) on the linear cantilever (fig2a, a 0.023 L bend, zeta1 = 0.05, T = half a
+    period), seeded with a command planned on a first mode 20% too slow (the error to learn):
+    the lifted model J is measured on the twin, so for a linear arm each update leaves exactly
+    the error (I - gain J J^+) e that the model predicts: on the part of e the basis reaches it
+    shrinks by 1 - gain per update, the rest (the higher modes' share, measured 10% of the
+    seed's RMS with gain 1) stays. Measured, with gain 1/2: every play's RMS error is the
+    predicted one within 1% (the twin's nonlinearity at this bend; measured 0.1%), the first
+    update halves it (0.509: 1/2 on the reachable part, the floor added in quadrature) and the
+    second nearly again (0.53)."""
+    from twin.loop.trajectory import learn_command
+
+    arm, params, G, S, Q = _cantilever(arms, 0.05, gamma=np.array([-0.01, 0.0, 0.0]), K=2)
+    mode = first_mode(arm, params, G[-1])
+    T = 0.5 * mode.period
+    wrong = Mode(omega=0.8 * mode.omega, zeta=mode.zeta)
+    tau1 = time_scale(arm, params)
+    seed = feedforward_trajectory(arm, params, G, Q, T, 2 * 2 * math.pi * tau1, wrong)
+    out = learn_command(arm, params, Q, seed, iterations=2, gain=0.5)
+    rec = out.learning
+    assert len(rec) == 3 and math.isnan(rec[0].predicted_rms)
+    for p in rec[1:]:
+        assert p.rms_error == pytest.approx(p.predicted_rms, rel=0.01)
+    assert rec[1].rms_error / rec[0].rms_error == pytest.approx(0.5, abs=0.03)
+    assert rec[2].rms_error / rec[1].rms_error == pytest.approx(0.5, abs=0.06)
+    lo, hi = params.bounds(arm.n_gamma) or (-np.inf, np.inf)
+    assert np.all(out.activations >= lo) and np.all(out.activations <= hi)

@@ -44,11 +44,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from twin.loop.trajectory import (
+    ILC_ITERATIONS,
     ITERATIONS,
     SUBSTEPS,
     Mode,
     Trajectory,
     first_mode,
+    learn_command,
     learn_feedforward,
     phi,
     phi_inverse,
@@ -109,6 +111,13 @@ class TimedPlay:
     #: no contact at any step, where the quasi-static waypoints had none (contacts_allowed
     #: False): every intermediate pose clear, checked on the twin's trajectory
     clear: bool = True
+    #: the least clearance of the arm's surface to the obstacles over every step (length
+    #: units, the spec's signed distance on the twin's nodes; None without obstacles) and the
+    #: step and reference arc length where it was smallest; a play whose clearance goes below
+    #: zero where the waypoints had none (contacts_allowed False) is not clear
+    min_clearance: float | None = None
+    min_clearance_step: int | None = None
+    min_clearance_at: float | None = None
     #: the activation trajectory that was played and the twin's twin.loop.trajectory.Response
     trajectory: Trajectory | None = field(default=None, compare=False, repr=False)
     response: object = field(default=None, compare=False, repr=False)
@@ -130,7 +139,9 @@ class TimedPlay:
              "stop_window": self.stop_window, "method": self.method,
              "residual": self.residual, "at_rest": self.at_rest,
              "max_path_deviation": self.max_path_deviation,
-             "contact_steps": self.contact_steps, "clear": self.clear}
+             "contact_steps": self.contact_steps, "clear": self.clear,
+             "min_clearance": self.min_clearance, "min_clearance_step": self.min_clearance_step,
+             "min_clearance_at": self.min_clearance_at}
         if self.trajectory is not None:
             d["trajectory"] = self.trajectory.to_dict()
         return d
@@ -141,7 +152,8 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
                stop_periods: float = STOP_PERIODS,
                on_step: Callable[[Twin, int], None] | None = None,
                feedforward: bool | Mode = False,
-               iterations: int = ITERATIONS, contacts_allowed: bool = True) -> TimedPlay:
+               iterations: int = ITERATIONS, contacts_allowed: bool = True,
+               learning: int = ILC_ITERATIONS) -> TimedPlay:
     """Play the path ``gammas (K, n)`` (path parameters ``s (K,)``, quasi-static tips
     ``(K, 3)``) in ``duration`` of simulated time with physical damping (module docstring).
 
@@ -153,7 +165,9 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
     quasi-static one, on the first mode ``feedforward`` (a :class:`Mode`) or, when ``True``,
     the mode of the linearised twin at the goal (:func:`twin.loop.trajectory.first_mode`),
     refined by ``iterations`` of learning on the twin
-    (:func:`twin.loop.trajectory.learn_feedforward`). ``contacts_allowed=False`` (the
+    (:func:`twin.loop.trajectory.learn_feedforward`), then ``learning`` iterations of learning
+    the command itself on the twin (:func:`twin.loop.trajectory.learn_command`, (11.12); 0:
+    none). ``contacts_allowed=False`` (the
     quasi-static waypoints touch nothing): a contact at any step is a collision on the way, and
     the play is not :attr:`TimedPlay.ok` (``clear`` False).
 
@@ -178,6 +192,7 @@ def play_timed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, durat
             first_mode(arm, params, G[-1], settle_kw)
         traj = learn_feedforward(arm, params, G, Q, duration, stop, mode, settle_kw=settle_kw,
                                  iterations=iterations)
+        traj = learn_command(arm, params, Q, traj, iterations=learning, settle_kw=settle_kw)
     resp = play(arm, params, traj, settle_kw=settle_kw, on_step=on_step)
     return judge_play(arm, traj, resp, S, Q, tolerance, tau1, stop, contacts_allowed)
 
@@ -197,6 +212,9 @@ def judge_play(arm: Arm, traj: Trajectory, resp, S, Q, tolerance: float, tau1: f
     last = times >= times[-1] - min(2 * math.pi * tau1, stop)
     residual = float(np.max(resp.tip_speed[last]) * tau1 / L)
     path_dev = float(np.max(np.linalg.norm(tips - traj.expected_tips, axis=1)) / L)
+    gap = getattr(resp, "clearance", None)
+    k_gap = None if gap is None else int(np.argmin(gap))
+    touched = bool(np.any(resp.contacts)) or (gap is not None and float(gap[k_gap]) < 0)
     wps = tuple(TimedWaypoint(s=float(S[i]), time=float(t_pass[i]), tip=at[i],
                               tip_quasi_static=Q[i], deviation=float(dev[i]))
                 for i in range(len(S)))
@@ -208,8 +226,11 @@ def judge_play(arm: Arm, traj: Trajectory, resp, S, Q, tolerance: float, tau1: f
                      method=traj.method, residual=residual, at_rest=bool(residual <= tolerance),
                      max_path_deviation=path_dev,
                      contact_steps=int(np.count_nonzero(resp.contacts)),
-                     clear=bool(contacts_allowed or not np.any(resp.contacts)), trajectory=traj,
-                     response=resp)
+                     clear=bool(contacts_allowed or not touched), trajectory=traj,
+                     response=resp,
+                     min_clearance=None if gap is None else float(gap[k_gap]),
+                     min_clearance_step=k_gap,
+                     min_clearance_at=None if gap is None else float(resp.clearance_at[k_gap]))
 
 
 def _unit(arm: Arm) -> str:
@@ -243,7 +264,8 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
               resolution: float = RESOLUTION, start: float | None = None, max_runs: int = 24,
               settle_kw: dict | None = None,
               progress: Callable[[str], None] | None = None,
-              feedforward: bool | Mode = False, contacts_allowed: bool = True) -> MaxSpeed:
+              feedforward: bool | Mode = False, contacts_allowed: bool = True,
+              learning: int = ILC_ITERATIONS) -> MaxSpeed:
     """The shortest duration ``T`` at which :func:`play_timed` keeps the whole path within
     ``tolerance`` (a fraction of ``L``), by bisection on ``log T``: from ``start`` (default
     ``(K - 1)`` first bending periods) it doubles or halves until the verdict flips, then
@@ -270,7 +292,7 @@ def max_speed(arm: Arm, params: TwinParams, gammas, s, tips_quasi_static, *, tol
         try:
             r = play_timed(arm, params, gammas, s, tips_quasi_static, t, tolerance=tolerance,
                            settle_kw=settle_kw, feedforward=feedforward,
-                           contacts_allowed=contacts_allowed)
+                           contacts_allowed=contacts_allowed, learning=learning)
         except TwinUnstable as e:
             if feedforward is False:
                 raise

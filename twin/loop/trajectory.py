@@ -33,7 +33,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from twin.sim import Twin, TwinParams, settle
-from twin.sim.params import physical_params, physical_timestep
+from twin.sim.params import physical_params, physical_timestep, time_scale
 from twin.sim.rest import rest_configuration
 from twin.spec.arm import Arm
 
@@ -49,6 +49,15 @@ KNOTS = 60
 ITERATIONS = 2
 #: The learning fits the mode to the response up to this many periods after the end.
 FIT_PERIODS = 0.5
+#: Iterative learning of the command on the twin (:func:`learn_command`, (11.12)): plays,
+#: the learning gain, the Tikhonov regularisation relative to the lifted model's norm.
+ILC_ITERATIONS = 3
+ILC_GAIN = 1.0
+ILC_REGULARISATION = 1e-3
+#: hats of the learned correction over [0, T], and the probe that measures the lifted model
+#: (path fractions of the command)
+ILC_BASIS = 12
+ILC_PROBE = 0.05
 
 
 def phi(x):
@@ -233,6 +242,8 @@ class Trajectory:
     within_bounds: bool = True  # the commanded v stayed where Gamma is within the bounds
     knots: np.ndarray | None = None  # the feedforward's command at its knots (path fraction)
     iteration: int = 0  # the learning iteration it comes from (learn_feedforward)
+    #: the plays of the command's learning on the twin (learn_command), empty without it
+    learning: tuple = ()
 
     def activation_at(self, t: float) -> np.ndarray:
         """The activation at time ``t`` (linear between steps, the goal's after the end)."""
@@ -246,7 +257,8 @@ class Trajectory:
                 "commanded_range": [float(self.commanded.min()), float(self.commanded.max())],
                 "activation_range": [self.activations.min(axis=0).tolist(),
                                      self.activations.max(axis=0).tolist()],
-                "within_bounds": self.within_bounds, "iteration": self.iteration}
+                "within_bounds": self.within_bounds, "iteration": self.iteration,
+                "learning": [p.to_dict() for p in self.learning]}
 
 
 def _steps(arm: Arm, params: TwinParams, duration: float, stop: float) -> tuple[float, int]:
@@ -453,6 +465,127 @@ def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop:
     return traj
 
 
+def _with_knots(arm, params, base: Trajectory, knots: np.ndarray, iteration: int
+                ) -> Trajectory:
+    """``base`` with the command at ``knots`` (its expected pose kept: the reference)."""
+    K = len(base.gammas)
+    v = (K - 1) * np.interp(base.times, np.linspace(0.0, base.duration, len(knots)), knots)
+    bounds = _bounds(params, base.gammas.shape[1])
+    gam = PathActivation(base.gammas, *bounds)
+    acts = decoupled(arm, gam(v), gam(base.expected), *bounds)
+    within = bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= gam.v_hi + 1e-9))
+    return dataclasses.replace(base, activations=acts, commanded=v, knots=knots,
+                               within_bounds=base.within_bounds and within,
+                               iteration=iteration)
+
+
+def command_basis(knots: int, basis: int) -> np.ndarray:
+    """``B (knots + 1, basis - 1)``: the hat functions of ``basis + 1`` equally spaced nodes on
+    ``[0, T]`` at the command's knots, without the two ends (the command is 0 at the start and
+    the goal's at ``T``): the learned correction's shape (docs/physics.md (11.12))."""
+    x = np.linspace(0.0, 1.0, knots + 1)
+    nodes = np.linspace(0.0, 1.0, basis + 1)
+    return np.stack([np.interp(x, nodes, np.eye(basis + 1)[i]) for i in range(1, basis)],
+                    axis=1)
+
+
+def command_step(J: np.ndarray, error: np.ndarray, regularisation: float) -> np.ndarray:
+    """The learning step of (11.12): ``Delta = (J^T J + lambda^2 I)^-1 J^T e``, the
+    least-squares correction of the basis coefficients that makes up the error ``e`` (the
+    expected tips minus the measured ones, every step, flattened) on the lifted model ``J``
+    (tips per coefficient), Tikhonov-regularised with ``lambda = sqrt(regularisation)
+    |J|_2`` (the directions the arm barely responds to are not pushed)."""
+    lam = math.sqrt(regularisation) * float(np.linalg.norm(J, 2))
+    n = J.shape[1]
+    A = np.vstack([J, lam * np.eye(n)])
+    return np.linalg.lstsq(A, np.concatenate([error, np.zeros(n)]), rcond=None)[0]
+
+
+@dataclass(frozen=True)
+class LearningPlay:
+    """One play of :func:`learn_command`: the largest and the RMS tip error over ``L`` against
+    the expected tips (every step), and the RMS the lifted model predicted for it (``nan`` for
+    the first)."""
+
+    max_error: float
+    rms_error: float
+    predicted_rms: float
+
+    def to_dict(self) -> dict:
+        return {"max_error": self.max_error, "rms_error": self.rms_error,
+                "predicted_rms": None if math.isnan(self.predicted_rms)
+                else self.predicted_rms}
+
+
+def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
+                  iterations: int = ILC_ITERATIONS, gain: float = ILC_GAIN,
+                  regularisation: float = ILC_REGULARISATION, basis: int = ILC_BASIS,
+                  probe: float = ILC_PROBE, settle_kw: dict | None = None) -> Trajectory:
+    """Iterative learning control of the command on the twin (docs/physics.md (11.12)), from
+    the feedforward ``traj`` (its knots, the seed) of the path with quasi-static tips ``Q (K,
+    3)``: the lifted model ``J`` is measured on the
+    twin, one play per hat of :func:`command_basis` raised by ``probe`` (path fractions), the
+    tips at every step minus the seed's; then ``iterations`` times: the error ``e`` = the
+    expected tips minus the measured ones at every step, the knots moved by ``gain`` times
+    :func:`command_step` and projected onto the range where the activation is within its bounds
+    (a box: the projection is the clip), played again. The expected pose (the seed's) is the
+    reference throughout. Returns the play with the least of the verdict's measures (the
+    deviation at the waypoints and over the stop window, the residual ringing; the seed's when
+    no update helps), with ``learning`` the record of every play. Deterministic (the twin is)."""
+    if traj.knots is None or iterations <= 0:
+        return traj
+    K = len(traj.gammas)
+    L = arm.length
+    Q = np.asarray(Q, dtype=float)
+    gam = PathActivation(traj.gammas, *_bounds(params, traj.gammas.shape[1]))
+    v_lo, v_hi = gam.v_lo / (K - 1), gam.v_hi / (K - 1)
+    B = command_basis(len(traj.knots) - 1, basis)
+    c = np.asarray(traj.knots, dtype=float)
+
+    def tips(knots):
+        return play(arm, params, _with_knots(arm, params, traj, knots, traj.iteration),
+                    settle_kw=settle_kw).tips
+
+    T1 = 2 * math.pi * time_scale(arm, params)
+    after = traj.times >= traj.duration
+    last = traj.times >= traj.times[-1] - min(T1, traj.times[-1] - traj.duration)
+
+    def score(y):
+        """The verdict's measures (twin.loop.dynamic.judge_play) of the tips ``y``: the
+        deviation at the waypoints' instants and over the stop window, and the residual
+        ringing (the largest tip speed over the last period, times tau1, over L)."""
+        at = np.stack([np.interp(traj.waypoint_times, traj.times, y[:, k]) for k in range(3)],
+                      axis=1)
+        dev = max(float(np.max(np.linalg.norm(at - Q, axis=1))),
+                  float(np.max(np.linalg.norm(y[after] - Q[-1], axis=1))))
+        speed = np.linalg.norm(np.diff(y[last], axis=0), axis=1) / traj.timestep
+        return max(dev, float(np.max(speed)) * T1 / (2 * math.pi)) / L
+
+    y = tips(c)
+    J = np.stack([((tips(np.clip(c + probe * B[:, i], v_lo, v_hi)) - y) / probe).ravel()
+                  for i in range(B.shape[1])], axis=1)
+    record: list[LearningPlay] = []
+    best, best_err, predicted = traj, math.inf, math.nan
+    current = traj
+    for j in range(iterations + 1):
+        e = (traj.expected_tips - y).ravel()
+        dist = np.linalg.norm(e.reshape(-1, 3), axis=1) / L
+        rms = float(np.sqrt(np.mean(dist**2)))
+        record.append(LearningPlay(float(dist.max()), rms, predicted))
+        s = score(y)
+        if s < best_err:
+            best, best_err = current, s
+        if j == iterations:
+            break
+        delta = gain * command_step(J, e, regularisation)
+        predicted = float(np.sqrt(np.mean(np.sum((e - J @ delta).reshape(-1, 3) ** 2, 1)))
+                          / L)
+        c = np.clip(c + B @ delta, v_lo, v_hi)
+        current = _with_knots(arm, params, traj, c, traj.iteration + j + 1)
+        y = tips(c)
+    return dataclasses.replace(best, learning=tuple(record))
+
+
 # ---------------------------------------------------------------------------------------------
 # playing a trajectory on the twin
 
@@ -467,6 +600,12 @@ class Response:
     tips: np.ndarray
     tip_speed: np.ndarray
     contacts: np.ndarray
+    #: ``(n + 1,)`` the arm's clearance to the obstacles at every step: the least, over the
+    #: obstacles and the capsule chain of the twin's nodes, of the spec's signed distance
+    #: minus the arm's radius there (length units; negative: inside); ``None`` without obstacles
+    clearance: np.ndarray | None = None
+    #: ``(n + 1,)`` the reference arc length ``Z`` where each step's clearance is smallest
+    clearance_at: np.ndarray | None = None
 
 
 def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | None = None,
@@ -521,21 +660,46 @@ def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
     n = len(traj.times) - 1
     tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
     contacts = np.zeros(n + 1, dtype=int)
+    obstacles = tuple(tw.params.obstacles)
+    gap = np.full(n + 1, np.nan) if obstacles else None
+    gap_at = np.full(n + 1, np.nan) if obstacles else None
+
+    def clear(k):
+        if obstacles:
+            gap[k], gap_at[k] = clearance(tw, obstacles)
+
     tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
+    clear(0)
     for k in range(1, n + 1):
         tw.data.ctrl[:] = traj.activations[k]
         tw.write_spring_state(state_of(k), tw.activation())
         tw.step()
         tips[k] = tw.tip_position()
         contacts[k] = tw.data.ncon
+        clear(k)
         if on_step is not None:
             on_step(tw, k)
     speed[1:] = np.linalg.norm(np.diff(tips, axis=0), axis=1) / traj.timestep
-    return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
+    return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts,
+                    clearance=gap, clearance_at=gap_at)
+
+
+def clearance(tw: Twin, obstacles) -> tuple[float, float]:
+    """The twin's clearance to ``obstacles`` now and where: the least over them of the
+    capsule chain's surface distance (the spec's exact signed distance of the centreline
+    between the twin's nodes minus the capsules' radii, docs/physics.md Sec. 6;
+    :func:`twin.loop.rest_checks.depths`) and its reference arc length ``Z``."""
+    from twin.loop.rest_checks import depths
+
+    found = depths(tw, obstacles)
+    i = int(np.argmax([d for d, _, _ in found]))
+    return -found[i][0], found[i][1]
 
 
 __all__ = ["FIT_PERIODS", "ITERATIONS", "KNOTS", "Mode", "OVERSHOOT", "PathActivation",
-           "Response", "SUBSTEPS", "Trajectory", "decoupled", "feedforward_trajectory",
+           "Response", "SUBSTEPS", "Trajectory", "clearance", "command_basis", "command_step",
+           "decoupled", "LearningPlay", "learn_command", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS",
+           "ILC_PROBE", "ILC_REGULARISATION", "feedforward_trajectory",
            "first_mode", "fit_mode", "learn_feedforward", "modal_response", "optimal_command",
            "path_parameter", "phi", "phi_inverse", "play", "quasi_static_trajectory",
            "start_at_rest"]
