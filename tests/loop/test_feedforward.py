@@ -192,6 +192,9 @@ def test_every_pose_is_checked_clear_on_the_twin(arms):
     ff = play_timed(arm, params, G, S, Q, T, feedforward=mode, iterations=0, learning=0, **kw)
     assert qs.contact_steps > 0 and not qs.clear and not qs.ok
     assert ff.contact_steps == 0 and ff.clear and ff.ok
+    # the clearance on the way (the spec's signed distance at every step): below zero where
+    # the quasi-static play touched, above it all along the feedforward
+    assert qs.min_clearance < 0 < ff.min_clearance
 
 
 def test_too_short_for_the_bounds_is_not_a_success(arms):
@@ -303,3 +306,50 @@ def test_the_command_learning_converges_as_its_lifted_model_predicts(arms):
     assert rec[2].rms_error / rec[1].rms_error == pytest.approx(0.5, abs=0.06)
     lo, hi = params.bounds(arm.n_gamma) or (-np.inf, np.inf)
     assert np.all(out.activations >= lo) and np.all(out.activations <= hi)
+
+
+def test_si_water_at_a_third_of_the_quasi_static_shortest():
+    """si_one_ring under water (fast settings: N = 10, 3 waypoints): at a third of the
+    quasi-static play's shortest duration within the tolerance (bracketed here: 0.99 s), the
+    first round's feedforward (the fitted mode, no learning of the command) exceeds the
+    tolerance (measured 0.024 L) and the command learned on the twin (11.12) stays within it
+    (0.014 L) and arrives at rest, its activation within the bounds at every step."""
+    sc, params, opts, G, S, Q = _si("si_one_ring_water")
+    tol = float(sc.twin.tolerance)
+    plain = max_speed(sc.arm, params, G, S, Q, tolerance=tol, settle_kw=opts)
+    assert plain.found
+    T = plain.duration / 3
+    mode = first_mode(sc.arm, params, G[-1], opts)
+    kw = dict(tolerance=tol, settle_kw=opts, feedforward=mode)
+    first = play_timed(sc.arm, params, G, S, Q, T, learning=0, **kw)
+    learned = play_timed(sc.arm, params, G, S, Q, T, **kw)
+    assert not first.ok
+    assert learned.ok and learned.within_tolerance and learned.at_rest
+    assert learned.trajectory.within_bounds and len(learned.trajectory.learning) > 1
+    lo, hi = params.bounds(sc.arm.n_gamma)
+    acts = learned.trajectory.activations
+    assert np.all(acts >= lo) and np.all(acts <= hi)
+
+
+def test_clearance_is_the_signed_distance_on_the_twin(arms):
+    """A sphere on the axis of the straight cantilever, beyond its tip: at the start (straight,
+    tip at (0, 0, L)) the arm's clearance is the analytic c_z - r - L - R (the tip's distance to
+    the sphere minus the arm's radius), at the tip (Z = L); over the play the least clearance
+    is no larger, and where it is, it is the clearance of that step."""
+    from twin.spec.obstacles import Sphere
+
+    arm, params, G, S, Q = _cantilever(arms, 0.05, gamma=np.array([-0.01, 0.0, 0.0]), K=2)
+    L, R, r = arm.length, arm.outer_radius, 0.05 * arm.length
+    cz = L + R + r + 0.1 * L
+    params = dataclasses.replace(params, obstacles=(Sphere(center=(0.0, 0.0, cz), radius=r),))
+    mode = first_mode(arm, params, G[-1])
+    res = play_timed(arm, params, G, S, Q, 0.5 * mode.period, tolerance=0.02,
+                     contacts_allowed=False)
+    gap = res.response.clearance
+    assert gap[0] == pytest.approx(cz - r - L - R, abs=1e-9 * L)
+    assert res.response.clearance_at[0] == pytest.approx(L, abs=1e-12)
+    assert res.min_clearance == pytest.approx(float(gap.min()), abs=0)
+    assert res.min_clearance <= gap[0] and res.min_clearance > 0 and res.clear
+    assert res.min_clearance == gap[res.min_clearance_step]
+    d = res.to_dict()
+    assert d["min_clearance"] == res.min_clearance and "min_clearance_at" in d
