@@ -297,7 +297,7 @@ def test_the_command_learning_converges_as_its_lifted_model_predicts(arms):
     wrong = Mode(omega=0.8 * mode.omega, zeta=mode.zeta)
     tau1 = time_scale(arm, params)
     seed = feedforward_trajectory(arm, params, G, Q, T, 2 * 2 * math.pi * tau1, wrong)
-    out = learn_command(arm, params, Q, seed, iterations=2, gain=0.5)
+    out = learn_command(arm, params, Q, seed, iterations=2, gain=0.5, regularisation=1e-4)
     rec = out.learning
     assert len(rec) == 3 and math.isnan(rec[0].predicted_rms)
     for p in rec[1:]:

@@ -53,7 +53,7 @@ FIT_PERIODS = 0.5
 #: the learning gain, the Tikhonov regularisation relative to the lifted model's norm.
 ILC_ITERATIONS = 3
 ILC_GAIN = 1.0
-ILC_REGULARISATION = 1e-3
+ILC_REGULARISATION = 1e-1
 #: hats of the learned correction over [0, T], and the probe that measures the lifted model
 #: (path fractions of the command)
 ILC_BASIS = 12
@@ -105,16 +105,17 @@ class PathActivation:
         self.lo, self.hi = lo, hi
         self.v_lo = -self._room(self.G[0], -self.slope0, OVERSHOOT * (K - 1))
         self.v_hi = K - 1 + self._room(self.G[-1], self.slope1, OVERSHOOT * (K - 1))
+        #: past ``v_hi`` some sectors are held at their bound (the clip) while the others
+        #: go on along the tangent, up to ``v_max`` (all held, or the cap): still more bending,
+        #: within the bounds, which the learning (11.12) may use
+        self.v_max = K - 1 + self._room(self.G[-1], self.slope1, OVERSHOOT * (K - 1), max)
 
-    def _room(self, g, slope, cap: float) -> float:
-        """How far ``g + w slope`` stays within the bounds for ``w >= 0`` (at most ``cap``)."""
-        w = cap
-        for gi, si, lo, hi in zip(g, slope, self.lo, self.hi, strict=True):
-            if si > 0:
-                w = min(w, (hi - gi) / si)
-            elif si < 0:
-                w = min(w, (lo - gi) / si)
-        return max(w, 0.0)
+    def _room(self, g, slope, cap: float, first=min) -> float:
+        """How far ``g + w slope`` stays within the bounds for ``w >= 0`` (at most ``cap``):
+        every component (``first = min``) or any (``max``)."""
+        reach = [cap if si == 0 else (hi - gi) / si if si > 0 else (lo - gi) / si
+                 for gi, si, lo, hi in zip(g, slope, self.lo, self.hi, strict=True)]
+        return max(min(first(reach), cap), 0.0)
 
     def __call__(self, v) -> np.ndarray:
         v = np.asarray(v, dtype=float)
@@ -124,7 +125,8 @@ class PathActivation:
         after = self.G[-1] + np.multiply.outer(v - (K - 1), self.slope1)
         out = np.where((v < 0)[..., None], before, np.where((v > K - 1)[..., None], after,
                                                              inside))
-        return np.clip(out, self.lo, self.hi)  # PCHIP stays within the bounds; clip round-off
+        # PCHIP stays within the bounds; past v_hi the clip holds the sectors at their bounds
+        return np.clip(out, self.lo, self.hi)
 
 
 def decoupled(arm: Arm, g_bend: np.ndarray, g_mean: np.ndarray, lo, hi) -> np.ndarray:
@@ -473,7 +475,8 @@ def _with_knots(arm, params, base: Trajectory, knots: np.ndarray, iteration: int
     bounds = _bounds(params, base.gammas.shape[1])
     gam = PathActivation(base.gammas, *bounds)
     acts = decoupled(arm, gam(v), gam(base.expected), *bounds)
-    within = bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= gam.v_hi + 1e-9))
+    within = bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= max(gam.v_max, gam.v_hi)
+                                                            + 1e-9))
     return dataclasses.replace(base, activations=acts, commanded=v, knots=knots,
                                within_bounds=base.within_bounds and within,
                                iteration=iteration)
@@ -489,16 +492,35 @@ def command_basis(knots: int, basis: int) -> np.ndarray:
                     axis=1)
 
 
-def command_step(J: np.ndarray, error: np.ndarray, regularisation: float) -> np.ndarray:
-    """The learning step of (11.12): ``Delta = (J^T J + lambda^2 I)^-1 J^T e``, the
-    least-squares correction of the basis coefficients that makes up the error ``e`` (the
-    expected tips minus the measured ones, every step, flattened) on the lifted model ``J``
-    (tips per coefficient), Tikhonov-regularised with ``lambda = sqrt(regularisation)
-    |J|_2`` (the directions the arm barely responds to are not pushed)."""
+def command_step(J: np.ndarray, error: np.ndarray, regularisation: float,
+                 B: np.ndarray | None = None, room: tuple | None = None) -> np.ndarray:
+    """The learning step of (11.12): the basis coefficients ``Delta`` minimising
+    ``|J Delta - e|^2 + lambda^2 |Delta|^2``, the least-squares correction that makes up the
+    error ``e`` (the expected tips minus the measured ones, every step, flattened) on the
+    lifted model ``J`` (tips per coefficient), Tikhonov-regularised with ``lambda =
+    sqrt(regularisation) |J|_2`` (the directions the arm barely responds to are not pushed);
+    with ``B`` and ``room = (lo, hi)``, subject to ``lo <= B Delta <= hi`` (the command stays
+    where the activation is within its bounds: the projection in the model's metric, a small
+    convex quadratic program). Without ``room``: ``(J^T J + lambda^2 I)^-1 J^T e``."""
     lam = math.sqrt(regularisation) * float(np.linalg.norm(J, 2))
     n = J.shape[1]
-    A = np.vstack([J, lam * np.eye(n)])
-    return np.linalg.lstsq(A, np.concatenate([error, np.zeros(n)]), rcond=None)[0]
+    H = J.T @ J + lam * lam * np.eye(n)
+    g = J.T @ error
+    x = np.linalg.solve(H, g)
+    if room is None or B is None:
+        return x
+    lo, hi = room
+    if np.all(B @ x >= lo - 1e-12) and np.all(B @ x <= hi + 1e-12):
+        return x
+    from scipy.optimize import minimize
+
+    scale = float(np.linalg.norm(H, 2))
+    cons = [{"type": "ineq", "fun": lambda d: B @ d - lo, "jac": lambda d: B},
+            {"type": "ineq", "fun": lambda d: hi - B @ d, "jac": lambda d: -B}]
+    res = minimize(lambda d: (0.5 * d @ H @ d - g @ d) / scale, np.zeros(n),
+                   jac=lambda d: (H @ d - g) / scale, constraints=cons, method="SLSQP",
+                   options={"maxiter": 500, "ftol": 1e-14})
+    return res.x
 
 
 @dataclass(frozen=True)
@@ -538,7 +560,7 @@ def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
     L = arm.length
     Q = np.asarray(Q, dtype=float)
     gam = PathActivation(traj.gammas, *_bounds(params, traj.gammas.shape[1]))
-    v_lo, v_hi = gam.v_lo / (K - 1), gam.v_hi / (K - 1)
+    v_lo, v_hi = gam.v_lo / (K - 1), max(gam.v_max, gam.v_hi) / (K - 1)
     B = command_basis(len(traj.knots) - 1, basis)
     c = np.asarray(traj.knots, dtype=float)
 
@@ -577,10 +599,10 @@ def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
             best, best_err = current, s
         if j == iterations:
             break
-        delta = gain * command_step(J, e, regularisation)
+        delta = gain * command_step(J, e, regularisation, B, (v_lo - c, v_hi - c))
         predicted = float(np.sqrt(np.mean(np.sum((e - J @ delta).reshape(-1, 3) ** 2, 1)))
                           / L)
-        c = np.clip(c + B @ delta, v_lo, v_hi)
+        c = np.clip(c + B @ delta, v_lo, v_hi)  # within already: the clip takes round-off
         current = _with_knots(arm, params, traj, c, traj.iteration + j + 1)
         y = tips(c)
     return dataclasses.replace(best, learning=tuple(record))
