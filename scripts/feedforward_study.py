@@ -4,8 +4,10 @@ docs/si_arms.md "Motion at speed").
 For every SI scenario (models/scenarios/si_*.toml) and a few held-out arms built here, plan the
 path on the loaded statics (``twin validate --under-loads``), then bracket the shortest duration
 within ``[twin] tolerance`` (``--max-speed``, resolution 5%) of the quasi-static play and of the
-feedforward (docs/physics.md Sec. 11.1), and play the feedforward at its shortest duration to
-report the deviation after the stop and the residual ringing. The same as
+feedforward (docs/physics.md Sec. 11.1-11.2: the modal command, its mode fitted and the command
+learned on the twin), and play the feedforward at its shortest duration to report the deviation
+after the stop and the residual ringing, and the shortest duration at which the first mode has a
+command within the activation bounds at all (:func:`command_limit`). The same as
 
     twin validate SCENARIO --under-loads --max-speed [--feedforward]
 
@@ -85,6 +87,7 @@ def study(path: Path, segments: int | None, steps: int | None) -> dict:
     Q = np.array([w.tip_twin for w in res.waypoints])
     arm, tol = sc.arm, float(sc.twin.tolerance)
     mode = first_mode(arm, params, G[-1], opts)
+    limit = command_limit(arm, params, G, mode)
     # both searches start from the first period (the CLI's quasi-static search starts from
     # (K - 1) of them: long plays on the way down to the same bracket)
     plain = max_speed(arm, params, G, S, Q, tolerance=tol, settle_kw=opts, start=mode.period)
@@ -92,7 +95,28 @@ def study(path: Path, segments: int | None, steps: int | None) -> dict:
     end = (play_timed(arm, params, G, S, Q, ff.duration, tolerance=tol, settle_kw=opts,
                       feedforward=mode) if ff.found else None)
     return dict(name=sc.name, verdict=res.verdict, waypoints=len(S), mode=mode, plain=plain,
-                ff=ff, end=end, wall=time.perf_counter() - t0, segments=params.n_segments)
+                ff=ff, end=end, wall=time.perf_counter() - t0, segments=params.n_segments,
+                limit=limit)
+
+
+def command_limit(arm, params, G, mode) -> float:
+    """The shortest duration (to 1%) at which the program of docs/physics.md 11.1 has a command
+    on the first mode at the goal within the activation bounds (up to ``v_max``, the sectors
+    held at their bounds past the tangent range): with the start on a bound the arm can be
+    braked only by letting it go back, so no rest-to-rest command on that mode exists below it
+    (the bang-bang limit, about a quarter period)."""
+    from twin.loop.trajectory import PathActivation, optimal_command
+
+    K = len(G)
+    b = params.bounds(G.shape[1])
+    lo, hi = b if b is not None else (np.full(G.shape[1], -np.inf), np.full(G.shape[1], np.inf))
+    gam = PathActivation(G, lo, hi)
+    v_lo, v_max = gam.v_lo / (K - 1), gam.v_max / (K - 1)
+    a, b = 0.05 * mode.period, mode.period
+    while b / a > 1.01:
+        mid = (a * b) ** 0.5
+        a, b = (a, mid) if optimal_command(mode, mid, v_lo, v_max) is not None else (mid, b)
+    return b
 
 
 def row(r: dict) -> str:
@@ -105,12 +129,12 @@ def row(r: dict) -> str:
     ratio = f"{p.duration / f.duration:.2f}x" if p.found and f.found else "-"
     tail = (f"{e.stop_deviation:.2g} L | {e.residual:.2g} L" if e is not None else "- | -")
     return (f"| {r['name']} ({r['verdict']}) | {m.period:.3g} s, {m.zeta:.3f} | {d(p)} | "
-            f"{d(f)} | {ratio} | {tail} |")
+            f"{d(f)} | {ratio} | {tail} | {r['limit']:.3g} s |")
 
 
 HEADER = ("| scenario (verdict) | first mode at the goal: period, zeta | shortest without (too "
           "fast) | with --feedforward (too fast) | ratio | ff at its shortest: deviation after "
-          "the stop | residual ringing |\n|---|---|---|---|---|---|---|")
+          "the stop | residual ringing | no command below |\n|---|---|---|---|---|---|---|---|")
 
 
 def main(argv=None) -> int:

@@ -277,7 +277,8 @@ def _build(arm, params, G, Q, duration, stop, v, p, t_pass, method, mode=None,
     gam = PathActivation(G, *bounds)
     acts = gam(v) if method == "quasi_static" else decoupled(arm, gam(v), gam(p), *bounds)
     tips = PchipInterpolator(np.arange(K), np.asarray(Q, dtype=float), axis=0)
-    within = within and bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= gam.v_hi + 1e-9))
+    within = within and bool(np.all(v >= gam.v_lo - 1e-9)
+                             and np.all(v <= max(gam.v_hi, gam.v_max) + 1e-9))
     return Trajectory(times=h * np.arange(n + 1), activations=acts,
                       expected_tips=tips(np.clip(p, 0, K - 1)), commanded=v, expected=p,
                       waypoint_times=np.asarray(t_pass, float), gammas=G,
@@ -389,6 +390,8 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
     gam = PathActivation(G, *_bounds(params, G.shape[1]))
     t = h * np.arange(n + 1)
     knots = optimal_command(mode, duration, gam.v_lo / (K - 1), gam.v_hi / (K - 1))
+    if knots is None and gam.v_max > gam.v_hi:  # past v_hi with the sectors at their bounds
+        knots = optimal_command(mode, duration, gam.v_lo / (K - 1), gam.v_max / (K - 1))
     if knots is None:
         x = t / duration
         w, z = mode.omega, mode.zeta
@@ -396,7 +399,7 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
         d1 = np.where(x < 1, 30 * xc**2 * (1 - xc) ** 2, 0.0)
         d2 = np.where(x < 1, 60 * xc * (1 - xc) * (1 - 2 * xc), 0.0)
         v = phi(x) + 2 * z / w * d1 / duration + d2 / (w * duration) ** 2
-        v = np.clip(v, gam.v_lo / (K - 1), gam.v_hi / (K - 1))
+        v = np.clip(v, gam.v_lo / (K - 1), max(gam.v_hi, gam.v_max) / (K - 1))
     else:
         v = np.interp(t, np.linspace(0.0, duration, len(knots)), knots)
     p = np.clip(modal_response(mode, h, v), 0.0, 1.0)
