@@ -284,11 +284,11 @@ def test_the_command_learning_converges_as_its_lifted_model_predicts(arms):
     period), seeded with a command planned on a first mode 20% too slow (the error to learn):
     the lifted model J is measured on the twin, so for a linear arm each update leaves exactly
     the error (I - gain J J^+) e that the model predicts: on the part of e the basis reaches it
-    shrinks by 1 - gain per update, the rest (the higher modes' share, measured 10% of the
+    shrinks by 1 - gain per update, the rest (the higher modes' share, measured 12% of the
     seed's RMS with gain 1) stays. Measured, with gain 1/2: every play's RMS error is the
     predicted one within 1% (the twin's nonlinearity at this bend; measured 0.01%), the first
-    update halves it (0.508: 1/2 on the reachable part, the floor added in quadrature) and the
-    second nearly again (0.529)."""
+    update halves it (0.519: 1/2 on the reachable part, the floor added in quadrature) and the
+    second nearly again (0.551)."""
     from twin.loop.trajectory import learn_command
 
     arm, params, G, S, Q = _cantilever(arms, 0.05, gamma=np.array([-0.01, 0.0, 0.0]), K=2)

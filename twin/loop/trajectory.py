@@ -551,9 +551,10 @@ def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
     3)``: the lifted model ``J`` is measured on the
     twin, one play per hat of :func:`command_basis` raised by ``probe`` (path fractions), the
     tips at every step minus the seed's; then ``iterations`` times: the error ``e`` = the
-    expected tips minus the measured ones at every step, the knots moved by ``gain`` times
-    :func:`command_step` and projected onto the range where the activation is within its bounds
-    (a box: the projection is the clip), played again. The expected pose (the seed's) is the
+    expected tips minus the measured ones at every step (the motion's steps weighted up so that
+    the motion and the longer stop window weigh alike), the knots moved by ``gain`` times
+    :func:`command_step`, constrained to the range where the activation is within its bounds
+    (``[v_lo, v_max]``, :class:`PathActivation`), played again. The expected pose (the seed's) is the
     reference throughout. Returns the play with the least of the verdict's measures (the
     deviation at the waypoints and over the stop window, the residual ringing; the seed's when
     no update helps), with ``learning`` the record of every play. Deterministic (the twin is)."""
@@ -586,6 +587,10 @@ def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
         speed = np.linalg.norm(np.diff(y[last], axis=0), axis=1) / traj.timestep
         return max(dev, float(np.max(speed)) * T1 / (2 * math.pi)) / L
 
+    # the motion and the stop window weigh alike (the stop window is several times longer)
+    during = ~after
+    wm = math.sqrt(max(np.count_nonzero(after), 1) / max(np.count_nonzero(during), 1))
+    wrow = np.repeat(np.where(during, wm, 1.0), 3)
     y = tips(c)
     J = np.stack([((tips(np.clip(c + probe * B[:, i], v_lo, v_hi)) - y) / probe).ravel()
                   for i in range(B.shape[1])], axis=1)
@@ -602,7 +607,8 @@ def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
             best, best_err = current, s
         if j == iterations:
             break
-        delta = gain * command_step(J, e, regularisation, B, (v_lo - c, v_hi - c))
+        delta = gain * command_step(wrow[:, None] * J, wrow * e, regularisation, B,
+                                    (v_lo - c, v_hi - c))
         predicted = float(np.sqrt(np.mean(np.sum((e - J @ delta).reshape(-1, 3) ** 2, 1)))
                           / L)
         c = np.clip(c + B @ delta, v_lo, v_hi)  # within already: the clip takes round-off
