@@ -20,6 +20,8 @@ quasi-static pose at the **expected** path parameter ``p(t)``.
   ``mjd_transitionFD``, so inertia, payload, Kelvin-Voigt damping, the step's own damping,
   drag and gravity are all in it), and ``p`` a rest-to-rest polynomial time law chosen so that
   ``v`` never leaves the activation bounds (:func:`feedforward_law`).
+* learned (11.12, :func:`learn_command`): that command corrected on the twin by iterative
+  learning control on a lifted model measured on the twin, within the bounds (Sec. 11.2).
 """
 
 from __future__ import annotations
@@ -554,10 +556,11 @@ def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
     expected tips minus the measured ones at every step (the motion's steps weighted up so that
     the motion and the longer stop window weigh alike), the knots moved by ``gain`` times
     :func:`command_step`, constrained to the range where the activation is within its bounds
-    (``[v_lo, v_max]``, :class:`PathActivation`), played again. The expected pose (the seed's) is the
-    reference throughout. Returns the play with the least of the verdict's measures (the
-    deviation at the waypoints and over the stop window, the residual ringing; the seed's when
-    no update helps), with ``learning`` the record of every play. Deterministic (the twin is)."""
+    (``[v_lo, v_max]``, :class:`PathActivation`), played again. The expected pose (the
+    seed's) is the reference throughout. Returns the play with the least of the verdict's
+    measures (the deviation at the waypoints and over the stop window, the residual ringing;
+    the seed's when no update helps), with ``learning`` the record of every play.
+    Deterministic (the twin is)."""
     if traj.knots is None or iterations <= 0:
         return traj
     K = len(traj.gammas)
@@ -727,10 +730,10 @@ def clearance(tw: Twin, obstacles) -> tuple[float, float]:
     return -found[i][0], found[i][1]
 
 
-__all__ = ["FIT_PERIODS", "ITERATIONS", "KNOTS", "Mode", "OVERSHOOT", "PathActivation",
-           "Response", "SUBSTEPS", "Trajectory", "clearance", "command_basis", "command_step",
-           "decoupled", "LearningPlay", "learn_command", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS",
-           "ILC_PROBE", "ILC_REGULARISATION", "feedforward_trajectory",
-           "first_mode", "fit_mode", "learn_feedforward", "modal_response", "optimal_command",
-           "path_parameter", "phi", "phi_inverse", "play", "quasi_static_trajectory",
-           "start_at_rest"]
+__all__ = ["FIT_PERIODS", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS", "ILC_PROBE",
+           "ILC_REGULARISATION", "ITERATIONS", "KNOTS", "LearningPlay", "Mode", "OVERSHOOT",
+           "PathActivation", "Response", "SUBSTEPS", "Trajectory", "clearance",
+           "command_basis", "command_step", "decoupled", "feedforward_trajectory",
+           "first_mode", "fit_mode", "learn_command", "learn_feedforward", "modal_response",
+           "optimal_command", "path_parameter", "phi", "phi_inverse", "play",
+           "quasi_static_trajectory", "start_at_rest"]
