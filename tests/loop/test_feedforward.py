@@ -313,7 +313,7 @@ def test_si_water_at_a_third_of_the_quasi_static_shortest():
     quasi-static play's shortest duration within the tolerance (bracketed here: 0.99 s), the
     first round's feedforward (the fitted mode, no learning of the command) exceeds the
     tolerance (measured 0.024 L) and the command learned on the twin (11.12) stays within it
-    (0.014 L) and arrives at rest, its activation within the bounds at every step."""
+    (0.013 L) and arrives at rest, its activation within the bounds at every step."""
     sc, params, opts, G, S, Q = _si("si_one_ring_water")
     tol = float(sc.twin.tolerance)
     plain = max_speed(sc.arm, params, G, S, Q, tolerance=tol, settle_kw=opts)
