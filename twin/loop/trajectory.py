@@ -20,6 +20,8 @@ quasi-static pose at the **expected** path parameter ``p(t)``.
   ``mjd_transitionFD``, so inertia, payload, Kelvin-Voigt damping, the step's own damping,
   drag and gravity are all in it), and ``p`` a rest-to-rest polynomial time law chosen so that
   ``v`` never leaves the activation bounds (:func:`feedforward_law`).
+* learned (11.12, :func:`learn_command`): that command corrected on the twin by iterative
+  learning control on a lifted model measured on the twin, within the bounds (Sec. 11.2).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from twin.sim import Twin, TwinParams, settle
-from twin.sim.params import physical_params, physical_timestep
+from twin.sim.params import physical_params, physical_timestep, time_scale
 from twin.sim.rest import rest_configuration
 from twin.spec.arm import Arm
 
@@ -49,6 +51,18 @@ KNOTS = 60
 ITERATIONS = 2
 #: The learning fits the mode to the response up to this many periods after the end.
 FIT_PERIODS = 0.5
+#: Iterative learning of the command on the twin (:func:`learn_command`, (11.12)): plays,
+#: the learning gain, the Tikhonov regularisation relative to the lifted model's norm.
+ILC_ITERATIONS = 3
+ILC_GAIN = 1.0
+ILC_REGULARISATION = 1e-1
+#: hats of the learned correction over [0, T], and the probe that measures the lifted model
+#: (path fractions of the command)
+ILC_BASIS = 12
+ILC_PROBE = 0.05
+#: Points per capsule of the chain where the clearance on the way is sampled
+#: (:func:`clearance`).
+CLEARANCE_SAMPLES = 9
 
 
 def phi(x):
@@ -96,16 +110,17 @@ class PathActivation:
         self.lo, self.hi = lo, hi
         self.v_lo = -self._room(self.G[0], -self.slope0, OVERSHOOT * (K - 1))
         self.v_hi = K - 1 + self._room(self.G[-1], self.slope1, OVERSHOOT * (K - 1))
+        #: past ``v_hi`` some sectors are held at their bound (the clip) while the others
+        #: go on along the tangent, up to ``v_max`` (all held, or the cap): still more bending,
+        #: within the bounds, which the learning (11.12) may use
+        self.v_max = K - 1 + self._room(self.G[-1], self.slope1, OVERSHOOT * (K - 1), max)
 
-    def _room(self, g, slope, cap: float) -> float:
-        """How far ``g + w slope`` stays within the bounds for ``w >= 0`` (at most ``cap``)."""
-        w = cap
-        for gi, si, lo, hi in zip(g, slope, self.lo, self.hi, strict=True):
-            if si > 0:
-                w = min(w, (hi - gi) / si)
-            elif si < 0:
-                w = min(w, (lo - gi) / si)
-        return max(w, 0.0)
+    def _room(self, g, slope, cap: float, first=min) -> float:
+        """How far ``g + w slope`` stays within the bounds for ``w >= 0`` (at most ``cap``):
+        every component (``first = min``) or any (``max``)."""
+        reach = [cap if si == 0 else (hi - gi) / si if si > 0 else (lo - gi) / si
+                 for gi, si, lo, hi in zip(g, slope, self.lo, self.hi, strict=True)]
+        return max(min(first(reach), cap), 0.0)
 
     def __call__(self, v) -> np.ndarray:
         v = np.asarray(v, dtype=float)
@@ -115,7 +130,8 @@ class PathActivation:
         after = self.G[-1] + np.multiply.outer(v - (K - 1), self.slope1)
         out = np.where((v < 0)[..., None], before, np.where((v > K - 1)[..., None], after,
                                                              inside))
-        return np.clip(out, self.lo, self.hi)  # PCHIP stays within the bounds; clip round-off
+        # PCHIP stays within the bounds; past v_hi the clip holds the sectors at their bounds
+        return np.clip(out, self.lo, self.hi)
 
 
 def decoupled(arm: Arm, g_bend: np.ndarray, g_mean: np.ndarray, lo, hi) -> np.ndarray:
@@ -233,6 +249,8 @@ class Trajectory:
     within_bounds: bool = True  # the commanded v stayed where Gamma is within the bounds
     knots: np.ndarray | None = None  # the feedforward's command at its knots (path fraction)
     iteration: int = 0  # the learning iteration it comes from (learn_feedforward)
+    #: the plays of the command's learning on the twin (learn_command), empty without it
+    learning: tuple = ()
 
     def activation_at(self, t: float) -> np.ndarray:
         """The activation at time ``t`` (linear between steps, the goal's after the end)."""
@@ -246,7 +264,8 @@ class Trajectory:
                 "commanded_range": [float(self.commanded.min()), float(self.commanded.max())],
                 "activation_range": [self.activations.min(axis=0).tolist(),
                                      self.activations.max(axis=0).tolist()],
-                "within_bounds": self.within_bounds, "iteration": self.iteration}
+                "within_bounds": self.within_bounds, "iteration": self.iteration,
+                "learning": [p.to_dict() for p in self.learning]}
 
 
 def _steps(arm: Arm, params: TwinParams, duration: float, stop: float) -> tuple[float, int]:
@@ -263,7 +282,8 @@ def _build(arm, params, G, Q, duration, stop, v, p, t_pass, method, mode=None,
     gam = PathActivation(G, *bounds)
     acts = gam(v) if method == "quasi_static" else decoupled(arm, gam(v), gam(p), *bounds)
     tips = PchipInterpolator(np.arange(K), np.asarray(Q, dtype=float), axis=0)
-    within = within and bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= gam.v_hi + 1e-9))
+    within = within and bool(np.all(v >= gam.v_lo - 1e-9)
+                             and np.all(v <= max(gam.v_hi, gam.v_max) + 1e-9))
     return Trajectory(times=h * np.arange(n + 1), activations=acts,
                       expected_tips=tips(np.clip(p, 0, K - 1)), commanded=v, expected=p,
                       waypoint_times=np.asarray(t_pass, float), gammas=G,
@@ -375,6 +395,8 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
     gam = PathActivation(G, *_bounds(params, G.shape[1]))
     t = h * np.arange(n + 1)
     knots = optimal_command(mode, duration, gam.v_lo / (K - 1), gam.v_hi / (K - 1))
+    if knots is None and gam.v_max > gam.v_hi:  # past v_hi with the sectors at their bounds
+        knots = optimal_command(mode, duration, gam.v_lo / (K - 1), gam.v_max / (K - 1))
     if knots is None:
         x = t / duration
         w, z = mode.omega, mode.zeta
@@ -382,7 +404,7 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
         d1 = np.where(x < 1, 30 * xc**2 * (1 - xc) ** 2, 0.0)
         d2 = np.where(x < 1, 60 * xc * (1 - xc) * (1 - 2 * xc), 0.0)
         v = phi(x) + 2 * z / w * d1 / duration + d2 / (w * duration) ** 2
-        v = np.clip(v, gam.v_lo / (K - 1), gam.v_hi / (K - 1))
+        v = np.clip(v, gam.v_lo / (K - 1), max(gam.v_hi, gam.v_max) / (K - 1))
     else:
         v = np.interp(t, np.linspace(0.0, duration, len(knots)), knots)
     p = np.clip(modal_response(mode, h, v), 0.0, 1.0)
@@ -453,6 +475,154 @@ def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop:
     return traj
 
 
+def _with_knots(arm, params, base: Trajectory, knots: np.ndarray, iteration: int
+                ) -> Trajectory:
+    """``base`` with the command at ``knots`` (its expected pose kept: the reference)."""
+    K = len(base.gammas)
+    v = (K - 1) * np.interp(base.times, np.linspace(0.0, base.duration, len(knots)), knots)
+    bounds = _bounds(params, base.gammas.shape[1])
+    gam = PathActivation(base.gammas, *bounds)
+    acts = decoupled(arm, gam(v), gam(base.expected), *bounds)
+    within = bool(np.all(v >= gam.v_lo - 1e-9) and np.all(v <= max(gam.v_max, gam.v_hi)
+                                                            + 1e-9))
+    return dataclasses.replace(base, activations=acts, commanded=v, knots=knots,
+                               within_bounds=base.within_bounds and within,
+                               iteration=iteration)
+
+
+def command_basis(knots: int, basis: int) -> np.ndarray:
+    """``B (knots + 1, basis - 1)``: the hat functions of ``basis + 1`` equally spaced nodes on
+    ``[0, T]`` at the command's knots, without the two ends (the command is 0 at the start and
+    the goal's at ``T``): the learned correction's shape (docs/physics.md (11.12))."""
+    x = np.linspace(0.0, 1.0, knots + 1)
+    nodes = np.linspace(0.0, 1.0, basis + 1)
+    return np.stack([np.interp(x, nodes, np.eye(basis + 1)[i]) for i in range(1, basis)],
+                    axis=1)
+
+
+def command_step(J: np.ndarray, error: np.ndarray, regularisation: float,
+                 B: np.ndarray | None = None, room: tuple | None = None) -> np.ndarray:
+    """The learning step of (11.12): the basis coefficients ``Delta`` minimising
+    ``|J Delta - e|^2 + lambda^2 |Delta|^2``, the least-squares correction that makes up the
+    error ``e`` (the expected tips minus the measured ones, every step, flattened) on the
+    lifted model ``J`` (tips per coefficient), Tikhonov-regularised with ``lambda =
+    sqrt(regularisation) |J|_2`` (the directions the arm barely responds to are not pushed);
+    with ``B`` and ``room = (lo, hi)``, subject to ``lo <= B Delta <= hi`` (the command stays
+    where the activation is within its bounds: the projection in the model's metric, a small
+    convex quadratic program). Without ``room``: ``(J^T J + lambda^2 I)^-1 J^T e``."""
+    lam = math.sqrt(regularisation) * float(np.linalg.norm(J, 2))
+    n = J.shape[1]
+    H = J.T @ J + lam * lam * np.eye(n)
+    g = J.T @ error
+    x = np.linalg.solve(H, g)
+    if room is None or B is None:
+        return x
+    lo, hi = room
+    if np.all(B @ x >= lo - 1e-12) and np.all(B @ x <= hi + 1e-12):
+        return x
+    from scipy.optimize import minimize
+
+    scale = float(np.linalg.norm(H, 2))
+    cons = [{"type": "ineq", "fun": lambda d: B @ d - lo, "jac": lambda d: B},
+            {"type": "ineq", "fun": lambda d: hi - B @ d, "jac": lambda d: -B}]
+    res = minimize(lambda d: (0.5 * d @ H @ d - g @ d) / scale, np.zeros(n),
+                   jac=lambda d: (H @ d - g) / scale, constraints=cons, method="SLSQP",
+                   options={"maxiter": 500, "ftol": 1e-14})
+    return res.x
+
+
+@dataclass(frozen=True)
+class LearningPlay:
+    """One play of :func:`learn_command`: the largest and the RMS tip error over ``L`` against
+    the expected tips (every step), and the RMS the lifted model predicted for it (``nan`` for
+    the first)."""
+
+    max_error: float
+    rms_error: float
+    predicted_rms: float
+
+    def to_dict(self) -> dict:
+        return {"max_error": self.max_error, "rms_error": self.rms_error,
+                "predicted_rms": None if math.isnan(self.predicted_rms)
+                else self.predicted_rms}
+
+
+def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
+                  iterations: int = ILC_ITERATIONS, gain: float = ILC_GAIN,
+                  regularisation: float = ILC_REGULARISATION, basis: int = ILC_BASIS,
+                  probe: float = ILC_PROBE, settle_kw: dict | None = None) -> Trajectory:
+    """Iterative learning control of the command on the twin (docs/physics.md (11.12)), from
+    the feedforward ``traj`` (its knots, the seed) of the path with quasi-static tips ``Q (K,
+    3)``: the lifted model ``J`` is measured on the
+    twin, one play per hat of :func:`command_basis` raised by ``probe`` (path fractions), the
+    tips at every step minus the seed's; then ``iterations`` times: the error ``e`` = the
+    expected tips minus the measured ones at every step (the motion's steps weighted up so that
+    the motion and the longer stop window weigh alike), the knots moved by ``gain`` times
+    :func:`command_step`, constrained to the range where the activation is within its bounds
+    (``[v_lo, v_max]``, :class:`PathActivation`), played again. The expected pose (the
+    seed's) is the reference throughout. Returns the play with the least of the verdict's
+    measures (the deviation at the waypoints and over the stop window, the residual ringing;
+    the seed's when no update helps), with ``learning`` the record of every play.
+    Deterministic (the twin is)."""
+    if traj.knots is None or iterations <= 0:
+        return traj
+    K = len(traj.gammas)
+    L = arm.length
+    Q = np.asarray(Q, dtype=float)
+    gam = PathActivation(traj.gammas, *_bounds(params, traj.gammas.shape[1]))
+    v_lo, v_hi = gam.v_lo / (K - 1), max(gam.v_max, gam.v_hi) / (K - 1)
+    B = command_basis(len(traj.knots) - 1, basis)
+    c = np.asarray(traj.knots, dtype=float)
+
+    def tips(knots):
+        return play(arm, params, _with_knots(arm, params, traj, knots, traj.iteration),
+                    settle_kw=settle_kw).tips
+
+    T1 = 2 * math.pi * time_scale(arm, params)
+    after = traj.times >= traj.duration
+    last = traj.times >= traj.times[-1] - min(T1, traj.times[-1] - traj.duration)
+
+    def score(y):
+        """The verdict's measures (twin.loop.dynamic.judge_play) of the tips ``y``: the
+        deviation at the waypoints' instants and over the stop window, and the residual
+        ringing (the largest tip speed over the last period, times tau1, over L)."""
+        at = np.stack([np.interp(traj.waypoint_times, traj.times, y[:, k]) for k in range(3)],
+                      axis=1)
+        dev = max(float(np.max(np.linalg.norm(at - Q, axis=1))),
+                  float(np.max(np.linalg.norm(y[after] - Q[-1], axis=1))))
+        speed = np.linalg.norm(np.diff(y[last], axis=0), axis=1) / traj.timestep
+        return max(dev, float(np.max(speed)) * T1 / (2 * math.pi)) / L
+
+    # the motion and the stop window weigh alike (the stop window is several times longer)
+    during = ~after
+    wm = math.sqrt(max(np.count_nonzero(after), 1) / max(np.count_nonzero(during), 1))
+    wrow = np.repeat(np.where(during, wm, 1.0), 3)
+    y = tips(c)
+    J = np.stack([((tips(np.clip(c + probe * B[:, i], v_lo, v_hi)) - y) / probe).ravel()
+                  for i in range(B.shape[1])], axis=1)
+    record: list[LearningPlay] = []
+    best, best_err, predicted = traj, math.inf, math.nan
+    current = traj
+    for j in range(iterations + 1):
+        e = (traj.expected_tips - y).ravel()
+        dist = np.linalg.norm(e.reshape(-1, 3), axis=1) / L
+        rms = float(np.sqrt(np.mean(dist**2)))
+        record.append(LearningPlay(float(dist.max()), rms, predicted))
+        s = score(y)
+        if s < best_err:
+            best, best_err = current, s
+        if j == iterations:
+            break
+        delta = gain * command_step(wrow[:, None] * J, wrow * e, regularisation, B,
+                                    (v_lo - c, v_hi - c))
+        predicted = float(np.sqrt(np.mean(np.sum((e - J @ delta).reshape(-1, 3) ** 2, 1)))
+                          / L)
+        c = np.clip(c + B @ delta, v_lo, v_hi)  # within already: the clip takes round-off
+        current = _with_knots(arm, params, traj, c, traj.iteration + j + 1)
+        y = tips(c)
+    return dataclasses.replace(best, learning=tuple(record))
+
+
 # ---------------------------------------------------------------------------------------------
 # playing a trajectory on the twin
 
@@ -467,6 +637,12 @@ class Response:
     tips: np.ndarray
     tip_speed: np.ndarray
     contacts: np.ndarray
+    #: ``(n + 1,)`` the arm's clearance to the obstacles at every step: the least, over the
+    #: obstacles and the capsule chain of the twin's nodes, of the spec's signed distance
+    #: minus the arm's radius there (length units; negative: inside); ``None`` without obstacles
+    clearance: np.ndarray | None = None
+    #: ``(n + 1,)`` the reference arc length ``Z`` where each step's clearance is smallest
+    clearance_at: np.ndarray | None = None
 
 
 def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | None = None,
@@ -521,21 +697,54 @@ def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
     n = len(traj.times) - 1
     tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
     contacts = np.zeros(n + 1, dtype=int)
+    obstacles = tuple(tw.params.obstacles)
+    gap = np.full(n + 1, np.nan) if obstacles else None
+    gap_at = np.full(n + 1, np.nan) if obstacles else None
+
+    def clear(k):
+        if obstacles:
+            gap[k], gap_at[k] = clearance(tw, obstacles)
+
     tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
+    clear(0)
     for k in range(1, n + 1):
         tw.data.ctrl[:] = traj.activations[k]
         tw.write_spring_state(state_of(k), tw.activation())
         tw.step()
         tips[k] = tw.tip_position()
         contacts[k] = tw.data.ncon
+        clear(k)
         if on_step is not None:
             on_step(tw, k)
     speed[1:] = np.linalg.norm(np.diff(tips, axis=0), axis=1) / traj.timestep
-    return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts)
+    return Response(times=traj.times, tips=tips, tip_speed=speed, contacts=contacts,
+                    clearance=gap, clearance_at=gap_at)
 
 
-__all__ = ["FIT_PERIODS", "ITERATIONS", "KNOTS", "Mode", "OVERSHOOT", "PathActivation",
-           "Response", "SUBSTEPS", "Trajectory", "decoupled", "feedforward_trajectory",
-           "first_mode", "fit_mode", "learn_feedforward", "modal_response", "optimal_command",
-           "path_parameter", "phi", "phi_inverse", "play", "quasi_static_trajectory",
-           "start_at_rest"]
+def clearance(tw: Twin, obstacles) -> tuple[float, float]:
+    """The twin's clearance to ``obstacles`` now and where: the least over them and the capsule
+    chain between the twin's nodes (:data:`CLEARANCE_SAMPLES` points per capsule, each with its
+    capsule's radius) of the spec's exact signed distance minus the radius
+    (:func:`twin.control.clearance.clearance`, docs/physics.md Sec. 6), and the reference arc
+    length ``Z`` of that point. The play's twin stands alone (not in a host): its world frame
+    is the obstacles' frame. (The same sampling as ``twin.loop.rest_checks.depths``, which
+    this module cannot import: rest_checks imports twin.loop.dynamic, which imports this.)"""
+    from twin.control.clearance import clearance as surface_distance
+
+    x = tw.node_positions()
+    N = len(x) - 1
+    t = np.linspace(0.0, 1.0, CLEARANCE_SAMPLES)
+    pts = x[:-1, None, :] + t[None, :, None] * (x[1:] - x[:-1])[:, None, :]
+    radii = np.broadcast_to(np.asarray(tw.rest.radii, dtype=float)[:, None], pts.shape[:2])
+    gap, _ = surface_distance(obstacles, pts, radii)
+    j = np.unravel_index(int(np.argmin(gap)), gap.shape)
+    return float(gap[j]), float((j[0] + t[j[1]]) * tw.arm.length / N)
+
+
+__all__ = ["CLEARANCE_SAMPLES", "FIT_PERIODS", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS",
+           "ILC_PROBE", "ILC_REGULARISATION", "ITERATIONS", "KNOTS", "LearningPlay", "Mode",
+           "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS", "Trajectory", "clearance",
+           "command_basis", "command_step", "decoupled", "feedforward_trajectory",
+           "first_mode", "fit_mode", "learn_command", "learn_feedforward", "modal_response",
+           "optimal_command", "path_parameter", "phi", "phi_inverse", "play",
+           "quasi_static_trajectory", "start_at_rest"]
