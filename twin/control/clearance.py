@@ -13,6 +13,21 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Points per capsule of a chain (node ``k`` to node ``k+1``, both ends included) where a
+#: pose's distance to the obstacles is sampled (the twin's rest checks and timed plays).
+CAPSULE_SAMPLES = 9
+
+
+def capsule_samples(x: np.ndarray, L: float,
+                    per_capsule: int = CAPSULE_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (N, m, 3), Z (N, m))``: ``m = per_capsule`` samples along every capsule axis
+    of the chain through ``x (N+1, 3)`` (node ``k`` to node ``k+1``) and their reference arc
+    lengths on an arm of length ``L`` (uniform nodes)."""
+    t = np.linspace(0.0, 1.0, per_capsule)
+    pts = x[:-1, None, :] + t[None, :, None] * (x[1:] - x[:-1])[:, None, :]
+    N = len(x) - 1
+    return pts, (np.arange(N)[:, None] + t[None, :]) * (L / N)
+
 
 def clearance(obstacles, x: np.ndarray, body_radius: float = 0.0):
     """Smallest ``phi(x) - body_radius`` over ``obstacles`` for points ``x (..., 3)``, with the
@@ -58,4 +73,5 @@ def body_clearance(obstacles, r: np.ndarray, zeta_hat, body_radius: float, spaci
     return sampled, sampled - lipschitz_margin(zeta_hat, spacing)
 
 
-__all__ = ["body_clearance", "clearance", "lipschitz_margin"]
+__all__ = ["CAPSULE_SAMPLES", "body_clearance", "capsule_samples", "clearance",
+           "lipschitz_margin"]

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.control.clearance import capsule_samples
 from twin.loop.dynamic import Stability, equilibrium_stability
 from twin.loop.verdicts import Verdict, message
 
@@ -36,9 +37,9 @@ from twin.loop.verdicts import Verdict, message
 #: beyond which a settled pose is ``penetrated``: 5 x the contact's ``solimp`` width (0.01 R0),
 #: 10 x the deepest resting contact measured (5e-3 R0, a heavy SI arm on a thin prop).
 PENETRATION_LIMIT = 0.05
-#: Points per capsule where the signed distance is evaluated (the distance is 1-Lipschitz:
-#: between two samples ``dZ / (m - 1)`` apart it can be at most half that deeper).
-SAMPLES_PER_SEGMENT = 9
+# the capsule chain is sampled by twin.control.clearance.capsule_samples (CAPSULE_SAMPLES per
+# capsule; the distance is 1-Lipschitz: between two samples dZ / (m - 1) apart it can be at
+# most half that deeper)
 #: At most this many poses between two steps where a step's sweep is checked.
 MAX_SWEEP = 64
 
@@ -85,15 +86,6 @@ class Penetration:
 
 def _name(ob, i: int) -> str:
     return ob.name or f"obstacles[{i}]"
-
-
-def _samples(x: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(points (N, m, 3), Z (N, m))``: samples along every capsule axis of the centreline
-    ``x (N+1, 3)`` (node ``k`` to node ``k+1``) and their reference arc lengths."""
-    t = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT)
-    pts = x[:-1, None, :] + t[None, :, None] * (x[1:] - x[:-1])[:, None, :]
-    N = len(x) - 1
-    return pts, (np.arange(N)[:, None] + t[None, :]) * (L / N)
 
 
 def _scene_frame(twin) -> tuple[np.ndarray, np.ndarray]:
@@ -161,7 +153,7 @@ def pose_depths(x, radii, L: float, obstacles) -> list[tuple[float, float, float
     """Per obstacle ``(depth, Z, phi_min)`` of the capsule chain along ``x (N+1, 3)`` with
     radii ``radii (N,)``: the surface's deepest point inside it (``R0 - phi``, negative when
     clear), its arc length, and the centreline's smallest signed distance."""
-    pts, Z = _samples(np.asarray(x, dtype=float), L)
+    pts, Z = capsule_samples(np.asarray(x, dtype=float), L)
     radii = np.broadcast_to(np.asarray(radii, dtype=float), (len(pts),))
     out = []
     for ob in obstacles:
@@ -233,7 +225,7 @@ class PenetrationWatch:
         self.step = k
         if not self.obstacles:  # free objects only: their check is the settled pose's
             return
-        pts, Z = _samples(_scene_centreline(tw), tw.arm.length)
+        pts, Z = capsule_samples(_scene_centreline(tw), tw.arm.length)
         prev, self._prev = getattr(self, "_prev", None), pts
         if k == 0 or prev is None:
             swept = pts[None]

@@ -60,9 +60,6 @@ ILC_REGULARISATION = 1e-1
 #: (path fractions of the command)
 ILC_BASIS = 12
 ILC_PROBE = 0.05
-#: Points per capsule of the chain where the clearance on the way is sampled
-#: (:func:`clearance`).
-CLEARANCE_SAMPLES = 9
 
 
 def phi(x):
@@ -723,25 +720,22 @@ def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
 
 def clearance(tw: Twin, obstacles) -> tuple[float, float]:
     """The twin's clearance to ``obstacles`` now and where: the least over them and the capsule
-    chain between the twin's nodes (:data:`CLEARANCE_SAMPLES` points per capsule, each with its
-    capsule's radius) of the spec's exact signed distance minus the radius
+    chain between the twin's nodes (:func:`twin.control.clearance.capsule_samples`, each point
+    with its capsule's radius) of the spec's exact signed distance minus the radius
     (:func:`twin.control.clearance.clearance`, docs/physics.md Sec. 6), and the reference arc
-    length ``Z`` of that point. The play's twin stands alone (not in a host): its world frame
-    is the obstacles' frame. (The same sampling as ``twin.loop.rest_checks.depths``, which
-    this module cannot import: rest_checks imports twin.loop.dynamic, which imports this.)"""
+    length ``Z`` of that point: the sampling of the rest checks (``twin.loop.rest_checks``).
+    The play's twin stands alone (not in a host): its world frame is the obstacles' frame."""
+    from twin.control.clearance import capsule_samples
     from twin.control.clearance import clearance as surface_distance
 
-    x = tw.node_positions()
-    N = len(x) - 1
-    t = np.linspace(0.0, 1.0, CLEARANCE_SAMPLES)
-    pts = x[:-1, None, :] + t[None, :, None] * (x[1:] - x[:-1])[:, None, :]
+    pts, Z = capsule_samples(tw.node_positions(), tw.arm.length)
     radii = np.broadcast_to(np.asarray(tw.rest.radii, dtype=float)[:, None], pts.shape[:2])
     gap, _ = surface_distance(obstacles, pts, radii)
     j = np.unravel_index(int(np.argmin(gap)), gap.shape)
-    return float(gap[j]), float((j[0] + t[j[1]]) * tw.arm.length / N)
+    return float(gap[j]), float(Z[j])
 
 
-__all__ = ["CLEARANCE_SAMPLES", "FIT_PERIODS", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS",
+__all__ = ["FIT_PERIODS", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS",
            "ILC_PROBE", "ILC_REGULARISATION", "ITERATIONS", "KNOTS", "LearningPlay", "Mode",
            "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS", "Trajectory", "clearance",
            "command_basis", "command_step", "decoupled", "feedforward_trajectory",
