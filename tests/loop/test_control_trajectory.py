@@ -187,6 +187,16 @@ def test_cli_plays_records_and_replays_bitwise(tmp_path, capsys):
     rep = json.loads(capsys.readouterr().out)
     assert code == 0 and rep["kind"] == "control" and rep["verified"]
     assert rep["replayed"] == rep["commands"] == play_["periods"]
+    # twin inspect reads the play from the recording: no open-loop error (a play's first
+    # period is not one), the largest deviation and the error at the end of the play as run
+    code = main(["inspect", str(out), "--json"])
+    info = json.loads(capsys.readouterr().out)
+    track = [s for s in play_["steps"] if s["phase"] == "track"]
+    assert code == 0 and info["open_loop_error"] is None
+    assert info["play"]["periods"] == play_["periods"]
+    assert info["play"]["track_periods"] == len(track) > 0
+    assert info["play"]["max_deviation"] == max(s["deviation"] for s in track)
+    assert info["play"]["end_error"] == track[-1]["error"]
 
 
 def test_cli_validate_timed_play_replays_bitwise(tmp_path, capsys):

@@ -62,7 +62,12 @@ def _inspect_control(path: str) -> CommandResult:
              f"measurements, tolerance {info['tolerance']} L, noise {s.get('noise')}, "
              f"estimate {','.join(s.get('estimate', [])) or 'none'}"
              + (f" ({s.get('estimator', 'ekf')})" if s.get("estimate") else ""),
-             f"  open-loop error {pct(info['open_loop_error'])}, final {pct(info['error'])}",
+             (f"  open-loop error {pct(info['open_loop_error'])}, final {pct(info['error'])}"
+              if info["play"] is None else
+              f"  trajectory play: {info['play']['periods']} control period(s), "
+              f"{info['play']['track_periods']} along the trajectory, largest deviation from "
+              f"its expected tip {pct(info['play']['max_deviation'])}, error at the end of the "
+              f"play {pct(info['play']['end_error'])}, final {pct(info['error'])}"),
              "  versions: " + ", ".join(f"{k} {v}" for k, v in info["versions"].items()),
              "  channels:"]
     for topic, c in info["channels"].items():

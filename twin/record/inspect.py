@@ -98,6 +98,13 @@ def inspect_control_run(run) -> dict[str, Any]:
             met_by_errors = bool(rows) and rows[-1]["error"] <= thr
             checked = met_by_errors == bool(res["goal_met"])
     logs = [msg.data for msg in rec.messages(["/log"])]
+    play = None
+    if run.play is not None:  # a trajectory play: every control period is a measurement
+        track = [m for m in run.measurement_messages if m.get("phase") == "track"]
+        devs = [m["deviation"] for m in track if "deviation" in m]
+        play = {"settings": run.play, "periods": len(run.measurement_messages),
+                "track_periods": len(track), "max_deviation": max(devs) if devs else None,
+                "end_error": track[-1]["error"] if track else None}
     return {
         "path": run.path, "kind": "control", "complete": rec.complete, "problem": rec.problem,
         "scenario": md.get("name"), "plant": md.get("plant", ""),
@@ -110,7 +117,9 @@ def inspect_control_run(run) -> dict[str, Any]:
         "commands": len(run.commands), "measurements": len(run.measurements),
         "estimate_messages": len(run.estimates),
         "history": rows,
-        "open_loop_error": rows[0]["error"] if rows else None,
+        # a play's first period is no open-loop answer: its errors are under "play"
+        "open_loop_error": rows[0]["error"] if rows and play is None else None,
+        "play": play,
         "error": rows[-1]["error"] if rows else None,
         "estimates": estimates,
         "verdict": verdict, "goal_met": None if res is None else bool(res["goal_met"]),
