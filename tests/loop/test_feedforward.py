@@ -308,7 +308,7 @@ def test_the_command_learning_converges_as_its_lifted_model_predicts(arms):
     assert np.all(out.activations >= lo) and np.all(out.activations <= hi)
 
 
-def test_si_water_at_a_third_of_the_quasi_static_shortest():
+def test_si_water_at_a_third_of_the_quasi_static_shortest(monkeypatch):
     """si_one_ring under water (fast settings: N = 10, 3 waypoints): at a third of the
     quasi-static play's shortest duration within the tolerance (bracketed here: 0.99 s), the
     first round's feedforward (the fitted mode, no learning of the command) exceeds the
@@ -322,7 +322,20 @@ def test_si_water_at_a_third_of_the_quasi_static_shortest():
     mode = first_mode(sc.arm, params, G[-1], opts)
     kw = dict(tolerance=tol, settle_kw=opts, feedforward=mode)
     first = play_timed(sc.arm, params, G, S, Q, T, learning=0, **kw)
+    import twin.loop.dynamic as dynamic
+    import twin.loop.trajectory as trajectory
+
+    plays, real = [], trajectory.play
+
+    def counted(*a, **k):
+        plays.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(trajectory, "play", counted)  # the learning's plays
+    monkeypatch.setattr(dynamic, "play", counted)  # the verdict's
     learned = play_timed(sc.arm, params, G, S, Q, T, **kw)
+    # the plays validate's size estimate counts for one feedforward trial are the plays made
+    assert len(plays) == trajectory.feedforward_plays()
     assert not first.ok
     assert learned.ok and learned.within_tolerance and learned.at_rest
     assert learned.trajectory.within_bounds and len(learned.trajectory.learning) > 1

@@ -144,6 +144,7 @@ def _check_dynamic_size(args, sc, n: int, steps: int, duration, want_max: bool) 
     import math
 
     from twin.loop.dynamic import STOP_PERIODS
+    from twin.loop.trajectory import feedforward_plays
     from twin.loop.validate import check_dynamic
     from twin.sim.cost import run_seconds
     from twin.sim.params import params_from_scenario, physical_timestep, time_scale
@@ -151,9 +152,11 @@ def _check_dynamic_size(args, sc, n: int, steps: int, duration, want_max: bool) 
     check_dynamic(sc, duration, want_max)
     params = params_from_scenario(sc, n_segments=n)
     h, T1 = physical_timestep(sc.arm, params), 2 * math.pi * time_scale(sc.arm, params)
-    total = (duration or 0.0) + STOP_PERIODS * T1
+    # a feedforward trial is many plays: the mode fits and the command's learning on the twin
+    plays = feedforward_plays() if getattr(args, "feedforward", False) else 1
+    total = plays * ((duration or 0.0) + STOP_PERIODS * T1)
     if want_max:  # each trial: up to (K - 1) first periods, K ~ 2 (steps + 1) waypoints
-        total += MAX_SPEED_RUNS * (2 * (steps + 1) * T1 + STOP_PERIODS * T1)
+        total += MAX_SPEED_RUNS * plays * (2 * (steps + 1) * T1 + STOP_PERIODS * T1)
     check_size("validate", run_seconds(n, int(total / h)), f"the timed plays ({int(total / h):,} "
                f"steps of {h:.3g})", "shorten --duration or lower --steps/--segments",
                allow=args.allow_long, quiet=args.quiet)

@@ -472,6 +472,15 @@ def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop:
     return traj
 
 
+def feedforward_plays(iterations: int = ITERATIONS, learning: int = ILC_ITERATIONS,
+                      basis: int = ILC_BASIS) -> int:
+    """Timed plays of one feedforward trial (what ``twin validate --feedforward`` estimates
+    before it starts): the mode fits (:func:`learn_feedforward`), the command's learning
+    (:func:`learn_command`: the seed's play, one probe per hat, one play per update) and the
+    verdict's play."""
+    return iterations + (1 + (basis - 1) + learning if learning > 0 else 0) + 1
+
+
 def _with_knots(arm, params, base: Trajectory, knots: np.ndarray, iteration: int
                 ) -> Trajectory:
     """``base`` with the command at ``knots`` (its expected pose kept: the reference)."""
@@ -738,7 +747,8 @@ def clearance(tw: Twin, obstacles) -> tuple[float, float]:
 __all__ = ["FIT_PERIODS", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS",
            "ILC_PROBE", "ILC_REGULARISATION", "ITERATIONS", "KNOTS", "LearningPlay", "Mode",
            "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS", "Trajectory", "clearance",
-           "command_basis", "command_step", "decoupled", "feedforward_trajectory",
+           "command_basis", "command_step", "decoupled", "feedforward_plays",
+           "feedforward_trajectory",
            "first_mode", "fit_mode", "learn_command", "learn_feedforward", "modal_response",
            "optimal_command", "path_parameter", "phi", "phi_inverse", "play",
            "quasi_static_trajectory", "start_at_rest"]
