@@ -109,8 +109,16 @@ def test_shipped_example_csv_and_bag_agree():
 
 def test_shipped_example_is_what_its_script_makes(tmp_path):
     # determinism: the committed example (CSV, ROS 2 bag, mapping) is byte for byte what
-    # scripts/make_measured_example.py writes from its seed, on this machine and any other
+    # scripts/make_measured_example.py writes from its seed, on this machine and any other,
+    # with the compiled kernels it was made with (the numpy kernels' loaded statics agree with
+    # them within bounds, not to the bit: docs/benchmarks.md "Kernel backends")
     import importlib.util
+
+    from twin.model import kernels
+
+    if kernels.backend_name() != "native":
+        pytest.skip("the example was made with the native kernels; numpy's statics differ "
+                    "from them in the last bits")
 
     root = Path(__file__).resolve().parents[2]
     spec = importlib.util.spec_from_file_location("make_example",
