@@ -144,7 +144,12 @@ def test_every_command_is_inside_the_certified_set():
     prob = Problem.from_scenario(sc)
     weak = tuple(dataclasses.replace(r, gain=0.9) for r in sc.arm.rings)
     plant = StaticsPlant(dataclasses.replace(sc.arm, rings=weak), sc.loads)
-    res = closed_loop(sc, plant, ControlSettings(iterations=5))
+    # the open-loop command is fixed (the native kernels' plan of this scenario, 8 digits):
+    # the 32-start plan is another local optimum under the numpy kernels' round-off, from
+    # which the first correction is already refused; from this one both backends cut back
+    # on every correction
+    g0 = np.array([-0.80295519, -1.83333177, -0.10050305, -0.40921803, -0.836012, -0.12438268])
+    res = closed_loop(sc, plant, ControlSettings(iterations=5), gamma0=g0)
     G = np.array([s.gamma for s in res.history])
     assert len(G) >= 3 and any(s.cut_backs > 0 for s in res.history)
     c = sc.constraints
