@@ -57,8 +57,9 @@ def _add_dynamic_flags(p) -> None:
                    "resolution 5%%); exit 1 if no bracket is found")
     p.add_argument("--feedforward", action="store_true", help="with --duration/--max-speed: "
                    "play a feedforward activation trajectory that compensates the arm's first "
-                   "mode (inertia, damping, drag, payload) so that it follows the path's poses "
-                   "in time and ends at rest at the goal (docs/physics.md Sec. 11.1)")
+                   "mode (inertia, damping, drag, payload), its command then learned on the "
+                   "twin, so that it follows the path's poses in time and ends at rest at the "
+                   "goal (docs/physics.md Sec. 11.1-11.2; 18 timed plays per trial)")
 
 
 #: One sub-problem of the quasi-static path (warm-started solve and its checks): measured
