@@ -203,17 +203,10 @@ def _blas_as_the_environment_says():
     if "numpy" not in sys.modules or not n.isdigit():
         yield
         return
-    from twin.batch.blas import blas_threads, set_blas_threads
+    from twin.batch.blas import blas_threads_for
 
-    before = blas_threads()
-    if before is None or before == int(n):
+    with blas_threads_for(int(n)):
         yield
-        return
-    set_blas_threads(int(n))
-    try:
-        yield
-    finally:
-        set_blas_threads(before)
 
 
 def main(argv: list[str] | None = None) -> int:

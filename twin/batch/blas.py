@@ -87,15 +87,23 @@ def single_blas_thread():
         # and a worker is spared the import (1.5 s on a busy machine) in chunks without SciPy
         import scipy.linalg  # noqa: F401
 
+    with blas_threads_for(1):
+        yield
+
+
+@contextmanager
+def blas_threads_for(n: int):
+    """Run the body with every loaded OpenBLAS on ``n`` threads, then restore their count (a
+    no-op without OpenBLAS, or where the count is ``n`` already)."""
     before = blas_threads()
-    if before is None or before == 1:
+    if before is None or before == n:
         yield
         return
-    set_blas_threads(1)
+    set_blas_threads(n)
     try:
         yield
     finally:
         set_blas_threads(before)
 
 
-__all__ = ["blas_threads", "set_blas_threads", "single_blas_thread"]
+__all__ = ["blas_threads", "blas_threads_for", "set_blas_threads", "single_blas_thread"]
