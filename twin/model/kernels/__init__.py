@@ -102,7 +102,7 @@ SLOW_MAGNUS_WORK = 1 << 21
 SLOW_STATICS_ROWS = 32
 
 
-def _slow(what: str) -> None:
+def say_slow(what: str) -> None:
     """On numpy, one stderr line per process when a call is large enough that the native
     kernels would be many times faster (a cloud, a sweep, a two-ring plan)."""
     if _state.get("name") == "numpy" and not _state.get("said_slow"):
@@ -161,4 +161,5 @@ _EXPORTS = dict.fromkeys(
 __getattr__, __dir__ = exports(__name__, _EXPORTS, globals())
 
 __all__ = ["BACKENDS", "ENV", "KernelArgumentError", "KernelsUnavailable", "backend",
-           "backend_name", "describe", "lanes", "native_available", *sorted(_EXPORTS)]
+           "backend_name", "describe", "lanes", "native_available", "say_slow",
+           *sorted(_EXPORTS)]

@@ -10,7 +10,7 @@ from typing import NamedTuple
 import numpy as np
 
 from twin.model import kernels as _kernels  # its thresholds are read at each call
-from twin.model.kernels import KernelArgumentError, _slow, _state, backend
+from twin.model.kernels import KernelArgumentError, backend, say_slow
 
 # ---------------------------------------------------------------------------------------------
 # argument checks
@@ -84,7 +84,7 @@ def magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K: int, n: int, row0: int
     _rows(e, row0, row1, B)
     mod = backend()
     if B * S * (1 + n) >= _kernels.SLOW_MAGNUS_WORK:
-        _slow(f"a batch of {B} shapes")
+        say_slow(f"a batch of {B} shapes")
     mod.magnus(coef, ub, zs, h, rec, r, D, du, dz, ew, ev, K, n, row0, row1, variant)
 
 
@@ -135,8 +135,7 @@ def helix_tip_row(x, plan: tuple, r, d3, z) -> None:
     this checks ``x`` only (the native code checks every shape again itself)."""
     if type(x) is not np.ndarray or x.dtype is not _F8 or x.shape != (1, len(plan[1])):
         _check("helix_tip_row", "x", x, (1, len(plan[1])))
-    _state.get("module", None) or backend()
-    _state["module"].helix_rows(x, *plan, r, d3, z, None, None, None, None, 0, 1, False, 0)
+    backend().helix_rows(x, *plan, r, d3, z, None, None, None, None, 0, 1, False, 0)
 
 
 def affine_rows(x, basis, start, out, row0: int = 0, row1: int | None = None) -> None:
@@ -338,7 +337,7 @@ def statics_batch(stage, params, frame, opts, origin, tip_r, tip_d3, info, row0:
     _rows(e, row0, row1, B)
     mod = backend()
     if B >= _kernels.SLOW_STATICS_ROWS:
-        _slow(f"a batch of {B} loaded equilibria")
+        say_slow(f"a batch of {B} loaded equilibria")
     mod.statics_batch(stage, params, frame, _opts(e, opts), tuple(map(float, origin)),
                             tip_r, tip_d3, info, row0, row1)
 
