@@ -96,11 +96,10 @@ def _estimate(arm, samples: int, workers: int, loads) -> float:
     import numpy as np
 
     from twin.analysis.reach import reach_cloud
-    from twin.spec.scenario import Constraints
 
     probe = 8 if loads is not None else 512
     rng = np.random.default_rng(0)
-    gamma = rng.uniform(Constraints.DEFAULT_GAMMA_MIN / 2, 0.0, (probe + 1, arm.n_gamma))
+    gamma = rng.uniform(GAMMA_MIN / 2, 0.0, (probe + 1, arm.n_gamma))
     reach_cloud(arm, 1, gamma=gamma[:1], loads=loads)
     t0 = time.perf_counter()
     reach_cloud(arm, probe, gamma=gamma[1:], loads=loads)
