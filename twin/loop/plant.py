@@ -230,7 +230,7 @@ class TwinPlant(Plant):
         self.noise = _Noise(noise, seed, arm.length)
         self.t, self.count, self.last = 0.0, 0, None
         self.physical = None  # the physical twin of move() (a trajectory play)
-        self._k, self._g, self._rest = 0, None, {}
+        self._k, self._g, self._rest = 0, None, None
 
     def exact(self, gamma, markers: Sequence[float] = ()) -> Measurement:
         from twin.sim import TwinUnstable, settle
@@ -264,10 +264,9 @@ class TwinPlant(Plant):
         the step nearest ``t``: the activation of each step linear between the previous command
         and ``gamma`` (exactly ``gamma`` at the last step), the springs' rest that of the
         step's activation. ``settled`` is false: the arm is measured as it moves."""
-        from twin.loop.trajectory import start_at_rest
+        from twin.loop.trajectory import RestStates, driven_step, start_at_rest
         from twin.sim import TwinUnstable
         from twin.sim.params import physical_params
-        from twin.sim.rest import rest_configuration
 
         g = np.asarray(gamma, dtype=float)
         arm = self.scenario.arm
@@ -277,20 +276,14 @@ class TwinPlant(Plant):
                                               g, self.options)
             except RuntimeError as e:
                 raise PlantError(f"plant twin: {e}") from None
-            self._g = g.copy()
+            self._g, self._rest = g.copy(), RestStates(arm, self.physical)
         tw = self.physical
         k0, g0 = self._k, self._g
         k1 = max(k0, int(round(float(t) / tw.timestep)))
         try:
             for k in range(k0 + 1, k1 + 1):
                 gk = g if k == k1 else g0 + (k - k0) / (k1 - k0) * (g - g0)
-                key = gk.tobytes()
-                if key not in self._rest:  # the stop window repeats one activation
-                    self._rest = {key: tw.spring_state(rest_configuration(arm, gk,
-                                                                          tw.n_segments))}
-                tw.data.ctrl[:] = gk
-                tw.write_spring_state(self._rest[key], tw.activation())
-                tw.step()
+                driven_step(tw, gk, self._rest(gk))
         except TwinUnstable as e:
             raise PlantError(f"plant twin went unstable: {e}") from None
         self._k, self._g = k1, g.copy()

@@ -684,16 +684,36 @@ def play(arm: Arm, params: TwinParams, traj: Trajectory, *, settle_kw: dict | No
 def _play_steps(arm: Arm, tw: Twin, traj: Trajectory, on_step) -> Response:
     """:func:`play` with the springs' rest of each step's own activation (rest_configuration
     costs ~1 ms at N = 40; the stop window's, constant, once)."""
-    cache: dict = {}
+    rest = RestStates(arm, tw)
+    return _run(tw, traj, lambda k: rest(traj.activations[k]), on_step)
 
-    def state_of(k: int) -> dict:
-        g = traj.activations[k]
-        if cache.get("gamma") is None or not np.array_equal(g, cache["gamma"]):
-            cache.update(gamma=g, state=tw.spring_state(rest_configuration(arm, g,
-                                                                          tw.n_segments)))
-        return cache["state"]
 
-    return _run(tw, traj, state_of, on_step)
+class RestStates:
+    """The springs' rest state (:meth:`Twin.spring_state` of
+    :func:`twin.sim.rest.rest_configuration`) of the activation a spring-driven twin is given,
+    the last one kept: a rest configuration costs ~1 ms at N = 40, and a stop window repeats
+    one activation (the timed plays here, a plant moving in time: twin.loop.plant)."""
+
+    __slots__ = ("_arm", "_tw", "_gamma", "_state")
+
+    def __init__(self, arm: Arm, tw: Twin):
+        self._arm, self._tw, self._gamma, self._state = arm, tw, None, None
+
+    def __call__(self, gamma) -> dict:
+        if self._gamma is None or not np.array_equal(gamma, self._gamma):
+            self._gamma = np.array(gamma, dtype=float)
+            self._state = self._tw.spring_state(rest_configuration(self._arm, self._gamma,
+                                                                   self._tw.n_segments))
+        return self._state
+
+
+def driven_step(tw: Twin, gamma, state: dict) -> None:
+    """One step of a twin driven by its springs (docs/physics.md (11.5)): ``ctrl`` the
+    activation ``gamma`` (the end of the step, where the implicit step's forces are
+    evaluated), the springs' rest ``state``, then ``mj_step``."""
+    tw.data.ctrl[:] = gamma
+    tw.write_spring_state(state, tw.activation())
+    tw.step()
 
 
 def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
@@ -714,9 +734,7 @@ def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
     tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
     clear(0)
     for k in range(1, n + 1):
-        tw.data.ctrl[:] = traj.activations[k]
-        tw.write_spring_state(state_of(k), tw.activation())
-        tw.step()
+        driven_step(tw, traj.activations[k], state_of(k))
         tips[k] = tw.tip_position()
         contacts[k] = tw.data.ncon
         clear(k)
@@ -746,7 +764,8 @@ def clearance(tw: Twin, obstacles) -> tuple[float, float]:
 
 __all__ = ["FIT_PERIODS", "ILC_BASIS", "ILC_GAIN", "ILC_ITERATIONS",
            "ILC_PROBE", "ILC_REGULARISATION", "ITERATIONS", "KNOTS", "LearningPlay", "Mode",
-           "OVERSHOOT", "PathActivation", "Response", "SUBSTEPS", "Trajectory", "clearance",
+           "OVERSHOOT", "PathActivation", "Response", "RestStates", "SUBSTEPS", "Trajectory",
+           "clearance", "driven_step",
            "command_basis", "command_step", "decoupled", "feedforward_plays",
            "feedforward_trajectory",
            "first_mode", "fit_mode", "learn_command", "learn_feedforward", "modal_response",
