@@ -49,3 +49,25 @@ def test_an_accepted_warm_start_moves_the_arm():
     reset_twin(cold, GAMMA, warm_start=False)
     assert reset_twin(warm, GAMMA, warm_start=True) > 0
     assert not np.array_equal(data_arrays(warm)["qpos"], data_arrays(cold)["qpos"])
+
+
+def test_an_accepted_warm_start_skips_no_bit_of_the_reset():
+    """reset_twin skips the reset's mj_forward before a warm start (the iteration computes its
+    own kinematics; issue 27). The state it reaches and the steps after it are those of a
+    reset that ran mj_forward first, bit for bit: the iteration reads nothing that forward
+    would have computed. It would fail if the skipped call fed the iteration or the steps
+    (e.g. velocities or the warm start of the accelerations)."""
+    from twin.sim.warm import static_equilibrium
+
+    arm = load_arm(ARM)
+    p = params_for_gravity_number(arm, 5.0, n_segments=20)
+    new, old = Twin(arm, p), Twin(arm, p)
+    it = reset_twin(new, GAMMA, warm_start=True)
+    old.reset(GAMMA, set_const=False)  # with its mj_forward, as before
+    assert it > 0 and static_equilibrium(old) == it
+    np.testing.assert_array_equal(new.data.qpos, old.data.qpos)
+    new.step(5)
+    old.step(5)
+    a, b = data_arrays(old), data_arrays(new)
+    for k in a:
+        np.testing.assert_array_equal(b[k], a[k], err_msg=k)

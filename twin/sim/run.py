@@ -285,10 +285,17 @@ def reset_twin(twin: Twin, gamma, *, warm_start: bool = False) -> int:
     iterations, 0 when it started cold (not asked for, a model with constraints, or the
     iteration refused: the state is then the intrinsic shape's, bit for bit). What
     :func:`settle` does on ``reset``, and what ``twin replay`` does at a recorded reset
-    (deterministic: the same decision and the same state)."""
+    (deterministic: the same decision and the same state).
+
+    After an equilibrium found, only the state (``qpos``, ``qvel``, ``ctrl``, ``act``) is
+    current: the reset's ``mj_forward`` is skipped, since the iteration computes its own
+    kinematics and the next step or ``mj_forward`` recomputes everything from the state (the
+    same bits: tested); it was one of the settle's seven mass-matrix factorisations. A refused
+    warm start leaves the data consistent (:func:`static_equilibrium` restores them)."""
     free = not constants_matter(twin.model)
-    twin.reset(gamma, set_const=not free)
-    return (static_equilibrium(twin) or 0) if warm_start and free else 0
+    warm = warm_start and free
+    twin.reset(gamma, set_const=not free, forward=not warm)
+    return (static_equilibrium(twin) or 0) if warm else 0
 
 
 def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start):

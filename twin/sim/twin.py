@@ -317,7 +317,7 @@ class Twin:
 
     # -- stepping ---------------------------------------------------------------------------
 
-    def reset(self, gamma=None, *, set_const: bool = True) -> None:
+    def reset(self, gamma=None, *, set_const: bool = True, forward: bool = True) -> None:
         """Reset to rest in the intrinsic shape of ``gamma`` (default: the current rest
         activation): zero velocity, ``ctrl`` (and ``act``) ``= gamma``, tip loads applied.
 
@@ -327,15 +327,19 @@ class Twin:
         freshly built one simulate identically. (Rest changes *during* a run keep the constants
         of the last reset.) ``set_const=False`` skips it: only for a model whose stepping
         cannot read those constants (:func:`twin.sim.constants.constants_matter`).
+        ``forward=False`` skips the closing ``mj_forward`` (positions, forces and the mass
+        matrix's factorisations, ~23 ms at ``N = 160``): only for a caller that moves ``qpos``
+        next and steps or runs ``mj_forward`` itself, as :func:`twin.sim.run.reset_twin` does
+        before a warm start; until then the derived data are stale.
         """
         g = self._rest_gamma if gamma is None and hasattr(self, "_rest_gamma") else gamma
         g = np.zeros(self.n_gamma) if g is None else check_activation(self.arm, g)
         self._mj_messages.clear()  # MuJoCo's counters restart too
         with capture_mujoco_warnings(self._mj_messages):
-            self._reset_data(g, set_const)
+            self._reset_data(g, set_const, forward)
         self.steps = 0
 
-    def _reset_data(self, g: np.ndarray, set_const: bool = True) -> None:
+    def _reset_data(self, g: np.ndarray, set_const: bool = True, forward: bool = True) -> None:
         m, d = self.model, self.data
         host = self._host_state() if self.hosted else None
         mujoco.mj_resetData(m, d)
@@ -357,7 +361,8 @@ class Twin:
         if self.params.objects and self.params.loads.fluid_density:
             d.xfrc_applied[self._object_ids()] = self.loads.object_buoyancy(
                 [ob.volume for ob in self.params.objects], m.opt.gravity)
-        mujoco.mj_forward(m, d)
+        if forward:
+            mujoco.mj_forward(m, d)
 
     def _object_ids(self) -> np.ndarray:
         """Body ids of the free objects (``object{i}``, prefixed in a host)."""
@@ -489,7 +494,9 @@ class Twin:
     def warning_counts(self) -> np.ndarray:
         """``(mjNWARNING,)`` MuJoCo's warning counters (``data.warning[i].number``) since the
         last reset."""
-        return np.array([w.number for w in self.data.warning], dtype=np.int64)
+        # one numpy view of the counters, as check() reads them: a struct per type was
+        # ~0.17 ms a call, twice per settle
+        return np.array(self.data.warning.number, dtype=np.int64)
 
     def mujoco_warnings(self, since: tuple[int, np.ndarray] | None = None) -> tuple[str, ...]:
         """MuJoCo's warnings since the last reset (or since ``since = (len(messages), counts)``

@@ -168,8 +168,9 @@ def static_equilibrium(twin: Twin) -> int | None:
     if np.any(d.qvel != 0):
         raise ValueError("static_equilibrium needs the twin at rest (qvel = 0)")
     k = _dof_stiffness(m)
-    if not np.all(k > 0):
-        return None  # a DOF without a spring has no static equilibrium of its own
+    if not np.all(k > 0):  # a DOF without a spring has no static equilibrium of its own
+        mujoco.mj_forward(m, d)  # the start's data, as promised (the reset may have skipped it)
+        return None
     scale = _scale(m, twin.arm.length)
     bodies = np.nonzero(np.any(d.xfrc_applied != 0, axis=1))[0]
     q0 = d.qpos.copy()
@@ -187,6 +188,7 @@ def static_equilibrium(twin: Twin) -> int | None:
         if total >= MAX_ITER:
             break
     # the iterations left the last iterate's kinematics in data (positions off by up to the
-    # arm's size where it diverged): recompute the start's, as the reset left them
+    # arm's size where it diverged): recompute the start's (a reset before a warm start skips
+    # its own mj_forward: twin.sim.run.reset_twin)
     mujoco.mj_forward(m, d)
     return None
