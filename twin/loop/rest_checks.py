@@ -88,37 +88,18 @@ def _name(ob, i: int) -> str:
     return ob.name or f"obstacles[{i}]"
 
 
-def _scene_frame(twin) -> tuple[np.ndarray, np.ndarray]:
-    """Origin ``(3,)`` and rotation ``(3, 3)`` of the frame the twin's obstacles and objects
-    were given in: the world (``0, I``), or in a host the scene frame the twin placed them in
-    (:mod:`twin.sim.host`)."""
-    import mujoco
-
-    if twin.hosted:
-        sid = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_BODY,
-                                twin.params.prefix + "scene")
-        if sid >= 0:
-            return twin.data.xpos[sid].copy(), twin.data.xmat[sid].reshape(3, 3).copy()
-    return np.zeros(3), np.eye(3)
-
-
-def _scene_centreline(twin) -> np.ndarray:
-    """The twin's centreline in the frame its obstacles were given in (:func:`_scene_frame`)."""
-    c, R = _scene_frame(twin)
-    return (twin.node_positions() - c) @ R
-
-
 def object_shapes(twin) -> tuple:
     """The free objects' shapes (:class:`~twin.spec.obstacles.FreeObject`) moved to their
     current poses (their geoms' ``geom_xpos``, ``geom_xmat``; in the frame of
-    :func:`_scene_frame`), each a :mod:`twin.spec.obstacles` shape with its signed distance."""
+    :meth:`~twin.sim.twin.Twin.scene_frame`), each a :mod:`twin.spec.obstacles` shape with its
+    signed distance."""
     import dataclasses
 
     import mujoco
 
     from twin.spec.obstacles import Box, Cylinder
 
-    c0, R0 = _scene_frame(twin)
+    c0, R0 = twin.scene_frame()
     prefix = twin.params.prefix if twin.hosted else ""
     out = []
     for i, ob in enumerate(twin.params.objects):
@@ -140,7 +121,7 @@ def object_penetration(twin) -> Penetration | None:
     current poses (:func:`object_shapes`; ``kind = "object"``), or ``None``."""
     if not twin.params.objects:
         return None
-    found = pose_penetration(twin.arm, _scene_centreline(twin), object_shapes(twin),
+    found = pose_penetration(twin.arm, twin.scene_nodes(), object_shapes(twin),
                              twin.rest.radii)
     if found is None:
         return None
@@ -166,7 +147,7 @@ def pose_depths(x, radii, L: float, obstacles) -> list[tuple[float, float, float
 
 def depths(twin, obstacles) -> list[tuple[float, float, float]]:
     """:func:`pose_depths` of the twin's current pose (its capsules' radii)."""
-    return pose_depths(_scene_centreline(twin), twin.rest.radii, twin.arm.length, obstacles)
+    return pose_depths(twin.scene_nodes(), twin.rest.radii, twin.arm.length, obstacles)
 
 
 def pose_penetration(arm, x, obstacles, radii=None) -> Penetration | None:
@@ -195,7 +176,7 @@ def penetration(twin, obstacles=None) -> Penetration | None:
     obstacles = twin.params.obstacles if obstacles is None else obstacles
     if not obstacles:
         return None
-    return pose_penetration(twin.arm, _scene_centreline(twin), obstacles, twin.rest.radii)
+    return pose_penetration(twin.arm, twin.scene_nodes(), obstacles, twin.rest.radii)
 
 
 class PenetrationWatch:
@@ -225,7 +206,7 @@ class PenetrationWatch:
         self.step = k
         if not self.obstacles:  # free objects only: their check is the settled pose's
             return
-        pts, Z = capsule_samples(_scene_centreline(tw), tw.arm.length)
+        pts, Z = capsule_samples(tw.scene_nodes(), tw.arm.length)
         prev, self._prev = getattr(self, "_prev", None), pts
         if k == 0 or prev is None:
             swept = pts[None]

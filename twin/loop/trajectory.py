@@ -710,8 +710,9 @@ class RestStates:
 def driven_step(tw: Twin, gamma, state: dict) -> None:
     """One step of a twin driven by its springs (docs/physics.md (11.5)): ``ctrl`` the
     activation ``gamma`` (the end of the step, where the implicit step's forces are
-    evaluated), the springs' rest ``state``, then ``mj_step``."""
-    tw.data.ctrl[:] = gamma
+    evaluated), the springs' rest ``state``, then ``mj_step``. In a host only the twin's own
+    ``ctrl`` entries are written (the host's actuators keep their commands)."""
+    tw.ctrl[:] = gamma
     tw.write_spring_state(state, tw.activation())
     tw.step()
 
@@ -719,7 +720,8 @@ def driven_step(tw: Twin, gamma, state: dict) -> None:
 def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
     """Step ``tw`` through ``traj``: at step ``k`` the activation ``traj.activations[k]`` (the
     end of the step, where the implicit step's forces are evaluated) and the springs' rest
-    ``state_of(k)``; the tips, speeds and contacts of every step."""
+    ``state_of(k)``; the tips, speeds and contacts of every step. The tips are in the arm's
+    frame (the mount's in a host, where the path's tips are: :meth:`Twin.to_arm_frame`)."""
     n = len(traj.times) - 1
     tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
     contacts = np.zeros(n + 1, dtype=int)
@@ -731,11 +733,12 @@ def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
         if obstacles:
             gap[k], gap_at[k] = clearance(tw, obstacles)
 
-    tips[0], contacts[0] = tw.tip_position(), tw.data.ncon
+    tip = (lambda: tw.to_arm_frame(tw.tip_position())) if tw.hosted else tw.tip_position
+    tips[0], contacts[0] = tip(), tw.data.ncon
     clear(0)
     for k in range(1, n + 1):
         driven_step(tw, traj.activations[k], state_of(k))
-        tips[k] = tw.tip_position()
+        tips[k] = tip()
         contacts[k] = tw.data.ncon
         clear(k)
         if on_step is not None:
@@ -750,12 +753,12 @@ def clearance(tw: Twin, obstacles) -> tuple[float, float]:
     chain between the twin's nodes (:func:`twin.control.clearance.capsule_samples`, each point
     with its capsule's radius) of the spec's exact signed distance minus the radius
     (:func:`twin.control.clearance.clearance`, docs/physics.md Sec. 6), and the reference arc
-    length ``Z`` of that point: the sampling of the rest checks (``twin.loop.rest_checks``).
-    The play's twin stands alone (not in a host): its world frame is the obstacles' frame."""
+    length ``Z`` of that point: the sampling of the rest checks (``twin.loop.rest_checks``),
+    in the frame the obstacles were given in (:meth:`Twin.scene_nodes`; a host's scene)."""
     from twin.control.clearance import capsule_samples
     from twin.control.clearance import clearance as surface_distance
 
-    pts, Z = capsule_samples(tw.node_positions(), tw.arm.length)
+    pts, Z = capsule_samples(tw.scene_nodes(), tw.arm.length)
     radii = np.broadcast_to(np.asarray(tw.rest.radii, dtype=float)[:, None], pts.shape[:2])
     gap, _ = surface_distance(obstacles, pts, radii)
     j = np.unravel_index(int(np.argmin(gap)), gap.shape)

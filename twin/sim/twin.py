@@ -587,6 +587,25 @@ class Twin:
         c, R = self.arm_frame()
         return (np.asarray(x, dtype=float) - c) @ R
 
+    def scene_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """Origin ``(3,)`` and rotation ``(3, 3)`` of the frame the twin's obstacles and free
+        objects were given in: the world (``0, I``), or in a host the scene frame the twin
+        placed them in (:mod:`twin.sim.host`)."""
+        if self.hosted:
+            sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY,
+                                    self.params.prefix + "scene")
+            if sid >= 0:
+                return self.data.xpos[sid].copy(), self.data.xmat[sid].reshape(3, 3).copy()
+        return np.zeros(3), np.eye(3)
+
+    def scene_nodes(self) -> np.ndarray:
+        """:meth:`node_positions` in :meth:`scene_frame`, where the obstacles' signed
+        distances are defined (the world's positions for the standalone twin)."""
+        if not self.hosted:
+            return self.node_positions()
+        c, R = self.scene_frame()
+        return (self.node_positions() - c) @ R
+
     def clamp_position(self) -> np.ndarray:
         """The clamp (the base of the arm) in the world: the origin of the standalone twin,
         the mount's current position in a host."""
