@@ -54,3 +54,27 @@ def test_a_slow_play_in_a_host_ends_at_the_path_in_the_arm_frame():
     assert np.max(np.abs(tips[0] - Q[0])) < tol * L
     assert np.max(np.abs(tips[-1] - Q[-1])) < tol * L
     assert play.within_tolerance and play.at_rest
+
+
+def test_the_hosted_twin_plant_in_time_is_the_open_loop_play():
+    """``twin control`` playing a trajectory on a hosted arm: the twin plant's ``move``
+    measures in the arm's frame, as its rest measurements and the trajectory's expected tips
+    are, so commanded at the trajectory's own steps with no feedback (gain 0) it is the
+    open-loop play (before, the world's positions: 0.48 L off at rest, and the loop drove the
+    activation to zero chasing the mount's offset). Not bit for bit on a quasi-static
+    trajectory: the play takes the springs' rest from a spline through the path's rest
+    configurations (docs/physics.md (11.6)), the plant each step's own (measured: 1.4e-7 L
+    apart; the standalone feedforward case is bitwise, tests/loop/test_control_trajectory.py)."""
+    from twin.loop.closed_loop import ControlSettings, closed_loop
+    from twin.loop.plant import TwinPlant
+    from twin.loop.tracking import plan_trajectory
+    from twin.loop.trajectory import play
+
+    sc = load_scenario(SCENARIO)
+    traj = plan_trajectory(sc, "quasi-static", 1.0, steps=2).trajectory
+    ol = play(sc.arm, params_from_scenario(sc), traj, settle_kw=settle_options_from_scenario(sc))
+    res = closed_loop(sc, TwinPlant(sc), ControlSettings(iterations=1), trajectory=traj,
+                      period=traj.timestep, gain=0.0)
+    tips = np.array([s.measured.tip for s in res.play.steps])
+    assert np.max(np.abs(tips - ol.tips)) < 1e-6 * sc.arm.length
+    assert np.max(np.abs(ol.tips[-1] - ol.tips[0])) > 0.02 * sc.arm.length  # it moved

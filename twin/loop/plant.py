@@ -288,11 +288,13 @@ class TwinPlant(Plant):
             raise PlantError(f"plant twin went unstable: {e}") from None
         self._k, self._g = k1, g.copy()
         L = arm.length
-        x = tw.node_positions()
+        # in the arm's frame, as the measurements at rest (a host's mount: twin.sim.host)
+        x = tw.to_arm_frame(tw.node_positions()) if tw.hosted else tw.node_positions()
         Zc = np.linspace(0.0, L, len(x))
         Z = np.asarray(markers, dtype=float).reshape(-1)
         mk = np.stack([np.interp(Z, Zc, x[:, i]) for i in range(3)], -1).reshape(-1, 3)
-        tip, mk, R = self.noise(tw.tip_position(), mk, tw.tip_frame())
+        tip, frame = tw.arm_tip_pose()
+        tip, mk, R = self.noise(tip, mk, frame)
         return Measurement(tip=tip, t=k1 * tw.timestep, Z=Z, markers=mk, orientation=R,
                            settled=False)
 

@@ -184,12 +184,11 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verd
     warned = twin.mujoco_warnings(since)
     if warned:
         diagnosis = (diagnosis + " " if diagnosis else "") + f"MuJoCo warned: {warned[0]}"
-    tip, frame, nodes = twin.tip_position(), twin.tip_frame(), twin.node_positions()
-    if twin.hosted:  # results are the arm's, in its frame (the mount's: twin.sim.host)
-        tip, nodes, pos = (twin.to_arm_frame(x) for x in (tip, nodes, pos))
-        R = twin.arm_frame()[1]
-        frame = R.T @ frame
-        quat = _rotate_quats(R.T, quat)
+    # results are the arm's, in its frame (the mount's in a host: twin.sim.host)
+    (tip, frame), nodes = twin.arm_tip_pose(), twin.node_positions()
+    if twin.hosted:
+        nodes, pos = twin.to_arm_frame(nodes), twin.to_arm_frame(pos)
+        quat = _rotate_quats(twin.arm_frame()[1].T, quat)
     return SettleResult(
         gamma=np.array(gamma, dtype=float), tip=tip, tip_frame=frame,
         centerline=nodes, segment_pos=pos, segment_quat=quat,

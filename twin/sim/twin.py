@@ -622,6 +622,17 @@ class Twin:
         """Tip frame ``(3, 3)`` (columns ``d1 d2 d3``; ``D(L)`` when unloaded)."""
         return self.data.xmat[self.layout.tip].reshape(3, 3).copy()
 
+    def arm_tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tip's position ``(3,)`` and frame ``(3, 3)`` in the arm's frame
+        (:meth:`arm_frame`; the world's for the standalone twin, the mount's in a host), where
+        the model's tips and the scenario's targets are: what a settle reports and a plant
+        measures."""
+        tip, frame = self.tip_position(), self.tip_frame()
+        if not self.hosted:
+            return tip, frame
+        c, R = self.arm_frame()
+        return (tip - c) @ R, R.T @ frame
+
     def segment_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Segment origins ``(N, 3)`` and orientations ``(N, 4)`` (``w, x, y, z``), world."""
         s = self.layout.seg
