@@ -2,6 +2,7 @@
 
     python scripts/bench_startup.py --cli --old OLD_TREE [--rounds 7] [--row NAME ...] [--bytecode]
     python scripts/bench_startup.py --twin-by-n [--old OLD_TREE] [--rounds 5] [--n 20,40,80,160]
+    python scripts/bench_startup.py --floors [--rounds 5]
 
 ``--cli``: each row is a whole command (``python -m twin ...``, what a user waits for) run
 alternately with ``PYTHONPATH=OLD_TREE`` and with this tree, ``--rounds`` times each, in the
@@ -21,6 +22,12 @@ the warm start's static equilibrium (:func:`twin.sim.warm.static_equilibrium`, i
 iterations), one ``mj_step`` (the settle takes ``steps`` of them and one ``mj_forward`` for its
 result). With ``--old`` the build and the settle are also timed in the old tree, alternately.
 Minima of ``--rounds``; the load average is printed.
+
+``--floors``: what a row cannot go below without dropping a dependency or a check: the import of
+each dependency alone in a fresh interpreter (with what it imports itself; an empty
+interpreter's start is subtracted), and the README main job's own work split into the plan
+(the loaded planner's SLSQP), the nine waypoint settles and the stability test of the rest
+(the checks behind its verdict). Minima of ``--rounds``.
 """
 
 from __future__ import annotations
@@ -183,10 +190,93 @@ def twin_by_n(ns: list[int], rounds: int) -> dict:
     return out
 
 
+#: ``--floors``: the dependencies a row's command imports (MPLBACKEND=Agg for matplotlib, as a
+#: headless reach writes its PNG).
+FLOOR_IMPORTS = ("numpy", "scipy.optimize", "scipy.stats", "mujoco", "matplotlib.pyplot")
+
+
+def floors(rounds: int) -> None:
+    """Print the import floors and the README main job's phases (module docstring)."""
+    print(f"machine load average {os.getloadavg()[0]:.2f}")
+    import_floors(rounds)
+    main_job_phases(rounds)
+    print(f"machine load average {os.getloadavg()[0]:.2f} at the end")
+
+
+def import_floors(rounds: int) -> None:
+    """Each of :data:`FLOOR_IMPORTS` alone in a fresh interpreter: the import and the whole
+    process (minima of ``rounds``)."""
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    code = "import time; t = time.perf_counter(); {}; print(time.perf_counter() - t)"
+
+    def alone(stmt: str) -> tuple[float, float]:
+        out = []
+        for _ in range(rounds):
+            t = time.perf_counter()
+            cp = subprocess.run([sys.executable, "-c", code.format(stmt)], env=env,
+                                capture_output=True, text=True, check=True)
+            out.append((time.perf_counter() - t, float(cp.stdout)))
+        return min(w for w, _ in out), min(i for _, i in out)
+
+    start, _ = alone("pass")
+    print(f"| import (fresh interpreter; its start {start:.3f} s) | import s | whole process s |")
+    print("|---|---:|---:|")
+    for mod in FLOOR_IMPORTS:
+        whole, imp = alone(f"import {mod}")
+        print(f"| `{mod}` | {imp:.3f} | {whole:.3f} |", flush=True)
+
+
+def main_job_phases(rounds: int) -> None:
+    """The README main job in this process, on one BLAS thread as every twin command runs
+    (docs/sweeps.md; on a shared two-core machine the default two threads made the stability
+    test's 205 x 205 Cholesky ~150 ms): whole, the plan, the waypoint settles and the
+    stability test (minima of ``rounds`` after one untimed run)."""
+    import importlib
+
+    import scipy.linalg  # noqa: F401 (its OpenBLAS is loaded before the count is set)
+
+    from twin.batch.blas import blas_threads_for
+    from twin.spec.scenario import load_scenario
+
+    v = importlib.import_module("twin.loop.validate")  # the module (twin.loop.validate is
+    # also the function's name in twin.loop)
+    sc = load_scenario(ROOT / "models" / "scenarios" / "default.toml")
+    spent: dict[str, list[float]] = {}
+
+    def timed(name, fn):
+        def wrapper(*args, **kw):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kw)
+            finally:
+                spent.setdefault(name, []).append(time.perf_counter() - t)
+        return wrapper
+
+    parts = {"plan": "_plan", "settles": "play_path", "stability": "_refine"}
+    saved = {attr: getattr(v, attr) for attr in parts.values()}
+    whole = []
+    try:
+        for name, attr in parts.items():
+            setattr(v, attr, timed(name, saved[attr]))
+        with blas_threads_for(1):
+            v.validate(sc, under_loads=True)  # warm: imports, caches
+            spent.clear()
+            for _ in range(rounds):
+                t = time.perf_counter()
+                res = v.validate(sc, under_loads=True)
+                whole.append(time.perf_counter() - t)
+    finally:
+        for attr, fn in saved.items():
+            setattr(v, attr, fn)
+    print(f"\nREADME main job in process ({res.verdict}, one BLAS thread): whole "
+          f"{min(whole):.3f} s; " + ", ".join(f"{k} {min(x):.3f} s" for k, x in spent.items()))
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cli", action="store_true")
     ap.add_argument("--twin-by-n", action="store_true")
+    ap.add_argument("--floors", action="store_true")
     ap.add_argument("--old", default=None, metavar="OLD_TREE")
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--bytecode", action="store_true",
@@ -199,6 +289,8 @@ def main(argv=None) -> None:
         if a.old is None:
             ap.error("--cli needs --old OLD_TREE")
         cli(a.old, a.rounds, a.row or list(ROWS), a.bytecode)
+    if a.floors:
+        floors(a.rounds)
     if a.twin_by_n:
         ns = [int(x) for x in a.n.split(",")]
         if a.json_out:
