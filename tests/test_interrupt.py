@@ -267,3 +267,44 @@ def test_a_recording_interrupted_while_it_compresses_a_chunk_keeps_the_chunk(
     assert got.complete
     # every message whose write began is in, the interrupted one too (the signal waited)
     assert sum(1 for _ in got.messages(["/x"])) == started
+
+
+def test_a_library_callers_ctrl_c_waits_for_the_chunk_too(tmp_path, monkeypatch):
+    """The same interrupt with Python's default SIGINT handler (a script or a notebook using
+    the library; the CLI's handler is not installed): while the recorder is open a stand-in
+    holds the signal inside a write, the KeyboardInterrupt comes at the write's end, and the
+    default is back once the recording is finished (twin.interrupt.hold_default_signals)."""
+    import mcap.writer
+
+    from twin.record.reader import open_recording
+    from twin.record.writer import Recorder
+
+    if not hasattr(mcap.writer, "zstandard"):
+        pytest.skip("no zstd in mcap here")
+    real = mcap.writer.zstandard.compress
+    fired = []
+
+    def compress_and_signal(data, *a, **kw):
+        if not fired:
+            fired.append(len(data))
+            signal.raise_signal(signal.SIGINT)
+        return real(data, *a, **kw)
+
+    monkeypatch.setattr(mcap.writer.zstandard, "compress", compress_and_signal)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    path = tmp_path / "run.mcap"
+    started = 0
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with Recorder(path, compression="zstd", chunk_size=4096) as rec:
+                rec.channel("/x", "foxglove.Log")
+                for k in range(10_000):
+                    started += 1
+                    rec.write_plain("/x", {"k": k, "pad": "x" * 200}, 1_000 + k)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert fired and started < 10_000
+    got = open_recording(path)
+    assert got.complete
+    assert sum(1 for _ in got.messages(["/x"])) == started

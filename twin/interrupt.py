@@ -11,7 +11,12 @@ concurrent pools) for commands that never start one.
 :class:`deferred_signals` holds a signal that arrives inside it until its end: an MCAP writer
 interrupted between taking a chunk's messages and writing them (while it compresses them)
 has counted messages the file never gets, and the recording no longer reads
-(twin.record.writer wraps every writer call in it).
+(twin.record.writer wraps every writer call in it). The ``twin`` program's handlers call
+:func:`defer`; for a library caller whose SIGINT or SIGTERM still has Python's default
+(``KeyboardInterrupt``, or the default action: termination), :func:`hold_default_signals`
+puts in its place, while a recorder is open, a handler that holds the signal inside such a
+section and acts as the default did everywhere else (installing a handler per message would
+cost ~30 us a message: it is done once per recording).
 """
 
 from __future__ import annotations
@@ -80,3 +85,53 @@ class deferred_signals:  # noqa: N801  (used as a context manager, like contextl
             signum = _pending[0]
             _pending.clear()
             signal.raise_signal(signum)
+
+
+#: The handlers :func:`hold_default_signals` replaced (signal -> the default it stands for),
+#: and how many holders are open.
+_replaced: dict[int, object] = {}
+_holders = 0
+
+
+def _as_default(signum: int, frame) -> None:
+    """The stand-in for a default handler: hold the signal inside :class:`deferred_signals`,
+    else act as the replaced default would have (raise ``KeyboardInterrupt``, or restore the
+    default action and take it: termination by the signal)."""
+    if defer(signum):
+        return
+    old = _replaced.get(signum, signal.SIG_DFL)
+    if old is signal.default_int_handler:
+        raise KeyboardInterrupt
+    signal.signal(signum, signal.SIG_DFL)
+    signal.raise_signal(signum)
+
+
+def hold_default_signals() -> None:
+    """From now until the matching :func:`release_default_signals`: SIGINT and SIGTERM, where
+    their handler is Python's default, go through a stand-in that holds them inside
+    :class:`deferred_signals` (module docstring). Handlers set by the program (the ``twin``
+    CLI's, a caller's own) are left alone. Only in the main thread; nested holders count."""
+    global _holders
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if _holders == 0:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            cur = signal.getsignal(sig)
+            if cur is signal.default_int_handler or cur == signal.SIG_DFL:
+                _replaced[sig] = cur
+                signal.signal(sig, _as_default)
+    _holders += 1
+
+
+def release_default_signals() -> None:
+    """End one :func:`hold_default_signals`; the last one puts the defaults back (where the
+    stand-in is still installed: a handler set meanwhile is kept)."""
+    global _holders
+    if threading.current_thread() is not threading.main_thread() or _holders == 0:
+        return
+    _holders -= 1
+    if _holders == 0:
+        for sig, old in _replaced.items():
+            if signal.getsignal(sig) is _as_default:
+                signal.signal(sig, old)
+        _replaced.clear()

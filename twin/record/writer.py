@@ -23,7 +23,7 @@ from typing import IO, Any
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from twin.interrupt import deferred_signals
+from twin.interrupt import deferred_signals, hold_default_signals, release_default_signals
 from twin.record import foxglove
 from twin.record.errors import ChannelConflict, RecorderClosed, RecordingInUse
 from twin.record.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_data, schema_for_topic
@@ -237,6 +237,8 @@ class Recorder:
             # Buffer unbuffered streams here rather than in mcap, so finish() can flush them.
             self._detach = isinstance(target, io.RawIOBase)
             self._stream = io.BufferedWriter(target) if self._detach else target  # type: ignore[arg-type]
+        # a library caller's Ctrl-C is held inside a write too, as the CLI's is (twin.interrupt)
+        hold_default_signals()
         try:
             self._writer = Writer(
                 _FlushingStream(self._stream),
@@ -245,6 +247,7 @@ class Recorder:
             )
             self._writer.start(profile=profile, library=_library_id())
         except BaseException:
+            release_default_signals()
             self._release_stream()
             if self._owns_stream:  # no header (Ctrl-C right after the open): not a recording,
                 with contextlib.suppress(OSError):  # never leave an empty file behind
@@ -301,6 +304,7 @@ class Recorder:
                 self._writer.finish()
         finally:
             self._release_stream()
+            release_default_signals()
 
     def _release_stream(self) -> None:
         if self._owns_stream:
