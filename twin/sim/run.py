@@ -289,7 +289,8 @@ def reset_twin(twin: Twin, gamma, *, warm_start: bool = False) -> int:
     After an equilibrium found, only the state (``qpos``, ``qvel``, ``ctrl``, ``act``) is
     current: the reset's ``mj_forward`` is skipped, since the iteration computes its own
     kinematics and the next step or ``mj_forward`` recomputes everything from the state (the
-    same bits: tested); it was one of the settle's seven mass-matrix factorisations. A refused
+    same bits: tested); it was one of the settle's seven ``mj_forward`` passes, each
+    factorising the chain's dense mass matrix (twice under the discrete integrator). A refused
     warm start leaves the data consistent (:func:`static_equilibrium` restores them)."""
     free = not constants_matter(twin.model)
     warm = warm_start and free
