@@ -366,3 +366,112 @@ def test_clearance_is_the_signed_distance_on_the_twin(arms):
     assert res.min_clearance == gap[res.min_clearance_step]
     d = res.to_dict()
     assert d["min_clearance"] == res.min_clearance and "min_clearance_at" in d
+
+
+def test_minimum_time_is_the_closed_form_bang_bang():
+    """(11.16) on the linear oscillator: undamped, one-sided input [0, V] (the paths' start on
+    a bound), the shortest rest-to-rest time is omega T* = theta + atan2(sin theta, 1 - cos
+    theta), cos theta = 1 - 1 / (2 V^2) (11.1); two-sided and symmetric about 1/2, [1 - c, c],
+    the two arcs are mirror images, omega T* = 2 acos(1 - 1 / (2 c)) with the switch at T*/2;
+    both within 1e-9. Damped (zeta = 0.1, [-1, 3]): the bang-bang it returns, integrated
+    independently (RK45 to 1e-12), ends at rest at 1 within 1e-8, and the program of 11.1
+    (200 knots) has a command 3% above T* and none 3% below."""
+    from twin.loop.trajectory import minimum_time
+
+    w = 2.0
+    for V in (1.5, 2.0, 4.0):
+        theta = math.acos(1 - 1 / (2 * V * V))
+        T, _ = minimum_time(Mode(omega=w, zeta=0.0), 0.0, V)
+        assert T == pytest.approx((theta + math.atan2(math.sin(theta), 1 - math.cos(theta)))
+                                  / w, abs=1e-9)
+    for c in (1.5, 2.0, 5.0):
+        T, ts = minimum_time(Mode(omega=w, zeta=0.0), 1.0 - c, c)
+        assert T == pytest.approx(2 * math.acos(1 - 1 / (2 * c)) / w, abs=1e-9)
+        assert ts == pytest.approx(T / 2, abs=1e-9)
+    mode, lo, hi = Mode(omega=w, zeta=0.1), -1.0, 3.0
+    T, ts = minimum_time(mode, lo, hi)
+
+    def rhs(t, z):
+        u = hi if t < ts else lo
+        return [z[1], -2 * mode.zeta * w * z[1] - w * w * (z[0] - u)]
+
+    z = solve_ivp(rhs, (0, ts), [0.0, 0.0], rtol=1e-12, atol=1e-14).y[:, -1]
+    z = solve_ivp(rhs, (ts, T), z, rtol=1e-12, atol=1e-14).y[:, -1]
+    assert abs(z[0] - 1.0) < 1e-8 and abs(z[1] / w) < 1e-8
+    assert optimal_command(mode, 1.03 * T, lo, hi, knots=200) is not None
+    assert optimal_command(mode, 0.97 * T, lo, hi, knots=200) is None
+
+
+def test_the_path_mirror_bends_the_other_way():
+    """(11.15) on si_two_ring (two rings of three equally spaced sectors), a path from the
+    straight start on the upper bound 0: below the start the activation is the mirror, whose
+    bending Fourier coefficients (a1, b1 per ring) are minus the path's at the same distance
+    (a ring's common value moves only a0), within the bounds with a sector of every ring on the
+    upper bound; on the path and past it nothing changes; a start inside the bounds keeps the
+    tangent continuation (no mirror)."""
+    from twin.model.strains import fourier_coefficients
+    from twin.spec.arm import load_arm
+
+    arm = load_arm("models/arms/si_two_ring.toml")
+    lo, hi = np.full(6, -8.0), np.zeros(6)
+    goal = np.array([-0.08, -0.01, -0.03, -0.04, -0.07, 0.0])
+    G = np.linspace(0.0, 1.0, 5)[:, None] ** np.array([1.0, 1.2, 0.9, 1.0, 1.1, 1.0]) * goal
+    plain = PathActivation(G, lo, hi)
+    gam = PathActivation(G, lo, hi, arm.ring_slices)
+    assert plain.v_lo == 0.0 and plain.v_brake == 0.0
+    assert gam.v_brake == pytest.approx(-3.0 * 4)  # the OVERSHOOT cap: the bounds allow more
+    w = np.array([0.5, 2.0, 4.0, 7.5, 12.0])
+    mirror, ahead = gam(-w), gam(w)
+    assert np.all(mirror >= lo) and np.all(mirror <= hi)
+    for gm, ga in zip(mirror, ahead, strict=True):
+        cm, ca = fourier_coefficients(arm, gm), fourier_coefficients(arm, ga)
+        np.testing.assert_allclose(cm[:, 1:], -ca[:, 1:], atol=1e-12)
+        assert all(np.max(gm[sl]) == 0.0 for sl in arm.ring_slices)
+    v = np.linspace(0.0, gam.v_max, 40)
+    np.testing.assert_array_equal(gam(v), plain(v))
+    inside = PathActivation(G - 0.5, lo, hi, arm.ring_slices)
+    assert inside.v_lo < 0 and inside.v_brake == inside.v_lo
+    np.testing.assert_array_equal(inside(-w), PathActivation(G - 0.5, lo, hi)(-w))
+
+
+def test_verdict_rows_are_the_verdict_and_the_line_search_keeps_the_best(arms, monkeypatch):
+    """(11.14) and the line search on the linear cantilever (fig2a, 0.023 L bend, T = half a
+    period, seeded on a mode 20% too slow), with a gain of 4 (past the 0 < g < 2 of (11.13):
+    the full steps overshoot, so the search must reject some): verdict_rows' largest measure of
+    a play's tips is judge_play's verdict (max of the deviation and the residual) within
+    1e-12; every play kept as the best lowers it (never raises it), the kept trajectory is
+    the least of all plays, its replay judged as such, and the learning played 1 + 11 +
+    iterations times, as feedforward_plays counts."""
+    import twin.loop.trajectory as trajectory
+    from twin.loop.dynamic import judge_play
+    from twin.loop.trajectory import learn_command, play, verdict_rows
+
+    arm, params, G, S, Q = _cantilever(arms, 0.05, gamma=np.array([-0.01, 0.0, 0.0]), K=2)
+    mode = first_mode(arm, params, G[-1])
+    tau1 = time_scale(arm, params)
+    stop = 2 * 2 * math.pi * tau1
+    seed = feedforward_trajectory(arm, params, G, Q, 0.5 * mode.period, stop,
+                                  Mode(omega=0.8 * mode.omega, zeta=mode.zeta))
+    R, r0 = verdict_rows(seed, Q, tau1, arm.length)
+    first = judge_play(arm, seed, play(arm, params, seed), S, Q, 0.02, tau1, stop)
+    score = float(np.max(np.linalg.norm(R @ first.response.tips - r0, axis=1)))
+    assert score == pytest.approx(max(first.max_deviation, first.residual), abs=1e-12)
+    plays, real = [], trajectory.play
+
+    def counted(*a, **k):
+        plays.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(trajectory, "play", counted)
+    out = learn_command(arm, params, Q, seed, iterations=5, gain=4.0, regularisation=1e-3)
+    assert len(plays) == 1 + (trajectory.ILC_BASIS - 1) + 5
+    assert len(plays) == trajectory.feedforward_plays(iterations=0, learning=5) - 1
+    scores = [p.score for p in out.learning]
+    assert scores[0] == pytest.approx(score, abs=1e-12)
+    best = list(np.minimum.accumulate(scores))
+    kept = [s for i, s in enumerate(scores) if i == 0 or s < best[i - 1]]
+    assert len(kept) < len(scores)  # some steps were rejected (the gain overshoots)
+    assert all(b < a for a, b in zip(kept, kept[1:], strict=False))
+    again = judge_play(arm, out, real(arm, params, out), S, Q, 0.02, tau1, stop)
+    assert max(again.max_deviation, again.residual) == pytest.approx(min(scores), abs=1e-12)
+    assert min(scores) < scores[0]
