@@ -59,7 +59,7 @@ def _add_dynamic_flags(p) -> None:
                    "play a feedforward activation trajectory that compensates the arm's first "
                    "mode (inertia, damping, drag, payload), its command then learned on the "
                    "twin, so that it follows the path's poses in time and ends at rest at the "
-                   "goal (docs/physics.md Sec. 11.1-11.2; 18 timed plays per trial)")
+                   "goal (docs/physics.md Sec. 11.1-11.2; 35 timed plays per trial)")
 
 
 #: One sub-problem of the quasi-static path (warm-started solve and its checks): measured
