@@ -6,8 +6,9 @@ path on the loaded statics (``twin validate --under-loads``), then bracket the s
 within ``[twin] tolerance`` (``--max-speed``, resolution 5%) of the quasi-static play and of the
 feedforward (docs/physics.md Sec. 11.1-11.2: the modal command, its mode fitted and the command
 learned on the twin), and play the feedforward at its shortest duration to report the deviation
-after the stop and the residual ringing, and the shortest duration at which the first mode has a
-command within the activation bounds at all (:func:`command_limit`). The same as
+after the stop and the residual ringing, and the shortest durations at which the first mode has a
+command within the activation bounds at all, on the path and with the brake on its mirror
+(:func:`command_limit`). The same as
 
     twin validate SCENARIO --under-loads --max-speed [--feedforward]
 
@@ -99,24 +100,28 @@ def study(path: Path, segments: int | None, steps: int | None) -> dict:
                 limit=limit)
 
 
-def command_limit(arm, params, G, mode) -> float:
-    """The shortest duration (to 1%) at which the program of docs/physics.md 11.1 has a command
-    on the first mode at the goal within the activation bounds (up to ``v_max``, the sectors
-    held at their bounds past the tangent range): with the start on a bound the arm can be
-    braked only by letting it go back, so no rest-to-rest command on that mode exists below it
-    (the bang-bang limit, about a quarter period)."""
+def command_limit(arm, params, G, mode) -> tuple[float, float]:
+    """The shortest durations (to 1%) at which the program of docs/physics.md 11.1 has a command
+    on the first mode at the goal within the activation bounds: on the path only (up to
+    ``v_max``, the sectors held at their bounds past the tangent range; the start on a bound, so
+    the arm can be braked only by letting it go back: the one-sided bang-bang limit, about a
+    quarter period), and with the brake on the path's mirror below the start ((11.15), all the
+    room the bounds allow)."""
     from twin.loop.trajectory import PathActivation, optimal_command
 
     K = len(G)
     b = params.bounds(G.shape[1])
     lo, hi = b if b is not None else (np.full(G.shape[1], -np.inf), np.full(G.shape[1], np.inf))
-    gam = PathActivation(G, lo, hi)
-    v_lo, v_max = gam.v_lo / (K - 1), gam.v_max / (K - 1)
-    a, b = 0.05 * mode.period, mode.period
-    while b / a > 1.01:
-        mid = (a * b) ** 0.5
-        a, b = (a, mid) if optimal_command(mode, mid, v_lo, v_max) is not None else (mid, b)
-    return b
+    gam = PathActivation(G, lo, hi, arm.ring_slices)
+    top = max(gam.v_hi, gam.v_max) / (K - 1)
+    out = []
+    for v_lo in (gam.v_lo / (K - 1), min(gam.v_lo, gam.v_brake) / (K - 1)):
+        a, b = 0.02 * mode.period, mode.period
+        while b / a > 1.01:
+            mid = (a * b) ** 0.5
+            a, b = (a, mid) if optimal_command(mode, mid, v_lo, top) is not None else (mid, b)
+        out.append(b)
+    return out[0], out[1]
 
 
 def row(r: dict) -> str:
@@ -129,12 +134,13 @@ def row(r: dict) -> str:
     ratio = f"{p.duration / f.duration:.2f}x" if p.found and f.found else "-"
     tail = (f"{e.stop_deviation:.2g} L | {e.residual:.2g} L" if e is not None else "- | -")
     return (f"| {r['name']} ({r['verdict']}) | {m.period:.3g} s, {m.zeta:.3f} | {d(p)} | "
-            f"{d(f)} | {ratio} | {tail} | {r['limit']:.3g} s |")
+            f"{d(f)} | {ratio} | {tail} | {r['limit'][0]:.3g} s | {r['limit'][1]:.3g} s |")
 
 
 HEADER = ("| scenario (verdict) | first mode at the goal: period, zeta | shortest without (too "
           "fast) | with --feedforward (too fast) | ratio | ff at its shortest: deviation after "
-          "the stop | residual ringing | no command below |\n|---|---|---|---|---|---|---|---|")
+          "the stop | residual ringing | no command below: on the path | with the brake |\n"
+          "|---|---|---|---|---|---|---|---|---|")
 
 
 def main(argv=None) -> int:

@@ -475,3 +475,37 @@ def test_verdict_rows_are_the_verdict_and_the_line_search_keeps_the_best(arms, m
     again = judge_play(arm, out, real(arm, params, out), S, Q, 0.02, tau1, stop)
     assert max(again.max_deviation, again.residual) == pytest.approx(min(scores), abs=1e-12)
     assert min(scores) < scores[0]
+
+
+def test_the_program_brakes_on_the_mirror_only_below_the_one_sided_limit():
+    """11.1 with (11.15): on si_two_ring's straight start on the bound gamma_max = 0, above the
+    one-sided limit (10% above the continuous-time bang-bang bound of the path's range,
+    (11.16); the program's own limit is within 3% of it) the command stays on the path (v >= 0,
+    the learning's range starts at 0); 10% below it the one-sided program has none, and the
+    command brakes below the start (v < 0), the activation within the bounds at every step,
+    its bending there minus the path's (the mirror)."""
+    from twin.loop.trajectory import minimum_time
+    from twin.model.strains import fourier_coefficients
+    from twin.spec.arm import load_arm
+
+    arm = load_arm("models/arms/si_two_ring.toml")
+    params = TwinParams(n_segments=6, gamma_range=(-8.0, 0.0))
+    goal = np.array([-0.08, -0.01, -0.03, -0.04, -0.07, 0.0])
+    G = np.linspace(0.0, 1.0, 5)[:, None] * goal
+    Q = np.linspace(0.0, 1.0, 5)[:, None] * np.array([0.01, 0.0, 0.0])
+    lo, hi = np.full(6, -8.0), np.zeros(6)
+    gam = PathActivation(G, lo, hi, arm.ring_slices)
+    top = max(gam.v_hi, gam.v_max) / 4
+    mode = Mode(omega=2 * math.pi, zeta=0.05)
+    t_one, _ = minimum_time(mode, 0.0, top)
+    above = feedforward_trajectory(arm, params, G, Q, 1.1 * t_one, 1.0, mode)
+    assert above.within_bounds and above.room == (0.0, top) and above.knots.min() >= 0.0
+    assert optimal_command(mode, 0.9 * t_one, 0.0, top) is None
+    below = feedforward_trajectory(arm, params, G, Q, 0.9 * t_one, 1.0, mode)
+    assert below.within_bounds and below.room[0] < 0.0 and below.knots.min() < 0.0
+    acts = below.activations
+    assert np.all(acts >= lo) and np.all(acts <= hi)
+    k = int(np.argmin(below.commanded))
+    c = fourier_coefficients(arm, acts[k])
+    c_path = fourier_coefficients(arm, gam(-below.commanded[k]))
+    np.testing.assert_allclose(c[:, 1:], -c_path[:, 1:], atol=1e-12)
