@@ -499,7 +499,7 @@ def test_the_program_brakes_on_the_mirror_only_below_the_one_sided_limit():
     mode = Mode(omega=2 * math.pi, zeta=0.05)
     t_one, _ = minimum_time(mode, 0.0, top)
     above = feedforward_trajectory(arm, params, G, Q, 1.1 * t_one, 1.0, mode)
-    assert above.within_bounds and above.room == (0.0, top) and above.knots.min() >= 0.0
+    assert above.within_bounds and above.room[0] == 0.0 and above.knots.min() >= 0.0
     assert optimal_command(mode, 0.9 * t_one, 0.0, top) is None
     below = feedforward_trajectory(arm, params, G, Q, 0.9 * t_one, 1.0, mode)
     assert below.within_bounds and below.room[0] < 0.0 and below.knots.min() < 0.0

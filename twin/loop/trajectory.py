@@ -306,9 +306,8 @@ class Trajectory:
     iteration: int = 0  # the learning iteration it comes from (learn_feedforward)
     #: the plays of the command's learning on the twin (learn_command), empty without it
     learning: tuple = ()
-    #: the learning's range ``(lo, hi)`` of the command (path fractions, 11.12): below the
-    #: start only as far as the program of 11.1 needed (the brake, 11.15); ``None``: no
-    #: program command
+    #: the range ``(lo, hi)`` of the command (path fractions) the program of 11.1 found it in
+    #: (below 0: the brake, (11.15)); the learning's starts there too; ``None``: no command
     room: tuple | None = None
 
     def activation_at(self, t: float) -> np.ndarray:
@@ -477,7 +476,8 @@ def _first_passage(p: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, stop: float,
                            mode: Mode, iteration: int = 0,
-                           room: tuple[float, float] | None = None) -> Trajectory:
+                           room: tuple[float, float] | None = None,
+                           brake: bool = True) -> Trajectory:
     """The feedforward (11.9) for the path ``G (K, m)`` (quasi-static tips ``Q (K, 3)``) in
     ``duration``, the goal held for ``stop`` after it: the command of :func:`optimal_command`
     on the first mode ``mode`` (:func:`first_mode`) along the path, the expected path parameter
@@ -487,7 +487,10 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
     its mode comes from (:func:`learn_feedforward`). ``room``: the program's range of the
     command (path fractions) instead of the gentlest that has one (the tangent range, then past
     it with held sectors, then the brake on the mirror, :class:`PathActivation`); it must lie
-    within ``[v_brake, v_max]`` (a search's starts: scripts/octopus_search.py)."""
+    within ``[v_brake, v_max]`` (a search's starts: scripts/octopus_search.py). ``brake=False``:
+    no braking below the start (the mode fits of a command that had none,
+    :func:`learn_feedforward`). The trajectory's ``room`` is the range the command was found
+    in."""
     G = np.asarray(G, dtype=float)
     K = len(G)
     h, n = _steps(arm, params, duration, stop)
@@ -500,7 +503,7 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
     top, bottom = max(gam.v_hi, gam.v_max), min(gam.v_lo, gam.v_brake)
     rooms = ((gam.v_lo, gam.v_hi), (gam.v_lo, top),
              (max(bottom, BRAKE_ROOM[0] * (K - 1)), min(top, BRAKE_ROOM[1] * (K - 1))),
-             (bottom, top))
+             (bottom, top))[:None if brake else 2]
     if room is not None:
         lo, hi = room[0] * (K - 1), room[1] * (K - 1)
         if lo < bottom - 1e-9 or hi > top + 1e-9:
@@ -531,11 +534,9 @@ def feedforward_trajectory(arm: Arm, params: TwinParams, G, Q, duration: float, 
     t_pass = _first_passage(np.maximum.accumulate(p), t, np.arange(K) / (K - 1))
     traj = _build(arm, params, G, Q, duration, stop, (K - 1) * v, (K - 1) * p, t_pass,
                   "feedforward", mode, within=knots is not None)
-    # the learning may go past the tangent range (11.12), and below the start only where the
-    # program needed the brake
-    top = max(gam.v_hi, gam.v_max) / (K - 1)
     return dataclasses.replace(traj, knots=knots, iteration=iteration,
-                               room=None if knots is None else (room[0] / (K - 1), top))
+                               room=None if knots is None else (room[0] / (K - 1),
+                                                                room[1] / (K - 1)))
 
 
 def path_parameter(Q, tips) -> np.ndarray:
@@ -584,8 +585,17 @@ def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop:
     (:func:`fit_mode`: the damping and stiffness the arm showed at this speed, e.g. the
     quadratic drag of water that the linearisation at rest does not see; the small ringing of
     the stop window would outweigh the motion), plan again on the fitted mode; ``iterations``
-    times. ``room``: that of :func:`feedforward_trajectory`. Deterministic (the twin is)."""
+    times. ``room``: that of :func:`feedforward_trajectory`; without it the first program's
+    (on the linearised mode) decides whether the arm brakes below the start: if it did, the
+    fits' programs keep its range, if not they do not brake either (the fitted mode is only a
+    better model of the same motion). Deterministic (the twin is)."""
     traj = feedforward_trajectory(arm, params, G, Q, duration, stop, mode, room=room)
+    brake = True
+    if room is None and traj.room is not None:
+        if traj.room[0] < 0:
+            room = traj.room
+        else:
+            brake = False
     for i in range(iterations):
         if traj.knots is None:  # no command within the bounds: nothing to learn on
             break
@@ -594,7 +604,8 @@ def learn_feedforward(arm: Arm, params: TwinParams, G, Q, duration: float, stop:
         w = traj.times <= duration + FIT_PERIODS * mode.period
         mode = fit_mode(mode, traj.timestep, traj.commanded[w] / (K - 1),
                         path_parameter(Q, resp.tips[w]))
-        refit = feedforward_trajectory(arm, params, G, Q, duration, stop, mode, i + 1, room)
+        refit = feedforward_trajectory(arm, params, G, Q, duration, stop, mode, i + 1, room,
+                                       brake)
         # the fitted mode (more damped under water) may have no command within the bounds
         # at this duration although the last one had: keep the last (a seed within the
         # bounds beats none; measured on held_out_two_ring_water at 0.201 s)
@@ -794,9 +805,10 @@ def learn_command(arm: Arm, params: TwinParams, Q, traj: Trajectory, *,
     L = arm.length
     Q = np.asarray(Q, dtype=float)
     gam = PathActivation(traj.gammas, *_bounds(params, traj.gammas.shape[1]))
-    # the room the seed's program had (braking on the mirror only where it needed it)
-    v_lo, v_hi = traj.room if traj.room is not None else \
-        (gam.v_lo / (K - 1), max(gam.v_max, gam.v_hi) / (K - 1))
+    # past the goal all the room (11.12), below the start as far as the seed's program went
+    # (braking on the mirror only where it needed it, (11.15))
+    v_hi = max(gam.v_max, gam.v_hi) / (K - 1)
+    v_lo = gam.v_lo / (K - 1) if traj.room is None else min(traj.room[0], gam.v_lo / (K - 1))
     B = command_basis(len(traj.knots) - 1, basis)
 
     def tips(knots):
