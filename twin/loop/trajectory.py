@@ -20,8 +20,12 @@ quasi-static pose at the **expected** path parameter ``p(t)``.
   ``mjd_transitionFD``, so inertia, payload, Kelvin-Voigt damping, the step's own damping,
   drag and gravity are all in it), and ``p`` a rest-to-rest polynomial time law chosen so that
   ``v`` never leaves the activation bounds (:func:`feedforward_law`).
-* learned (11.12, :func:`learn_command`): that command corrected on the twin by iterative
-  learning control on a lifted model measured on the twin, within the bounds (Sec. 11.2).
+* learned (11.12-11.14, :func:`learn_command`): that command corrected on the twin by
+  iterative learning control on a lifted model measured on the twin, each step minimising the
+  verdict's own measure with a line search on the twin, within the bounds (Sec. 11.2).
+* below the start, where the path begins on a bound, the path's mirror brakes the arm by
+  bending it the other way (11.15, :class:`PathActivation`); :func:`minimum_time` is the first
+  mode's bang-bang bound for a bounded command (11.16).
 """
 
 from __future__ import annotations
