@@ -263,7 +263,8 @@ def validate(
     shortest such duration within ``[twin] tolerance`` (:func:`twin.loop.dynamic.max_speed`);
     both need the arm's ``retardation_time`` (SpecError before any work otherwise).
     ``feedforward`` plays (and searches) the feedforward trajectory instead of the quasi-static
-    one (:mod:`twin.loop.trajectory`, docs/physics.md Sec. 11.1).
+    one: planned on the first mode, the mode fitted on the twin, the command then learned on
+    the twin (:mod:`twin.loop.trajectory`, docs/physics.md Sec. 11.1-11.2).
     ``live`` (a :class:`~twin.record.live.LiveServer`) streams the run to Foxglove.
     """
     wall0 = time.perf_counter()
