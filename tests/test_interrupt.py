@@ -225,57 +225,13 @@ def test_a_signal_inside_a_deferred_section_arrives_at_its_end():
         request_stop(False)
 
 
-def test_a_recording_interrupted_while_it_compresses_a_chunk_keeps_the_chunk(
-        tmp_path, monkeypatch):
-    # The MCAP writer counts a message, then takes a full chunk's messages and compresses
-    # them before writing: a Ctrl-C there lost the chunk and kept the count (statistics 1515,
-    # the file 1477, seen in tests/record/test_in_use.py on a loaded machine). The signal now
-    # waits for the write; the recording holds every message it counts.
+def _interrupt_a_chunk(tmp_path, monkeypatch, handler):
+    """Record 10,000 messages with ``handler`` on SIGINT and raise SIGINT inside the first
+    chunk's compression; returns (messages started, the recording read back, SIGINT's handler
+    after the recorder closed)."""
     import mcap.writer
 
     from twin.interrupt import request_stop
-    from twin.record.reader import open_recording
-    from twin.record.writer import Recorder
-
-    real = mcap.writer.zstandard.compress if hasattr(mcap.writer, "zstandard") else None
-    if real is None:
-        pytest.skip("no zstd in mcap here")
-    fired = []
-
-    def compress_and_signal(data, *a, **kw):
-        if not fired:
-            fired.append(len(data))
-            signal.raise_signal(signal.SIGINT)  # Ctrl-C in the middle of the chunk
-        return real(data, *a, **kw)
-
-    monkeypatch.setattr(mcap.writer.zstandard, "compress", compress_and_signal)
-    old = _cli_handler()
-    path = tmp_path / "run.mcap"
-    started = 0
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            with Recorder(path, compression="zstd", chunk_size=4096) as rec:
-                rec.channel("/x", "foxglove.Log")
-                for k in range(10_000):
-                    started += 1
-                    rec.write_plain("/x", {"k": k, "pad": "x" * 200}, 1_000 + k)
-    finally:
-        signal.signal(signal.SIGINT, old)
-        request_stop(False)
-    assert fired and started < 10_000  # it was interrupted inside a chunk's compression
-    got = open_recording(path)  # the statistics agree with the file, or this raises
-    assert got.complete
-    # every message whose write began is in, the interrupted one too (the signal waited)
-    assert sum(1 for _ in got.messages(["/x"])) == started
-
-
-def test_a_library_callers_ctrl_c_waits_for_the_chunk_too(tmp_path, monkeypatch):
-    """The same interrupt with Python's default SIGINT handler (a script or a notebook using
-    the library; the CLI's handler is not installed): while the recorder is open a stand-in
-    holds the signal inside a write, the KeyboardInterrupt comes at the write's end, and the
-    default is back once the recording is finished (twin.interrupt.hold_default_signals)."""
-    import mcap.writer
-
     from twin.record.reader import open_recording
     from twin.record.writer import Recorder
 
@@ -287,11 +243,11 @@ def test_a_library_callers_ctrl_c_waits_for_the_chunk_too(tmp_path, monkeypatch)
     def compress_and_signal(data, *a, **kw):
         if not fired:
             fired.append(len(data))
-            signal.raise_signal(signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C in the middle of the chunk
         return real(data, *a, **kw)
 
     monkeypatch.setattr(mcap.writer.zstandard, "compress", compress_and_signal)
-    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    old = signal.signal(signal.SIGINT, handler)
     path = tmp_path / "run.mcap"
     started = 0
     try:
@@ -301,10 +257,35 @@ def test_a_library_callers_ctrl_c_waits_for_the_chunk_too(tmp_path, monkeypatch)
                 for k in range(10_000):
                     started += 1
                     rec.write_plain("/x", {"k": k, "pad": "x" * 200}, 1_000 + k)
-        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+        after = signal.getsignal(signal.SIGINT)
     finally:
         signal.signal(signal.SIGINT, old)
-    assert fired and started < 10_000
-    got = open_recording(path)
+        request_stop(False)
+    assert fired and started < 10_000  # it was interrupted inside a chunk's compression
+    # open_recording raises unless the statistics agree with the file
+    return started, open_recording(path), after
+
+
+def test_a_recording_interrupted_while_it_compresses_a_chunk_keeps_the_chunk(
+        tmp_path, monkeypatch):
+    # The MCAP writer counts a message, then takes a full chunk's messages and compresses
+    # them before writing: a Ctrl-C there lost the chunk and kept the count (statistics 1515,
+    # the file 1477, seen in tests/record/test_in_use.py on a loaded machine). The signal now
+    # waits for the write; the recording holds every message it counts.
+    from twin import cli
+
+    started, got, _ = _interrupt_a_chunk(tmp_path, monkeypatch, cli._on_signal)
+    assert got.complete
+    # every message whose write began is in, the interrupted one too (the signal waited)
+    assert sum(1 for _ in got.messages(["/x"])) == started
+
+
+def test_a_library_callers_ctrl_c_waits_for_the_chunk_too(tmp_path, monkeypatch):
+    """The same interrupt with Python's default SIGINT handler (a script or a notebook using
+    the library; the CLI's handler is not installed): while the recorder is open a stand-in
+    holds the signal inside a write, the KeyboardInterrupt comes at the write's end, and the
+    default is back once the recording is finished (twin.interrupt.hold_default_signals)."""
+    started, got, after = _interrupt_a_chunk(tmp_path, monkeypatch, signal.default_int_handler)
+    assert after is signal.default_int_handler  # restored
     assert got.complete
     assert sum(1 for _ in got.messages(["/x"])) == started
