@@ -4,12 +4,9 @@ field it names is one a control recording has (checked against the schemas and a
 
 from __future__ import annotations
 
-import importlib.util
-import json
-from pathlib import Path
-
 import pytest
 
+from tests.record.layouts import ROOT, load_layout, panels, plot_series, script_text
 from twin.loop.closed_loop import ControlSettings, closed_loop
 from twin.loop.plant import StaticsPlant
 from twin.record.control_log import _SCHEMAS, ControlLogger
@@ -17,26 +14,10 @@ from twin.record.reader import open_recording
 from twin.record.schemas import load_schema
 from twin.spec.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[2]
 LAYOUT = ROOT / "docs/foxglove/control_layout.json"
 CHANNELS = {**_SCHEMAS, "/log": "foxglove.Log"}
 
 
-def _panels(node):
-    if node.get("type") == "panel":
-        yield node
-    for item in node.get("items", []) + node.get("tabs", []):
-        yield from _panels(item["content"])
-
-
-def _layout():
-    return json.loads(LAYOUT.read_text())
-
-
-def _series(layout):
-    for p in _panels(layout["content"]):
-        if p["panelType"] == "Plot":
-            yield from p["config"]["paths"]
 
 
 def _split(value):
@@ -53,26 +34,22 @@ def _resolve(schema, fields):
 
 def test_the_file_is_what_the_foxglove_sdk_writes():
     pytest.importorskip("foxglove.layouts")
-    spec = importlib.util.spec_from_file_location(
-        "control_foxglove_layout", ROOT / "scripts/control_foxglove_layout.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    assert LAYOUT.read_text() == script.text()
+    assert LAYOUT.read_text() == script_text("control_foxglove_layout")
 
 
 def test_every_topic_and_field_is_in_the_control_schemas():
-    layout = _layout()
+    layout = load_layout(LAYOUT)
     assert layout["version"] == 1
-    kinds = {p["panelType"] for p in _panels(layout["content"])}
+    kinds = {p["panelType"] for p in panels(layout["content"])}
     assert {"ThreeDee", "Plot", "Log"} <= kinds
-    for p in _panels(layout["content"]):
+    for p in panels(layout["content"]):
         if p["panelType"] == "ThreeDee":
             assert set(p["config"]["topics"]) == {"/control/scene"}
             assert CHANNELS["/control/scene"] == "foxglove.SceneUpdate"
         elif p["panelType"] == "Log":
             assert p["config"]["topicToRender"] == "/log"
     values = []
-    for s in _series(layout):
+    for s in plot_series(layout):
         topic, fields = _split(s["value"])
         node = _resolve(load_schema(CHANNELS[topic]), fields)
         if "dynamicLabelField" in s:  # an array of objects: one series per element
@@ -99,7 +76,7 @@ def test_a_recording_has_every_plotted_value(tmp_path):
     by_topic = {}
     for m in rec.messages():
         by_topic.setdefault(m.topic, []).append(m)
-    for s in _series(_layout()):
+    for s in plot_series(load_layout(LAYOUT)):
         topic, fields = _split(s["value"])
         msgs = by_topic[topic]
         assert len(msgs) == res.iterations

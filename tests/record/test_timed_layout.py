@@ -5,37 +5,21 @@ values it plots (numbers at every message)."""
 
 from __future__ import annotations
 
-import importlib.util
-import json
 import re
-from pathlib import Path
 
 import pytest
 
+from tests.record.layouts import ROOT, load_layout, plot_series, script_text
 from twin.cli import main
 from twin.record.reader import open_recording
 from twin.record.schemas import load_schema
 
-ROOT = Path(__file__).resolve().parents[2]
 LAYOUT = ROOT / "docs/foxglove/timed_layout.json"
 CHANNELS = {"/timed/trajectory": "twin.TimedTrajectory", "/timed/response": "twin.TimedResponse",
             "/control/command": "twin.ControlCommand",
             "/control/measurement": "twin.ControlMeasurement", "/log": "foxglove.Log"}
 FAST = ["models/scenarios/si_one_ring_water.toml", "--segments", "10", "--steps", "2",
         "--duration", "0.45"]
-
-
-def _panels(node):
-    if node.get("type") == "panel":
-        yield node
-    for item in node.get("items", []) + node.get("tabs", []):
-        yield from _panels(item["content"])
-
-
-def _series():
-    for p in _panels(json.loads(LAYOUT.read_text())["content"]):
-        if p["panelType"] == "Plot":
-            yield from p["config"]["paths"]
 
 
 def _split(value):
@@ -56,16 +40,12 @@ def _value(data, fields):
 
 def test_the_file_is_what_the_foxglove_sdk_writes():
     pytest.importorskip("foxglove.layouts")
-    spec = importlib.util.spec_from_file_location(
-        "timed_foxglove_layout", ROOT / "scripts/timed_foxglove_layout.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    assert LAYOUT.read_text() == script.text()
+    assert LAYOUT.read_text() == script_text("timed_foxglove_layout")
 
 
 def test_every_topic_and_field_is_a_number_in_the_schemas():
     values = []
-    for s in _series():
+    for s in plot_series(load_layout(LAYOUT)):
         topic, fields = _split(s["value"])
         node = load_schema(CHANNELS[topic])
         for name, i in fields:
@@ -97,7 +77,7 @@ def test_both_recordings_have_the_plotted_values(tmp_path, capsys):
         for m in open_recording(path).messages():
             by_topic.setdefault(m.topic, []).append(m.data)
         checked = 0
-        for s in _series():
+        for s in plot_series(load_layout(LAYOUT)):
             topic, fields = _split(s["value"])
             if not topic.startswith(wanted[kind]):
                 continue
