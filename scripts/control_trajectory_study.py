@@ -37,9 +37,9 @@ def main(argv) -> int:
     a = p.parse_args(argv)
 
     from twin.analysis.monte_carlo import draw, perturbed
-    from twin.control.objectives import goal_error, term_errors
     from twin.control.problem import Problem
     from twin.loop.closed_loop import ControlSettings, closed_loop
+    from twin.loop.correct import twin_residuals
     from twin.loop.plant import TwinPlant
     from twin.loop.tracking import plan_trajectory
     from twin.spec.scenario import MonteCarloSettings, load_scenario
@@ -71,10 +71,8 @@ def main(argv) -> int:
         check = TwinPlant(psc, segments=a.segments)
         check.exact(cl.gamma)
         st = check.last
-        prob = Problem.from_scenario(psc)
-        e = goal_error(term_errors(prob.plan.terms,
-                                   prob.pose_kinematics(st.centerline, st.tip_frame),
-                                   sc.arm.length))
+        # the settled plant's worst position error over L, against the plant's own plan
+        e = twin_residuals(Problem.from_scenario(psc), st.centerline, st.tip_frame)[1]
         if not cl.goal_met:
             causes.append(f"sample {k}: {cl.cause}")
         n_ol += ol.goal_met

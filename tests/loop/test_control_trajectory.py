@@ -95,8 +95,8 @@ def test_on_perturbed_plants_the_loop_meets_the_goal_the_open_loop_misses(planne
     0.038 L over its last first period); the closed loop meets it within 6 measurements, and
     its final command settled again on a fresh twin of the plant (quasi-static, from the
     plant's static equilibrium: an independent check) is within the tolerance."""
-    from twin.control.objectives import goal_error, term_errors
     from twin.control.problem import Problem
+    from twin.loop.correct import twin_residuals
 
     sc, pt = planned
     traj, ps = pt.trajectory, pt.settings()
@@ -110,10 +110,8 @@ def test_on_perturbed_plants_the_loop_meets_the_goal_the_open_loop_misses(planne
         check = TwinPlant(psc, segments=N)
         check.exact(cl.gamma)
         st = check.last
-        prob = Problem.from_scenario(psc)
-        err = goal_error(term_errors(prob.plan.terms,
-                                     prob.pose_kinematics(st.centerline, st.tip_frame),
-                                     sc.arm.length))
+        # the settled plant's worst position error over L, against the plant's own plan
+        err = twin_residuals(Problem.from_scenario(psc), st.centerline, st.tip_frame)[1]
         assert st.settled and err <= cl.tolerance
 
 
