@@ -509,3 +509,17 @@ def test_the_program_brakes_on_the_mirror_only_below_the_one_sided_limit():
     c = fourier_coefficients(arm, acts[k])
     c_path = fourier_coefficients(arm, gam(-below.commanded[k]))
     np.testing.assert_allclose(c[:, 1:], -c_path[:, 1:], atol=1e-12)
+
+
+def test_validate_help_states_the_plays_a_trial_makes(capsys):
+    """``twin validate --help`` names the timed plays of a feedforward trial; the parser cannot
+    import the trajectory module (no numpy at start-up, tests/test_startup.py), so the number is
+    written there by hand and must stay what feedforward_plays counts (it went stale once,
+    18 -> 35)."""
+    from twin.cli import main
+    from twin.loop.trajectory import feedforward_plays
+
+    with pytest.raises(SystemExit):
+        main(["validate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"{feedforward_plays()} timed plays per trial" in text
