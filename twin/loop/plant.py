@@ -288,8 +288,7 @@ class TwinPlant(Plant):
             raise PlantError(f"plant twin went unstable: {e}") from None
         self._k, self._g = k1, g.copy()
         L = arm.length
-        # in the arm's frame, as the measurements at rest (a host's mount: twin.sim.host)
-        x = tw.to_arm_frame(tw.node_positions()) if tw.hosted else tw.node_positions()
+        x = tw.arm_nodes()  # in the arm's frame, as the measurements at rest
         Zc = np.linspace(0.0, L, len(x))
         Z = np.asarray(markers, dtype=float).reshape(-1)
         mk = np.stack([np.interp(Z, Zc, x[:, i]) for i in range(3)], -1).reshape(-1, 3)

@@ -963,7 +963,7 @@ def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
     """Step ``tw`` through ``traj``: at step ``k`` the activation ``traj.activations[k]`` (the
     end of the step, where the implicit step's forces are evaluated) and the springs' rest
     ``state_of(k)``; the tips, speeds and contacts of every step. The tips are in the arm's
-    frame (the mount's in a host, where the path's tips are: :meth:`Twin.to_arm_frame`)."""
+    frame (the mount's in a host, where the path's tips are: :meth:`Twin.arm_tip_pose`)."""
     n = len(traj.times) - 1
     tips, speed = np.empty((n + 1, 3)), np.zeros(n + 1)
     contacts = np.zeros(n + 1, dtype=int)
@@ -975,7 +975,9 @@ def _run(tw: Twin, traj: Trajectory, state_of, on_step) -> Response:
         if obstacles:
             gap[k], gap_at[k] = clearance(tw, obstacles)
 
-    tip = (lambda: tw.to_arm_frame(tw.tip_position())) if tw.hosted else tw.tip_position
+    def tip():
+        return tw.arm_tip_pose()[0]
+
     tips[0], contacts[0] = tip(), tw.data.ncon
     clear(0)
     for k in range(1, n + 1):

@@ -185,10 +185,9 @@ def _result(twin: Twin, gamma, settled, steps, t0, wall0, motion, *, since, verd
     if warned:
         diagnosis = (diagnosis + " " if diagnosis else "") + f"MuJoCo warned: {warned[0]}"
     # results are the arm's, in its frame (the mount's in a host: twin.sim.host)
-    (tip, frame), nodes = twin.arm_tip_pose(), twin.node_positions()
+    (tip, frame), nodes = twin.arm_tip_pose(), twin.arm_nodes()
     if twin.hosted:
-        nodes, pos = twin.to_arm_frame(nodes), twin.to_arm_frame(pos)
-        quat = _rotate_quats(twin.arm_frame()[1].T, quat)
+        pos, quat = twin.to_arm_frame(pos), _rotate_quats(twin.arm_frame()[1].T, quat)
     return SettleResult(
         gamma=np.array(gamma, dtype=float), tip=tip, tip_frame=frame,
         centerline=nodes, segment_pos=pos, segment_quat=quat,
@@ -325,8 +324,7 @@ def _settle(twin, g, max_steps, tol, patience, reset, on_step, wall0, warm_start
     streak, motion, steps = 0, np.inf, 0
     # the arm's own motion: in a host, in the mount's frame (a carriage or a pendulum that
     # carries the arm is the host's mechanism, reported apart: SettleResult.host_moving)
-    nodes = ((lambda: twin.to_arm_frame(twin.node_positions())) if twin.hosted
-             else twin.node_positions)
+    nodes = twin.arm_nodes
     for steps in range(1, max_steps + 1):
         twin.step()
         hist.append(nodes())

@@ -622,6 +622,13 @@ class Twin:
         """Tip frame ``(3, 3)`` (columns ``d1 d2 d3``; ``D(L)`` when unloaded)."""
         return self.data.xmat[self.layout.tip].reshape(3, 3).copy()
 
+    def arm_nodes(self) -> np.ndarray:
+        """:meth:`node_positions` in the arm's frame (:meth:`arm_frame`: the world's for the
+        standalone twin, the mount's in a host), where the model's centreline is: what a
+        settle reports and watches and a plant measures."""
+        x = self.node_positions()
+        return self.to_arm_frame(x) if self.hosted else x
+
     def arm_tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The tip's position ``(3,)`` and frame ``(3, 3)`` in the arm's frame
         (:meth:`arm_frame`; the world's for the standalone twin, the mount's in a host), where
