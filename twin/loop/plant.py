@@ -244,11 +244,8 @@ class TwinPlant(Plant):
         self.count += 1
         self.t += float(res.sim_time)
         self.last = res
-        L = self.scenario.arm.length
-        Zc = np.linspace(0.0, L, len(res.centerline))
-        Z = np.asarray(markers, dtype=float).reshape(-1)
-        mk = np.stack([np.interp(Z, Zc, res.centerline[:, i]) for i in range(3)], -1)
-        return Measurement(tip=res.tip.copy(), t=self.t, Z=Z, markers=mk.reshape(-1, 3),
+        Z, mk = _markers(res.centerline, self.scenario.arm.length, markers)
+        return Measurement(tip=res.tip.copy(), t=self.t, Z=Z, markers=mk,
                            orientation=res.tip_frame.copy(), settled=bool(res.settled))
 
     def measure(self, gamma, markers: Sequence[float] = ()) -> Measurement:
@@ -287,15 +284,20 @@ class TwinPlant(Plant):
         except TwinUnstable as e:
             raise PlantError(f"plant twin went unstable: {e}") from None
         self._k, self._g = k1, g.copy()
-        L = arm.length
-        x = tw.arm_nodes()  # in the arm's frame, as the measurements at rest
-        Zc = np.linspace(0.0, L, len(x))
-        Z = np.asarray(markers, dtype=float).reshape(-1)
-        mk = np.stack([np.interp(Z, Zc, x[:, i]) for i in range(3)], -1).reshape(-1, 3)
+        # in the arm's frame, as the measurements at rest
+        Z, mk = _markers(tw.arm_nodes(), arm.length, markers)
         tip, frame = tw.arm_tip_pose()
         tip, mk, R = self.noise(tip, mk, frame)
         return Measurement(tip=tip, t=k1 * tw.timestep, Z=Z, markers=mk, orientation=R,
                            settled=False)
+
+
+def _markers(nodes: np.ndarray, length: float, markers: Sequence[float]):
+    """``(Z (m,), points (m, 3))``: the centreline ``nodes (N + 1, 3)`` (equally spaced in the
+    reference arc length over ``[0, length]``) at the markers' ``Z``, linear between nodes."""
+    Zc = np.linspace(0.0, length, len(nodes))
+    Z = np.asarray(markers, dtype=float).reshape(-1)
+    return Z, np.stack([np.interp(Z, Zc, nodes[:, i]) for i in range(3)], -1).reshape(-1, 3)
 
 
 class CallablePlant(Plant):
