@@ -252,7 +252,7 @@ def main_job_phases(rounds: int) -> None:
                 spent.setdefault(name, []).append(time.perf_counter() - t)
         return wrapper
 
-    parts = {"plan": "_plan", "settles": "play_path", "stability": "_refine"}
+    parts = {"plan": "plan_path", "settles": "play_path", "stability": "_refine"}
     saved = {attr: getattr(v, attr) for attr in parts.values()}
     whole = []
     try:

@@ -248,24 +248,22 @@ class PlannedTrajectory(NamedTuple):
 
 def plan_trajectory(sc, method: str, duration: float, *, segments: int | None = None,
                     steps: int | None = None, progress=None) -> PlannedTrajectory:
-    """The activation trajectory ``twin validate SCENARIO --under-loads --duration T
-    [--feedforward]`` plays (docs/physics.md Sec. 11.1), on the controller's model (the
-    scenario): the goal solved under load, the loaded path to it (``steps`` intervals, default
-    ``[path] steps``), the path's waypoints settled in the twin (their tips are the expected
-    poses), then the quasi-static trajectory (11.6) or the feedforward (11.9) learned on the
-    twin (:func:`twin.loop.trajectory.learn_feedforward`), with the stop window of
+    """An activation trajectory along the path ``twin validate SCENARIO --under-loads
+    --duration T`` plays (docs/physics.md Sec. 11.1), on the controller's model (the
+    scenario): the goal solved under load and the loaded path to it
+    (:func:`twin.loop.validate.plan_path`; ``steps`` intervals, default ``[path] steps``), the
+    path's waypoints settled in the twin (their tips are the expected poses), then the
+    quasi-static trajectory (11.6) or the feedforward (11.9) with its mode fitted on the twin
+    (:func:`twin.loop.trajectory.learn_feedforward`; the learning of the command itself,
+    Sec. 11.2, which ``validate --feedforward`` adds, is not run here), with the stop window of
     :data:`twin.loop.dynamic.STOP_PERIODS` first periods; with the twin's first mode at rest at
     the goal (:func:`twin.loop.trajectory.first_mode`), which is also the quasi-static
     trajectory's ``mode``."""
     import dataclasses
 
-    from twin.control.loaded import solve_loaded
-    from twin.control.loaded_path import loaded_path
-    from twin.control.problem import Problem
-    from twin.control.solver import solve
     from twin.loop.dynamic import STOP_PERIODS
     from twin.loop.trajectory import first_mode, learn_feedforward, quasi_static_trajectory
-    from twin.loop.validate import check_dynamic
+    from twin.loop.validate import check_dynamic, plan_path
     from twin.sim import Twin, params_from_scenario, settle_options_from_scenario
     from twin.sim.params import time_scale
     from twin.sim.run import play_path
@@ -277,9 +275,7 @@ def plan_trajectory(sc, method: str, duration: float, *, segments: int | None = 
     say = progress or (lambda text: None)
     params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
     opts = settle_options_from_scenario(sc)
-    say(f"planning {sc.name} under load")
-    goal = solve_loaded(sc, intrinsic=solve(Problem.from_scenario(sc)))
-    path = loaded_path(sc, steps=sc.path_settings.steps if steps is None else steps, goal=goal)
+    _, _, path = plan_path(sc, sc.path_settings.steps if steps is None else steps, True, say)
     G = np.asarray(path.gamma, dtype=float)
     say(f"settling the path's {len(G)} waypoints in the twin")
     res = play_path(Twin(sc.arm, params, G[0]), G, warm_start=True, **opts)

@@ -183,8 +183,9 @@ class ValidateResult:
         return d
 
 
-def _plan(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
-    """The goal and the path to it: ``(problem, goal, path)``."""
+def plan_path(sc: Scenario, steps: int, under_loads: bool, progress: Progress):
+    """The goal and the path to it: ``(problem, goal, path)``: what :func:`validate` plays,
+    and the path a trajectory is planned along (:func:`twin.loop.tracking.plan_trajectory`)."""
     progress(f"solving {sc.name} ({sc.solver.starts} starts)")
     problem = Problem.from_scenario(sc)
     goal = solve(problem)
@@ -275,7 +276,7 @@ def validate(
     steps = sc.path_settings.steps if steps is None else steps
     params = params_from_scenario(sc, **({} if segments is None else {"n_segments": segments}))
     opts = settle_options_from_scenario(sc)
-    problem, goal, path = _plan(sc, steps, under_loads, say)
+    problem, goal, path = plan_path(sc, steps, under_loads, say)
     S, G = np.asarray(path.s, dtype=float), np.asarray(path.gamma, dtype=float)
     model_error = plan_error(problem, goal)
     base = dict(scenario=sc, goal=goal, path_method=path.method, path_clear=bool(path.clear),
@@ -457,4 +458,4 @@ def _unit_of(arm) -> str:
 
 
 __all__ = ["VERDICTS", "Judgement", "ValidateResult", "Waypoint", "check_dynamic", "judge",
-           "validate"]
+           "plan_path", "validate"]
