@@ -60,9 +60,10 @@ def register(sub) -> None:
     add_option(p, "--segments", more_help="; --plant with the twin, and the --trajectory's twin")
     t = p.add_argument_group("playing a trajectory (docs/control.md \"Playing a trajectory\")")
     t.add_argument("--trajectory", choices=("feedforward", "quasi-static"), default=None,
-                   help="play the activation trajectory of `twin validate --under-loads "
-                   "--duration T [--feedforward]` in closed loop on a plant that moves in time "
-                   "(needs --duration), then correct at rest")
+                   help="play an activation trajectory along the path of `twin validate "
+                   "--under-loads --duration T` (quasi-static, or the feedforward with its mode "
+                   "fitted on the twin, without validate's learning of the command) in closed "
+                   "loop on a plant that moves in time (needs --duration), then correct at rest")
     t.add_argument("--duration", type=number(gt=0.0), default=None, metavar="T",
                    help="--trajectory: its motion's duration (the arm's time unit)")
     t.add_argument("--period", type=number(gt=0.0), default=None, metavar="DT",
